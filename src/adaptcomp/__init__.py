@@ -1,0 +1,26 @@
+"""adaptcomp: adaptive compensation of linearly parameterized systems.
+
+The laws of Yoo & Yang (2005), "An Integration Type Adaptive Compensator for a
+Class of Linearly Parameterized Systems", and the ones it compares with, for
+any order n and any basis phi(x), simulated by one compiled engine.
+
+>>> import adaptcomp as ac
+>>> plant = ac.Plant(order=2, basis=["sign(x2)", "x1", "x2"], theta=[0.3, 0.1, 0.3])
+>>> res = ac.simulate(plant, ac.LinearizingControl(gains=[10, 5]), ac.laws.SpeedGradient(gamma=120),
+...                   ac.Reference("cos(t)"), x0=[0.5, 0], t_end=10, dt=1e-3)
+>>> bool(abs(res.e[-1, 0]) < 1e-3)
+True
+"""
+
+__version__ = "0.1.0"
+
+from . import laws
+from .control import LinearizingControl, gains_from_poles
+from .errors import DerivationError, DivergenceError, FormulaError, InputError
+from .plant import Plant
+from .reference import Reference
+from .result import Result
+from .simulate import simulate
+
+__all__ = ["Plant", "Reference", "LinearizingControl", "gains_from_poles", "laws", "simulate", "Result",
+           "InputError", "FormulaError", "DerivationError", "DivergenceError", "__version__"]

@@ -1,0 +1,116 @@
+"""The linearizing control, its companion matrix A and the Lyapunov matrix P.
+
+    u = x1d^(n) - k^T e + theta_hat^T phi(x)                     (3)/(9)
+    e' = A e + B theta_tilde^T phi(x)                              (4)-(5)
+    A^T P + P A = -Q                                               (13)
+
+The paper's (3) prints ``+ k^T e``, which contradicts (5); ``- k^T e`` is
+used (see ``shared/design/math.md``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import scipy.linalg
+
+from . import _validate as check
+from .errors import InputError
+
+
+def companion(k: np.ndarray) -> np.ndarray:
+    """A of (5): ones on the super-diagonal, last row [-k1, ..., -kn]."""
+    n = k.size
+    A = np.zeros((n, n))
+    A[np.arange(n - 1), np.arange(1, n)] = 1.0
+    A[-1, :] = -k
+    return A
+
+
+def gains_from_poles(poles: Sequence[complex]) -> np.ndarray:
+    """k such that the companion A has the given eigenvalues.
+
+    The characteristic polynomial of A is s^n + k_n s^(n-1) + ... + k_1.
+    """
+    try:
+        p = np.array(poles, dtype=complex)
+    except (TypeError, ValueError):
+        raise InputError(f"poles must be a list of numbers, got {poles!r}") from None
+    if p.ndim != 1 or p.size == 0:
+        raise InputError(f"poles must be a non-empty list of numbers, got {poles!r}")
+    if not np.all(np.isfinite(p)):
+        raise InputError(f"poles must be finite, got {poles!r}")
+    if np.any(p.real >= 0):
+        raise InputError(f"poles must all have a negative real part for a stable loop, got "
+                         f"{np.array2string(p, precision=6)}")
+    coeffs = np.poly(p)
+    if np.max(np.abs(coeffs.imag)) > 1e-9 * max(1.0, np.max(np.abs(coeffs.real))):
+        raise InputError(f"complex poles must come in conjugate pairs, got {np.array2string(p, precision=6)}")
+    return coeffs.real[1:][::-1].copy()
+
+
+class LinearizingControl:
+    """u = x1d^(n) - k^T e + theta_hat^T phi(x), with gains k or desired poles.
+
+    Parameters
+    ----------
+    gains : sequence of float, optional
+        k = [k1, ..., kn]; the last row of A is [-k1, ..., -kn].
+    poles : sequence of complex, optional
+        The desired eigenvalues of A instead of the gains.
+    Q : array_like, optional
+        The symmetric positive definite right-hand side of A^T P + P A = -Q
+        (identity by default).
+
+    Examples
+    --------
+    >>> c = LinearizingControl(gains=[10, 5])
+    >>> c.P(2).round(12).tolist()
+    [[1.35, 0.05], [0.05, 0.11]]
+    """
+
+    def __init__(self, gains: Sequence[float] | None = None, poles: Sequence[complex] | None = None,
+                 Q=None):
+        if (gains is None) == (poles is None):
+            raise InputError("give either gains=[k1, ..., kn] or poles=[p1, ..., pn], not "
+                             + ("both" if gains is not None else "neither"))
+        if gains is not None:
+            self.k = check.vector("gains", gains)
+        else:
+            self.k = gains_from_poles(poles)
+        self.poles = poles
+        self.n = self.k.size
+        A = companion(self.k)
+        eig = np.linalg.eigvals(A)
+        if not np.all(eig.real < 0):
+            raise InputError(f"gains {self.k.tolist()} do not make A Hurwitz: the eigenvalues of A are "
+                             f"{np.array2string(eig, precision=6)}; every real part must be < 0 "
+                             "(for n = 2, k1 > 0 and k2 > 0)")
+        self.A = A
+        self.B = np.zeros((self.n, 1))
+        self.B[-1, 0] = 1.0
+        self.Q = np.eye(self.n) if Q is None else check.spd("Q", check.square("Q", Q, self.n))
+        self._P = scipy.linalg.solve_continuous_lyapunov(A.T, -self.Q)
+        self._P = 0.5 * (self._P + self._P.T)
+
+    def P(self, n: int | None = None) -> np.ndarray:
+        """The solution of A^T P + P A = -Q."""
+        if n is not None and n != self.n:
+            raise InputError(f"the control has {self.n} gains but the plant has order {n}")
+        return self._P.copy()
+
+    @property
+    def eigenvalues(self) -> np.ndarray:
+        return np.linalg.eigvals(self.A)
+
+    def check_order(self, n: int) -> None:
+        if n != self.n:
+            raise InputError(f"the control has {self.n} gains (k = {self.k.tolist()}) but the plant has "
+                             f"order {n}; give {n} gains or {n} poles")
+
+    def _structure(self) -> tuple:
+        return ("linearizing", self.n)
+
+    def __repr__(self) -> str:
+        return f"LinearizingControl(gains={self.k.tolist()!r})"

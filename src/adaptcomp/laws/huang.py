@@ -1,0 +1,154 @@
+"""Huang's adaptive observer (2002), (15)-(18).
+
+    theta_hat_i = z_i - g_i(x)
+    z_i' = dg_i/dx_n (u - theta_hat^T phi) + sum_{j<n} dg_i/dx_j x_{j+1} - s phi_i
+    g_i(x) = int_0^{x_n} q(x_1..x_{n-1}, xi) phi_i(x_1..x_{n-1}, xi) dxi
+
+The g_i are derived here by symbolic integration; dg_i/dx_n = q phi_i exactly.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+import sympy as sp
+
+from .. import _validate as check
+from ..errors import DerivationError, InputError
+from ..expr import constant_symbols, parse, state_symbols
+from .base import Law, LawContext, LawEquations, column
+
+
+def _fold_sign(expr: sp.Expr, x: sp.Symbol) -> sp.Expr:
+    """Write Piecewise((-b, x < 0), (b, True)) as sign(x) b, and x sign(x) as |x|.
+
+    sympy integrates sign(xi) and |xi| piecewise; the integral from 0 is
+    continuous, so an odd split is exactly sign(x) b.
+    """
+    def fold(pw):
+        if isinstance(pw, sp.Piecewise) and len(pw.args) == 2:
+            (a, ca), (b, cb) = pw.args
+            if cb == sp.true and ca in (sp.StrictLessThan(x, 0), sp.LessThan(x, 0)):
+                if sp.simplify(a + b) == 0:
+                    b = sp.factor_terms(sp.expand(b))
+                    q, rem = sp.div(b, x, x) if b.is_polynomial(x) else (None, None)
+                    if q is not None and rem == 0:
+                        return sp.Abs(x) * q
+                    return sp.sign(x) * b
+                if sp.simplify(a - b) == 0:
+                    return b
+        return pw
+    return sp.expand(expr.replace(lambda e: isinstance(e, sp.Piecewise), fold)) if expr.has(sp.Piecewise) \
+        else expr
+
+
+def huang_g(q: sp.Expr, phi: list[sp.Expr], x: list[sp.Symbol]) -> list[sp.Expr]:
+    """g_i = int_0^{x_n} q phi_i dxi, as closed forms; DerivationError if none exists."""
+    xn = x[-1]
+    xi = sp.Symbol("xi", real=True)
+    out = []
+    for i, ph in enumerate(phi):
+        integrand = (q * ph).subs(xn, xi)
+        g = sp.integrate(integrand, (xi, 0, xn))
+        if g.has(sp.Integral):
+            raise DerivationError(
+                f"huang: g{i + 1} = integral from 0 to {xn} of q*phi{i + 1} = {sp.sstr(q * ph)} d{xn} has no "
+                "closed form that sympy can find; choose another gain function q (q = 1 always works "
+                "when phi has elementary antiderivatives) or another basis")
+        g = _fold_sign(sp.simplify(g) if not g.has(sp.Piecewise) else g, xn)
+        out.append(g)
+    return out
+
+
+class Huang(Law):
+    """Huang's adaptive observer with gain function q(x) > 0.
+
+    Lyapunov function V = e^T P e + theta_tilde^T theta_tilde, with
+    V' = -e^T Q e - 2 q (phi^T theta_tilde)^2 (design/math.md).
+
+    Parameters
+    ----------
+    q : str
+        The gain function q(x) > 0 as a formula over x1..xn (the paper: "1").
+    constants : mapping of str to float, optional
+        Named constants of q.
+    theta_hat0 : sequence of float, optional
+        The initial estimate; z(0) = theta_hat0 + g(x(0)).
+    """
+
+    name = "huang"
+    structural = ("q", "_constant_names")
+
+    def __init__(self, q: str = "1", constants: Mapping[str, float] | None = None, theta_hat0=None):
+        super().__init__(theta_hat0)
+        if not isinstance(q, str):
+            q = repr(q) if isinstance(q, (int, float)) and not isinstance(q, bool) else q
+        if not isinstance(q, str):
+            raise InputError(f"q must be a formula such as '1' or '1 + x1**2', got {q!r}")
+        self.q = q
+        self.constants = dict(constants or {})
+        self._constant_names = tuple(sorted(self.constants))
+        # parse now (with the most states a formula may name) to report errors where they are given
+        self._parse(max([int(n[1:]) for n in _names(q) if n[1:].isdigit() and n[0] == "x"] or [1]))
+
+    def _parse(self, n: int):
+        x = state_symbols(n)
+        consts = constant_symbols(self.constants, field="huang.constants",
+                                  reserved={f"x{i + 1}" for i in range(n)} | {"t"})
+        expr = parse(self.q, {**{f"x{i + 1}": s for i, s in enumerate(x)}, **consts}, what="huang gain q(x)")
+        return expr, consts
+
+    def check_plant(self, plant) -> None:
+        expr, consts = self._parse(plant.n)
+        free = {s.name for s in expr.free_symbols} - {c.name for c in consts.values()}
+        bad = sorted(n for n in free if int(n[1:]) > plant.n)
+        if bad:
+            raise InputError(f"huang gain q(x) {self.q!r} uses {bad[0]}, but the plant has order {plant.n}")
+        # q > 0 (18): exact for a constant, sampled on a box otherwise
+        vals = {c: float(self.constants[n]) for n, c in consts.items()}
+        qv = expr.subs(vals)
+        if qv.is_number:
+            if not float(qv) > 0:
+                raise InputError(f"huang gain q must be > 0 (condition (18)), got q = {float(qv)!r}")
+        else:
+            xs = state_symbols(plant.n)
+            f = sp.lambdify(xs, qv, modules="numpy")
+            pts = np.random.default_rng(0).uniform(-10, 10, size=(2000, plant.n))
+            with np.errstate(all="ignore"):
+                v = np.broadcast_to(np.asarray(f(*pts.T), dtype=float), (pts.shape[0],))
+            bad_i = np.flatnonzero(~(v > 0))
+            if bad_i.size:
+                p = pts[bad_i[0]]
+                raise InputError(f"huang gain q(x) = {self.q!r} must be > 0 for every x (condition (18)); "
+                                 f"at x = {np.round(p, 4).tolist()} it is {v[bad_i[0]]!r}")
+
+    def parameters(self, plant) -> dict[str, np.ndarray]:
+        return {**super().parameters(plant),
+                **{f"c_{n}": np.array([float(v)]) for n, v in self.constants.items()}}
+
+    def equations(self, ctx: LawContext) -> LawEquations:
+        q, consts = self._parse(ctx.n)
+        q = q.subs({c: ctx.param(f"c_{name}")[0] for name, c in consts.items()})
+        x = ctx.x
+        g = huang_g(q, ctx.phi_expr, x)
+        th0 = ctx.param("theta_hat0")
+        z = column(ctx.state("z", ctx.r))
+        theta_hat = [z[i] - g[i] for i in range(ctx.r)]
+        residual = ctx.u - sum(th * ph for th, ph in zip(ctx.theta_hat, ctx.phi))
+        dz = []
+        for i in range(ctx.r):
+            drift = sum(sp.diff(g[i], x[j]) * x[j + 1] for j in range(ctx.n - 1))
+            dz.append(q * ctx.phi[i] * residual + drift - ctx.s * ctx.phi[i])
+        z0 = [th0[i] + g[i] for i in range(ctx.r)]
+        e = column(ctx.e)
+        tt = column(ctx.theta_hat) - column(ctx.theta)
+        V = (e.T * ctx.P * e)[0] + (tt.T * tt)[0]
+        return LawEquations(theta_hat=theta_hat, dz=dz, z0=z0, V=V,
+                            Vdot="-e^T Q e - 2 q (phi^T theta_tilde)^2",
+                            derived={"q": q, "g": g})
+
+
+def _names(text: str) -> set[str]:
+    import re
+    return set(re.findall(r"[A-Za-z_][A-Za-z0-9_]*", text))
