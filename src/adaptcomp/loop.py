@@ -108,6 +108,7 @@ def assemble(plant: Plant, control: LinearizingControl, law: Law, reference: Ref
         raise InputError(f"reference must be an adaptcomp.Reference, got {type(reference).__name__}")
     control.check_order(plant.n)
     law.check_plant(plant)
+    numeric_parameters(plant, control, law, reference)     # validates every number, memo or not
     key = structure_key(plant, control, law, reference)
     loop = _MEMO.get(key)
     if loop is None:

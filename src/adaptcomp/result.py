@@ -152,7 +152,7 @@ class Result:
                 raise InputError(f"{path}: not an adaptcomp result CSV (its first line is not the '# {{...}}' "
                                  "metadata line)")
             meta = json.loads(first[2:])
-            df = pd.read_csv(path, comment=None, skiprows=1)
+            df = pd.read_csv(path, skiprows=1, float_precision="round_trip")
             n, r = meta["n"], meta["r"]
             grab = lambda name, k: np.column_stack([df[f"{name}{i + 1}"].to_numpy() for i in range(k)])
             arrays = {"time": df["t"].to_numpy(), "x": grab("x", n), "xd": grab("xd", n), "e": grab("e", n),

@@ -1,0 +1,30 @@
+# Two commands for a fresh machine with Python 3.11 and make:
+#   make demo   install into .venv and reproduce the paper's case study into out/
+#   make test   install into .venv (with the test extras) and run the test suite
+PYTHON ?= $(shell command -v python3.11 2>/dev/null || command -v python3)
+VENV   := .venv
+BIN    := $(VENV)/bin
+
+.PHONY: demo test install bench clean
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+
+$(VENV)/.installed: pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e '.[test]'
+	touch $@
+
+install: $(VENV)/.installed
+
+demo: install
+	$(BIN)/adaptcomp reproduce --out out/
+
+test: install
+	$(BIN)/python -m pytest -q
+
+bench: install
+	$(BIN)/python benchmarks/bench_case_study.py
+
+clean:
+	rm -rf $(VENV) out build *.egg-info src/*.egg-info

@@ -1,0 +1,67 @@
+import pytest
+import sympy as sp
+
+from adaptcomp.errors import FormulaError
+from adaptcomp.expr import TIME, parse, state_symbols
+
+X = state_symbols(2)
+S = {"x1": X[0], "x2": X[1]}
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("sign(x2)", sp.sign(X[1])),
+    ("x1*x2", X[0] * X[1]),
+    ("exp(-x1**2)", sp.exp(-X[0] ** 2)),
+    ("0.3*x1 - 2", sp.Rational(3, 10) * X[0] - 2),
+    ("max(x1, 0)", sp.Max(X[0], 0)),
+    ("abs(x2) + sqrt(1 + x1**2)", sp.Abs(X[1]) + sp.sqrt(1 + X[0] ** 2)),
+    ("atan2(x1, x2) * pi", sp.atan2(X[0], X[1]) * sp.pi),
+])
+def test_parses_whitelisted_formulas(text, expected):
+    assert sp.simplify(parse(text, S) - expected) == 0
+
+
+def test_reference_in_t():
+    assert parse("cos(2*t)", {"t": TIME}) == sp.cos(2 * TIME)
+
+
+@pytest.mark.parametrize("text, needle, pos", [
+    ("x3 + 1", "unknown name 'x3'", 1),
+    ("x1 ^ 2", "write '**' for powers", 3),
+    ("__import__('os')", "character \"'\" is not allowed", 12),
+    ("x1; x2", "character ';' is not allowed", 3),
+    ("(1).__class__", "Attribute is not allowed", 1),
+    ("foo(x1)", "'foo' is an unknown function", 1),
+    ("sin(x1, x2)", "sin() takes 1 argument(s), got 2", 1),
+    ("x1 +", "syntax error", None),
+    ("x1 if x2 else 0", "IfExp is not allowed", 1),
+    ("x1 < x2", "the character '<' is not allowed", 4),
+    ("1/0", "division by zero", 1),
+    ("sign", "needs arguments", 1),
+])
+def test_bad_formulas_name_formula_position_and_allowed(text, needle, pos):
+    with pytest.raises(FormulaError) as err:
+        parse(text, S, what="basis function 1")
+    msg = str(err.value)
+    assert needle in msg
+    assert f"basis function 1 {text!r}" in msg
+    if pos is not None:
+        assert f"at position {pos}" in msg
+    assert "allowed names: x1, x2, pi" in msg
+    assert "allowed functions:" in msg and "sign" in msg
+
+
+def test_never_evaluates_code(tmp_path):
+    marker = tmp_path / "pwned"
+    for text in [f"__import__('os').system('touch {marker}')", "exec('1')", "eval('1')",
+                 "open('/etc/passwd')", "().__class__.__bases__"]:
+        with pytest.raises(FormulaError):
+            parse(text, S)
+    assert not marker.exists()
+
+
+def test_empty_and_non_text():
+    with pytest.raises(FormulaError, match="is empty"):
+        parse("  ", S)
+    with pytest.raises(FormulaError, match="must be a text formula"):
+        parse(3, S)

@@ -1,0 +1,82 @@
+import numpy as np
+import pytest
+import sympy as sp
+
+import adaptcomp as ac
+from adaptcomp.errors import DerivationError, FormulaError, InputError
+from adaptcomp.expr import state_symbols
+from adaptcomp.loop import assemble
+
+
+def test_huang_g_for_the_case_study(case):
+    loop = assemble(case["plant"], case["control"], ac.laws.Huang(q="1"), case["reference"])
+    x1, x2 = state_symbols(2)
+    g = loop.info["derived"]["g"]
+    assert g == [sp.Abs(x2), x1 * x2, x2 ** 2 / 2]
+
+
+def test_huang_g_derivative_is_q_phi_for_another_q():
+    plant = ac.Plant(order=2, basis=["sign(x2)", "x1*x2", "abs(x2)"], theta=[1, 1, 1])
+    law = ac.laws.Huang(q="a + x1**2", constants={"a": 2})
+    loop = assemble(plant, ac.LinearizingControl(gains=[10, 5]), law, ac.Reference("cos(t)"))
+    x1, x2 = state_symbols(2)
+    a = [s for s in loop.info["derived"]["q"].free_symbols if s.name.startswith("p_law")][0]
+    for g, phi in zip(loop.info["derived"]["g"], [sp.sign(x2), x1 * x2, sp.Abs(x2)]):
+        d = sp.diff(g, x2) - (a + x1 ** 2) * phi
+        for v in (-1.3, -0.2, 0.4, 2.0):           # away from the kink at x2 = 0
+            assert abs(float(d.subs({x1: 0.7, x2: v, a: 2.0}))) < 1e-12
+
+
+def test_huang_without_closed_form_is_a_clear_error():
+    plant = ac.Plant(order=2, basis=["sin(x2**3)*log(x2 + 2)**x2"], theta=[1])
+    with pytest.raises(DerivationError, match="g1 = integral from 0 to x2 of q\\*phi1 .* has no closed form"):
+        assemble(plant, ac.LinearizingControl(gains=[10, 5]), ac.laws.Huang(), ac.Reference("cos(t)"))
+
+
+def test_huang_q_must_be_positive(case):
+    with pytest.raises(InputError, match="huang gain q must be > 0 .*, got q = -1.0"):
+        assemble(case["plant"], case["control"], ac.laws.Huang(q="-1"), case["reference"])
+    with pytest.raises(InputError, match=r"huang gain q\(x\) = 'x1' must be > 0 for every x"):
+        assemble(case["plant"], case["control"], ac.laws.Huang(q="x1"), case["reference"])
+    with pytest.raises(FormulaError, match="unknown name 'y'"):
+        ac.laws.Huang(q="y + 1")
+
+
+@pytest.mark.parametrize("cls", [ac.laws.SpeedGradient, ac.laws.Gradient])
+def test_gamma_is_validated_where_it_is_given(cls, case):
+    with pytest.raises(InputError, match="gamma must be > 0, got -1.0"):
+        cls(gamma=-1)
+    with pytest.raises(InputError, match=r"gamma must have every diagonal value > 0, got \[1.0, 0.0, 2.0\]"):
+        cls(gamma=[1, 0, 2])
+    with pytest.raises(InputError, match="gamma must be positive definite; its eigenvalues are"):
+        cls(gamma=[[1, 2], [2, 1]])
+    with pytest.raises(InputError, match="gamma must be a number, a list or a matrix, got 'big'"):
+        cls(gamma="big")
+    with pytest.raises(InputError, match="gamma has 2 diagonal values but the basis has 3 functions"):
+        assemble(case["plant"], case["control"], cls(gamma=[1, 2]), case["reference"])
+    with pytest.raises(InputError, match="theta_hat0 has 2 values but the basis has 3 functions"):
+        assemble(case["plant"], case["control"], cls(theta_hat0=[0, 0]), case["reference"])
+
+
+def test_sg_gamma_p_may_be_zero_but_not_negative():
+    ac.laws.SpeedGradient(gamma_p=0)
+    with pytest.raises(InputError, match="gamma_p must be >= 0, got -0.5"):
+        ac.laws.SpeedGradient(gamma_p=-0.5)
+
+
+def test_unknown_law_name():
+    with pytest.raises(InputError, match="unknown law 'sgd'; the laws are: none, gradient, sg, huang"):
+        ac.laws.make("sgd")
+
+
+def test_changing_numbers_reuses_the_compiled_kernel(case):
+    law1, law2 = ac.laws.SpeedGradient(gamma=120), ac.laws.SpeedGradient(gamma=[1, 2, 3], theta_hat0=[1, 1, 1])
+    r1 = ac.simulate(case["plant"], case["control"], law1, case["reference"], x0=case["x0"], t_end=1, dt=1e-3)
+    r2 = ac.simulate(case["plant"].with_theta([1, 2, 3]), ac.LinearizingControl(poles=[-4, -4]), law2,
+                     case["reference"], x0=[0, 1], t_end=1, dt=1e-3)
+    assert r1.info["kernel"] == r2.info["kernel"]
+    assert not np.allclose(r1.x, r2.x)
+    from adaptcomp.loop import assemble as asm
+    from adaptcomp.engine import kernel
+    k = kernel(asm(case["plant"], case["control"], law1, case["reference"]))
+    assert len(k.module.run.signatures) == 1          # compiled once, for one signature

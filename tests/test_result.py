@@ -1,0 +1,71 @@
+import math
+
+import numpy as np
+import pytest
+
+import adaptcomp as ac
+from adaptcomp.errors import InputError
+from adaptcomp.metrics import largest_increase, stays_below_after
+
+
+@pytest.fixture(scope="module")
+def res(case):
+    return ac.simulate(case["plant"], case["control"], ac.laws.SpeedGradient(gamma=120), case["reference"],
+                       x0=case["x0"], t_end=2, dt=1e-3)
+
+
+def test_named_arrays_have_their_shapes(res):
+    N = 2001
+    assert res.time.shape == (N,) and res.x.shape == (N, 2) and res.e.shape == (N, 2)
+    assert res.theta_hat.shape == (N, 3) and res.u.shape == (N,) and res.V.shape == (N,)
+    assert np.allclose(res.e, res.x - res.xd)
+    assert np.allclose(res.xd[:, 0], np.cos(res.time))
+    assert np.allclose(res.theta_tilde, res.theta_hat - [0.3, 0.1, 0.3])
+    # theta_hat(0) = theta_hat0 - psi(0), psi = phi s (math.md); s(0) = 0.05 * (0.5 - 1)
+    assert np.allclose(res.theta_hat[0], [0.0, 0.0125, 0.0])
+
+
+def test_to_pandas_columns(res):
+    df = res.to_pandas()
+    assert list(df.columns[:7]) == ["t", "x1", "x2", "xd1", "xd2", "e1", "e2"]
+    assert {"u", "s", "V", "theta_hat3", "theta_tilde1", "z_int_phi_s1"} <= set(df.columns)
+    assert len(df) == 2001 and df["e1"].iloc[-1] == res.e[-1, 0]
+
+
+@pytest.mark.parametrize("suffix", [".npz", ".csv"])
+def test_save_load_roundtrip(res, tmp_path, suffix):
+    path = res.save(tmp_path / f"run{suffix}")
+    back = ac.Result.load(path)
+    for name in ("time", "x", "xd", "e", "u", "theta_hat", "V", "z", "phi", "s", "theta"):
+        assert np.array_equal(getattr(back, name), getattr(res, name)), name
+    assert back.law == "sg" and back.metrics() == res.metrics()
+    if suffix == ".csv":
+        first = path.read_text().splitlines()[0]
+        assert first.startswith('# {"format": "adaptcomp.Result/1"')
+
+
+def test_save_rejects_unknown_suffix(res, tmp_path):
+    with pytest.raises(InputError, match="use a .npz or .csv path"):
+        res.save(tmp_path / "run.mat")
+
+
+def test_metric_helpers_on_known_data():
+    t = np.linspace(0, 4, 5)
+    assert stays_below_after(t, np.array([1.0, 0.5, 0.001, 0.2, 0.001]), 0.01) == 4.0
+    assert stays_below_after(t, np.array([0.0, 0.0, 0.0, 0.0, 0.0]), 0.01) == 0.0
+    assert stays_below_after(t, np.array([0.0, 0.0, 0.0, 0.0, 1.0]), 0.01) == math.inf
+    assert largest_increase(np.array([3.0, 1.0, 2.5, 0.5, 1.0])) == 1.5
+
+
+def test_metrics_numbers(res):
+    m = res.metrics(after=1.0, tol=0.05, theta_tol=0.5)
+    t, e1 = res.time, res.e[:, 0]
+    assert m["iae_e1"] == pytest.approx(np.trapezoid(np.abs(e1), t), rel=1e-12)
+    assert m["ise_e2"] == pytest.approx(np.trapezoid(res.e[:, 1] ** 2, t), rel=1e-12)
+    assert m["max_abs_e1_after"] == pytest.approx(np.max(np.abs(e1[t >= 1.0])))
+    assert m["control_effort"] == pytest.approx(np.trapezoid(res.u ** 2, t), rel=1e-12)
+    assert m["theta_tilde_final_norm"] == pytest.approx(np.linalg.norm(res.theta_tilde[-1]))
+    assert abs(e1[t >= m["settling_time_e1"]]).max() < 0.05
+    assert m["V_max_increase"] <= 1e-9 * res.V[0]
+    with pytest.raises(InputError, match="tol must be > 0"):
+        res.metrics(tol=0)
