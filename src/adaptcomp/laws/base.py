@@ -68,6 +68,7 @@ class LawEquations:
     dz: list[sp.Expr] = field(default_factory=list)
     z0: list[sp.Expr] = field(default_factory=list)
     V: sp.Expr | None = None
+    V_text: str = ""                 # the V column of math.md, as text
     Vdot: str = ""                   # the V' column of math.md, as text
     derived: dict[str, Any] = field(default_factory=dict)
 

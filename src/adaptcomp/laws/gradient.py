@@ -40,4 +40,4 @@ class Gradient(Law):
         dz = -(G * phi) * ctx.s
         tt = z - column(ctx.theta)
         V = (e.T * ctx.P * e)[0] + (tt.T * Ginv * tt)[0]
-        return LawEquations(theta_hat=list(z), dz=list(dz), z0=list(th0), V=V, Vdot="-e^T Q e")
+        return LawEquations(theta_hat=list(z), dz=list(dz), z0=list(th0), V=V, V_text="e^T P e + theta_tilde^T Gamma^-1 theta_tilde", Vdot="-e^T Q e")

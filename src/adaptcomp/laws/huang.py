@@ -144,7 +144,7 @@ class Huang(Law):
         e = column(ctx.e)
         tt = column(ctx.theta_hat) - column(ctx.theta)
         V = (e.T * ctx.P * e)[0] + (tt.T * tt)[0]
-        return LawEquations(theta_hat=theta_hat, dz=dz, z0=z0, V=V,
+        return LawEquations(theta_hat=theta_hat, dz=dz, z0=z0, V=V, V_text="e^T P e + theta_tilde^T theta_tilde",
                             Vdot="-e^T Q e - 2 q (phi^T theta_tilde)^2",
                             derived={"q": q, "g": g})
 

@@ -60,6 +60,6 @@ class SpeedGradient(Law):
         theta_hat = th0 - psi - G * z
         w = theta_hat - column(ctx.theta) + psi          # theta_tilde + psi
         V = sum((e.T * ctx.P * e)) / 2 + (w.T * Ginv * w)[0] / 2
-        return LawEquations(theta_hat=list(theta_hat), dz=list(phi * ctx.s), z0=[0] * ctx.r, V=V,
+        return LawEquations(theta_hat=list(theta_hat), dz=list(phi * ctx.s), z0=[0] * ctx.r, V=V, V_text="(1/2) e^T P e + (1/2) (theta_tilde + psi)^T Gamma^-1 (theta_tilde + psi)",
                             Vdot="-(1/2) e^T Q e - s^2 phi^T Gamma_P phi",
                             derived={"psi": "Gamma_P phi(x) s", "grad_w": "phi(x) s"})

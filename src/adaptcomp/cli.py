@@ -1,0 +1,176 @@
+"""The ``adaptcomp`` command.
+
+    adaptcomp run FILE [--out DIR]     simulate every law of a scenario file
+    adaptcomp check FILE               validate a scenario and print its design
+    adaptcomp reproduce [--out DIR]    the paper's case study, figures and report
+
+Exit codes: 0 success, 2 bad input (a message, no traceback), 1 a failed simulation.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import re
+import sys
+import time
+from pathlib import Path
+
+from .errors import DivergenceError, InputError
+
+EXIT_OK, EXIT_FAILED, EXIT_INPUT = 0, 1, 2
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        if math.isnan(v):
+            return "-"
+        if math.isinf(v):
+            return "inf"
+        return f"{v:.4g}"
+    return str(v)
+
+
+def print_table(rows: list[dict], columns: list[str], *, file=sys.stdout) -> None:
+    """A plain fixed-width table (no extra dependency)."""
+    cells = [[_fmt(r.get(c, "")) for c in columns] for r in rows]
+    widths = [max(len(c), *(len(row[i]) for row in cells)) for i, c in enumerate(columns)]
+    line = "  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(columns, widths)))
+    print(line, file=file)
+    print("  ".join("-" * w for w in widths), file=file)
+    for row in cells:
+        print("  ".join(v.ljust(w) if i == 0 else v.rjust(w) for i, (v, w) in enumerate(zip(row, widths))), file=file)
+
+
+def safe_name(label: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", label).strip("_") or "run"
+
+
+TABLE = ["label", "status", "iae_e1", "max_abs_e1_after", "settling_time_e1", "theta_tilde_final_norm",
+         "theta_conv_time", "control_effort", "V_max_increase"]
+
+
+def cmd_run(args) -> int:
+    from . import plots
+    from .reproduce import write_metrics_csv
+    from .scenario import load
+    sc = load(args.file)                              # everything validated before anything is written
+    out = Path(args.out) if args.out else Path("out") / safe_name(sc.name)
+    results = []
+    for spec in sc.laws:
+        tic = time.perf_counter()
+        res = sc.run(spec)
+        print(f"  {spec.label}: {res.status} ({time.perf_counter() - tic:.2f} s)", file=sys.stderr)
+        results.append(res)
+    out.mkdir(parents=True, exist_ok=True)
+    for res in results:
+        res.save(out / f"{safe_name(res.label)}.npz")
+        res.save(out / f"{safe_name(res.label)}.csv")
+        plots.parameter_figure(res, out / f"params_{safe_name(res.label)}", title=f"parameter errors: {res.label}")
+    plots.overview(results, out / "errors", title=sc.name)
+    rows = write_metrics_csv(out / "metrics.csv", results, sc.metrics)
+    print_table(rows, TABLE)
+    print(f"wrote {len(results)} runs, figures and metrics.csv to {out}/")
+    failed = [r for r in results if r.status != "ok"]
+    for r in failed:
+        print(f"error: {r.label}: {r.message}", file=sys.stderr)
+    return EXIT_FAILED if failed else EXIT_OK
+
+
+def cmd_check(args) -> int:
+    import numpy as np
+    import sympy as sp
+    from .scenario import load
+    sc = load(args.file)
+    loops = sc.loops()
+    pl, ct = sc.plant, sc.control
+    print(f"scenario {sc.name} ({sc.file}): valid")
+    print(f"plant: order n = {pl.n}, r = {pl.r} basis functions phi = [{', '.join(pl.basis)}], "
+          f"theta = {pl.theta.tolist()}, x0 = {sc.x0}")
+    print(f"reference: x1d = {sc.reference.formula}; derivatives: "
+          + ", ".join(sp.sstr(d) for d in sc.reference.derivatives(pl.n)[1:]))
+    print(f"control: k = {ct.k.tolist()}")
+    print("  A =", np.array2string(ct.A, precision=6).replace("\n", "\n      "))
+    print("  eigenvalues of A:", np.array2string(ct.eigenvalues, precision=6))
+    print("  Q =", np.array2string(ct.Q, precision=6).replace("\n", "\n      "))
+    print("  P =", np.array2string(ct.P(pl.n), precision=10).replace("\n", "\n      "),
+          " (A^T P + P A = -Q)")
+    print(f"simulation: {sc.simulation}")
+    for spec, loop in zip(sc.laws, loops):
+        eq = loop.equations
+        print(f"law {spec.label!r} ({spec.law!r}):")
+        print(f"  internal states: {', '.join(loop.state_names[pl.n:]) or '(none)'}")
+        for name, val in eq.derived.items():
+            if name == "g":
+                for i, g in enumerate(val):
+                    print(f"  g{i + 1}(x) = {sp.sstr(g)}")
+            elif name != "q":
+                print(f"  {name} = {val}")
+        if "q" in eq.derived:
+            print(f"  q(x) = {spec.law.q}")
+        if eq.V is not None:
+            print(f"  V = {eq.V_text};  V' = {eq.Vdot}")
+        else:
+            print("  V: none (no Lyapunov function to check)")
+    return EXIT_OK
+
+
+def cmd_reproduce(args) -> int:
+    from .reproduce import reproduce
+    out = Path(args.out)
+    result = reproduce(out)
+    rows = result["metrics"]
+    print_table(rows, TABLE)
+    print()
+    for c in result["claims"]:
+        print(f"claim {c.number}: {c.verdict:15s} {c.text}")
+    print(f"\nwrote {len(result['files'])} files to {out}/ (report: {out / 'report.md'}) in {result['seconds']:.1f} s")
+    return EXIT_OK
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
+    p = argparse.ArgumentParser(prog="adaptcomp", description="Adaptive compensation of linearly parameterized "
+                                "systems: simulate, check and compare update laws (Yoo & Yang 2005 and peers).")
+    p.add_argument("--version", action="version", version=f"adaptcomp {__version__}")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+    r = sub.add_parser("run", help="simulate every law of a scenario file",
+                       description="Simulate every law of a scenario file; write each run (npz and CSV), the "
+                       "figures and metrics.csv, and print a table of metrics.")
+    r.add_argument("file", metavar="FILE", help="a scenario TOML file")
+    r.add_argument("--out", metavar="DIR", help="output folder (default: out/<scenario name>)")
+    r.set_defaults(func=cmd_run)
+    c = sub.add_parser("check", help="validate a scenario file and print its design",
+                       description="Validate a scenario file without simulating, and print the design: A's "
+                       "eigenvalues, P, and each law's derived quantities (Huang's g_i, V).")
+    c.add_argument("file", metavar="FILE", help="a scenario TOML file")
+    c.set_defaults(func=cmd_check)
+    q = sub.add_parser("reproduce", help="reproduce the paper's case study",
+                       description="Reproduce Yoo & Yang (2005), Section IV: the four figures, metrics.csv and "
+                       "report.md with a verdict on each of the paper's six claims.")
+    q.add_argument("--out", metavar="DIR", default="out", help="output folder (default: out)")
+    q.set_defaults(func=cmd_reproduce)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "command", None):
+        parser.print_help()
+        return EXIT_INPUT
+    try:
+        return args.func(args)
+    except InputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    except DivergenceError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
