@@ -54,7 +54,7 @@ def compute(res, *, after: float | None = None, tol: float = 0.01, theta_tol: fl
     if res.V is not None:
         inc = largest_increase(res.V)
         out["V_max_increase"] = inc
-        out["V_max_increase_rel"] = inc / res.V[0] if res.V[0] > 0 else math.nan
+        out["V_max_increase_rel"] = float(inc / res.V[0]) if res.V[0] > 0 else math.nan
     else:
         out["V_max_increase"] = math.nan
         out["V_max_increase_rel"] = math.nan

@@ -274,8 +274,7 @@ def reproduce(out: str | Path, *, scenario: str | Path | None = None, quiet: boo
     files += plots.overview(list(runs30.values()), out / "extended_30s",
                             title="The same runs over 30 s (beyond the paper's span)")
     for r in trio:
-        r.save(out / "runs" / f"{r.label}.npz")
-        r.save(out / "runs" / f"{r.label}.csv")
+        r.save(out / "runs" / f"{r.label}.npz")      # CSV too with `adaptcomp run`; kept out of the demo's time
     metric_opts = {"after": sc.metrics.get("after", 1.5), "tol": sc.metrics.get("tol", 0.01),
                    "theta_tol": sc.metrics.get("theta_tol", 0.01)}
     rows = write_metrics_csv(out / "metrics.csv", trio, metric_opts)
@@ -374,7 +373,7 @@ def _report(sc, runs, rows, claims, sens, numcheck, bad, metric_opts, runs30) ->
           "## Metrics (0-10 s)", "",
           f"Steady state from t = {metric_opts['after']:g} s; settling tolerance on |e1| {metric_opts['tol']:g}; "
           f"parameter tolerance {metric_opts['theta_tol']:g} (absolute). `inf` = not reached within 10 s. "
-          "Every run's arrays are in `runs/` (npz and CSV).", ""]
+          "Every run's arrays are in `runs/` (npz; `adaptcomp run` also writes CSV).", ""]
     cols = ["iae_e1", "iae_e2", "max_abs_e1_after", "max_abs_e2_after", "settling_time_e1", "theta_tilde_final_norm",
             "theta_conv_time", "control_effort", "V_max_increase"]
     L += _table(["run"] + cols, [[r["label"]] + [_f(r[c]) if not (isinstance(r[c], float) and math.isinf(r[c]))

@@ -129,7 +129,7 @@ class Result:
         elif path.suffix == ".csv":
             with open(path, "w", newline="") as fh:
                 fh.write("# " + json.dumps(self._meta()) + "\n")
-                self.to_pandas().to_csv(fh, index=False, float_format="%.17g")
+                self.to_pandas().to_csv(fh, index=False)      # shortest round-trip repr: exact
         else:
             raise InputError(f"cannot save a result as {path.suffix or 'a file without suffix'!r}; "
                              "use a .npz or .csv path")

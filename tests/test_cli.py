@@ -1,0 +1,175 @@
+"""The adaptcomp command: reproduce end to end, run vs the Python API, bad scenario files."""
+
+import csv
+import math
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import matplotlib.image as mpimg
+import numpy as np
+import pytest
+
+import adaptcomp as ac
+from adaptcomp.cli import main
+from adaptcomp.scenario import ScenarioError, load, loads, packaged
+
+FIGURES = ["fig1_position_error", "fig2_velocity_error", "fig3_params_huang", "fig4_params_proposed"]
+FINITE = ["iae_e1", "iae_e2", "ise_e1", "ise_e2", "max_abs_e1_after", "max_abs_e2_after", "theta_tilde_final1",
+          "theta_tilde_final2", "theta_tilde_final3", "theta_tilde_final_norm", "control_effort"]
+
+
+def adaptcomp(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "adaptcomp", *args], capture_output=True, text=True, cwd=cwd)
+
+
+@pytest.fixture(scope="module")
+def reproduced(tmp_path_factory):
+    out = tmp_path_factory.mktemp("repro") / "out"
+    proc = adaptcomp("reproduce", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    return out, proc
+
+
+def test_reproduce_writes_eight_valid_figures(reproduced):
+    out, _ = reproduced
+    for stem in FIGURES:
+        png, svg = out / f"{stem}.png", out / f"{stem}.svg"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        img = mpimg.imread(png)
+        assert img.shape[0] > 200 and img.shape[1] > 300
+        assert img.std() > 0.05                       # not a blank canvas
+        root = ET.parse(svg).getroot()
+        assert root.tag.endswith("svg")
+
+
+def test_reproduce_metrics_has_one_row_per_run_with_finite_numbers(reproduced):
+    out, _ = reproduced
+    rows = list(csv.DictReader(open(out / "metrics.csv")))
+    assert [r["label"] for r in rows] == ["uncompensated", "Huang", "proposed"]
+    for r in rows:
+        assert r["status"] == "ok"
+        for col in FINITE:
+            assert math.isfinite(float(r[col])), (r["label"], col)
+    # the uncompensated loop leaves theta_tilde = -theta
+    assert float(rows[0]["theta_tilde_final_norm"]) == pytest.approx(np.linalg.norm([0.3, 0.1, 0.3]))
+
+
+def test_report_names_all_six_claims_with_a_verdict(reproduced):
+    out, proc = reproduced
+    text = (out / "report.md").read_text()
+    for i in range(1, 7):
+        assert f"### Claim {i}:" in text
+    assert text.count("**Verdict: ") == 6
+    for needle in ("theta = [0.3, 0.1, 0.3]", "[0.30 \\ 10.3]", "## Sensitivity", "Gamma = 1200",
+                   "Gamma = 12,", "theta_hat0 = 0.5 theta", "## Numerical check"):
+        assert needle in text, needle
+    assert "claim 6:" in proc.stdout
+    # the computed P is the paper's
+    assert "[[1.35, 0.05], [0.05, 0.11]] (the paper" in text
+
+
+def test_run_gives_the_same_numbers_as_the_python_api(tmp_path):
+    out = tmp_path / "run"
+    assert main(["run", str(packaged("yoo-yang-2005")), "--out", str(out)]) == 0
+    sc = load(packaged("yoo-yang-2005"))
+    rows = {r["label"]: r for r in csv.DictReader(open(out / "metrics.csv"))}
+    plant = ac.Plant(order=2, basis=["sign(x2)", "x1", "x2"], theta=[0.3, 0.1, 0.3])
+    api = {"uncompensated": ac.laws.NoCompensation(), "Huang": ac.laws.Huang(q="1"),
+           "proposed": ac.laws.SpeedGradient(gamma=120, gamma_p=1)}
+    for label, law in api.items():
+        res = ac.simulate(plant, ac.LinearizingControl(gains=[10, 5]), law, ac.Reference("cos(t)"), x0=[0.5, 0],
+                          t_end=10, dt=1e-3)
+        m = res.metrics(**sc.metrics)
+        for col in FINITE:
+            assert float(rows[label][col]) == pytest.approx(m[col], rel=1e-9, abs=1e-12), (label, col)
+        saved = ac.Result.load(out / f"{label}.npz")
+        assert np.array_equal(saved.x, res.x) and np.array_equal(saved.theta_hat, res.theta_hat)
+    assert (out / "errors.png").exists() and (out / "params_proposed.svg").exists()
+
+
+def test_check_prints_the_design(capsys):
+    assert main(["check", str(packaged("yoo-yang-2005"))]) == 0
+    text = capsys.readouterr().out
+    assert "g1(x) = Abs(x2)" in text and "g2(x) = x1*x2" in text and "g3(x) = x2**2/2" in text
+    assert "-2.5+1.936492j" in text and "1.35" in text and "0.11" in text
+    assert "V = (1/2) e^T P e" in text
+
+
+BASE = packaged("yoo-yang-2005").read_text()
+
+BAD = {
+    "malformed": (BASE.replace("order = 2", "order = = 2"), "malformed TOML"),
+    "unknown key": (BASE.replace("order = 2", "order = 2\nthetas = [1]"), "plant.thetas: unknown key"),
+    "unknown law setting": (BASE.replace("gamma = 120.0", "gama = 120.0"), "laws[2].gama: unknown setting of law 'sg'"),
+    "missing key": (BASE.replace('x1d = "cos(t)"', ""), "reference.x1d: missing"),
+    "wrong type": (BASE.replace("dt = 0.001", 'dt = "fast"'), "simulation.dt: must be a number > 0"),
+    "wrong type in list": (BASE.replace("theta = [0.3, 0.1, 0.3]", 'theta = [0.3, "a", 0.3]'),
+                           "plant.theta[1]: must be a number"),
+    "lengths": (BASE.replace("theta = [0.3, 0.1, 0.3]", "theta = [0.3, 0.1]"),
+                "plant.theta: theta has 2 values but 3 are needed"),
+    "unstable": (BASE.replace("gains = [10.0, 5.0]", "gains = [10.0, -5.0]"),
+                 "control.gains: gains [10.0, -5.0] do not make A Hurwitz"),
+    "forbidden name": (BASE.replace('"sign(x2)"', '"__import__(os)"'),
+                       "plant.basis[0]: basis function 1 (phi1) '__import__(os)': '__import__' is an unknown function"),
+    "bad gamma": (BASE.replace("gamma = 120.0", "gamma = -120.0"), "laws[2].gamma: gamma must be > 0"),
+    "unknown law": (BASE.replace('law = "sg"', 'law = "sgd"'), "laws[2].law: unknown law 'sgd'"),
+    "dt": (BASE.replace("dt = 0.001", "dt = 0.003"), "simulation.dt: t_end - t0 = 10.0 is not a whole number"),
+    "duplicate label": (BASE.replace('label = "proposed"', 'label = "Huang"'), "laws[2].label: 'Huang' is used twice"),
+    "x0": (BASE.replace("x0 = [0.5, 0.0]", "x0 = [0.5]"), "plant.x0: has 1 values but the plant has order 2"),
+}
+
+
+@pytest.mark.parametrize("kind", list(BAD))
+def test_bad_scenario_exits_2_names_the_key_and_writes_nothing(kind, tmp_path, capsys):
+    text, needle = BAD[kind]
+    f = tmp_path / "bad.toml"
+    f.write_text(text)
+    out = tmp_path / "out"
+    code = main(["run", str(f), "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert needle in err, err
+    assert err.startswith(f"error: {f}: ")
+    assert "Traceback" not in err
+    assert not out.exists()
+
+
+def test_bad_scenario_through_the_installed_command_has_no_traceback(tmp_path):
+    f = tmp_path / "bad.toml"
+    f.write_text(BAD["unknown key"][0])
+    proc = adaptcomp("check", str(f))
+    assert proc.returncode == 2 and "plant.thetas: unknown key" in proc.stderr and "Traceback" not in proc.stderr
+    proc = adaptcomp("run", str(tmp_path / "missing.toml"))
+    assert proc.returncode == 2 and "no such file" in proc.stderr
+
+
+def test_failed_simulation_exits_1_and_keeps_the_other_runs(tmp_path, capsys):
+    text = BASE.replace("gains = [10.0, 5.0]", "gains = [10.0, 5.0]\n").replace(
+        'theta = [0.3, 0.1, 0.3]', 'theta = [0.3, 0.1, 0.3]').replace(
+        "[simulation]", "[simulation]\nbound = 0.6")            # x1 overshoots 0.6 -> a "divergence"
+    f = tmp_path / "s.toml"
+    f.write_text(text)
+    out = tmp_path / "out"
+    code = main(["run", str(f), "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 1 and "diverged at t =" in err
+    rows = list(csv.DictReader(open(out / "metrics.csv")))
+    assert len(rows) == 3 and {r["status"] for r in rows} == {"diverged"}
+    assert all((out / f"{r['label']}.npz").exists() for r in rows)
+
+
+def test_help_and_no_command():
+    proc = adaptcomp("--help")
+    assert proc.returncode == 0 and "reproduce" in proc.stdout and "check" in proc.stdout
+    for sub in ("run", "check", "reproduce"):
+        proc = adaptcomp(sub, "--help")
+        assert proc.returncode == 0 and "usage: adaptcomp " + sub in proc.stdout
+    assert adaptcomp().returncode == 2
+    assert adaptcomp("run").returncode == 2
+
+
+def test_loads_reports_the_file_name():
+    with pytest.raises(ScenarioError, match="^my.toml: laws: is empty"):
+        loads("laws = []\n" + BASE[:BASE.index("[[laws]]")], file="my.toml")

@@ -1,0 +1,31 @@
+"""The README's Python example runs as written, and its scenario block is a valid scenario."""
+
+import re
+from pathlib import Path
+
+import numpy as np
+
+from adaptcomp.scenario import loads
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+
+
+def blocks(lang):
+    return re.findall(rf"```{lang}\n(.*?)```", README.read_text(), flags=re.S)
+
+
+def test_python_example_runs_as_written(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    (code,) = blocks("python")
+    ns = {}
+    exec(compile(code, "README.md", "exec"), ns)
+    out = capsys.readouterr().out
+    assert "(10001,) (10001, 2) (10001, 2) (10001,) (10001, 3) (10001,)" in out
+    assert (tmp_path / "run.npz").exists()
+    assert np.allclose(ns["control"].P(2), [[1.35, 0.05], [0.05, 0.11]], atol=1e-12)
+
+
+def test_scenario_example_is_valid():
+    (text,) = blocks("toml")
+    sc = loads(text, file="README.md")
+    assert [s.label for s in sc.laws] == ["Huang", "proposed"]
