@@ -2,6 +2,7 @@
 
     adaptcomp run FILE [--out DIR]     simulate every law of a scenario file
     adaptcomp check FILE               validate a scenario and print its design
+    adaptcomp compare FILE [--out DIR] rank every law of a scenario on one table
     adaptcomp reproduce [--out DIR]    the paper's case study, figures and report
 
 Exit codes: 0 success, 2 bad input (a message, no traceback), 1 a failed simulation.
@@ -128,6 +129,26 @@ def cmd_reproduce(args) -> int:
     return EXIT_OK
 
 
+def cmd_compare(args) -> int:
+    from . import compare
+    from .scenario import load
+    sc = load(args.file)
+    if args.by not in compare.COLUMNS:
+        raise InputError(f"--by must be one of {', '.join(compare.COLUMNS)}, got {args.by!r}")
+    out = Path(args.out) if args.out else Path("out") / f"{safe_name(sc.name)}-compare"
+    results = [sc.run(spec) for spec in sc.laws]
+    rows = compare.table(results, sc.metrics, by=args.by)
+    files = compare.write(rows, out) + compare.figures(results, out, sc.name)
+    for r in results:
+        r.save(out / f"{safe_name(r.label)}.npz")
+    print_table(rows, compare.HEAD)
+    print(f"ranked by {args.by}; wrote {', '.join(p.name for p in files[:2])} and the figures to {out}/")
+    failed = [r for r in results if r.status != "ok"]
+    for r in failed:
+        print(f"error: {r.label}: {r.message}", file=sys.stderr)
+    return EXIT_FAILED if failed else EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
     p = argparse.ArgumentParser(prog="adaptcomp", description="Adaptive compensation of linearly parameterized "
@@ -145,6 +166,16 @@ def build_parser() -> argparse.ArgumentParser:
                        "eigenvalues, P, and each law's derived quantities (Huang's g_i, V).")
     c.add_argument("file", metavar="FILE", help="a scenario TOML file")
     c.set_defaults(func=cmd_check)
+    m = sub.add_parser("compare", help="run every law of a scenario and rank them",
+                       description="Run every law of a scenario file and print one ranked table (tracking IAE, "
+                       "steady-state |e1|, parameter convergence time, final parameter error, control effort, "
+                       "largest V increase) with the behaviour of each estimate (converges, stalls, wanders); "
+                       "write it as comparison.csv and comparison.md, and draw every law's position and "
+                       "parameter errors on one figure each.")
+    m.add_argument("file", metavar="FILE", help="a scenario TOML file")
+    m.add_argument("--out", metavar="DIR", help="output folder (default: out/<scenario name>-compare)")
+    m.add_argument("--by", default="iae_e1", help="the column to rank by (default: iae_e1)")
+    m.set_defaults(func=cmd_compare)
     q = sub.add_parser("reproduce", help="reproduce the paper's case study",
                        description="Reproduce Yoo & Yang (2005), Section IV: the four figures, metrics.csv and "
                        "report.md with a verdict on each of the paper's six claims.")

@@ -8,8 +8,12 @@ from .gradient import Gradient
 from .huang import Huang
 from .none import NoCompensation
 from .sg import SpeedGradient
+from .friedland_park import FriedlandPark
+from .yazdizadeh_khorasani import YazdizadehKhorasani
+from .liao_chien import LiaoChien
 
-REGISTRY: dict[str, type[Law]] = {cls.name: cls for cls in (NoCompensation, Gradient, SpeedGradient, Huang)}
+REGISTRY: dict[str, type[Law]] = {cls.name: cls for cls in (NoCompensation, Gradient, SpeedGradient, Huang, FriedlandPark,
+                                                             YazdizadehKhorasani, LiaoChien)}
 
 
 def make(name: str, **settings) -> Law:
@@ -21,4 +25,5 @@ def make(name: str, **settings) -> Law:
 
 
 __all__ = ["Law", "LawContext", "LawEquations", "NoCompensation", "Gradient", "SpeedGradient", "Huang",
+           "FriedlandPark", "YazdizadehKhorasani", "LiaoChien",
            "REGISTRY", "make"]

@@ -1,0 +1,166 @@
+"""The friction observers (design/math.md (7)-(14)) on the shipped Coulomb studies.
+
+V tolerances, and why: each observer's V contains theta_tilde = z - g(|x2|) - theta, and g(|x2|)
+has a kink where x2 changes sign, so an RK4 step that straddles x2 = 0 is only first-order accurate
+there (the same as Huang's law, see test_lyapunov.py). At such a step theta_tilde can err by at most
+g'_max |x2'|_max dt, so V = theta_tilde^2 by 2 |theta_tilde|_max g'_max |x2'|_max dt. We allow that
+bound per sign change of x2 (plus 1e-9 V(0) of smooth RK4 error), computed from the run itself, and
+check separately that the excess halves with dt.
+"""
+
+import csv
+
+import numpy as np
+import pytest
+
+import adaptcomp as ac
+from adaptcomp.cli import main
+from adaptcomp.compare import behaviour
+from adaptcomp.errors import InputError
+from adaptcomp.scenario import load, packaged
+
+from _helpers import crossings
+
+
+@pytest.fixture(scope="module")
+def servo():
+    return load(packaged("coulomb-servo"))
+
+
+@pytest.fixture(scope="module")
+def regulation():
+    return load(packaged("coulomb-regulation"))
+
+
+def spec(sc, label):
+    return next(s for s in sc.laws if s.label == label)
+
+
+def kink_allowance(res, dt, gmax):
+    x2dot = np.max(np.abs(np.diff(res.x[:, 1]) / np.diff(res.time)))
+    per = 2 * np.max(np.abs(res.theta_tilde)) * gmax * x2dot * dt
+    return 1e-9 * res.V[0] + per * (crossings(res.x[:, 1]) + 1)
+
+
+GMAX = {"Friedland-Park mu=1": 1.0, "Friedland-Park mu=2": 2 * 2.0, "Yazdizadeh-Khorasani": 1.0, "Liao-Chien": 1.0}
+
+
+@pytest.mark.parametrize("label", list(GMAX))
+def test_V_does_not_increase_on_the_coulomb_servo(servo, label):
+    s = spec(servo, label)
+    res = servo.run(s)
+    assert res.status == "ok"
+    gmax = GMAX[label] * (1 if "mu=2" not in label else np.max(np.abs(res.x[:, 1])) / 2)
+    excess = res.metrics()["V_max_increase"]
+    assert excess <= kink_allowance(res, 1e-3, gmax), (excess, kink_allowance(res, 1e-3, gmax))
+    assert res.V[-1] < 1e-3 * res.V[0]
+
+
+def test_the_V_excess_is_first_order_in_dt(servo):
+    s = spec(servo, "Yazdizadeh-Khorasani")
+    ex = [servo.run(s, dt=dt).metrics()["V_max_increase"] for dt in (2e-3, 1e-3, 5e-4)]
+    assert ex[0] > 0 and 1.6 < ex[0] / ex[1] < 2.5 and 1.6 < ex[1] / ex[2] < 2.5
+
+
+def test_liao_chien_V_decays_exponentially(servo):
+    """V(t) <= V(0) exp(-c t), c = min(lambda_min(Q)/lambda_max(P), 2 K_min), up to the kink allowance."""
+    s = spec(servo, "Liao-Chien")
+    res = servo.run(s)
+    c = s.law.decay_rate(servo.control)
+    assert c == pytest.approx(min(1 / np.linalg.eigvalsh(servo.control.P()).max(), 2 * 0.5))
+    bound = res.V[0] * np.exp(-c * res.time)
+    slack = kink_allowance(res, 1e-3, 1.0)
+    assert np.all(res.V <= bound + slack), np.max(res.V - bound)
+    assert res.V[-1] < 0.01 * bound[-1] + slack           # much faster than the bound, in fact
+
+
+@pytest.mark.parametrize("mu", [1.0, 2.0])
+def test_friedland_park_converges_on_the_servo(servo, mu):
+    s = spec(servo, f"Friedland-Park mu={mu:g}")
+    res = servo.run(s)
+    assert abs(res.theta_tilde[-1, 0]) < 1e-3            # within 1e-3 of theta = 0.3 at t = 10 s
+    assert behaviour(res)[0] == "converges"
+
+
+def test_friedland_park_mu_2_stalls_in_regulation(regulation):
+    res = regulation.run(spec(regulation, "Friedland-Park mu=2"))
+    kind, nums = behaviour(res)
+    assert kind == "stalls"
+    late = res.time >= 15
+    assert np.max(np.abs(res.x[late, 1])) < 1e-2            # the velocity is near zero ...
+    assert abs(res.theta_tilde[-1, 0]) > 0.03               # ... and the estimate is stuck away from theta
+    assert np.ptp(res.theta_hat[late, 0]) < 1e-4
+
+
+# what docs/friction.md reports for the regulation study
+REGULATION = {"uncompensated": "stalls", "Friedland-Park mu=1": "converges", "Friedland-Park mu=2": "stalls",
+              "Yazdizadeh-Khorasani": "converges", "Liao-Chien": "stalls", "Huang": "converges",
+              "gradient": "wanders", "proposed (sg)": "wanders"}
+
+
+@pytest.mark.parametrize("label", list(REGULATION))
+def test_regulation_behaviour_as_documented(regulation, label):
+    res = regulation.run(spec(regulation, label))
+    assert behaviour(res)[0] == REGULATION[label]
+
+
+def test_liao_chien_chatters_in_regulation(regulation):
+    res = regulation.run(spec(regulation, "Liao-Chien"))
+    assert behaviour(res)[1]["xn_sign_changes_in_window"] > 1000      # sgn(x2) flips step after step
+    fp = regulation.run(spec(regulation, "Friedland-Park mu=1"))
+    assert behaviour(fp)[1]["xn_sign_changes_in_window"] < 10
+
+
+def test_friedland_park_mu_below_one_stays_finite(servo):
+    law = ac.laws.FriedlandPark(alpha=1.0, mu=0.5, v_eps=1e-4)
+    res = ac.simulate(servo.plant, servo.control, law, servo.reference, x0=servo.x0, t_end=10, dt=1e-3)
+    assert np.all(np.isfinite(res.theta_hat)) and np.all(np.isfinite(res.z))
+    assert abs(res.theta_tilde[-1, 0]) < 0.05
+    # at x2 = 0 exactly the observer is off and nothing is inf: start at rest, at the reference
+    res = ac.simulate(servo.plant, servo.control, law, ac.Reference("0"), x0=[0.0, 0.0], t_end=1, dt=1e-3)
+    assert np.all(np.isfinite(res.theta_hat)) and np.all(res.x == 0)
+
+
+def test_bad_g_is_rejected_naming_the_condition_and_v(servo):
+    args = (servo.plant, servo.control)
+    with pytest.raises(InputError, match=r"g\(v\) = '1 - v' must be increasing .* g\(0.0025\) = 0.9975 <= g\(0\) = 1"):
+        ac.simulate(*args, ac.laws.YazdizadehKhorasani(g="1 - v"), servo.reference, x0=[0, 0], t_end=1, dt=1e-3)
+    with pytest.raises(InputError, match=r"g'\(v\) < K_max = 10 fails at v = 0, where g'\(v\) = 20 = 20"):
+        ac.simulate(*args, ac.laws.YazdizadehKhorasani(g="20*v"), servo.reference, x0=[0, 0], t_end=1, dt=1e-3)
+    with pytest.raises(InputError, match=r"g'\(v\) <= K_max = 10 fails at v = 3.0025, where g'\(v\) = v\*\*2 \+ 1 = 10.015"):
+        ac.simulate(*args, ac.laws.LiaoChien(g="v**3/3 + v", k_min=0.5), servo.reference, x0=[0, 0], t_end=1, dt=1e-3)
+    with pytest.raises(InputError, match=r"0.5 = K_min <= g'\(v\) fails at v = 0, where g'\(v\) = 1/10 = 0.1"):
+        ac.simulate(*args, ac.laws.LiaoChien(g="0.1*v", k_min=0.5), servo.reference, x0=[0, 0], t_end=1, dt=1e-3)
+    with pytest.raises(InputError, match="does not depend on v"):
+        ac.laws.LiaoChien(g="3")
+    with pytest.raises(InputError, match="mu must be > 0, got 0.0"):
+        ac.laws.FriedlandPark(mu=0)
+
+
+@pytest.mark.parametrize("cls", [ac.laws.FriedlandPark, ac.laws.YazdizadehKhorasani, ac.laws.LiaoChien])
+def test_a_wrong_plant_says_which_laws_apply(cls):
+    plant = ac.Plant(order=2, basis=["sign(x2)", "x1", "x2"], theta=[0.3, 0.1, 0.3])
+    with pytest.raises(InputError) as err:
+        ac.simulate(plant, ac.LinearizingControl(gains=[10, 5]), cls(), ac.Reference("cos(t)"), x0=[0, 0],
+                    t_end=1, dt=1e-3)
+    msg = str(err.value)
+    assert f"law {cls.name!r} estimates one Coulomb coefficient" in msg
+    assert "order 2 with basis ['sign(x2)']" in msg and "Laws that apply to it: none, gradient, sg, huang" in msg
+
+
+def test_compare_writes_one_row_per_law_with_finite_numbers(tmp_path, servo):
+    out = tmp_path / "cmp"
+    assert main(["compare", str(packaged("coulomb-servo")), "--out", str(out)]) == 0
+    rows = list(csv.DictReader(open(out / "comparison.csv")))
+    assert sorted(r["label"] for r in rows) == sorted(s.label for s in servo.laws)
+    assert [int(r["rank"]) for r in rows] == list(range(1, len(rows) + 1))
+    iae = [float(r["iae_e1"]) for r in rows]
+    assert iae == sorted(iae)
+    for r in rows:
+        for col in ("iae_e1", "max_abs_e1_after", "theta_tilde_final_norm", "control_effort"):
+            assert np.isfinite(float(r[col])), (r["label"], col)
+    md = (out / "comparison.md").read_text().splitlines()
+    assert len(md) == 2 + len(rows) and md[0].startswith("| rank | label |")
+    for stem in ("compare_position_error", "compare_parameter_error"):
+        assert (out / f"{stem}.png").read_bytes()[:4] == b"\x89PNG"
+    assert main(["compare", str(packaged("coulomb-servo")), "--out", str(out), "--by", "nonsense"]) == 2
