@@ -91,11 +91,11 @@ class CoulombObserver(Law):
         gv, dgv = self._eval(fg, v), self._eval(fdg, v)
         bad = np.flatnonzero(~np.isfinite(gv) | ~np.isfinite(dgv))
         if bad.size:
-            raise InputError(f"{self.name}: g(v) = {self.g_text} is not finite at v = {v[bad[0]]:.6g} "
+            raise InputError(f"{self.name}: g(v) = {self._g_text} is not finite at v = {v[bad[0]]:.6g} "
                              f"(g' = {sp.sstr(dg)})")
         dec = np.flatnonzero(np.diff(gv) <= 0)
         if dec.size:
-            raise InputError(f"{self.name}: g(v) = {self.g_text} must be increasing (condition 1), but "
+            raise InputError(f"{self.name}: g(v) = {self._g_text} must be increasing (condition 1), but "
                              f"g({v[dec[0] + 1]:.6g}) = {gv[dec[0] + 1]:.6g} <= g({v[dec[0]]:.6g}) = {gv[dec[0]]:.6g}")
         lo = k_min if k_min is not None else 0.0
         low = np.flatnonzero(dgv < lo) if k_min is not None else np.flatnonzero(dgv <= 0)
@@ -114,6 +114,7 @@ class CoulombObserver(Law):
         from .base import LawEquations
         consts = self._constants()
         g = self.g_expr(consts)
+        shown = g.subs({c: sp.Symbol(n) for n, c in consts.items()})
         subs = {c: ctx.param(f"c_{n}")[0] for n, c in consts.items()}
         subs.update(self._param_subs(ctx))
         g = g.subs(subs)
@@ -136,7 +137,7 @@ class CoulombObserver(Law):
             Vf = tt ** 2
             vt, vdot = "theta_tilde^2", "-2 g'(|x2|) theta_tilde^2"
         return LawEquations(theta_hat=[theta_hat], dz=[dz], z0=[th0[0] + g_x], V=Vf, V_text=vt, Vdot=vdot,
-                            derived={"g(v)": sp.sstr(g), "g'(v)": sp.sstr(dg)})
+                            derived={"g(v)": sp.sstr(shown), "g'(v)": sp.sstr(derivative(shown))})
 
     def _param_subs(self, ctx) -> dict:
         return {}

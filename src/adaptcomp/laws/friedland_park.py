@@ -47,11 +47,10 @@ class FriedlandPark(CoulombObserver):
         self.mu = check.real("mu", mu, positive=True)
         self.v_eps = check.real("v_eps", v_eps, positive=True)
         self._regularized = self.mu < 1
-        self.constants = {}
-        self.g_text = f"{self.alpha:g} * v**{self.mu:g}"
+        self._g_text = f"{self.alpha:g} * v**{self.mu:g}"
 
     def g_expr(self, consts) -> sp.Expr:
-        a, m, ve = sp.symbols("fp_alpha fp_mu fp_veps", positive=True)
+        a, m, ve = sp.symbols("alpha mu v_eps", positive=True)
         g = a * V ** m
         if self._regularized:
             tangent = a * ve ** m + a * m * ve ** (m - 1) * (V - ve)
@@ -59,7 +58,7 @@ class FriedlandPark(CoulombObserver):
         return g
 
     def _syms(self):
-        return sp.symbols("fp_alpha fp_mu fp_veps", positive=True)
+        return sp.symbols("alpha mu v_eps", positive=True)
 
     def _numeric_subs(self) -> dict:
         a, m, ve = self._syms()

@@ -46,7 +46,7 @@ class LiaoChien(CoulombObserver):
         super().__init__(theta_hat0)
         self.constants = dict(constants or {})
         self.g = parse_g(g, self.constants, self.name)
-        self.g_text = repr(self.g)
+        self._g_text = repr(self.g)
         self._constant_names = tuple(sorted(self.constants))
         self.k_min = check.real("k_min", k_min, positive=True)
         self.k_max = check.real("k_max", k_max, positive=True)

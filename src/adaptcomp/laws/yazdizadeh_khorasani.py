@@ -43,7 +43,7 @@ class YazdizadehKhorasani(CoulombObserver):
         super().__init__(theta_hat0)
         self.constants = dict(constants or {})
         self.g = parse_g(g, self.constants, self.name)
-        self.g_text = repr(self.g)
+        self._g_text = repr(self.g)
         self._constant_names = tuple(sorted(self.constants))
         self.k_max = check.real("k_max", k_max, positive=True)
         self.v_max = check.real("v_max", v_max, positive=True)
