@@ -113,11 +113,14 @@ def test_rk4_is_fourth_order_on_a_smooth_loop():
             k = kernel(loop)
             p = loop.pack(plant, control, law, ref)
             y0 = np.empty(loop.n + loop.m)
-            k.init(0.0, np.array(x0), p, y0)
+            rb = np.empty(len(loop.ref_assignments))
+            k.module.refs(0.0, p, rb)
+            k.init(0.0, np.array(x0), p, rb, y0)
 
             def f(t, y):
                 dy = np.empty_like(y)
-                k.module.rhs(t, y, p, dy)
+                k.module.refs(t, p, rb)
+                k.module.rhs(t, y, p, rb, dy)
                 return dy
             ref_sol = solve_ivp(f, (0, 2.0), y0, method="DOP853", rtol=1e-12, atol=1e-12).y[:, -1]
         errs.append(np.max(np.abs(np.concatenate([res.x[-1], res.z[-1]]) - ref_sol)))

@@ -49,7 +49,8 @@ class ClosedLoop:
     output_names: list[str]
     blocks: list[ParamBlock]
     states: list[sp.Symbol]
-    assignments: list[tuple[sp.Symbol, sp.Expr]]   # computed signals, in order
+    ref_assignments: list[tuple[sp.Symbol, sp.Expr]]  # x^d and x1d^(n): functions of t only
+    assignments: list[tuple[sp.Symbol, sp.Expr]]   # the other computed signals, in order
     derivatives: list[sp.Expr]                      # y' for y = [x, z]
     outputs: list[sp.Expr]                          # recorded signals
     init_assignments: list[tuple[sp.Symbol, sp.Expr]]
@@ -180,9 +181,8 @@ def _build(plant, control, law, reference, key) -> ClosedLoop:
         raise RuntimeError(f"law {law.name}: equations do not match its declared states")
 
     ref = [d.subs(ref_subs) for d in reference.derivatives(n)]
+    ref_assignments = [(xd[i], ref[i]) for i in range(n)] + [(xdn, ref[n])]
     assignments: list[tuple[sp.Symbol, sp.Expr]] = []
-    assignments += [(xd[i], ref[i]) for i in range(n)]
-    assignments.append((xdn, ref[n]))
     assignments += [(e[i], x[i] - xd[i]) for i in range(n)]
     assignments.append((s, sum(P[n - 1, j] * e[j] for j in range(n))))
     assignments += [(phi[i], phi_expr[i]) for i in range(r)]
@@ -208,6 +208,7 @@ def _build(plant, control, law, reference, key) -> ClosedLoop:
     info = {"A_eigenvalues": control.eigenvalues, "derived": eqs.derived, "V": V, "Vdot": eqs.Vdot,
             "reference_derivatives": ref}
     return ClosedLoop(n=n, r=r, m=m, law_name=law.name, state_names=state_names, output_names=output_names,
-                      blocks=blocks, states=list(x) + z, assignments=assignments, derivatives=derivatives,
+                      blocks=blocks, states=list(x) + z, ref_assignments=ref_assignments, assignments=assignments,
+                      derivatives=derivatives,
                       outputs=outputs, init_assignments=init_assignments, z0=[sp.sympify(v) for v in eqs.z0],
                       equations=eqs, structure=key, has_V=V is not None, info=info)
