@@ -3,6 +3,7 @@
     adaptcomp run FILE [--out DIR]     simulate every law of a scenario file
     adaptcomp check FILE               validate a scenario and print its design
     adaptcomp compare FILE [--out DIR] rank every law of a scenario on one table
+    adaptcomp sweep SPEC --out DIR     Monte-Carlo studies and parameter sweeps (resumable, Dask)
     adaptcomp reproduce [--out DIR]    the paper's case study, figures and report
 
 Exit codes: 0 success, 2 bad input (a message, no traceback), 1 a failed simulation.
@@ -32,8 +33,9 @@ def _fmt(v) -> str:
     return str(v)
 
 
-def print_table(rows: list[dict], columns: list[str], *, file=sys.stdout) -> None:
+def print_table(rows: list[dict], columns: list[str], *, file=None) -> None:
     """A plain fixed-width table (no extra dependency)."""
+    file = file or sys.stdout
     cells = [[_fmt(r.get(c, "")) for c in columns] for r in rows]
     widths = [max(len(c), *(len(row[i]) for row in cells)) for i, c in enumerate(columns)]
     line = "  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(columns, widths)))
@@ -149,6 +151,39 @@ def cmd_compare(args) -> int:
     return EXIT_FAILED if failed else EXIT_OK
 
 
+def cmd_sweep(args) -> int:
+    from . import plots
+    from .sweep import load_spec, sweep
+    spec = load_spec(args.spec)                         # validated before anything is written
+    plan, data = spec["plan"], spec["data"]
+    out = Path(args.out)
+    n_jobs = args.jobs
+    print(f"sweep {spec['file']}: {plan.n_points} points x {len(plan.laws)} laws = {plan.n_runs} runs "
+          f"in {len(plan.chunks())} chunks -> {out}/", file=sys.stderr)
+    tic = time.perf_counter()
+    table = sweep(spec["base"], data["axes"], laws=data.get("laws"), runs=data.get("runs"), seed=data.get("seed", 0),
+                  metrics=data.get("metrics"), chunk_size=data.get("chunk_size"), out=out, scheduler=args.scheduler,
+                  n_jobs=n_jobs, progress=True, trace_every=data.get("trace_every", 0))
+    seconds = time.perf_counter() - tic
+    axes = [a.path for a in plan.axes]
+    grid = [a.path for a in plan.axes if a.is_grid]
+    if data.get("figures", True):
+        plots.sweep_figures(table, axes, plan.metrics, out, grid_axes=grid, title=plan.scenario.name)
+    counts = table["status"].map(lambda s: s.split(":")[0].split(" at ")[0]).value_counts()
+    summary = ", ".join(f"{v} {k}" for k, v in counts.items())
+    print(f"{len(table)} runs ({summary}) in {seconds:.1f} s; wrote results.parquet, results.csv and the figures "
+          f"to {out}/")
+    rows = []
+    for law, sub in table.groupby("law", sort=False):
+        okr = sub[sub["status"] == "ok"]
+        row = {"law": law, "runs": len(sub), "ok": len(okr)}
+        for m in plan.metrics[:5]:
+            row[f"median {m}"] = float(okr[m].median()) if len(okr) else float("nan")
+        rows.append(row)
+    print_table(rows, list(rows[0].keys()))
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
     p = argparse.ArgumentParser(prog="adaptcomp", description="Adaptive compensation of linearly parameterized "
@@ -176,6 +211,17 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--out", metavar="DIR", help="output folder (default: out/<scenario name>-compare)")
     m.add_argument("--by", default="iae_e1", help="the column to rank by (default: iae_e1)")
     m.set_defaults(func=cmd_compare)
+    w = sub.add_parser("sweep", help="Monte-Carlo studies and parameter sweeps (resumable)",
+                       description="Vary a base scenario along the axes of a sweep file (grids and distributions), "
+                       "run every law at every point with the batched kernel, and write one table (results.parquet "
+                       "and results.csv: the varied values, the law, the status and the metrics) and figures. The "
+                       "output folder is a resumable store: run the same command again after an interruption and "
+                       "it continues where it stopped.")
+    w.add_argument("spec", metavar="SPEC", help="a sweep TOML file (base = scenario, [axes], runs, metrics, ...)")
+    w.add_argument("--out", metavar="DIR", required=True, help="the output folder (and resumable store)")
+    w.add_argument("--scheduler", metavar="ADDRESS", help="a Dask distributed scheduler, e.g. tcp://host:8786")
+    w.add_argument("--jobs", metavar="N", type=int, help="threads of the local pool (default: all cores)")
+    w.set_defaults(func=cmd_sweep)
     q = sub.add_parser("reproduce", help="reproduce the paper's case study",
                        description="Reproduce Yoo & Yang (2005), Section IV: the four figures, metrics.csv and "
                        "report.md with a verdict on each of the paper's six claims.")

@@ -91,3 +91,71 @@ def overview(results: Sequence[Result], stem: Path, *, title: str = "") -> list[
     if title:
         axes[0].set_title(title)
     return _save(fig, stem)
+
+
+def sweep_figures(table, axes: Sequence[str], metrics: Sequence[str], out: Path, *, grid_axes: Sequence[str] = (),
+                  title: str = "") -> list[Path]:
+    """Each kept metric against each axis (one figure per axis), and a heat map per law of the
+    first metric when exactly two axes are grids (its mean over the random samples)."""
+    files: list[Path] = []
+    ok = table[table["status"] == "ok"]
+    laws = list(dict.fromkeys(table["law"]))
+    shown = list(metrics)[:6]
+    for ax_name in axes:
+        ncol = min(3, len(shown))
+        nrow = int(np.ceil(len(shown) / ncol))
+        fig, axs = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.2 * nrow), squeeze=False)
+        for k, metric in enumerate(shown):
+            a = axs[k // ncol, k % ncol]
+            for j, law in enumerate(laws):
+                sub = ok[ok["law"] == law]
+                y = sub[metric].to_numpy(dtype=float)
+                x = sub[ax_name].to_numpy(dtype=float)
+                fin = np.isfinite(y)
+                if ax_name in grid_axes and len(x):
+                    xs = np.unique(x)
+                    mean = [np.nanmean(np.where(np.isfinite(y[x == v]), y[x == v], np.nan)) if np.any(fin[x == v])
+                            else np.nan for v in xs]
+                    a.plot(xs, mean, "o-", lw=1.2, ms=4, label=law)
+                else:
+                    a.plot(x[fin], y[fin], ".", ms=3, alpha=0.6, label=law)
+            a.set_xlabel(ax_name)
+            a.set_ylabel(metric)
+            a.grid(alpha=0.3)
+            if k == 0:
+                a.legend(fontsize=7)
+        for k in range(len(shown), nrow * ncol):
+            axs[k // ncol, k % ncol].axis("off")
+        fig.suptitle(f"{title}: metrics against {ax_name}" if title else f"metrics against {ax_name}")
+        fig.tight_layout()
+        files += _save(fig, out / f"sweep_{_stem(ax_name)}")
+    if len(grid_axes) == 2 and shown:
+        gx, gy = grid_axes
+        metric = shown[0]
+        fig, axs = plt.subplots(1, len(laws), figsize=(4.6 * len(laws), 3.8), squeeze=False)
+        for j, law in enumerate(laws):
+            sub = table[table["law"] == law]
+            xs, ys = np.unique(sub[gx].to_numpy(float)), np.unique(sub[gy].to_numpy(float))
+            Z = np.full((ys.size, xs.size), np.nan)
+            for i, yv in enumerate(ys):
+                for k, xv in enumerate(xs):
+                    cell = sub[(sub[gx] == xv) & (sub[gy] == yv) & (sub["status"] == "ok")][metric].to_numpy(float)
+                    cell = cell[np.isfinite(cell)]
+                    if cell.size:
+                        Z[i, k] = cell.mean()
+            a = axs[0, j]
+            im = a.imshow(Z, origin="lower", aspect="auto", cmap="viridis")
+            a.set_xticks(range(xs.size), [f"{v:g}" for v in xs], rotation=45, fontsize=7)
+            a.set_yticks(range(ys.size), [f"{v:g}" for v in ys], fontsize=7)
+            a.set_xlabel(gx)
+            a.set_ylabel(gy)
+            a.set_title(f"{law}: mean {metric}", fontsize=9)
+            fig.colorbar(im, ax=a)
+        fig.tight_layout()
+        files += _save(fig, out / f"sweep_heatmap_{_stem(metric)}")
+    return files
+
+
+def _stem(name: str) -> str:
+    import re
+    return re.sub(r"[^A-Za-z0-9_]+", "_", name).strip("_")
