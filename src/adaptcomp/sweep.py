@@ -259,7 +259,7 @@ def make_plan(sc: Scenario, base_text: str, axes: Mapping[str, Any], *, laws: Se
     if bad:
         raise SweepError(_where(file, "metrics") + f"unknown metric {bad[0]!r}; the metrics are: {', '.join(all_metrics)}")
     if chunk_size is None:
-        chunk_size = 512
+        chunk_size = 1024
     if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
         raise SweepError(_where(file, "chunk_size") + f"must be an integer >= 1, got {chunk_size!r}")
     if isinstance(trace_every, bool) or not isinstance(trace_every, int) or trace_every < 0:
@@ -572,7 +572,7 @@ def sweep(base: Scenario | str | Path, axes: Mapping[str, Any], *, laws: Sequenc
     seed : the seed of the distributions that give none of their own
     metrics : which metrics to keep (a useful set by default)
     n_jobs : threads of the local pool (all cores by default)
-    chunk_size : runs per chunk (512 by default)
+    chunk_size : runs per chunk (1024 by default)
     out : a folder for a resumable store (sweep.json, chunks/, results.parquet and .csv)
     scheduler : the address of a Dask distributed scheduler; the chunks go there
     progress : show progress (default: when ``out`` is given)
@@ -616,12 +616,7 @@ def sweep(base: Scenario | str | Path, axes: Mapping[str, Any], *, laws: Sequenc
         if scheduler:
             _run_dask(scheduler, payload, todo, keep)
         else:
-            templates: dict[int, Template] = {}
-            for c in todo:
-                if c[0] not in templates:
-                    templates[c[0]] = Template(plan, c[0])
-                df, tr = chunk_frame(plan, c[0], c[1], templates[c[0]])
-                keep(c, df, tr)
+            _run_local(plan, todo, keep)
     finally:
         prog.close()
     import pandas as pd
@@ -640,6 +635,16 @@ def sweep(base: Scenario | str | Path, axes: Mapping[str, Any], *, laws: Sequenc
             data = np.concatenate([traces[c] for c in keys])
             table.attrs["trace"] = {"run": order, "data": data, "columns": _trace_columns(plan)}
     return table
+
+
+def _run_local(plan: Plan, todo, keep) -> None:
+    """Compute the chunks one after the other; the batched kernel itself runs on every core."""
+    templates: dict[int, Template] = {}
+    for c in todo:
+        if c[0] not in templates:
+            templates[c[0]] = Template(plan, c[0])
+        df, tr = chunk_frame(plan, c[0], c[1], templates[c[0]])
+        keep(c, df, tr)
 
 
 def _trace_columns(plan: Plan) -> list[str]:
