@@ -24,7 +24,10 @@ test: install
 	$(BIN)/python -m pytest -q
 
 bench: install
+	$(BIN)/python -m pip install --quiet -e '.[test,bench]'
 	$(BIN)/python benchmarks/bench_case_study.py
+	$(BIN)/python benchmarks/bench_sweep.py
+	$(BIN)/python benchmarks/bench_one_run.py
 
 clean:
 	rm -rf $(VENV) out build *.egg-info src/*.egg-info

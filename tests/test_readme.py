@@ -26,6 +26,18 @@ def test_python_example_runs_as_written(tmp_path, monkeypatch, capsys):
 
 
 def test_scenario_example_is_valid():
-    (text,) = blocks("toml")
+    text = blocks("toml")[0]
     sc = loads(text, file="README.md")
     assert [s.label for s in sc.laws] == ["Huang", "proposed"]
+
+
+def test_sweep_example_is_valid_and_matches_the_shipped_file(tmp_path):
+    from adaptcomp.sweep import load_spec
+    text = blocks("toml")[1]
+    f = tmp_path / "sweep.toml"
+    f.write_text(text)
+    plan = load_spec(f)["plan"]
+    assert plan.n_runs == 5 * 50 * 2
+    shipped = (README.parent / "examples" / "sweeps" / "gamma-theta.toml").read_text()
+    body = lambda t: [re.sub(r"\s+#.*$", "", l) for l in t.splitlines() if l.strip() and not l.startswith("#")]
+    assert body(text) == body(shipped)
