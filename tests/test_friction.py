@@ -42,15 +42,19 @@ def kink_allowance(res, dt, gmax):
     return 1e-9 * res.V[0] + per * (crossings(res.x[:, 1]) + 1)
 
 
-GMAX = {"Friedland-Park mu=1": 1.0, "Friedland-Park mu=2": 2 * 2.0, "Yazdizadeh-Khorasani": 1.0, "Liao-Chien": 1.0}
+def g_prime_max(law, res) -> float:
+    """The largest g'(|x2|) along the run: g = alpha v^mu for Friedland-Park, g = v for the others here."""
+    if law.name == "friedland_park":
+        return law.alpha * law.mu * np.max(np.abs(res.x[:, 1])) ** (law.mu - 1)
+    return 1.0
 
 
-@pytest.mark.parametrize("label", list(GMAX))
+@pytest.mark.parametrize("label", ["Friedland-Park mu=1", "Friedland-Park mu=2", "Yazdizadeh-Khorasani", "Liao-Chien"])
 def test_V_does_not_increase_on_the_coulomb_servo(servo, label):
     s = spec(servo, label)
     res = servo.run(s)
     assert res.status == "ok"
-    gmax = GMAX[label] * (1 if "mu=2" not in label else np.max(np.abs(res.x[:, 1])) / 2)
+    gmax = g_prime_max(s.law, res)
     excess = res.metrics()["V_max_increase"]
     assert excess <= kink_allowance(res, 1e-3, gmax), (excess, kink_allowance(res, 1e-3, gmax))
     assert res.V[-1] < 1e-3 * res.V[0]

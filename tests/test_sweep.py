@@ -122,6 +122,20 @@ def test_the_same_sweep_through_a_dask_cluster(tmp_path):
     assert (tmp_path / "dask" / "results.parquet").exists()
 
 
+def test_a_worker_lost_mid_chunk_has_its_chunk_redone(tmp_path, monkeypatch):
+    distributed = pytest.importorskip("distributed", reason="the optional extra adaptcomp[dask] is not installed")
+    marker = tmp_path / "worker-died"
+    monkeypatch.setenv("ADAPTCOMP_TEST_KILL_WORKER", str(marker))      # the worker running chunk 1 exits
+    axes = {"plant.theta[0]": {"distribution": "uniform", "low": 0.15, "high": 0.45}}
+    local = sweep("coulomb-servo", axes, laws=["Huang"], runs=48, chunk_size=16)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                                  silence_logs=logging.CRITICAL) as cluster:
+        remote = sweep("coulomb-servo", axes, laws=["Huang"], runs=48, chunk_size=16,
+                       scheduler=cluster.scheduler_address)
+    assert marker.exists()                                              # a worker did die, mid-chunk
+    pd.testing.assert_frame_equal(local, remote)
+
+
 def test_an_unreachable_scheduler_is_a_clear_error():
     pytest.importorskip("distributed")
     with pytest.raises(InputError, match="cannot reach the Dask scheduler at 'tcp://127.0.0.1:9'"):

@@ -21,6 +21,7 @@ from .plant import Plant
 from .reference import Reference
 from .result import Result
 from .simulate import simulate
+from .sweep import sweep
 
-__all__ = ["Plant", "Reference", "LinearizingControl", "gains_from_poles", "laws", "simulate", "Result",
+__all__ = ["Plant", "Reference", "LinearizingControl", "gains_from_poles", "laws", "simulate", "sweep", "Result",
            "InputError", "FormulaError", "DerivationError", "DivergenceError", "__version__"]

@@ -427,6 +427,10 @@ _REMOTE: dict[str, tuple[Plan, dict]] = {}
 
 
 def _remote_chunk(payload: dict, law_pos: int, chunk: int):
+    crash = os.environ.get("ADAPTCOMP_TEST_KILL_WORKER")     # a testing aid: die once, mid-chunk
+    if crash and (law_pos, chunk) == (0, 1) and not os.path.exists(crash):
+        open(crash, "w").close()
+        os._exit(1)
     key = payload["digest"]
     if key not in _REMOTE:
         plan = plan_from_payload(payload)
