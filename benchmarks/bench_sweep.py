@@ -57,7 +57,6 @@ def main() -> None:
         c_runs.append(json.loads(subprocess.run([str(exe), "300"], capture_output=True, text=True,
                                                 check=True).stdout))
 
-    import adaptcomp as ac
     from adaptcomp.batch import run_batch
     from adaptcomp.loop import assemble
     from adaptcomp.scenario import load, packaged

@@ -5,7 +5,6 @@ import math
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
-from pathlib import Path
 
 import matplotlib.image as mpimg
 import numpy as np

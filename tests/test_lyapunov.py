@@ -9,7 +9,6 @@ Tolerances, and why:
   shows 0.05 dt), and check that the excess shrinks in proportion to dt.
 """
 
-import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st

@@ -23,7 +23,8 @@ from .errors import DivergenceError, InputError
 EXIT_OK, EXIT_FAILED, EXIT_INPUT = 0, 1, 2
 
 
-def _fmt(v) -> str:
+def fmt(v) -> str:
+    """A number as a table shows it: 4 significant digits, '-' for NaN, 'inf'."""
     if isinstance(v, float):
         if math.isnan(v):
             return "-"
@@ -36,7 +37,7 @@ def _fmt(v) -> str:
 def print_table(rows: list[dict], columns: list[str], *, file=None) -> None:
     """A plain fixed-width table (no extra dependency)."""
     file = file or sys.stdout
-    cells = [[_fmt(r.get(c, "")) for c in columns] for r in rows]
+    cells = [[fmt(r.get(c, "")) for c in columns] for r in rows]
     widths = [max(len(c), *(len(row[i]) for row in cells)) for i, c in enumerate(columns)]
     line = "  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(columns, widths)))
     print(line, file=file)
@@ -51,6 +52,14 @@ def safe_name(label: str) -> str:
 
 TABLE = ["label", "status", "iae_e1", "max_abs_e1_after", "settling_time_e1", "theta_tilde_final_norm",
          "theta_conv_time", "control_effort", "V_max_increase"]
+
+
+def _failures(results) -> int:
+    """Say which runs failed (on stderr); the exit code of a command that ran them."""
+    failed = [r for r in results if r.status != "ok"]
+    for r in failed:
+        print(f"error: {r.label}: {r.message}", file=sys.stderr)
+    return EXIT_FAILED if failed else EXIT_OK
 
 
 def cmd_run(args) -> int:
@@ -74,10 +83,7 @@ def cmd_run(args) -> int:
     rows = write_metrics_csv(out / "metrics.csv", results, sc.metrics)
     print_table(rows, TABLE)
     print(f"wrote {len(results)} runs, figures and metrics.csv to {out}/")
-    failed = [r for r in results if r.status != "ok"]
-    for r in failed:
-        print(f"error: {r.label}: {r.message}", file=sys.stderr)
-    return EXIT_FAILED if failed else EXIT_OK
+    return _failures(results)
 
 
 def cmd_check(args) -> int:
@@ -145,10 +151,7 @@ def cmd_compare(args) -> int:
         r.save(out / f"{safe_name(r.label)}.npz")
     print_table(rows, compare.HEAD)
     print(f"ranked by {args.by}; wrote {', '.join(p.name for p in files[:2])} and the figures to {out}/")
-    failed = [r for r in results if r.status != "ok"]
-    for r in failed:
-        print(f"error: {r.label}: {r.message}", file=sys.stderr)
-    return EXIT_FAILED if failed else EXIT_OK
+    return _failures(results)
 
 
 def cmd_sweep(args) -> int:

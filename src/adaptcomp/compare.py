@@ -67,16 +67,6 @@ def table(results: list[Result], metric_opts: dict, *, by: str = "iae_e1") -> li
     return rows
 
 
-def _fmt(v) -> str:
-    if isinstance(v, float):
-        if math.isnan(v):
-            return "-"
-        if math.isinf(v):
-            return "inf"
-        return f"{v:.4g}"
-    return str(v)
-
-
 HEAD = ["rank", "label", "law", "estimate"] + COLUMNS + ["xn_sign_changes_in_window"]
 
 
@@ -91,7 +81,8 @@ def write(rows: list[dict], out: Path) -> list[Path]:
         for r in rows:
             w.writerow({k: (f"{r[k]:.10g}" if isinstance(r[k], float) else r[k]) for k in keys})
     lines = ["| " + " | ".join(HEAD) + " |", "|" + "---|" * len(HEAD)]
-    lines += ["| " + " | ".join(_fmt(r[k]) for k in HEAD) + " |" for r in rows]
+    from .cli import fmt
+    lines += ["| " + " | ".join(fmt(r[k]) for k in HEAD) + " |" for r in rows]
     (out / "comparison.md").write_text("\n".join(lines) + "\n")
     return [out / "comparison.csv", out / "comparison.md"]
 

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 
-import numpy as np
 import sympy as sp
 
 from . import _validate as check
@@ -56,8 +55,6 @@ class Plant:
         self.phi: list[sp.Expr] = []
         for i, text in enumerate(self.basis):
             what = f"basis function {i + 1} (phi{i + 1})"
-            if isinstance(text, str) and text.strip() == "t":
-                pass
             try:
                 expr = parse(text, symbols, what=what)
             except FormulaError as exc:

@@ -33,13 +33,7 @@ def _window(res: Result, span):
     return (res.time >= span[0] - 1e-12) & (res.time <= span[1] + 1e-12)
 
 
-def error_figure(results: Sequence[Result], i: int, stem: Path, *, title: str, ylabel: str,
-                 span=None) -> list[Path]:
-    """The tracking error e_i of several runs on one axis."""
-    fig, ax = plt.subplots(figsize=(7, 4))
-    for j, res in enumerate(results):
-        w = _window(res, span)
-        ax.plot(res.time[w], res.e[w, i], STYLES[j % len(STYLES)], lw=1.4, label=res.label)
+def _finish(ax, *, ylabel: str, title: str, span) -> None:
     ax.axhline(0, color="0.6", lw=0.6)
     ax.set_xlabel("time t [s]")
     ax.set_ylabel(ylabel)
@@ -48,6 +42,16 @@ def error_figure(results: Sequence[Result], i: int, stem: Path, *, title: str, y
         ax.set_xlim(*span)
     ax.grid(alpha=0.3)
     ax.legend()
+
+
+def error_figure(results: Sequence[Result], i: int, stem: Path, *, title: str, ylabel: str,
+                 span=None) -> list[Path]:
+    """The tracking error e_i of several runs on one axis."""
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for j, res in enumerate(results):
+        w = _window(res, span)
+        ax.plot(res.time[w], res.e[w, i], STYLES[j % len(STYLES)], lw=1.4, label=res.label)
+    _finish(ax, ylabel=ylabel, title=title, span=span)
     return _save(fig, stem)
 
 
@@ -60,14 +64,7 @@ def parameter_figure(res: Result, stem: Path, *, title: str, names: Sequence[str
     for i in range(tt.shape[1]):
         name = names[i] if names else f"theta_tilde{i + 1}"
         ax.plot(res.time[w], tt[w, i], STYLES[i % len(STYLES)], lw=1.4, label=name)
-    ax.axhline(0, color="0.6", lw=0.6)
-    ax.set_xlabel("time t [s]")
-    ax.set_ylabel(ylabel)
-    ax.set_title(title)
-    if span is not None:
-        ax.set_xlim(*span)
-    ax.grid(alpha=0.3)
-    ax.legend()
+    _finish(ax, ylabel=ylabel, title=title, span=span)
     return _save(fig, stem)
 
 

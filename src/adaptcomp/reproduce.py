@@ -88,7 +88,7 @@ def _f(v: float) -> str:
 
 def evaluate(runs: dict[str, Result], theta: np.ndarray) -> list[Claim]:
     """Decide the six claims from runs over [0, 30] s keyed 'uncompensated', 'Huang', 'proposed'."""
-    U, H, S = runs["uncompensated"], runs["Huang"], runs["proposed"]
+    H, S = runs["Huang"], runs["proposed"]
     claims: list[Claim] = []
 
     # 1 -----------------------------------------------------------------
@@ -352,8 +352,8 @@ def _report(sc, runs, rows, claims, sens, numcheck, bad, metric_opts, runs30) ->
           f"| gains k | {sc.control.k.tolist()}, A = [[0, 1], [-10, -5]], Q = I |",
           f"| P (computed) | [[{P[0, 0]:.12g}, {P[0, 1]:.12g}], [{P[1, 0]:.12g}, {P[1, 1]:.12g}]] (the paper: [[1.35, 0.05], [0.05, 0.11]]) |",
           f"| reference | x1d = {sc.reference.formula} |",
-          f"| x(0), theta_hat(0) | {sc.x0}, [0, 0, 0] |",
-          f"| uncompensated | u = x1d'' - k^T e (the copy prints x1d', a typo for n = 2) |",
+          f"| x(0), theta_hat(0) | {sc.x0}, {by['sg'].law.initial_estimate(sc.plant.r).tolist()} |",
+          "| uncompensated | u = x1d'' - k^T e (the copy prints x1d', a typo for n = 2) |",
           f"| Huang | q = {by['huang'].law.q}: theta_hat = z - [abs(x2), x1 x2, x2^2/2] |",
           f"| proposed | theta_hat = -phi s - Gamma int phi s, Gamma = {by['sg'].law.gamma}, Gamma_P = {by['sg'].law.gamma_p} |",
           f"| integration | {sc.simulation['method']}, fixed step dt = {sc.simulation['dt']:g} s, 0-10 s (and 0-30 s for the asymptotic claims) |",

@@ -168,7 +168,7 @@ def _wrap(file: str, prefix: str, exc: Exception, keys) -> ScenarioError:
     if m:
         return ScenarioError(file, f"{prefix}basis[{int(m.group(1)) - 1}]", msg)
     for k in sorted(keys, key=len, reverse=True):
-        if re.match(rf"{re.escape(k)}\b", msg) or msg.startswith(f"huang gain q") and k == "q":
+        if re.match(rf"{re.escape(k)}\b", msg) or (msg.startswith("huang gain q") and k == "q"):
             return ScenarioError(file, f"{prefix}{k}", msg)
     return ScenarioError(file, prefix.rstrip("."), msg)
 

@@ -305,7 +305,7 @@ class Template:
 
     def fill(self, rows: np.ndarray):
         """(X0, P, rejected) for the points ``rows`` (indices into plan.values)."""
-        plan, sc = self.plan, self.plan.scenario
+        plan = self.plan
         V = plan.values[rows]
         N = len(rows)
         X0 = np.tile(self.x0, (N, 1))
@@ -393,7 +393,6 @@ def chunk_frame(plan: Plan, law_pos: int, chunk: int, template: Template | None 
     mopts = {"after": sc.metrics.get("after"), "tol": sc.metrics.get("tol", 0.01),
              "theta_tol": sc.metrics.get("theta_tol", 0.01)}
     N = len(rows)
-    names = metric_names(sc.plant.n, sc.plant.r)
     table = {m: np.full(N, math.nan) for m in plan.metrics}
     status = np.array(rejected, dtype=object)
     trace = None

@@ -51,10 +51,21 @@ class CoulombObserver(Law):
     applies_to = "order 2 with phi = [sgn(x2)] (one Coulomb coefficient)"
     coupling = False          # liao_chien adds - 2 s sgn(x2) to z'
 
-    # -- g as a formula in v ------------------------------------------------
-    def g_expr(self, consts: dict[str, sp.Symbol]) -> sp.Expr:  # pragma: no cover - abstract
-        raise NotImplementedError
+    def _init_g(self, g: str, constants, k_max: float, v_max: float) -> None:
+        """The settings shared by the observers that take a user's g(v)."""
+        from .. import _validate as check
+        self.constants = dict(constants or {})
+        self.g = parse_g(g, self.constants, self.name)
+        self._g_text = repr(self.g)
+        self._constant_names = tuple(sorted(self.constants))
+        self.k_max = check.real("k_max", k_max, positive=True)
+        self.v_max = check.real("v_max", v_max, positive=True)
 
+    def g_expr(self, consts: dict[str, sp.Symbol]) -> sp.Expr:
+        """g as a sympy expression in v (the observers with a user's g; Friedland-Park overrides it)."""
+        return parse(self.g, {"v": V, **consts}, what=f"{self.name} g(v)")
+
+    # -- g as a formula in v ------------------------------------------------
     def _constants(self) -> dict[str, sp.Symbol]:
         return constant_symbols(getattr(self, "constants", {}), field=f"{self.name}.constants", reserved={"v"})
 

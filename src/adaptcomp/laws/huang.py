@@ -14,7 +14,6 @@ from collections.abc import Mapping
 import numpy as np
 import sympy as sp
 
-from .. import _validate as check
 from ..errors import DerivationError, InputError
 from ..expr import constant_symbols, parse, state_symbols
 from .base import Law, LawContext, LawEquations, column

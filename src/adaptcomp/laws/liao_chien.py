@@ -11,12 +11,9 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-import sympy as sp
-
 from .. import _validate as check
 from ..errors import InputError
-from ..expr import parse
-from ._coulomb import V, CoulombObserver, parse_g
+from ._coulomb import CoulombObserver
 
 
 class LiaoChien(CoulombObserver):
@@ -44,18 +41,10 @@ class LiaoChien(CoulombObserver):
     def __init__(self, g: str = "v", k_min: float = 0.1, k_max: float = 10.0, v_max: float = 10.0,
                  constants: Mapping[str, float] | None = None, theta_hat0=None):
         super().__init__(theta_hat0)
-        self.constants = dict(constants or {})
-        self.g = parse_g(g, self.constants, self.name)
-        self._g_text = repr(self.g)
-        self._constant_names = tuple(sorted(self.constants))
+        self._init_g(g, constants, k_max, v_max)
         self.k_min = check.real("k_min", k_min, positive=True)
-        self.k_max = check.real("k_max", k_max, positive=True)
         if self.k_min > self.k_max:
             raise InputError(f"k_min = {self.k_min:g} must be <= k_max = {self.k_max:g}")
-        self.v_max = check.real("v_max", v_max, positive=True)
-
-    def g_expr(self, consts) -> sp.Expr:
-        return parse(self.g, {"v": V, **consts}, what=f"{self.name} g(v)")
 
     def check_conditions(self) -> None:
         self.check_g(k_min=self.k_min, k_max=self.k_max, v_max=self.v_max, strict_max=False)

@@ -8,11 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-import sympy as sp
-
-from .. import _validate as check
-from ..expr import parse
-from ._coulomb import V, CoulombObserver, parse_g
+from ._coulomb import CoulombObserver
 
 
 class YazdizadehKhorasani(CoulombObserver):
@@ -41,15 +37,7 @@ class YazdizadehKhorasani(CoulombObserver):
     def __init__(self, g: str = "v", k_max: float = 10.0, v_max: float = 10.0,
                  constants: Mapping[str, float] | None = None, theta_hat0=None):
         super().__init__(theta_hat0)
-        self.constants = dict(constants or {})
-        self.g = parse_g(g, self.constants, self.name)
-        self._g_text = repr(self.g)
-        self._constant_names = tuple(sorted(self.constants))
-        self.k_max = check.real("k_max", k_max, positive=True)
-        self.v_max = check.real("v_max", v_max, positive=True)
-
-    def g_expr(self, consts) -> sp.Expr:
-        return parse(self.g, {"v": V, **consts}, what=f"{self.name} g(v)")
+        self._init_g(g, constants, k_max, v_max)
 
     def check_conditions(self) -> None:
         self.check_g(k_min=None, k_max=self.k_max, v_max=self.v_max, strict_max=True)
