@@ -138,3 +138,8 @@ def gain_shape(name: str, value: Any, *, semi: bool = False) -> np.ndarray:
     else:
         raise InputError(f"{name} must be a number, a list or a matrix, got an array of shape {arr.shape}")
     return arr
+
+
+def is_diagonal_gain(value: Any) -> bool:
+    """A gain given as a scalar or a vector is diagonal by construction."""
+    return np.ndim(np.asarray(value, dtype=float)) < 2

@@ -120,3 +120,14 @@ class Law:
 
 def column(values) -> sp.Matrix:
     return sp.Matrix(list(values))
+
+
+def gain(ctx: LawContext, name: str, diagonal: bool) -> sp.Matrix:
+    """A gain matrix parameter: r symbols on the diagonal when it is diagonal, r^2 otherwise,
+    so that the generated code does no work for the zeros of a diagonal gain."""
+    m = ctx.param(name)
+    return sp.diag(*list(m)) if diagonal else m
+
+
+def gain_values(G: np.ndarray, diagonal: bool) -> np.ndarray:
+    return np.diag(G).copy() if diagonal else G

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import _validate as check
-from .base import Law, LawContext, LawEquations, column
+from .base import Law, LawContext, LawEquations, column, gain, gain_values
 
 
 class Gradient(Law):
@@ -23,18 +23,22 @@ class Gradient(Law):
     """
 
     name = "gradient"
+    structural = ("_diagonal",)
 
     def __init__(self, gamma=1.0, theta_hat0=None):
         super().__init__(theta_hat0)
         check.gain_shape("gamma", gamma)
         self.gamma = gamma
+        self._diagonal = check.is_diagonal_gain(gamma)
 
     def parameters(self, plant) -> dict[str, np.ndarray]:
         G = check.gain_matrix("gamma", self.gamma, plant.r)
-        return {**super().parameters(plant), "Gamma": G, "Gamma_inv": np.linalg.inv(G)}
+        d = self._diagonal
+        return {**super().parameters(plant), "Gamma": gain_values(G, d), "Gamma_inv": gain_values(np.linalg.inv(G), d)}
 
     def equations(self, ctx: LawContext) -> LawEquations:
-        G, Ginv, th0 = ctx.param("Gamma"), ctx.param("Gamma_inv"), ctx.param("theta_hat0")
+        G, Ginv = gain(ctx, "Gamma", self._diagonal), gain(ctx, "Gamma_inv", self._diagonal)
+        th0 = ctx.param("theta_hat0")
         z = column(ctx.state("theta_hat", ctx.r))
         phi, e = column(ctx.phi), column(ctx.e)
         dz = -(G * phi) * ctx.s

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import _validate as check
-from .base import Law, LawContext, LawEquations, column
+from .base import Law, LawContext, LawEquations, column, gain, gain_values
 
 
 class SpeedGradient(Law):
@@ -38,6 +38,7 @@ class SpeedGradient(Law):
     """
 
     name = "sg"
+    structural = ("_diagonal", "_diagonal_p")
 
     def __init__(self, gamma=120.0, gamma_p=1.0, theta_hat0=None):
         super().__init__(theta_hat0)
@@ -45,14 +46,19 @@ class SpeedGradient(Law):
         check.gain_shape("gamma_p", gamma_p, semi=True)
         self.gamma = gamma
         self.gamma_p = gamma_p
+        self._diagonal = check.is_diagonal_gain(gamma)
+        self._diagonal_p = check.is_diagonal_gain(gamma_p)
 
     def parameters(self, plant) -> dict[str, np.ndarray]:
         G = check.gain_matrix("gamma", self.gamma, plant.r)
         GP = check.gain_matrix("gamma_p", self.gamma_p, plant.r, semi=True)
-        return {**super().parameters(plant), "Gamma": G, "Gamma_inv": np.linalg.inv(G), "Gamma_P": GP}
+        d = self._diagonal
+        return {**super().parameters(plant), "Gamma": gain_values(G, d), "Gamma_inv": gain_values(np.linalg.inv(G), d),
+                "Gamma_P": gain_values(GP, self._diagonal_p)}
 
     def equations(self, ctx: LawContext) -> LawEquations:
-        G, Ginv, GP = ctx.param("Gamma"), ctx.param("Gamma_inv"), ctx.param("Gamma_P")
+        G, Ginv = gain(ctx, "Gamma", self._diagonal), gain(ctx, "Gamma_inv", self._diagonal)
+        GP = gain(ctx, "Gamma_P", self._diagonal_p)
         th0 = ctx.param("theta_hat0")
         z = column(ctx.state("int_phi_s", ctx.r))
         phi, e = column(ctx.phi), column(ctx.e)
