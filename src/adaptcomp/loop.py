@@ -64,9 +64,11 @@ class ClosedLoop:
     def n_params(self) -> int:
         return sum(len(b.symbols) for b in self.blocks)
 
-    def pack(self, plant: Plant, control: LinearizingControl, law: Law, reference: Reference) -> np.ndarray:
-        """The flat parameter vector for these parts' numbers."""
-        values = numeric_parameters(plant, control, law, reference)
+    def pack(self, plant: Plant, control: LinearizingControl, law: Law, reference: Reference,
+             values: dict[str, np.ndarray] | None = None) -> np.ndarray:
+        """The flat parameter vector for these parts' numbers (``values``: already computed ones)."""
+        if values is None:
+            values = numeric_parameters(plant, control, law, reference)
         out = np.empty(self.n_params)
         i = 0
         for b in self.blocks:
@@ -99,6 +101,11 @@ _MEMO: dict[tuple, ClosedLoop] = {}
 
 def assemble(plant: Plant, control: LinearizingControl, law: Law, reference: Reference) -> ClosedLoop:
     """Build (or fetch from the in-process memo) the closed loop of these parts."""
+    return assemble_with_values(plant, control, law, reference)[0]
+
+
+def assemble_with_values(plant, control, law, reference) -> tuple[ClosedLoop, dict[str, np.ndarray]]:
+    """:func:`assemble`, and the validated numbers, for :meth:`ClosedLoop.pack`."""
     if not isinstance(plant, Plant):
         raise InputError(f"plant must be an adaptcomp.Plant, got {type(plant).__name__}")
     if not isinstance(control, LinearizingControl):
@@ -109,13 +116,13 @@ def assemble(plant: Plant, control: LinearizingControl, law: Law, reference: Ref
         raise InputError(f"reference must be an adaptcomp.Reference, got {type(reference).__name__}")
     control.check_order(plant.n)
     law.check_plant(plant)
-    numeric_parameters(plant, control, law, reference)     # validates every number, memo or not
+    values = numeric_parameters(plant, control, law, reference)     # validates every number, memo or not
     key = structure_key(plant, control, law, reference)
     loop = _MEMO.get(key)
     if loop is None:
         loop = _build(plant, control, law, reference, key)
         _MEMO[key] = loop
-    return loop
+    return loop, values
 
 
 def _block(name: str, shape: tuple[int, ...], prefix: str) -> ParamBlock:

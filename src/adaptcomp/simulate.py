@@ -13,7 +13,7 @@ from .engine import integrate, kernel
 from .errors import DivergenceError, InputError
 from .integrators import METHODS
 from .laws.base import Law
-from .loop import assemble
+from .loop import assemble_with_values
 from .plant import Plant
 from .reference import Reference
 from .result import Result
@@ -88,10 +88,10 @@ def simulate(plant: Plant, control: LinearizingControl, law: Law, reference: Ref
     t_end = check.real("t_end", t_end)
     record_every = check.integer("record_every", record_every, minimum=1)
     bound = check.real("bound", bound, positive=True)
-    loop = assemble(plant, control, law, reference)
+    loop, values = assemble_with_values(plant, control, law, reference)
     x0 = check.vector("x0", x0, plant.n, what=f"one per state x1..x{plant.n}")
     nsteps = steps_of(t_end, dt, t0)
-    p = loop.pack(plant, control, law, reference)
+    p = loop.pack(plant, control, law, reference, values)
     k = kernel(loop)
     tic = _time.perf_counter()
     status, done, index, T, Y, O, y0 = integrate(k, loop, x0, p, t0=t0, dt=dt, nsteps=nsteps, method=method,
