@@ -6,6 +6,7 @@ which field was wrong, what it held and what is allowed.
 
 from __future__ import annotations
 
+import functools
 import numbers
 from typing import Any
 
@@ -14,11 +15,25 @@ import numpy as np
 from .errors import InputError
 
 
+def _named(check):
+    """The checks take the field's name first; their errors carry it as ``field``."""
+    @functools.wraps(check)
+    def wrapper(name: str, *args, **kwargs):
+        try:
+            return check(name, *args, **kwargs)
+        except InputError as exc:
+            if exc.field is None:
+                exc.field = name
+            raise
+    return wrapper
+
+
 def _show(value: Any) -> str:
     text = repr(value)
     return text if len(text) <= 80 else text[:77] + "..."
 
 
+@_named
 def real(name: str, value: Any, *, positive: bool = False, nonnegative: bool = False,
          minimum: float | None = None, maximum: float | None = None) -> float:
     """A finite real number, optionally bounded."""
@@ -38,6 +53,7 @@ def real(name: str, value: Any, *, positive: bool = False, nonnegative: bool = F
     return v
 
 
+@_named
 def integer(name: str, value: Any, *, minimum: int | None = None) -> int:
     """An integer (a float with an integral value is not accepted)."""
     if isinstance(value, bool) or not isinstance(value, (numbers.Integral, np.integer)):
@@ -48,6 +64,7 @@ def integer(name: str, value: Any, *, minimum: int | None = None) -> int:
     return v
 
 
+@_named
 def vector(name: str, value: Any, length: int | None = None, *, what: str = "") -> np.ndarray:
     """A 1-d array of finite reals; ``length`` is checked when given."""
     if isinstance(value, str):
@@ -68,6 +85,7 @@ def vector(name: str, value: Any, length: int | None = None, *, what: str = "") 
     return arr
 
 
+@_named
 def square(name: str, value: Any, size: int) -> np.ndarray:
     """A size x size matrix of finite reals."""
     try:
@@ -81,6 +99,7 @@ def square(name: str, value: Any, size: int) -> np.ndarray:
     return arr
 
 
+@_named
 def spd(name: str, value: np.ndarray, *, semi: bool = False) -> np.ndarray:
     """Check that a square matrix is symmetric positive (semi-)definite."""
     arr = np.asarray(value, dtype=float)
@@ -96,6 +115,7 @@ def spd(name: str, value: np.ndarray, *, semi: bool = False) -> np.ndarray:
     return 0.5 * (arr + arr.T)
 
 
+@_named
 def gain_matrix(name: str, value: Any, size: int, *, semi: bool = False) -> np.ndarray:
     """A gain given as a scalar, a vector (the diagonal) or a full SPD matrix."""
     if isinstance(value, str) or value is None:
@@ -114,6 +134,7 @@ def gain_matrix(name: str, value: Any, size: int, *, semi: bool = False) -> np.n
     return spd(name, mat, semi=semi)
 
 
+@_named
 def gain_shape(name: str, value: Any, *, semi: bool = False) -> np.ndarray:
     """Early check of a gain before its size is known: numbers, positivity, squareness."""
     if isinstance(value, (str, bytes)) or value is None or isinstance(value, bool):

@@ -10,14 +10,23 @@ from __future__ import annotations
 
 
 class InputError(ValueError):
-    """A setting, formula or file given by the user is not acceptable."""
+    """A setting, formula or file given by the user is not acceptable.
+
+    ``field`` names the setting the error is about (``"gamma"``, ``"basis[1]"``), when one
+    is; a scenario file turns it into the dotted key of its message.
+    """
+
+    def __init__(self, message: str, *, field: str | None = None):
+        super().__init__(message)
+        self.field = field
 
 
 class FormulaError(InputError):
     """A formula could not be parsed: the message shows where and why."""
 
-    def __init__(self, message: str, *, formula: str = "", position: int | None = None):
-        super().__init__(message)
+    def __init__(self, message: str, *, formula: str = "", position: int | None = None,
+                 field: str | None = None):
+        super().__init__(message, field=field)
         self.formula = formula
         self.position = position
 

@@ -43,7 +43,7 @@ class Plant:
         self.n = check.integer("order", order, minimum=1)
         if isinstance(basis, str) or not isinstance(basis, Sequence) or len(basis) == 0:
             raise InputError(f"basis must be a non-empty list of formulas such as ['sign(x2)', 'x1'], "
-                             f"got {basis!r}")
+                             f"got {basis!r}", field="basis")
         self.basis = [str(b) if isinstance(b, str) else b for b in basis]
         self.r = len(self.basis)
         self.x = state_symbols(self.n)
@@ -61,7 +61,8 @@ class Plant:
                 if isinstance(text, str) and "'t'" in str(exc) and "unknown name" in str(exc):
                     raise FormulaError(f"{what} {text!r} uses the time t; a basis function may depend "
                                        f"only on the state x1..x{self.n} (and named constants)",
-                                       formula=text) from None
+                                       formula=text, field=f"basis[{i}]") from None
+                exc.field = f"basis[{i}]"
                 raise
             self.phi.append(expr)
         self.theta = check.vector("theta", theta, self.r,

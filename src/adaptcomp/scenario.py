@@ -31,7 +31,6 @@ what is allowed.
 from __future__ import annotations
 
 import inspect
-import re
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
@@ -162,15 +161,10 @@ class Scenario:
         return [assemble(self.plant, self.control, spec.law, self.reference) for spec in self.laws]
 
 
-def _wrap(file: str, prefix: str, exc: Exception, keys) -> ScenarioError:
-    msg = str(exc)
-    m = re.match(r"basis function (\d+)", msg)
-    if m:
-        return ScenarioError(file, f"{prefix}basis[{int(m.group(1)) - 1}]", msg)
-    for k in sorted(keys, key=len, reverse=True):
-        if re.match(rf"{re.escape(k)}\b", msg) or (msg.startswith("huang gain q") and k == "q"):
-            return ScenarioError(file, f"{prefix}{k}", msg)
-    return ScenarioError(file, prefix.rstrip("."), msg)
+def _wrap(file: str, prefix: str, exc: InputError) -> ScenarioError:
+    """The error of a section's constructor, keyed by the field it names (else by the section)."""
+    field = getattr(exc, "field", None)
+    return ScenarioError(file, f"{prefix}{field}" if field else prefix.rstrip("."), str(exc))
 
 
 def load(path: str | Path) -> Scenario:
@@ -218,7 +212,7 @@ def loads(text: str, *, file: str = "<scenario>") -> Scenario:
     try:
         plant = Plant(order=pl["order"], basis=pl["basis"], theta=pl["theta"], constants=pl.get("constants"))
     except InputError as exc:
-        raise _wrap(file, "plant.", exc, SCHEMA["plant"]) from None
+        raise _wrap(file, "plant.", exc) from None
     if len(pl["x0"]) != plant.n:
         raise ScenarioError(file, "plant.x0", f"has {len(pl['x0'])} values but the plant has order {plant.n}")
 
@@ -238,7 +232,7 @@ def loads(text: str, *, file: str = "<scenario>") -> Scenario:
             poles = [complex(p[0], p[1]) if isinstance(p, list) and len(p) == 2 else p for p in ct["poles"]]
             control = LinearizingControl(poles=poles, Q=ct.get("Q"))
     except InputError as exc:
-        key = "Q" if str(exc).startswith("Q ") else ("gains" if "gains" in ct else "poles")
+        key = "Q" if exc.field == "Q" else ("gains" if "gains" in ct else "poles")
         raise ScenarioError(file, f"control.{key}", str(exc)) from None
     try:
         control.check_order(plant.n)
@@ -297,7 +291,7 @@ def loads(text: str, *, file: str = "<scenario>") -> Scenario:
             law = cls(**settings)
             assemble(plant, control, law, reference)          # derivations and number checks, no simulation
         except InputError as exc:
-            raise _wrap(file, f"{prefix}.", exc, list(allowed) + ["theta_hat0"]) from None
+            raise _wrap(file, f"{prefix}.", exc) from None
         specs.append(LawSpec(label=label, law=law, settings=settings))
 
     return Scenario(file=file, name=data.get("name", Path(file).stem), description=data.get("description", ""),

@@ -103,22 +103,22 @@ class CoulombObserver(Law):
         bad = np.flatnonzero(~np.isfinite(gv) | ~np.isfinite(dgv))
         if bad.size:
             raise InputError(f"{self.name}: g(v) = {self._g_text} is not finite at v = {v[bad[0]]:.6g} "
-                             f"(g' = {sp.sstr(dg)})")
+                             f"(g' = {sp.sstr(dg)})", field="g")
         dec = np.flatnonzero(np.diff(gv) <= 0)
         if dec.size:
             raise InputError(f"{self.name}: g(v) = {self._g_text} must be increasing (condition 1), but "
-                             f"g({v[dec[0] + 1]:.6g}) = {gv[dec[0] + 1]:.6g} <= g({v[dec[0]]:.6g}) = {gv[dec[0]]:.6g}")
+                             f"g({v[dec[0] + 1]:.6g}) = {gv[dec[0] + 1]:.6g} <= g({v[dec[0]]:.6g}) = {gv[dec[0]]:.6g}", field="g")
         lo = k_min if k_min is not None else 0.0
         low = np.flatnonzero(dgv < lo) if k_min is not None else np.flatnonzero(dgv <= 0)
         if low.size:
             cond = f"{k_min:g} = K_min <= g'(v)" if k_min is not None else "0 < g'(v)"
             raise InputError(f"{self.name}: the condition {cond} fails at v = {v[low[0]]:.6g}, where "
-                             f"g'(v) = {sp.sstr(dg)} = {dgv[low[0]]:.6g}")
+                             f"g'(v) = {sp.sstr(dg)} = {dgv[low[0]]:.6g}", field="g")
         high = np.flatnonzero(dgv >= k_max if strict_max else dgv > k_max)
         if high.size:
             op = "<" if strict_max else "<="
             raise InputError(f"{self.name}: the condition g'(v) {op} K_max = {k_max:g} fails at v = "
-                             f"{v[high[0]]:.6g}, where g'(v) = {sp.sstr(dg)} = {dgv[high[0]]:.6g}")
+                             f"{v[high[0]]:.6g}, where g'(v) = {sp.sstr(dg)} = {dgv[high[0]]:.6g}", field="g")
 
     # -- equations ----------------------------------------------------------
     def equations(self, ctx: LawContext):
@@ -161,9 +161,14 @@ class CoulombObserver(Law):
 def parse_g(text: str, constants: Mapping[str, float] | None, name: str) -> str:
     """Check a g(v) formula where it is given; return the text."""
     if not isinstance(text, str):
-        raise InputError(f"{name}: g must be a formula in v = |x2| such as '2*v', got {text!r}")
+        raise InputError(f"{name}: g must be a formula in v = |x2| such as '2*v', got {text!r}", field="g")
     consts = constant_symbols(constants or {}, field=f"{name}.constants", reserved={"v"})
-    expr = parse(text, {"v": V, **consts}, what=f"{name} g(v)")
+    try:
+        expr = parse(text, {"v": V, **consts}, what=f"{name} g(v)")
+    except InputError as exc:
+        exc.field = "g"
+        raise
     if V not in expr.free_symbols:
-        raise InputError(f"{name}: g(v) = {text!r} does not depend on v; it must be increasing in v = |x2|")
+        raise InputError(f"{name}: g(v) = {text!r} does not depend on v; it must be increasing in v = |x2|",
+                         field="g")
     return text

@@ -90,7 +90,7 @@ class Law:
             return np.zeros(r)
         if self.theta_hat0.size != r:
             raise check.InputError(f"theta_hat0 has {self.theta_hat0.size} values but the basis has "
-                                   f"{r} functions")
+                                   f"{r} functions", field="theta_hat0")
         return self.theta_hat0
 
     def parameters(self, plant) -> dict[str, np.ndarray]:

@@ -14,7 +14,7 @@ from collections.abc import Mapping
 import numpy as np
 import sympy as sp
 
-from ..errors import DerivationError, InputError
+from ..errors import DerivationError, FormulaError, InputError
 from ..expr import constant_symbols, parse, state_symbols
 from .base import Law, LawContext, LawEquations, column
 
@@ -84,7 +84,7 @@ class Huang(Law):
         if not isinstance(q, str):
             q = repr(q) if isinstance(q, (int, float)) and not isinstance(q, bool) else q
         if not isinstance(q, str):
-            raise InputError(f"q must be a formula such as '1' or '1 + x1**2', got {q!r}")
+            raise InputError(f"q must be a formula such as '1' or '1 + x1**2', got {q!r}", field="q")
         self.q = q
         self.constants = dict(constants or {})
         self._constant_names = tuple(sorted(self.constants))
@@ -95,7 +95,11 @@ class Huang(Law):
         x = state_symbols(n)
         consts = constant_symbols(self.constants, field="huang.constants",
                                   reserved={f"x{i + 1}" for i in range(n)} | {"t"})
-        expr = parse(self.q, {**{f"x{i + 1}": s for i, s in enumerate(x)}, **consts}, what="huang gain q(x)")
+        try:
+            expr = parse(self.q, {**{f"x{i + 1}": s for i, s in enumerate(x)}, **consts}, what="huang gain q(x)")
+        except FormulaError as exc:
+            exc.field = "q"
+            raise
         return expr, consts
 
     def check_plant(self, plant) -> None:
@@ -103,13 +107,14 @@ class Huang(Law):
         free = {s.name for s in expr.free_symbols} - {c.name for c in consts.values()}
         bad = sorted(n for n in free if int(n[1:]) > plant.n)
         if bad:
-            raise InputError(f"huang gain q(x) {self.q!r} uses {bad[0]}, but the plant has order {plant.n}")
+            raise InputError(f"huang gain q(x) {self.q!r} uses {bad[0]}, but the plant has order {plant.n}",
+                             field="q")
         # q > 0 (18): exact for a constant, sampled on a box otherwise
         vals = {c: float(self.constants[n]) for n, c in consts.items()}
         qv = expr.subs(vals)
         if qv.is_number:
             if not float(qv) > 0:
-                raise InputError(f"huang gain q must be > 0 (condition (18)), got q = {float(qv)!r}")
+                raise InputError(f"huang gain q must be > 0 (condition (18)), got q = {float(qv)!r}", field="q")
         else:
             xs = state_symbols(plant.n)
             f = sp.lambdify(xs, qv, modules="numpy")
@@ -120,7 +125,7 @@ class Huang(Law):
             if bad_i.size:
                 p = pts[bad_i[0]]
                 raise InputError(f"huang gain q(x) = {self.q!r} must be > 0 for every x (condition (18)); "
-                                 f"at x = {np.round(p, 4).tolist()} it is {v[bad_i[0]]!r}")
+                                 f"at x = {np.round(p, 4).tolist()} it is {v[bad_i[0]]!r}", field="q")
 
     def parameters(self, plant) -> dict[str, np.ndarray]:
         return {**super().parameters(plant),

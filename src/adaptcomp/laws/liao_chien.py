@@ -44,7 +44,7 @@ class LiaoChien(CoulombObserver):
         self._init_g(g, constants, k_max, v_max)
         self.k_min = check.real("k_min", k_min, positive=True)
         if self.k_min > self.k_max:
-            raise InputError(f"k_min = {self.k_min:g} must be <= k_max = {self.k_max:g}")
+            raise InputError(f"k_min = {self.k_min:g} must be <= k_max = {self.k_max:g}", field="k_min")
 
     def check_conditions(self) -> None:
         self.check_g(k_min=self.k_min, k_max=self.k_max, v_max=self.v_max, strict_max=False)
