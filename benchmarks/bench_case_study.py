@@ -38,8 +38,13 @@ def build_c() -> Path:
 
 def case():
     import adaptcomp as ac
-    return (ac.Plant(order=2, basis=["sign(x2)", "x1", "x2"], theta=[0.3, 0.1, 0.3]),
-            ac.LinearizingControl(gains=[10, 5]), ac.laws.SpeedGradient(gamma=120), ac.Reference("cos(t)"))
+
+    return (
+        ac.Plant(order=2, basis=["sign(x2)", "x1", "x2"], theta=[0.3, 0.1, 0.3]),
+        ac.LinearizingControl(gains=[10, 5]),
+        ac.laws.SpeedGradient(gamma=120),
+        ac.Reference("cos(t)"),
+    )
 
 
 def best_median(f, repeats):
@@ -73,45 +78,52 @@ def main() -> None:
 
     import adaptcomp as ac
     from adaptcomp.engine import integrate, kernel
-    from adaptcomp.loop import assemble
+    from adaptcomp.loop import assemble_with_values
 
     exe = build_c()
-    c = json.loads(subprocess.run([str(exe), str(args.repeats)], capture_output=True, text=True,
-                                  check=True).stdout)
+    c = json.loads(subprocess.run([str(exe), str(args.repeats)], capture_output=True, text=True, check=True).stdout)
 
     plant, control, law, ref = case()
     run = lambda: ac.simulate(plant, control, law, ref, x0=[0.5, 0.0], t_end=10, dt=1e-3)
-    res = run()                                   # compile or load once
-    loop = assemble(plant, control, law, ref)
-    k = kernel(loop)
-    p = loop.pack(plant, control, law, ref)
+    res = run()  # compile or load once
+    loop, values = assemble_with_values(plant, control, law, ref)
+    k = kernel(loop, "rk4")
+    p = loop.pack(values)
     x0 = np.array([0.5, 0.0])
-    kern = lambda: integrate(k, loop, x0, p, t0=0.0, dt=1e-3, nsteps=10000, method="rk4", record_every=1,
-                             bound=1e6)
+    kern = lambda: integrate(k, loop, x0, p, t0=0.0, dt=1e-3, nsteps=10000, record_every=1, bound=1e6)
     kb, km = best_median(kern, args.repeats)
     sb, sm = best_median(run, args.repeats)
     agree = max(abs(res.x[-1, 0] - c["x1"]), abs(res.x[-1, 1] - c["x2"]), abs(res.theta_hat[-1, 0] - c["thetahat1"]))
 
     with tempfile.TemporaryDirectory() as tmp:
         env = {**os.environ, "ADAPTCOMP_CACHE_DIR": tmp}
-        cold = json.loads(subprocess.run([sys.executable, "-c", COLD], env=env, capture_output=True, text=True,
-                                         check=True).stdout)
-        warm = json.loads(subprocess.run([sys.executable, "-c", COLD], env=env, capture_output=True, text=True,
-                                         check=True).stdout)
+        cold = json.loads(
+            subprocess.run([sys.executable, "-c", COLD], env=env, capture_output=True, text=True, check=True).stdout
+        )
+        warm = json.loads(
+            subprocess.run([sys.executable, "-c", COLD], env=env, capture_output=True, text=True, check=True).stdout
+        )
 
-    print("one case-study run: 10 s at dt = 1 ms, RK4, sg law, every step recorded "
-          f"(best / median of {args.repeats})")
+    print(f"one case-study run: 10 s at dt = 1 ms, RK4, sg law, every step recorded (best / median of {args.repeats})")
     print(f"  C loop (cc -O2)               {c['best'] * 1e3:8.3f} ms / {c['median'] * 1e3:8.3f} ms")
-    print(f"  adaptcomp kernel              {kb * 1e3:8.3f} ms / {km * 1e3:8.3f} ms   "
-          f"ratio to C {kb / c['best']:.2f} / {km / c['median']:.2f}")
-    print(f"  adaptcomp.simulate()          {sb * 1e3:8.3f} ms / {sm * 1e3:8.3f} ms   "
-          f"ratio to C {sb / c['best']:.2f} / {sm / c['median']:.2f}")
+    print(
+        f"  adaptcomp kernel              {kb * 1e3:8.3f} ms / {km * 1e3:8.3f} ms   "
+        f"ratio to C {kb / c['best']:.2f} / {km / c['median']:.2f}"
+    )
+    print(
+        f"  adaptcomp.simulate()          {sb * 1e3:8.3f} ms / {sm * 1e3:8.3f} ms   "
+        f"ratio to C {sb / c['best']:.2f} / {sm / c['median']:.2f}"
+    )
     print(f"  final state agrees with C to  {agree:.2e}")
     print("getting a kernel, in a new process (import of adaptcomp excluded):")
-    print(f"  empty cache (generate + compile): first simulate {cold['first_simulate']:.2f} s "
-          f"(kernel first call {cold['kernel_first_call']:.2f} s); import {cold['import']:.2f} s")
-    print(f"  cached kernel (load from disk):   first simulate {warm['first_simulate']:.2f} s "
-          f"(kernel first call {warm['kernel_first_call']:.2f} s); import {warm['import']:.2f} s")
+    print(
+        f"  empty cache (generate + compile): first simulate {cold['first_simulate']:.2f} s "
+        f"(kernel first call {cold['kernel_first_call']:.2f} s); import {cold['import']:.2f} s"
+    )
+    print(
+        f"  cached kernel (load from disk):   first simulate {warm['first_simulate']:.2f} s "
+        f"(kernel first call {warm['kernel_first_call']:.2f} s); import {warm['import']:.2f} s"
+    )
 
 
 if __name__ == "__main__":

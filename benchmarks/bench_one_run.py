@@ -82,17 +82,22 @@ def main() -> None:
     py_s = time.perf_counter() - t
     sci, sci_txt = timed(SCIPY, args.limit)
     ctl, ctl_txt = timed(CONTROL, args.limit)
-    rows = [("adaptcomp.simulate (RK4, 1 ms)", f"{best * 1e3:.3f} ms", best),
-            ("C loop, cc -O2 (RK4, 1 ms)", f"{c['best'] * 1e3:.3f} ms", c["best"]),
-            ("plain Python + NumPy (RK4, 1 ms)", f"{py_s:.3f} s", py_s),
-            ("scipy solve_ivp (RK45, rtol 1e-6)", sci_txt, sci["seconds"] if sci else None),
-            ("python-control input_output_response", ctl_txt, ctl["seconds"] if ctl else None)]
+    rows = [
+        ("adaptcomp.simulate (RK4, 1 ms)", f"{best * 1e3:.3f} ms", best),
+        ("C loop, cc -O2 (RK4, 1 ms)", f"{c['best'] * 1e3:.3f} ms", c["best"]),
+        ("plain Python + NumPy (RK4, 1 ms)", f"{py_s:.3f} s", py_s),
+        ("scipy solve_ivp (RK45, rtol 1e-6)", sci_txt, sci["seconds"] if sci else None),
+        ("python-control input_output_response", ctl_txt, ctl["seconds"] if ctl else None),
+    ]
     print("one case-study run, 10 s, sg law (best of 50 for adaptcomp, 200 for C; one run for the others)")
     for name, txt, sec in rows:
         ratio = f"{sec / best:10.3g} x adaptcomp" if sec else (" " * 10 + " -")
         print(f"  {name:40s} {txt:>14s}   {ratio}")
-    print(f"  final x1: adaptcomp {res.x[-1, 0]:.9f}, plain Python {py[-1, 0]:.9f}"
-          + (f", solve_ivp {sci['x1']:.9f}" if sci else "") + (f", python-control {ctl['x1']:.9f}" if ctl else ""))
+    print(
+        f"  final x1: adaptcomp {res.x[-1, 0]:.9f}, plain Python {py[-1, 0]:.9f}"
+        + (f", solve_ivp {sci['x1']:.9f}" if sci else "")
+        + (f", python-control {ctl['x1']:.9f}" if ctl else "")
+    )
 
 
 def _time(f):

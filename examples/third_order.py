@@ -11,7 +11,7 @@ control = ac.LinearizingControl(poles=[-2, -2.5, -3])
 ref = ac.Reference("a*sin(w*t)", constants={"a": 0.5, "w": 1.5})
 law = ac.laws.Huang(q="1 + x1**2")
 
-for i, g in enumerate(assemble(plant, control, law, ref).info["derived"]["g"]):
-    print(f"g{i + 1}(x) = {g}")
+for name, value in assemble(plant, control, law, ref).equations.derived.items():
+    print(f"{name} = {value}")
 res = ac.simulate(plant, control, law, ref, x0=[0.0, 0.0, 0.0], t_end=20, dt=1e-3, record_every=10)
 print(res.metrics(after=10))

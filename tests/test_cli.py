@@ -15,8 +15,19 @@ from adaptcomp.cli import main
 from adaptcomp.scenario import ScenarioError, load, loads, packaged
 
 FIGURES = ["fig1_position_error", "fig2_velocity_error", "fig3_params_huang", "fig4_params_proposed"]
-FINITE = ["iae_e1", "iae_e2", "ise_e1", "ise_e2", "max_abs_e1_after", "max_abs_e2_after", "theta_tilde_final1",
-          "theta_tilde_final2", "theta_tilde_final3", "theta_tilde_final_norm", "control_effort"]
+FINITE = [
+    "iae_e1",
+    "iae_e2",
+    "ise_e1",
+    "ise_e2",
+    "max_abs_e1_after",
+    "max_abs_e2_after",
+    "theta_tilde_final1",
+    "theta_tilde_final2",
+    "theta_tilde_final3",
+    "theta_tilde_final_norm",
+    "control_effort",
+]
 
 
 def adaptcomp(*args, cwd=None):
@@ -38,7 +49,7 @@ def test_reproduce_writes_eight_valid_figures(reproduced):
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         img = mpimg.imread(png)
         assert img.shape[0] > 200 and img.shape[1] > 300
-        assert img.std() > 0.05                       # not a blank canvas
+        assert img.std() > 0.05  # not a blank canvas
         root = ET.parse(svg).getroot()
         assert root.tag.endswith("svg")
 
@@ -61,8 +72,15 @@ def test_report_names_all_six_claims_with_a_verdict(reproduced):
     for i in range(1, 7):
         assert f"### Claim {i}:" in text
     assert text.count("**Verdict: ") == 6
-    for needle in ("theta = [0.3, 0.1, 0.3]", "[0.30 \\ 10.3]", "## Sensitivity", "Gamma = 1200",
-                   "Gamma = 12,", "theta_hat0 = 0.5 theta", "## Numerical check"):
+    for needle in (
+        "theta = [0.3, 0.1, 0.3]",
+        "[0.30 \\ 10.3]",
+        "## Sensitivity",
+        "Gamma = 1200",
+        "Gamma = 12,",
+        "theta_hat0 = 0.5 theta",
+        "## Numerical check",
+    ):
         assert needle in text, needle
     assert "claim 6:" in proc.stdout
     # the computed P is the paper's
@@ -75,11 +93,15 @@ def test_run_gives_the_same_numbers_as_the_python_api(tmp_path):
     sc = load(packaged("yoo-yang-2005"))
     rows = {r["label"]: r for r in csv.DictReader(open(out / "metrics.csv"))}
     plant = ac.Plant(order=2, basis=["sign(x2)", "x1", "x2"], theta=[0.3, 0.1, 0.3])
-    api = {"uncompensated": ac.laws.NoCompensation(), "Huang": ac.laws.Huang(q="1"),
-           "proposed": ac.laws.SpeedGradient(gamma=120, gamma_p=1)}
+    api = {
+        "uncompensated": ac.laws.NoCompensation(),
+        "Huang": ac.laws.Huang(q="1"),
+        "proposed": ac.laws.SpeedGradient(gamma=120, gamma_p=1),
+    }
     for label, law in api.items():
-        res = ac.simulate(plant, ac.LinearizingControl(gains=[10, 5]), law, ac.Reference("cos(t)"), x0=[0.5, 0],
-                          t_end=10, dt=1e-3)
+        res = ac.simulate(
+            plant, ac.LinearizingControl(gains=[10, 5]), law, ac.Reference("cos(t)"), x0=[0.5, 0], t_end=10, dt=1e-3
+        )
         m = res.metrics(**sc.metrics)
         for col in FINITE:
             assert float(rows[label][col]) == pytest.approx(m[col], rel=1e-9, abs=1e-12), (label, col)
@@ -103,20 +125,28 @@ BAD = {
     "unknown key": (BASE.replace("order = 2", "order = 2\nthetas = [1]"), "plant.thetas: unknown key"),
     "unknown law setting": (BASE.replace("gamma = 120.0", "gama = 120.0"), "laws[2].gama: unknown setting of law 'sg'"),
     "missing key": (BASE.replace('x1d = "cos(t)"', ""), "reference.x1d: missing"),
-    "wrong type": (BASE.replace("dt = 0.001", 'dt = "fast"'), "simulation.dt: must be a number > 0"),
-    "wrong type in list": (BASE.replace("theta = [0.3, 0.1, 0.3]", 'theta = [0.3, "a", 0.3]'),
-                           "plant.theta[1]: must be a number"),
-    "lengths": (BASE.replace("theta = [0.3, 0.1, 0.3]", "theta = [0.3, 0.1]"),
-                "plant.theta: theta has 2 values but 3 are needed"),
-    "unstable": (BASE.replace("gains = [10.0, 5.0]", "gains = [10.0, -5.0]"),
-                 "control.gains: gains [10.0, -5.0] do not make A Hurwitz"),
-    "forbidden name": (BASE.replace('"sign(x2)"', '"__import__(os)"'),
-                       "plant.basis[0]: basis function 1 (phi1) '__import__(os)': '__import__' is an unknown function"),
+    "wrong type": (BASE.replace("dt = 0.001", 'dt = "fast"'), "simulation.dt: dt must be a real number, got 'fast'"),
+    "wrong type in list": (
+        BASE.replace("theta = [0.3, 0.1, 0.3]", 'theta = [0.3, "a", 0.3]'),
+        "plant.theta[1]: theta[1] must be a number, got 'a'",
+    ),
+    "lengths": (
+        BASE.replace("theta = [0.3, 0.1, 0.3]", "theta = [0.3, 0.1]"),
+        "plant.theta: theta has 2 values but 3 are needed",
+    ),
+    "unstable": (
+        BASE.replace("gains = [10.0, 5.0]", "gains = [10.0, -5.0]"),
+        "control.gains: gains [10.0, -5.0] do not make A Hurwitz",
+    ),
+    "forbidden name": (
+        BASE.replace('"sign(x2)"', '"__import__(os)"'),
+        "plant.basis[0]: basis function 1 (phi1) '__import__(os)': '__import__' is an unknown function",
+    ),
     "bad gamma": (BASE.replace("gamma = 120.0", "gamma = -120.0"), "laws[2].gamma: gamma must be > 0"),
     "unknown law": (BASE.replace('law = "sg"', 'law = "sgd"'), "laws[2].law: unknown law 'sgd'"),
     "dt": (BASE.replace("dt = 0.001", "dt = 0.003"), "simulation.dt: t_end - t0 = 10.0 is not a whole number"),
     "duplicate label": (BASE.replace('label = "proposed"', 'label = "Huang"'), "laws[2].label: 'Huang' is used twice"),
-    "x0": (BASE.replace("x0 = [0.5, 0.0]", "x0 = [0.5]"), "plant.x0: has 1 values but the plant has order 2"),
+    "x0": (BASE.replace("x0 = [0.5, 0.0]", "x0 = [0.5]"), "plant.x0: x0 has 1 values but 2 are needed"),
 }
 
 
@@ -145,9 +175,11 @@ def test_bad_scenario_through_the_installed_command_has_no_traceback(tmp_path):
 
 
 def test_failed_simulation_exits_1_and_keeps_the_other_runs(tmp_path, capsys):
-    text = BASE.replace("gains = [10.0, 5.0]", "gains = [10.0, 5.0]\n").replace(
-        'theta = [0.3, 0.1, 0.3]', 'theta = [0.3, 0.1, 0.3]').replace(
-        "[simulation]", "[simulation]\nbound = 0.6")            # x1 overshoots 0.6 -> a "divergence"
+    text = (
+        BASE.replace("gains = [10.0, 5.0]", "gains = [10.0, 5.0]\n")
+        .replace("theta = [0.3, 0.1, 0.3]", "theta = [0.3, 0.1, 0.3]")
+        .replace("[simulation]", "[simulation]\nbound = 0.6")
+    )  # x1 overshoots 0.6 -> a "divergence"
     f = tmp_path / "s.toml"
     f.write_text(text)
     out = tmp_path / "out"
@@ -171,4 +203,4 @@ def test_help_and_no_command():
 
 def test_loads_reports_the_file_name():
     with pytest.raises(ScenarioError, match="^my.toml: laws: is empty"):
-        loads("laws = []\n" + BASE[:BASE.index("[[laws]]")], file="my.toml")
+        loads("laws = []\n" + BASE[: BASE.index("[[laws]]")], file="my.toml")

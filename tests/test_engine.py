@@ -11,7 +11,9 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import adaptcomp as ac
+from _helpers import numpy_rk4
 from adaptcomp.errors import DivergenceError
+from adaptcomp.integrators import METHODS
 
 P = np.array([[1.35, 0.05], [0.05, 0.11]])
 K = np.array([10.0, 5.0])
@@ -55,34 +57,25 @@ def case_rhs(law, gamma):
     return f, signals
 
 
-def numpy_rk4(f, y0, dt, nsteps):
-    y = np.array(y0, dtype=float)
-    out = [y.copy()]
-    for i in range(nsteps):
-        t = i * dt
-        k1 = f(t, y)
-        k2 = f(t + dt / 2, y + dt / 2 * k1)
-        k3 = f(t + dt / 2, y + dt / 2 * k2)
-        k4 = f(t + dt, y + dt * k3)
-        y = y + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        out.append(y.copy())
-    return np.array(out)
-
-
-LAWS = {"none": lambda: ac.laws.NoCompensation(), "sg": lambda: ac.laws.SpeedGradient(gamma=120),
-        "gradient": lambda: ac.laws.Gradient(gamma=10), "huang": lambda: ac.laws.Huang(q="1")}
+LAWS = {
+    "none": lambda: ac.laws.NoCompensation(),
+    "sg": lambda: ac.laws.SpeedGradient(gamma=120),
+    "gradient": lambda: ac.laws.Gradient(gamma=10),
+    "huang": lambda: ac.laws.Huang(q="1"),
+}
 
 
 @pytest.mark.parametrize("name", list(LAWS))
 def test_compiled_engine_matches_numpy_rk4(name, case):
     dt, t_end = 1e-3, 3.0
     nsteps = int(round(t_end / dt))
-    res = ac.simulate(case["plant"], case["control"], LAWS[name](), case["reference"], x0=case["x0"],
-                      t_end=t_end, dt=dt)
+    res = ac.simulate(
+        case["plant"], case["control"], LAWS[name](), case["reference"], x0=case["x0"], t_end=t_end, dt=dt
+    )
     f, signals = case_rhs(name, 120.0 if name == "sg" else 10.0)
     x0 = np.array(case["x0"])
     z0 = {"none": [], "sg": [0, 0, 0], "gradient": [0, 0, 0], "huang": [0.0, 0.0, 0.0]}[name]
-    if name == "huang":   # z(0) = theta_hat0 + g(x(0))
+    if name == "huang":  # z(0) = theta_hat0 + g(x(0))
         z0 = [abs(x0[1]), x0[0] * x0[1], x0[1] ** 2 / 2]
     Y = numpy_rk4(f, np.concatenate([x0, z0]), dt, nsteps)
     assert res.x.shape == (nsteps + 1, 2)
@@ -95,46 +88,41 @@ def test_compiled_engine_matches_numpy_rk4(name, case):
     assert np.max(np.abs(res.u - u)) < 1e-9
 
 
-def test_rk4_is_fourth_order_on_a_smooth_loop():
-    """No sign in phi: the loop is smooth, so halving dt divides the RK4 error by about 16."""
+@pytest.fixture(scope="module")
+def smooth_reference():
+    """A smooth loop (no sign in phi) and its solution at t = 2 from its generated rhs, by scipy at rtol 1e-12."""
+    from adaptcomp.engine import kernel
+    from adaptcomp.loop import assemble_with_values
+
     plant = ac.Plant(order=2, basis=["x1", "x2", "sin(x1)"], theta=[0.1, 0.3, 0.5])
-    control, ref = ac.LinearizingControl(gains=[10, 5]), ac.Reference("cos(t)")
-    law = ac.laws.SpeedGradient(gamma=20)
-    x0 = [0.5, 0.0]
+    parts = (plant, ac.LinearizingControl(gains=[10, 5]), ac.laws.SpeedGradient(gamma=20), ac.Reference("cos(t)"))
+    loop, values = assemble_with_values(*parts)
+    k = kernel(loop)
+    p = loop.pack(values)
+    y0 = np.empty(loop.n_y)
+    rb = np.empty(len(loop.ref_assignments))
+    k.module.refs(0.0, p, rb)
+    k.module.init(0.0, np.array([0.5, 0.0]), p, rb, y0)
+
+    def f(t, y):
+        dy = np.empty_like(y)
+        k.module.refs(t, p, rb)
+        k.module.rhs(t, y, p, rb, dy)
+        return dy
+
+    return parts, solve_ivp(f, (0, 2.0), y0, method="DOP853", rtol=1e-12, atol=1e-12).y[:, -1]
+
+
+@pytest.mark.parametrize("method", list(METHODS))
+def test_every_method_has_its_order_on_a_smooth_loop(method, smooth_reference):
+    """Halving dt divides the error by about 2^order (diffrax's test_ode_order, over every tableau)."""
+    parts, exact = smooth_reference
     errs = []
-    ref_sol = None
     for dt in (0.02, 0.01, 0.005):
-        res = ac.simulate(plant, control, law, ref, x0=x0, t_end=2.0, dt=dt)
-        if ref_sol is None:
-            # the same loop from its generated rhs, integrated by scipy at rtol 1e-12
-            from adaptcomp.engine import kernel
-            from adaptcomp.loop import assemble
-            loop = assemble(plant, control, law, ref)
-            k = kernel(loop)
-            p = loop.pack(plant, control, law, ref)
-            y0 = np.empty(loop.n + loop.m)
-            rb = np.empty(len(loop.ref_assignments))
-            k.module.refs(0.0, p, rb)
-            k.init(0.0, np.array(x0), p, rb, y0)
-
-            def f(t, y):
-                dy = np.empty_like(y)
-                k.module.refs(t, p, rb)
-                k.module.rhs(t, y, p, rb, dy)
-                return dy
-            ref_sol = solve_ivp(f, (0, 2.0), y0, method="DOP853", rtol=1e-12, atol=1e-12).y[:, -1]
-        errs.append(np.max(np.abs(np.concatenate([res.x[-1], res.z[-1]]) - ref_sol)))
-    r1, r2 = errs[0] / errs[1], errs[1] / errs[2]
-    assert 12 < r1 < 20 and 12 < r2 < 20, (errs, r1, r2)
-
-
-def test_euler_is_first_order(case):
-    plant = ac.Plant(order=2, basis=["x1", "x2"], theta=[0.1, 0.3])
-    law, ref, control = ac.laws.Gradient(gamma=5), ac.Reference("cos(t)"), ac.LinearizingControl(gains=[10, 5])
-    fine = ac.simulate(plant, control, law, ref, x0=[0.5, 0], t_end=1, dt=1e-4)
-    e = [abs(ac.simulate(plant, control, law, ref, x0=[0.5, 0], t_end=1, dt=dt, method="euler").x[-1, 0]
-             - fine.x[-1, 0]) for dt in (2e-3, 1e-3)]
-    assert 1.7 < e[0] / e[1] < 2.3
+        res = ac.simulate(*parts, x0=[0.5, 0.0], t_end=2.0, dt=dt, method=method)
+        errs.append(np.max(np.abs(np.concatenate([res.x[-1], res.z[-1]]) - exact)))
+    orders = [np.log2(errs[0] / errs[1]), np.log2(errs[1] / errs[2])]
+    assert all(abs(o - METHODS[method].order) < 0.4 for o in orders), (errs, orders)
 
 
 def test_record_every_keeps_every_mth_step_and_the_last(case):
@@ -151,8 +139,7 @@ def test_divergence_says_when_and_where_and_keeps_the_result():
     plant = ac.Plant(order=1, basis=["x1**3"], theta=[-5.0])
     control = ac.LinearizingControl(gains=[0.5])
     with pytest.raises(DivergenceError) as err:
-        ac.simulate(plant, control, ac.laws.NoCompensation(), ac.Reference("0"), x0=[2.0], t_end=5, dt=1e-3,
-                    bound=1e3)
+        ac.simulate(plant, control, ac.laws.NoCompensation(), ac.Reference("0"), x0=[2.0], t_end=5, dt=1e-3, bound=1e3)
     exc = err.value
     assert exc.signal == "x1"
     assert 0 < exc.time < 5
@@ -161,16 +148,32 @@ def test_divergence_says_when_and_where_and_keeps_the_result():
     assert res.status == "diverged" and res.time[-1] < exc.time
     assert np.all(np.isfinite(res.x)) and np.all(np.abs(res.x) <= 1e3)
     # the same, returned instead of raised
-    res2 = ac.simulate(plant, control, ac.laws.NoCompensation(), ac.Reference("0"), x0=[2.0], t_end=5,
-                       dt=1e-3, bound=1e3, on_divergence="return")
+    res2 = ac.simulate(
+        plant,
+        control,
+        ac.laws.NoCompensation(),
+        ac.Reference("0"),
+        x0=[2.0],
+        t_end=5,
+        dt=1e-3,
+        bound=1e3,
+        on_divergence="return",
+    )
     assert res2.status == "diverged" and np.array_equal(res2.x, res.x)
 
 
 def test_nan_in_a_signal_is_reported():
-    plant = ac.Plant(order=1, basis=["sqrt(x1)"], theta=[1.0])    # x1 goes negative: sqrt is NaN
+    plant = ac.Plant(order=1, basis=["sqrt(x1)"], theta=[1.0])  # x1 goes negative: sqrt is NaN
     with pytest.raises(DivergenceError, match="became NaN") as err:
-        ac.simulate(plant, ac.LinearizingControl(gains=[2.0]), ac.laws.NoCompensation(), ac.Reference("-1"),
-                    x0=[1.0], t_end=5, dt=1e-3)
+        ac.simulate(
+            plant,
+            ac.LinearizingControl(gains=[2.0]),
+            ac.laws.NoCompensation(),
+            ac.Reference("-1"),
+            x0=[1.0],
+            t_end=5,
+            dt=1e-3,
+        )
     assert err.value.signal in ("x1", "phi1", "u")
 
 
@@ -190,11 +193,16 @@ def test_a_new_process_loads_the_kernel_from_disk(tmp_path):
                           "x": res.x[-1].tolist(), "digest": k.digest}))
     """)
     env = {**os.environ, "ADAPTCOMP_CACHE_DIR": str(tmp_path)}
-    runs = [json.loads(subprocess.run([sys.executable, "-c", script, th], env=env, capture_output=True,
-                                      text=True, check=True).stdout.strip().splitlines()[-1])
-            for th in ("0.3", "0.9")]
-    assert runs[0]["misses"] == 1 and runs[0]["hits"] == 0          # compiled in the first process
-    assert runs[1]["misses"] == 0 and runs[1]["hits"] == 1          # loaded from disk in the second
+    runs = [
+        json.loads(
+            subprocess.run([sys.executable, "-c", script, th], env=env, capture_output=True, text=True, check=True)
+            .stdout.strip()
+            .splitlines()[-1]
+        )
+        for th in ("0.3", "0.9")
+    ]
+    assert runs[0]["misses"] == 1 and runs[0]["hits"] == 0  # compiled in the first process
+    assert runs[1]["misses"] == 0 and runs[1]["hits"] == 1  # loaded from disk in the second
     assert runs[0]["digest"] == runs[1]["digest"]
     assert runs[0]["x"] != runs[1]["x"]
     assert len(list(tmp_path.glob("kernel_*.py"))) == 1

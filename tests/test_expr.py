@@ -8,15 +8,18 @@ X = state_symbols(2)
 S = {"x1": X[0], "x2": X[1]}
 
 
-@pytest.mark.parametrize("text, expected", [
-    ("sign(x2)", sp.sign(X[1])),
-    ("x1*x2", X[0] * X[1]),
-    ("exp(-x1**2)", sp.exp(-X[0] ** 2)),
-    ("0.3*x1 - 2", sp.Rational(3, 10) * X[0] - 2),
-    ("max(x1, 0)", sp.Max(X[0], 0)),
-    ("abs(x2) + sqrt(1 + x1**2)", sp.Abs(X[1]) + sp.sqrt(1 + X[0] ** 2)),
-    ("atan2(x1, x2) * pi", sp.atan2(X[0], X[1]) * sp.pi),
-])
+@pytest.mark.parametrize(
+    "text, expected",
+    [
+        ("sign(x2)", sp.sign(X[1])),
+        ("x1*x2", X[0] * X[1]),
+        ("exp(-x1**2)", sp.exp(-(X[0] ** 2))),
+        ("0.3*x1 - 2", sp.Rational(3, 10) * X[0] - 2),
+        ("max(x1, 0)", sp.Max(X[0], 0)),
+        ("abs(x2) + sqrt(1 + x1**2)", sp.Abs(X[1]) + sp.sqrt(1 + X[0] ** 2)),
+        ("atan2(x1, x2) * pi", sp.atan2(X[0], X[1]) * sp.pi),
+    ],
+)
 def test_parses_whitelisted_formulas(text, expected):
     assert sp.simplify(parse(text, S) - expected) == 0
 
@@ -25,20 +28,23 @@ def test_reference_in_t():
     assert parse("cos(2*t)", {"t": TIME}) == sp.cos(2 * TIME)
 
 
-@pytest.mark.parametrize("text, needle, pos", [
-    ("x3 + 1", "unknown name 'x3'", 1),
-    ("x1 ^ 2", "write '**' for powers", 3),
-    ("__import__('os')", "character \"'\" is not allowed", 12),
-    ("x1; x2", "character ';' is not allowed", 3),
-    ("(1).__class__", "Attribute is not allowed", 1),
-    ("foo(x1)", "'foo' is an unknown function", 1),
-    ("sin(x1, x2)", "sin() takes 1 argument(s), got 2", 1),
-    ("x1 +", "syntax error", None),
-    ("x1 if x2 else 0", "IfExp is not allowed", 1),
-    ("x1 < x2", "the character '<' is not allowed", 4),
-    ("1/0", "division by zero", 1),
-    ("sign", "needs arguments", 1),
-])
+@pytest.mark.parametrize(
+    "text, needle, pos",
+    [
+        ("x3 + 1", "unknown name 'x3'", 1),
+        ("x1 ^ 2", "write '**' for powers", 3),
+        ("__import__('os')", 'character "\'" is not allowed', 12),
+        ("x1; x2", "character ';' is not allowed", 3),
+        ("(1).__class__", "Attribute is not allowed", 1),
+        ("foo(x1)", "'foo' is an unknown function", 1),
+        ("sin(x1, x2)", "sin() takes 1 argument(s), got 2", 1),
+        ("x1 +", "syntax error", None),
+        ("x1 if x2 else 0", "IfExp is not allowed", 1),
+        ("x1 < x2", "the character '<' is not allowed", 4),
+        ("1/0", "division by zero", 1),
+        ("sign", "needs arguments", 1),
+    ],
+)
 def test_bad_formulas_name_formula_position_and_allowed(text, needle, pos):
     with pytest.raises(FormulaError) as err:
         parse(text, S, what="basis function 1")
@@ -53,8 +59,13 @@ def test_bad_formulas_name_formula_position_and_allowed(text, needle, pos):
 
 def test_never_evaluates_code(tmp_path):
     marker = tmp_path / "pwned"
-    for text in [f"__import__('os').system('touch {marker}')", "exec('1')", "eval('1')",
-                 "open('/etc/passwd')", "().__class__.__bases__"]:
+    for text in [
+        f"__import__('os').system('touch {marker}')",
+        "exec('1')",
+        "eval('1')",
+        "open('/etc/passwd')",
+        "().__class__.__bases__",
+    ]:
         with pytest.raises(FormulaError):
             parse(text, S)
     assert not marker.exists()
@@ -65,3 +76,49 @@ def test_empty_and_non_text():
         parse("  ", S)
     with pytest.raises(FormulaError, match="must be a text formula"):
         parse(3, S)
+
+
+# Every construct of Python's expression grammar that the whitelist must refuse, with the
+# characters the formula alphabet lets through (the others are refused character by character).
+REFUSED = {
+    "x1 // 2": "this operator is not allowed",  # floor division: must never become a power
+    "not x1": "this operator is not allowed",
+    "x1 and x2": "BoolOp is not allowed",
+    "x1 or x2": "BoolOp is not allowed",
+    "x1 if x2 else 0": "IfExp is not allowed",
+    "x1 is x2": "Compare is not allowed",
+    "x1 in x2": "Compare is not allowed",
+    "x1 is not x2": "Compare is not allowed",
+    "(x1, x2)": "Tuple is not allowed",
+    "()": "Tuple is not allowed",
+    "x1.real": "Attribute is not allowed",
+    "sin(*x1)": "'*' arguments are not allowed",
+    "sin(x1)(x2)": "only a named function may be called",
+    "x1 ^ 2": "write '**' for powers",
+    "1 .real": "Attribute is not allowed",
+    "await x1": "Await is not allowed",
+}
+
+
+@pytest.mark.parametrize("text", list(REFUSED))
+def test_every_refused_construct_is_an_error_not_a_formula(text):
+    with pytest.raises(FormulaError) as err:
+        parse(text, S)
+    assert REFUSED[text] in str(err.value)
+
+
+@pytest.mark.parametrize(
+    "text, expected",
+    [
+        ("x1 - x2", X[0] - X[1]),
+        ("x1 / x2", X[0] / X[1]),
+        ("x1 * x2", X[0] * X[1]),
+        ("x1 ** x2", X[0] ** X[1]),
+        ("x1 + x2", X[0] + X[1]),
+        ("-x1", -X[0]),
+        ("+x1", X[0]),
+        ("2 ** -1", sp.Rational(1, 2)),
+    ],
+)
+def test_each_allowed_operator_builds_its_own_expression(text, expected):
+    assert parse(text, S) == expected

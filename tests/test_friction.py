@@ -14,12 +14,11 @@ import numpy as np
 import pytest
 
 import adaptcomp as ac
+from _helpers import crossings, numpy_rk4
 from adaptcomp.cli import main
 from adaptcomp.compare import behaviour
 from adaptcomp.errors import InputError
 from adaptcomp.scenario import load, packaged
-
-from _helpers import crossings
 
 
 @pytest.fixture(scope="module")
@@ -75,14 +74,14 @@ def test_liao_chien_V_decays_exponentially(servo):
     bound = res.V[0] * np.exp(-c * res.time)
     slack = kink_allowance(res, 1e-3, 1.0)
     assert np.all(res.V <= bound + slack), np.max(res.V - bound)
-    assert res.V[-1] < 0.01 * bound[-1] + slack           # much faster than the bound, in fact
+    assert res.V[-1] < 0.01 * bound[-1] + slack  # much faster than the bound, in fact
 
 
 @pytest.mark.parametrize("mu", [1.0, 2.0])
 def test_friedland_park_converges_on_the_servo(servo, mu):
     s = spec(servo, f"Friedland-Park mu={mu:g}")
     res = servo.run(s)
-    assert abs(res.theta_tilde[-1, 0]) < 1e-3            # within 1e-3 of theta = 0.3 at t = 10 s
+    assert abs(res.theta_tilde[-1, 0]) < 1e-3  # within 1e-3 of theta = 0.3 at t = 10 s
     assert behaviour(res)[0] == "converges"
 
 
@@ -91,15 +90,22 @@ def test_friedland_park_mu_2_stalls_in_regulation(regulation):
     kind, nums = behaviour(res)
     assert kind == "stalls"
     late = res.time >= 15
-    assert np.max(np.abs(res.x[late, 1])) < 1e-2            # the velocity is near zero ...
-    assert abs(res.theta_tilde[-1, 0]) > 0.03               # ... and the estimate is stuck away from theta
+    assert np.max(np.abs(res.x[late, 1])) < 1e-2  # the velocity is near zero ...
+    assert abs(res.theta_tilde[-1, 0]) > 0.03  # ... and the estimate is stuck away from theta
     assert np.ptp(res.theta_hat[late, 0]) < 1e-4
 
 
 # what docs/friction.md reports for the regulation study
-REGULATION = {"uncompensated": "stalls", "Friedland-Park mu=1": "converges", "Friedland-Park mu=2": "stalls",
-              "Yazdizadeh-Khorasani": "converges", "Liao-Chien": "stalls", "Huang": "converges",
-              "gradient": "wanders", "proposed (sg)": "wanders"}
+REGULATION = {
+    "uncompensated": "stalls",
+    "Friedland-Park mu=1": "converges",
+    "Friedland-Park mu=2": "stalls",
+    "Yazdizadeh-Khorasani": "converges",
+    "Liao-Chien": "stalls",
+    "Huang": "converges",
+    "gradient": "wanders",
+    "proposed (sg)": "wanders",
+}
 
 
 @pytest.mark.parametrize("label", list(REGULATION))
@@ -110,7 +116,7 @@ def test_regulation_behaviour_as_documented(regulation, label):
 
 def test_liao_chien_chatters_in_regulation(regulation):
     res = regulation.run(spec(regulation, "Liao-Chien"))
-    assert behaviour(res)[1]["xn_sign_changes_in_window"] > 1000      # sgn(x2) flips step after step
+    assert behaviour(res)[1]["xn_sign_changes_in_window"] > 1000  # sgn(x2) flips step after step
     fp = regulation.run(spec(regulation, "Friedland-Park mu=1"))
     assert behaviour(fp)[1]["xn_sign_changes_in_window"] < 10
 
@@ -131,7 +137,9 @@ def test_bad_g_is_rejected_naming_the_condition_and_v(servo):
         ac.simulate(*args, ac.laws.YazdizadehKhorasani(g="1 - v"), servo.reference, x0=[0, 0], t_end=1, dt=1e-3)
     with pytest.raises(InputError, match=r"g'\(v\) < K_max = 10 fails at v = 0, where g'\(v\) = 20 = 20"):
         ac.simulate(*args, ac.laws.YazdizadehKhorasani(g="20*v"), servo.reference, x0=[0, 0], t_end=1, dt=1e-3)
-    with pytest.raises(InputError, match=r"g'\(v\) <= K_max = 10 fails at v = 3.0025, where g'\(v\) = v\*\*2 \+ 1 = 10.015"):
+    with pytest.raises(
+        InputError, match=r"g'\(v\) <= K_max = 10 fails at v = 3.0025, where g'\(v\) = v\*\*2 \+ 1 = 10.015"
+    ):
         ac.simulate(*args, ac.laws.LiaoChien(g="v**3/3 + v", k_min=0.5), servo.reference, x0=[0, 0], t_end=1, dt=1e-3)
     with pytest.raises(InputError, match=r"0.5 = K_min <= g'\(v\) fails at v = 0, where g'\(v\) = 1/10 = 0.1"):
         ac.simulate(*args, ac.laws.LiaoChien(g="0.1*v", k_min=0.5), servo.reference, x0=[0, 0], t_end=1, dt=1e-3)
@@ -145,11 +153,12 @@ def test_bad_g_is_rejected_naming_the_condition_and_v(servo):
 def test_a_wrong_plant_says_which_laws_apply(cls):
     plant = ac.Plant(order=2, basis=["sign(x2)", "x1", "x2"], theta=[0.3, 0.1, 0.3])
     with pytest.raises(InputError) as err:
-        ac.simulate(plant, ac.LinearizingControl(gains=[10, 5]), cls(), ac.Reference("cos(t)"), x0=[0, 0],
-                    t_end=1, dt=1e-3)
+        ac.simulate(
+            plant, ac.LinearizingControl(gains=[10, 5]), cls(), ac.Reference("cos(t)"), x0=[0, 0], t_end=1, dt=1e-3
+        )
     msg = str(err.value)
     assert f"law {cls.name!r} estimates one Coulomb coefficient" in msg
-    assert "order 2 with basis ['sign(x2)']" in msg and "Laws that apply to it: none, gradient, sg, huang" in msg
+    assert "order 2 with basis ['sign(x2)']" in msg and "Laws that apply to it: gradient, huang, none, sg" in msg
 
 
 def test_compare_writes_one_row_per_law_with_finite_numbers(tmp_path, servo):
@@ -168,3 +177,102 @@ def test_compare_writes_one_row_per_law_with_finite_numbers(tmp_path, servo):
     for stem in ("compare_position_error", "compare_parameter_error"):
         assert (out / f"{stem}.png").read_bytes()[:4] == b"\x89PNG"
     assert main(["compare", str(packaged("coulomb-servo")), "--out", str(out), "--by", "nonsense"]) == 2
+
+
+@pytest.mark.parametrize("alpha, mu, v_eps", [(1.0, 0.5, 1e-4), (2.0, 0.3, 1e-2), (0.7, 0.9, 0.05)])
+def test_friedland_park_below_v_eps_is_the_tangent_so_g_and_g_prime_are_continuous(alpha, mu, v_eps):
+    fg, fdg, *_ = ac.laws.FriedlandPark(alpha=alpha, mu=mu, v_eps=v_eps).numeric_g()
+
+    def g(v):
+        with np.errstate(all="ignore"):
+            return float(np.asarray(fg(np.array([v], dtype=float))).reshape(-1)[0])
+
+    def dg(v):
+        with np.errstate(all="ignore"):
+            return float(np.asarray(fdg(np.array([v], dtype=float))).reshape(-1)[0])
+
+    slope = alpha * mu * v_eps ** (mu - 1)
+    lo, hi = v_eps * (1 - 1e-9), v_eps * (1 + 1e-9)
+    assert g(lo) == pytest.approx(alpha * v_eps**mu, rel=1e-8) and g(hi) == pytest.approx(alpha * v_eps**mu, rel=1e-8)
+    assert dg(lo) == pytest.approx(slope, rel=1e-8) and dg(hi) == pytest.approx(slope, rel=1e-8)
+    for v in (0.0, 0.25 * v_eps, 0.9 * v_eps):
+        assert dg(v) == pytest.approx(slope, rel=1e-12)  # the cap, constant below v_eps
+        assert g(v) == pytest.approx(alpha * v_eps**mu + slope * (v - v_eps), rel=1e-12)
+    for v in (2 * v_eps, 10 * v_eps):
+        assert g(v) == pytest.approx(alpha * v**mu, rel=1e-12)
+        assert dg(v) == pytest.approx(alpha * mu * v ** (mu - 1), rel=1e-12)
+
+
+def test_the_strict_and_the_non_strict_k_max_at_the_boundary(servo):
+    args = (servo.plant, servo.control)
+    run = lambda law: ac.simulate(*args, law, servo.reference, x0=servo.x0, t_end=0.01, dt=1e-3)
+    with pytest.raises(InputError, match=r"g'\(v\) < K_max = 2 fails at v = 0"):  # g' = K_max: refused
+        run(ac.laws.YazdizadehKhorasani(g="2*v", k_max=2))
+    run(ac.laws.YazdizadehKhorasani(g="2*v", k_max=2.000001))  # just above: accepted
+    run(ac.laws.LiaoChien(g="2*v", k_min=0.5, k_max=2))  # g' <= K_max: accepted
+    run(ac.laws.LiaoChien(g="0.5*v", k_min=0.5, k_max=2))  # K_min <= g': accepted
+    with pytest.raises(InputError, match=r"g'\(v\) <= K_max = 2 fails"):
+        run(ac.laws.LiaoChien(g="2*v", k_min=0.5, k_max=1.999999))
+
+
+# -- an independent reference: the three observers written out by hand in NumPy ------------------
+
+P2 = np.array([[1.35, 0.05], [0.05, 0.11]])
+
+
+def observer_rhs(kind, alpha=1.0, mu=1.0, v_eps=1e-4, theta=0.3):
+    """x1' = x2, x2' = u - theta sgn(x2) with one observer (docs/math.md), y = [x1, x2, z]."""
+
+    def g(v):
+        if mu < 1 and v < v_eps:
+            return alpha * v_eps**mu + alpha * mu * v_eps ** (mu - 1) * (v - v_eps)
+        return alpha * v**mu if kind == "friedland_park" else v
+
+    def dg(v):
+        if kind != "friedland_park":
+            return 1.0
+        if mu < 1 and v < v_eps:
+            return alpha * mu * v_eps ** (mu - 1)
+        return alpha * mu * v ** (mu - 1) if mu != 1 else alpha
+
+    def signals(t, y):
+        x, z = y[:2], y[2]
+        e = x - np.array([np.cos(t), -np.sin(t)])
+        s = P2[1] @ e
+        sg = np.sign(x[1])
+        th = z - g(abs(x[1]))
+        u = -np.cos(t) - np.array([10.0, 5.0]) @ e + th * sg
+        return e, s, sg, th, u
+
+    def f(t, y):
+        e, s, sg, th, u = signals(t, y)
+        dz = dg(abs(y[1])) * (u - th * sg) * sg
+        if kind == "liao_chien":
+            dz -= 2 * s * sg
+        return np.array([y[1], u - theta * sg, dz])
+
+    return f, g, signals
+
+
+OBSERVERS = {
+    "friedland_park mu=1": ("friedland_park", dict(alpha=1.0, mu=1.0)),
+    "friedland_park mu=2": ("friedland_park", dict(alpha=0.5, mu=2.0)),
+    "friedland_park mu=0.5": ("friedland_park", dict(alpha=1.0, mu=0.5, v_eps=1e-2)),
+    "yazdizadeh_khorasani": ("yazdizadeh_khorasani", {}),
+    "liao_chien": ("liao_chien", {}),
+}
+
+
+@pytest.mark.parametrize("label", list(OBSERVERS))
+def test_the_compiled_observers_match_a_numpy_rk4(label, servo):
+    kind, kw = OBSERVERS[label]
+    law = ac.laws.REGISTRY[kind](**({"k_min": 0.5} if kind == "liao_chien" else {}), **kw)
+    dt, t_end = 1e-3, 3.0
+    res = ac.simulate(servo.plant, servo.control, law, servo.reference, x0=servo.x0, t_end=t_end, dt=dt)
+    f, g, signals = observer_rhs(kind, **kw)
+    y0 = np.array([0.5, 0.0, 0.0 + g(0.0)])  # z(0) = theta_hat0 + g(|x2(0)|)
+    Y = numpy_rk4(f, y0, dt, int(round(t_end / dt)))
+    assert np.max(np.abs(res.x - Y[:, :2])) < 1e-9
+    assert np.max(np.abs(res.z[:, 0] - Y[:, 2])) < 1e-9
+    th = np.array([signals(t, y)[3] for t, y in zip(res.time, Y)])
+    assert np.max(np.abs(res.theta_hat[:, 0] - th)) < 1e-9

@@ -5,14 +5,16 @@ import sympy as sp
 import adaptcomp as ac
 from adaptcomp.errors import DerivationError, FormulaError, InputError
 from adaptcomp.expr import state_symbols
+from adaptcomp.laws.huang import huang_g
 from adaptcomp.loop import assemble
 
 
 def test_huang_g_for_the_case_study(case):
-    loop = assemble(case["plant"], case["control"], ac.laws.Huang(q="1"), case["reference"])
     x1, x2 = state_symbols(2)
-    g = loop.info["derived"]["g"]
-    assert g == [sp.Abs(x2), x1 * x2, x2 ** 2 / 2]
+    assert huang_g(sp.Integer(1), case["plant"].phi, [x1, x2]) == [sp.Abs(x2), x1 * x2, x2**2 / 2]
+    loop = assemble(case["plant"], case["control"], ac.laws.Huang(q="1"), case["reference"])
+    derived = loop.equations.derived
+    assert [derived[f"g{i}(x)"] for i in (1, 2, 3)] == [sp.Abs(x2), x1 * x2, x2**2 / 2]
 
 
 def test_huang_g_derivative_is_q_phi_for_another_q():
@@ -20,10 +22,12 @@ def test_huang_g_derivative_is_q_phi_for_another_q():
     law = ac.laws.Huang(q="a + x1**2", constants={"a": 2})
     loop = assemble(plant, ac.LinearizingControl(gains=[10, 5]), law, ac.Reference("cos(t)"))
     x1, x2 = state_symbols(2)
-    a = [s for s in loop.info["derived"]["q"].free_symbols if s.name.startswith("p_law")][0]
-    for g, phi in zip(loop.info["derived"]["g"], [sp.sign(x2), x1 * x2, sp.Abs(x2)]):
-        d = sp.diff(g, x2) - (a + x1 ** 2) * phi
-        for v in (-1.3, -0.2, 0.4, 2.0):           # away from the kink at x2 = 0
+    a = sp.Symbol("a")
+    assert loop.equations.derived["q(x)"] == a + x1**2
+    for i, phi in enumerate([sp.sign(x2), x1 * x2, sp.Abs(x2)]):
+        g = loop.equations.derived[f"g{i + 1}(x)"]
+        d = sp.diff(g, x2) - (a + x1**2) * phi
+        for v in (-1.3, -0.2, 0.4, 2.0):  # away from the kink at x2 = 0
             assert abs(float(d.subs({x1: 0.7, x2: v, a: 2.0}))) < 1e-12
 
 
@@ -65,18 +69,28 @@ def test_sg_gamma_p_may_be_zero_but_not_negative():
 
 
 def test_unknown_law_name():
-    with pytest.raises(InputError, match="unknown law 'sgd'; the laws are: none, gradient, sg, huang"):
+    with pytest.raises(
+        InputError, match="unknown law 'sgd'; the laws are: friedland_park, gradient, huang, liao_chien, none, sg"
+    ):
         ac.laws.make("sgd")
 
 
 def test_changing_numbers_reuses_the_compiled_kernel(case):
     law1, law2 = ac.laws.SpeedGradient(gamma=120), ac.laws.SpeedGradient(gamma=[1, 2, 3], theta_hat0=[1, 1, 1])
     r1 = ac.simulate(case["plant"], case["control"], law1, case["reference"], x0=case["x0"], t_end=1, dt=1e-3)
-    r2 = ac.simulate(case["plant"].with_theta([1, 2, 3]), ac.LinearizingControl(poles=[-4, -4]), law2,
-                     case["reference"], x0=[0, 1], t_end=1, dt=1e-3)
+    r2 = ac.simulate(
+        case["plant"].with_theta([1, 2, 3]),
+        ac.LinearizingControl(poles=[-4, -4]),
+        law2,
+        case["reference"],
+        x0=[0, 1],
+        t_end=1,
+        dt=1e-3,
+    )
     assert r1.info["kernel"] == r2.info["kernel"]
     assert not np.allclose(r1.x, r2.x)
-    from adaptcomp.loop import assemble as asm
     from adaptcomp.engine import kernel
+    from adaptcomp.loop import assemble as asm
+
     k = kernel(asm(case["plant"], case["control"], law1, case["reference"]))
-    assert len(k.module.run.signatures) == 1          # compiled once, for one signature
+    assert len(k.module.run.signatures) == 1  # compiled once, for one signature

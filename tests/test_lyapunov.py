@@ -19,7 +19,6 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import adaptcomp as ac
-
 from _helpers import crossings
 
 SMOOTH_TOL = 1e-9
@@ -34,24 +33,37 @@ def allowance(law_name, res, dt, switching):
     """What V may rise by; ``switching``: phi has sign(x_n), so f jumps at x_n = 0."""
     smooth = SMOOTH_TOL * res.V[0] + ROUNDING
     if switching:
-        rate = np.max(np.abs(np.diff(res.V) / np.diff(res.time)))       # V's fastest change along the run
+        rate = np.max(np.abs(np.diff(res.V) / np.diff(res.time)))  # V's fastest change along the run
         return smooth + 2 * rate * dt * (crossings(res.x[:, -1]) + 1)
     return smooth
 
 
-@pytest.mark.parametrize("law", [ac.laws.Gradient(gamma=10), ac.laws.SpeedGradient(gamma=120),
-                                 ac.laws.SpeedGradient(gamma=[5, 50, 500], gamma_p=[[1, .2, 0], [.2, 1, 0], [0, 0, 2]]),
-                                 ac.laws.Huang(q="1")], ids=["gradient", "sg", "sg-matrix", "huang"])
+@pytest.mark.parametrize(
+    "law",
+    [
+        ac.laws.Gradient(gamma=10),
+        ac.laws.SpeedGradient(gamma=120),
+        ac.laws.SpeedGradient(gamma=[5, 50, 500], gamma_p=[[1, 0.2, 0], [0.2, 1, 0], [0, 0, 2]]),
+        ac.laws.Huang(q="1"),
+    ],
+    ids=["gradient", "sg", "sg-matrix", "huang"],
+)
 def test_V_does_not_increase_on_the_case_study(law, case):
     res = ac.simulate(case["plant"], case["control"], law, case["reference"], x0=case["x0"], t_end=10, dt=1e-3)
-    assert res.V[-1] < 0.1 * res.V[0]                  # and it does decrease
-    tol = allowance(law.name, res, 1e-3, switching=law.name == "huang")     # gradient, sg: strict (measured 0)
+    assert res.V[-1] < 0.1 * res.V[0]  # and it does decrease
+    tol = allowance(law.name, res, 1e-3, switching=law.name == "huang")  # gradient, sg: strict (measured 0)
     assert v_excess(res) <= tol, (v_excess(res), tol)
 
 
 def test_huang_excess_is_a_first_order_discretisation_effect(case):
-    ex = [v_excess(ac.simulate(case["plant"], case["control"], ac.laws.Huang(), case["reference"],
-                               x0=case["x0"], t_end=10, dt=dt)) for dt in (2e-3, 1e-3, 5e-4)]
+    ex = [
+        v_excess(
+            ac.simulate(
+                case["plant"], case["control"], ac.laws.Huang(), case["reference"], x0=case["x0"], t_end=10, dt=dt
+            )
+        )
+        for dt in (2e-3, 1e-3, 5e-4)
+    ]
     assert ex[0] > 0
     assert 1.6 < ex[0] / ex[1] < 2.5 and 1.6 < ex[1] / ex[2] < 2.5
 
@@ -79,14 +91,17 @@ def systems(draw):
 @pytest.mark.parametrize("law_name", ["gradient", "sg", "huang"])
 @settings(suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(system=systems(), gamma=st.floats(0.5, 50))
-@example(system=(1, ["x1"], [-1.0], [0.0], [1.0]), gamma=1.0)                      # V(0) = 0 exactly
-@example(system=(2, ["x1", "sign(x2)"], [-1.0, -1.0], [0.0, 1.0], [1.0, 0.0]), gamma=1.0)   # Coulomb 1
+@example(system=(1, ["x1"], [-1.0], [0.0], [1.0]), gamma=1.0)  # V(0) = 0 exactly
+@example(system=(2, ["x1", "sign(x2)"], [-1.0, -1.0], [0.0, 1.0], [1.0, 0.0]), gamma=1.0)  # Coulomb 1
 def test_V_does_not_increase_on_random_stable_systems(law_name, system, gamma):
     n, basis, poles, theta, x0 = system
     plant = ac.Plant(order=n, basis=basis, theta=theta)
     control = ac.LinearizingControl(poles=poles)
-    law = {"gradient": lambda: ac.laws.Gradient(gamma=gamma), "sg": lambda: ac.laws.SpeedGradient(gamma=gamma),
-           "huang": lambda: ac.laws.Huang()}[law_name]()
+    law = {
+        "gradient": lambda: ac.laws.Gradient(gamma=gamma),
+        "sg": lambda: ac.laws.SpeedGradient(gamma=gamma),
+        "huang": lambda: ac.laws.Huang(),
+    }[law_name]()
     dt = 1e-3
     res = ac.simulate(plant, control, law, ac.Reference("cos(t)"), x0=x0, t_end=4, dt=dt)
     tol = allowance(law_name, res, dt, switching=f"sign(x{n})" in basis)

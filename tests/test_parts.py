@@ -66,16 +66,25 @@ def test_plant_rejects_bad_order_basis_and_time():
 
 def test_control_order_must_match_plant(case):
     with pytest.raises(InputError, match="the control has 3 gains .* but the plant has order 2"):
-        ac.simulate(case["plant"], ac.LinearizingControl(poles=[-1, -2, -3]), ac.laws.NoCompensation(),
-                    case["reference"], x0=[0, 0], t_end=1, dt=0.01)
+        ac.simulate(
+            case["plant"],
+            ac.LinearizingControl(poles=[-1, -2, -3]),
+            ac.laws.NoCompensation(),
+            case["reference"],
+            x0=[0, 0],
+            t_end=1,
+            dt=0.01,
+        )
 
 
 def test_reference_derivatives_are_exact():
     import sympy as sp
+
     from adaptcomp.expr import TIME
+
     d = ac.Reference("A*sin(w*t)", constants={"A": 2, "w": 3}).derivatives(3)
     A, w = sp.Symbol("c_A", real=True), sp.Symbol("c_w", real=True)
-    assert sp.simplify(d[3] - (-A * w ** 3 * sp.cos(w * TIME))) == 0
+    assert sp.simplify(d[3] - (-A * w**3 * sp.cos(w * TIME))) == 0
     with pytest.raises(FormulaError, match="may depend only on t"):
         ac.Reference("x1 + t")
 
@@ -94,3 +103,32 @@ def test_bad_simulation_settings(case):
         ac.simulate(*args, x0=[0, 0], t_end=1, dt=0.01, record_every=0)
     with pytest.raises(InputError, match="x0 must hold finite numbers"):
         ac.simulate(*args, x0=[0, float("nan")], t_end=1, dt=0.01)
+
+
+def test_simulate_defaults_to_a_1_ms_step_with_rk4(case):
+    import inspect
+
+    res = ac.simulate(
+        case["plant"], case["control"], ac.laws.NoCompensation(), case["reference"], x0=case["x0"], t_end=0.5
+    )
+    assert res.time.size == 501 and res.time[1] == pytest.approx(1e-3, rel=0, abs=1e-15)
+    assert res.info["dt"] == 1e-3 and res.info["method"] == "rk4"
+    assert inspect.signature(ac.simulate).parameters["dt"].default == 1e-3
+
+
+def test_a_scenario_reads_Q_with_gains_and_with_poles():
+    from adaptcomp.scenario import loads, packaged
+
+    base = packaged("yoo-yang-2005").read_text()
+    for old, new in (
+        ("gains = [10.0, 5.0]", "gains = [10.0, 5.0]\nQ = [[2.0, 0.0], [0.0, 0.5]]"),
+        (
+            "gains = [10.0, 5.0]",
+            "poles = [[-2.5, 1.9364916731037085], [-2.5, -1.9364916731037085]]\nQ = [[2.0, 0.0], [0.0, 0.5]]",
+        ),
+    ):
+        sc = loads(base.replace(old, new), file="q.toml")
+        assert np.array_equal(sc.control.Q, np.diag([2.0, 0.5]))
+        P = sc.control.P(2)
+        assert np.max(np.abs(sc.control.A.T @ P + P @ sc.control.A + np.diag([2.0, 0.5]))) < 1e-12
+        assert not np.allclose(P, ac.LinearizingControl(gains=[10, 5]).P(2))

@@ -33,6 +33,7 @@ def test_scenario_example_is_valid():
 
 def test_sweep_example_is_valid_and_matches_the_shipped_file(tmp_path):
     from adaptcomp.sweep import load_spec
+
     text = blocks("toml")[1]
     f = tmp_path / "sweep.toml"
     f.write_text(text)

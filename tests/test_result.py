@@ -10,8 +10,15 @@ from adaptcomp.metrics import largest_increase, stays_below_after
 
 @pytest.fixture(scope="module")
 def res(case):
-    return ac.simulate(case["plant"], case["control"], ac.laws.SpeedGradient(gamma=120), case["reference"],
-                       x0=case["x0"], t_end=2, dt=1e-3)
+    return ac.simulate(
+        case["plant"],
+        case["control"],
+        ac.laws.SpeedGradient(gamma=120),
+        case["reference"],
+        x0=case["x0"],
+        t_end=2,
+        dt=1e-3,
+    )
 
 
 def test_named_arrays_have_their_shapes(res):
@@ -63,9 +70,67 @@ def test_metrics_numbers(res):
     assert m["iae_e1"] == pytest.approx(np.trapezoid(np.abs(e1), t), rel=1e-12)
     assert m["ise_e2"] == pytest.approx(np.trapezoid(res.e[:, 1] ** 2, t), rel=1e-12)
     assert m["max_abs_e1_after"] == pytest.approx(np.max(np.abs(e1[t >= 1.0])))
-    assert m["control_effort"] == pytest.approx(np.trapezoid(res.u ** 2, t), rel=1e-12)
+    assert m["control_effort"] == pytest.approx(np.trapezoid(res.u**2, t), rel=1e-12)
     assert m["theta_tilde_final_norm"] == pytest.approx(np.linalg.norm(res.theta_tilde[-1]))
     assert abs(e1[t >= m["settling_time_e1"]]).max() < 0.05
     assert m["V_max_increase"] <= 1e-9 * res.V[0]
     with pytest.raises(InputError, match="tol must be > 0"):
         res.metrics(tol=0)
+
+
+# -- each accumulator on known data: the NumPy reduction and the kernel's on-the-fly code ------------
+
+from adaptcomp.metrics import OPTIONS, Final, Initial, Integral, LargestRise, MaxAbs, StaysBelow  # noqa: E402
+
+
+def on_the_fly(acc, t, s, opts):
+    """Run an accumulator's numba lines as plain Python over (t, s), as the batched kernel does per step."""
+    raw = [0.0] * acc.slots
+    o = [opts[k] for k in OPTIONS]
+    env = {"math": math, "raw": raw, "opts": o}
+    for i in range(t.size):
+        env.update(
+            s=float(s[i]),
+            t=float(t[i]),
+            late=bool(t[i] >= opts["after"] - 1e-12),
+            h=float(t[i] - t[i - 1]) if i else 0.0,
+        )
+        exec("\n".join(acc.start_code(0) if i == 0 else acc.step_code(0)) or "pass", env)
+    return float(acc.finish(np.array([raw]), opts)[0])
+
+
+T5 = np.arange(5.0)
+CASES = [  # accumulator, signal over t = 0..4 (or 0..3), options, the exact value
+    (Integral(), np.array([1.0, 3.0, 0.0, 0.0]), {}, 3.5),  # trapezoid: left rectangles give 4
+    (Integral(square=True), np.array([1.0, 3.0, 0.0, 0.0]), {}, 9.5),
+    (Integral(), np.array([-1.0, 1.0, -1.0, 1.0]), {}, 3.0),
+    (MaxAbs(after=True), np.array([9.0, 7.0, 5.0, -1.0, 2.0]), {"after": 2.0}, 5.0),  # t = after counts, t < after not
+    (MaxAbs(after=True), np.array([9.0, 7.0, 5.0, -1.0, 2.0]), {"after": 4.5}, math.nan),
+    (MaxAbs(), np.array([1.0, -9.0, 5.0, -1.0, 2.0]), {"after": 2.0}, 9.0),
+    (StaysBelow("tol"), np.array([1.0, 0.1, 0.7, 0.2, 0.1]), {"tol": 0.5}, 3.0),
+    (StaysBelow("tol"), np.array([0.1, 0.1, 0.2, 0.2, 0.1]), {"tol": 0.5}, 0.0),
+    (StaysBelow("tol"), np.array([0.1, 0.1, 0.2, 0.2, 0.5]), {"tol": 0.5}, math.inf),  # |s| < tol is strict
+    (StaysBelow("theta_tol"), np.array([1.0, -0.6, 0.0, 0.0, 0.0]), {"theta_tol": 0.5}, 2.0),
+    (Final(), np.array([1.0, 2.0, 3.0, 4.0, 5.0]), {}, 5.0),
+    (Initial(), np.array([1.0, 2.0, 3.0, 4.0, 5.0]), {}, 1.0),
+    (LargestRise(), np.array([3.0, 1.0, 2.5, 0.5, 1.0]), {}, 1.5),
+    (LargestRise(), np.array([3.0, 2.0, 1.0, 0.5, 0.0]), {}, 0.0),
+]
+
+
+@pytest.mark.parametrize(
+    "acc, s, given, expected", CASES, ids=[f"{type(c[0]).__name__}-{i}" for i, c in enumerate(CASES)]
+)
+def test_each_accumulator_on_known_data_both_ways(acc, s, given, expected):
+    t = T5[: s.size]
+    opts = {**{k: o.default for k, o in OPTIONS.items()}, "after": 0.0, **given}
+    for value in (acc.series(t, s, opts), on_the_fly(acc, t, s, opts)):
+        assert value == expected or (math.isnan(expected) and math.isnan(value)), (value, expected)
+
+
+def test_window_cuts_every_array_and_keeps_the_rest(res):
+    w = res.window(0.5, 1.0)
+    assert w.time[0] == pytest.approx(0.5) and w.time[-1] == pytest.approx(1.0) and w.time.size == 501
+    for name in ("x", "z", "xd", "e", "s", "phi", "theta_hat", "u", "V"):
+        assert np.array_equal(getattr(w, name), getattr(res, name)[500:1001]), name
+    assert w.label == res.label and np.array_equal(w.theta, res.theta)

@@ -14,14 +14,16 @@ import pytest
 
 import adaptcomp as ac
 from adaptcomp.errors import InputError
+from adaptcomp.metrics import metric_names
 from adaptcomp.scenario import load, packaged
 from adaptcomp.sweep import Progress, load_spec, sweep
 
-METRICS = ["iae_e1", "ise_e2", "max_abs_e1_after", "settling_time_e1", "theta_tilde_final_norm",
-           "theta_tilde_final2", "theta_conv_time", "control_effort", "V_max_increase"]
-MC = {"plant.theta[0]": {"distribution": "uniform", "low": 0.15, "high": 0.45},
-      "plant.theta[1]": {"distribution": "log-uniform", "low": 0.05, "high": 0.2},
-      "plant.x0[0]": {"distribution": "normal", "mean": 0.5, "std": 0.3}}
+METRICS = metric_names(2, 3)  # every declared metric of the case study
+MC = {
+    "plant.theta[0]": {"distribution": "uniform", "low": 0.15, "high": 0.45},
+    "plant.theta[1]": {"distribution": "log-uniform", "low": 0.05, "high": 0.2},
+    "plant.x0[0]": {"distribution": "normal", "mean": 0.5, "std": 0.3},
+}
 
 
 def test_a_sweep_of_200_runs_equals_200_simulate_calls():
@@ -31,32 +33,46 @@ def test_a_sweep_of_200_runs_equals_200_simulate_calls():
     assert df["run"].tolist() == list(range(200))
     sc = load(packaged("yoo-yang-2005"))
     for _, row in df.iterrows():
-        law = (ac.laws.Huang(q="1") if row["law"] == "Huang"
-               else ac.laws.SpeedGradient(gamma=row["laws.proposed.gamma"], gamma_p=1.0))
+        law = (
+            ac.laws.Huang(q="1")
+            if row["law"] == "Huang"
+            else ac.laws.SpeedGradient(gamma=row["laws.proposed.gamma"], gamma_p=1.0)
+        )
         plant = sc.plant.with_theta([row["plant.theta[0]"], row["plant.theta[1]"], 0.3])
         control = ac.LinearizingControl(gains=[10.0, row["control.gains[1]"]])
         res = ac.simulate(plant, control, law, sc.reference, x0=[row["plant.x0[0]"], 0.0], t_end=10, dt=1e-3)
         m = res.metrics(**sc.metrics)
         for k in METRICS:
             a, b = m[k], row[k]
-            assert a == b or abs(a - b) <= 1e-9 * max(1.0, abs(a)), (row["run"], k, a, b)
+            assert a == b or abs(a - b) <= 1e-12 * max(1.0, abs(a)), (row["run"], k, a, b)
 
 
 def test_grid_and_samples_are_crossed_with_common_random_numbers():
-    df = sweep("yoo-yang-2005", {"plant.theta[0]": {"distribution": "uniform", "low": 0.1, "high": 0.5, "seed": 7},
-                                 "laws.proposed.gamma": [12.0, 120.0]}, laws=["proposed"], runs=5,
-               metrics=["iae_e1"])
+    df = sweep(
+        "yoo-yang-2005",
+        {
+            "plant.theta[0]": {"distribution": "uniform", "low": 0.1, "high": 0.5, "seed": 7},
+            "laws.proposed.gamma": [12.0, 120.0],
+        },
+        laws=["proposed"],
+        runs=5,
+        metrics=["iae_e1"],
+    )
     assert len(df) == 10
     a = df[df["laws.proposed.gamma"] == 12.0]["plant.theta[0]"].to_numpy()
     b = df[df["laws.proposed.gamma"] == 120.0]["plant.theta[0]"].to_numpy()
-    assert np.array_equal(a, b)                        # the same 5 samples at each grid point
+    assert np.array_equal(a, b)  # the same 5 samples at each grid point
     assert np.array_equal(a, np.random.default_rng(7).uniform(0.1, 0.5, 5))
 
 
 def test_diverging_and_rejected_runs_are_marked_and_the_others_finish():
     # gains[0] = -1 makes A unstable (rejected: no P exists); Gamma = 1e7 makes RK4 at 1 ms blow up (diverged)
-    df = sweep("yoo-yang-2005", {"control.gains[0]": [10.0, -1.0], "laws.proposed.gamma": [120.0, 1e7]},
-               laws=["proposed"], metrics=["iae_e1", "theta_tilde_final_norm"])
+    df = sweep(
+        "yoo-yang-2005",
+        {"control.gains[0]": [10.0, -1.0], "laws.proposed.gamma": [120.0, 1e7]},
+        laws=["proposed"],
+        metrics=["iae_e1", "theta_tilde_final_norm"],
+    )
     st = dict(zip(zip(df["control.gains[0]"], df["laws.proposed.gamma"]), df["status"]))
     assert st[(10.0, 120.0)] == "ok"
     assert st[(-1.0, 120.0)].startswith("rejected: gains [-1.0, 5.0] do not make A Hurwitz")
@@ -91,7 +107,7 @@ def test_kill_and_resume_gives_the_uninterrupted_table(tmp_path):
     proc.wait()
     assert proc.returncode == -signal.SIGKILL
     done_at_kill = len(list(chunks.glob("L*.parquet")))
-    assert 4 <= done_at_kill < 30                      # killed part-way (30 chunks in all)
+    assert 4 <= done_at_kill < 30  # killed part-way (30 chunks in all)
     assert not (out / "results.parquet").exists()
     # run it again: it continues, then the table equals an uninterrupted run's
     subprocess.run([sys.executable, "-c", SCRIPT, str(out)], check=True)
@@ -114,10 +130,19 @@ def test_the_same_sweep_through_a_dask_cluster(tmp_path):
     distributed = pytest.importorskip("distributed", reason="the optional extra adaptcomp[dask] is not installed")
     axes = {"plant.theta[0]": {"distribution": "uniform", "low": 0.15, "high": 0.45}, "control.gains[0]": [8.0, 12.0]}
     local = sweep("coulomb-servo", axes, laws=["Huang", "proposed (sg)"], runs=30, chunk_size=16)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                                  silence_logs=logging.ERROR) as cluster:
-        remote = sweep("coulomb-servo", axes, laws=["Huang", "proposed (sg)"], runs=30, chunk_size=16,
-                       scheduler=cluster.scheduler_address, out=tmp_path / "dask", progress=False)
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=logging.ERROR
+    ) as cluster:
+        remote = sweep(
+            "coulomb-servo",
+            axes,
+            laws=["Huang", "proposed (sg)"],
+            runs=30,
+            chunk_size=16,
+            scheduler=cluster.scheduler_address,
+            out=tmp_path / "dask",
+            progress=False,
+        )
     pd.testing.assert_frame_equal(local, remote)
     assert (tmp_path / "dask" / "results.parquet").exists()
 
@@ -125,14 +150,16 @@ def test_the_same_sweep_through_a_dask_cluster(tmp_path):
 def test_a_worker_lost_mid_chunk_has_its_chunk_redone(tmp_path, monkeypatch):
     distributed = pytest.importorskip("distributed", reason="the optional extra adaptcomp[dask] is not installed")
     marker = tmp_path / "worker-died"
-    monkeypatch.setenv("ADAPTCOMP_TEST_KILL_WORKER", str(marker))      # the worker running chunk 1 exits
+    monkeypatch.setenv("ADAPTCOMP_TEST_KILL_WORKER", str(marker))  # the worker running chunk 1 exits
     axes = {"plant.theta[0]": {"distribution": "uniform", "low": 0.15, "high": 0.45}}
     local = sweep("coulomb-servo", axes, laws=["Huang"], runs=48, chunk_size=16)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                                  silence_logs=logging.CRITICAL) as cluster:
-        remote = sweep("coulomb-servo", axes, laws=["Huang"], runs=48, chunk_size=16,
-                       scheduler=cluster.scheduler_address)
-    assert marker.exists()                                              # a worker did die, mid-chunk
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=logging.CRITICAL
+    ) as cluster:
+        remote = sweep(
+            "coulomb-servo", axes, laws=["Huang"], runs=48, chunk_size=16, scheduler=cluster.scheduler_address
+        )
+    assert marker.exists()  # a worker did die, mid-chunk
     pd.testing.assert_frame_equal(local, remote)
 
 
@@ -142,17 +169,20 @@ def test_an_unreachable_scheduler_is_a_clear_error():
         sweep("coulomb-servo", {"plant.theta[0]": [0.3]}, laws=["Huang"], scheduler="tcp://127.0.0.1:9")
 
 
-@pytest.mark.parametrize("axes, needle", [
-    ({"plant.mass": [1]}, "not a path that can vary"),
-    ({"plant.theta[5]": [1]}, "index 5 is out of range: plant.theta has 3 values"),
-    ({"laws.nobody.gamma": [1]}, "no law labelled 'nobody'"),
-    ({"laws.proposed.gama": [1]}, "law 'proposed' has no setting 'gama'"),
-    ({"plant.theta[0]": {"distribution": "cauchy"}}, "distribution must be one of uniform, normal, log-uniform"),
-    ({"plant.theta[0]": {"distribution": "uniform", "low": 1, "high": 0}}, "high must be > low"),
-    ({"plant.theta[0]": {"distribution": "log-uniform", "low": 0, "high": 1}}, "needs low > 0"),
-    ({"plant.theta[0]": []}, "an empty list"),
-    ({"control.poles[0]": [1]}, "the base scenario gives control.gains"),
-])
+@pytest.mark.parametrize(
+    "axes, needle",
+    [
+        ({"plant.mass": [1]}, "not a path that can vary"),
+        ({"plant.theta[5]": [1]}, "index 5 is out of range: plant.theta has 3 values"),
+        ({"laws.nobody.gamma": [1]}, "no law labelled 'nobody'"),
+        ({"laws.proposed.gama": [1]}, "law 'proposed' has no setting 'gama'"),
+        ({"plant.theta[0]": {"distribution": "cauchy"}}, "distribution must be one of uniform, normal, log-uniform"),
+        ({"plant.theta[0]": {"distribution": "uniform", "low": 1, "high": 0}}, "high must be > low"),
+        ({"plant.theta[0]": {"distribution": "log-uniform", "low": 0, "high": 1}}, "needs low > 0"),
+        ({"plant.theta[0]": []}, "an empty list"),
+        ({"control.poles[0]": [1]}, "the base scenario gives control.gains"),
+    ],
+)
 def test_bad_axes(axes, needle):
     with pytest.raises(InputError, match=needle.replace("[", r"\[").replace("]", r"\]")):
         sweep("yoo-yang-2005", axes, runs=2)
@@ -160,17 +190,21 @@ def test_bad_axes(axes, needle):
 
 def test_bad_spec_file_exits_2_naming_the_key(tmp_path, capsys):
     from adaptcomp.cli import main
+
     f = tmp_path / "s.toml"
     f.write_text('base = "yoo-yang-2005"\nrunz = 3\n[axes]\n"plant.theta[0]" = [0.3]\n')
     assert main(["sweep", str(f), "--out", str(tmp_path / "o")]) == 2
     assert "runz: unknown key" in capsys.readouterr().err and not (tmp_path / "o").exists()
-    f.write_text('base = "yoo-yang-2005"\n[axes]\n"plant.theta[0]" = {distribution = "normal", mean = 0.3, std = 0.1}\n')
+    f.write_text(
+        'base = "yoo-yang-2005"\n[axes]\n"plant.theta[0]" = {distribution = "normal", mean = 0.3, std = 0.1}\n'
+    )
     assert main(["sweep", str(f), "--out", str(tmp_path / "o")]) == 2
     assert f"{f}: runs: missing" in capsys.readouterr().err
 
 
 def test_the_shipped_example_specs_are_valid():
     from pathlib import Path
+
     root = Path(__file__).resolve().parents[1] / "examples" / "sweeps"
     for f in sorted(root.glob("*.toml")):
         spec = load_spec(f)
@@ -179,10 +213,13 @@ def test_the_shipped_example_specs_are_valid():
 
 def test_the_sweep_command_writes_table_and_figures(tmp_path, capsys):
     from adaptcomp.cli import main
+
     f = tmp_path / "s.toml"
-    f.write_text(f'base = "{packaged("coulomb-servo")}"\nlaws = ["Huang", "Liao-Chien"]\nruns = 8\n'
-                 'metrics = ["iae_e1", "theta_tilde_final_norm"]\n[axes]\n"control.gains[0]" = [5.0, 10.0]\n'
-                 '"control.gains[1]" = [2.5, 5.0]\n"plant.x0[0]" = {distribution = "uniform", low = 0, high = 1}\n')
+    f.write_text(
+        f'base = "{packaged("coulomb-servo")}"\nlaws = ["Huang", "Liao-Chien"]\nruns = 8\n'
+        'metrics = ["iae_e1", "theta_tilde_final_norm"]\n[axes]\n"control.gains[0]" = [5.0, 10.0]\n'
+        '"control.gains[1]" = [2.5, 5.0]\n"plant.x0[0]" = {distribution = "uniform", low = 0, high = 1}\n'
+    )
     out = tmp_path / "o"
     assert main(["sweep", str(f), "--out", str(out)]) == 0
     df = pd.read_parquet(out / "results.parquet")
@@ -191,11 +228,12 @@ def test_the_sweep_command_writes_table_and_figures(tmp_path, capsys):
     for name in ("sweep_control_gains_0.png", "sweep_plant_x0_0.png", "sweep_heatmap_iae_e1.png"):
         assert (out / name).read_bytes()[:4] == b"\x89PNG"
     err = capsys.readouterr().err
-    assert "sweep: 64/64 runs (100 %)" in err and "runs/s" in err       # plain log lines off a terminal
+    assert "sweep: 64/64 runs (100 %)" in err and "runs/s" in err  # plain log lines off a terminal
 
 
 def test_progress_log_lines_when_not_a_terminal():
     import io
+
     s = io.StringIO()
     p = Progress(100, 20, stream=s, every=0.0)
     p.update(30)
@@ -211,7 +249,48 @@ def test_trace_keeps_a_decimated_trajectory():
     tr = df.attrs["trace"]
     assert tr["data"].shape == (2, 11, len(tr["columns"]))
     sc = load(packaged("coulomb-servo"))
-    res = ac.simulate(sc.plant.with_theta([0.4]), sc.control, ac.laws.Huang(), sc.reference, x0=sc.x0, t_end=10,
-                      dt=1e-3, record_every=1000)
+    res = ac.simulate(
+        sc.plant.with_theta([0.4]),
+        sc.control,
+        ac.laws.Huang(),
+        sc.reference,
+        x0=sc.x0,
+        t_end=10,
+        dt=1e-3,
+        record_every=1000,
+    )
     col = tr["columns"].index("e1")
     assert np.allclose(tr["data"][1, :, col], res.e[:, 0], rtol=0, atol=1e-12)
+
+
+def test_unseeded_axes_draw_from_streams_of_their_own():
+    same = {"distribution": "uniform", "low": 0.1, "high": 0.5}
+    df = sweep(
+        "yoo-yang-2005",
+        {"plant.theta[0]": same, "plant.theta[1]": same, "plant.x0[0]": same},
+        laws=["proposed"],
+        runs=40,
+        seed=3,
+        metrics=["iae_e1"],
+    )
+    cols = [df[c].to_numpy() for c in ("plant.theta[0]", "plant.theta[1]", "plant.x0[0]")]
+    for pos, col in enumerate(cols):  # the stream of an axis: [seed, its position]
+        assert np.array_equal(col, np.random.default_rng([3, pos]).uniform(0.1, 0.5, 40))
+    corr = np.corrcoef(cols)
+    assert np.all(np.abs(corr[np.triu_indices(3, 1)]) < 0.5)  # independent, not the same draws
+
+
+def test_resume_redoes_exactly_a_deleted_middle_chunk(tmp_path):
+    axes = {"plant.theta[0]": {"distribution": "uniform", "low": 0.15, "high": 0.45}}
+    kw = dict(laws=["Huang"], runs=60, chunk_size=10, progress=False, metrics=["iae_e1", "theta_tilde_final_norm"])
+    full = sweep("coulomb-servo", axes, out=tmp_path, **kw)
+    chunks = sorted((tmp_path / "chunks").glob("L*.parquet"))
+    assert len(chunks) == 6
+    middle = chunks[2]
+    stamps = {p: p.stat().st_mtime_ns for p in chunks if p != middle}
+    middle.unlink()
+    (tmp_path / "results.parquet").unlink()
+    again = sweep("coulomb-servo", axes, out=tmp_path, **kw)
+    pd.testing.assert_frame_equal(again, full)
+    assert middle.exists()
+    assert all(p.stat().st_mtime_ns == t for p, t in stamps.items())  # only the missing chunk was redone

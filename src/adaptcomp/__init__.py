@@ -12,16 +12,31 @@ any order n and any basis phi(x), simulated by one compiled engine.
 True
 """
 
-__version__ = "0.1.0"
-
 from . import laws
+from ._version import __version__
 from .control import LinearizingControl, gains_from_poles
-from .errors import DerivationError, DivergenceError, FormulaError, InputError
+from .errors import DerivationError, DivergenceError, FormulaError, InputError, NotApplicable
 from .plant import Plant
 from .reference import Reference
 from .result import Result
+from .settings import SimulationSettings
 from .simulate import simulate
 from .sweep import sweep
 
-__all__ = ["Plant", "Reference", "LinearizingControl", "gains_from_poles", "laws", "simulate", "sweep", "Result",
-           "InputError", "FormulaError", "DerivationError", "DivergenceError", "__version__"]
+__all__ = [
+    "Plant",
+    "Reference",
+    "LinearizingControl",
+    "gains_from_poles",
+    "laws",
+    "simulate",
+    "sweep",
+    "Result",
+    "SimulationSettings",
+    "InputError",
+    "FormulaError",
+    "DerivationError",
+    "NotApplicable",
+    "DivergenceError",
+    "__version__",
+]

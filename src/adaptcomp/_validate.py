@@ -17,6 +17,7 @@ from .errors import InputError
 
 def _named(check):
     """The checks take the field's name first; their errors carry it as ``field``."""
+
     @functools.wraps(check)
     def wrapper(name: str, *args, **kwargs):
         try:
@@ -25,6 +26,7 @@ def _named(check):
             if exc.field is None:
                 exc.field = name
             raise
+
     return wrapper
 
 
@@ -34,8 +36,15 @@ def _show(value: Any) -> str:
 
 
 @_named
-def real(name: str, value: Any, *, positive: bool = False, nonnegative: bool = False,
-         minimum: float | None = None, maximum: float | None = None) -> float:
+def real(
+    name: str,
+    value: Any,
+    *,
+    positive: bool = False,
+    nonnegative: bool = False,
+    minimum: float | None = None,
+    maximum: float | None = None,
+) -> float:
     """A finite real number, optionally bounded."""
     if isinstance(value, bool) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
         raise InputError(f"{name} must be a real number, got {_show(value)}")
@@ -67,8 +76,16 @@ def integer(name: str, value: Any, *, minimum: int | None = None) -> int:
 @_named
 def vector(name: str, value: Any, length: int | None = None, *, what: str = "") -> np.ndarray:
     """A 1-d array of finite reals; ``length`` is checked when given."""
-    if isinstance(value, str):
+    if isinstance(value, (str, bytes)):
         raise InputError(f"{name} must be a list of numbers, got the text {_show(value)}")
+    if isinstance(value, (list, tuple)):
+        for i, v in enumerate(value):
+            if isinstance(v, (bool, np.bool_, str, bytes)) or not isinstance(
+                v, (numbers.Real, np.floating, np.integer)
+            ):
+                raise InputError(f"{name}[{i}] must be a number, got {_show(v)}", field=f"{name}[{i}]")
+    elif isinstance(value, (bool, np.bool_)):
+        raise InputError(f"{name} must be a list of numbers, got {_show(value)}")
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError):
@@ -110,8 +127,7 @@ def spd(name: str, value: np.ndarray, *, semi: bool = False) -> np.ndarray:
     ok = np.all(eig >= -1e-14 * scale) if semi else np.all(eig > 0)
     if not ok:
         kind = "positive semi-definite" if semi else "positive definite"
-        raise InputError(f"{name} must be {kind}; its eigenvalues are "
-                         f"{np.array2string(eig, precision=6)}")
+        raise InputError(f"{name} must be {kind}; its eigenvalues are {np.array2string(eig, precision=6)}")
     return 0.5 * (arr + arr.T)
 
 
@@ -147,7 +163,7 @@ def gain_shape(name: str, value: Any, *, semi: bool = False) -> np.ndarray:
         raise InputError(f"{name} must hold finite numbers, got {_show(value)}")
     lo = "> 0" if not semi else ">= 0"
     if arr.ndim == 0:
-        if (arr <= 0 if not semi else arr < 0):
+        if arr <= 0 if not semi else arr < 0:
             raise InputError(f"{name} must be {lo}, got {float(arr)!r}")
     elif arr.ndim == 1:
         if np.any(arr <= 0) if not semi else np.any(arr < 0):

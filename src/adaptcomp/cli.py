@@ -12,46 +12,37 @@ Exit codes: 0 success, 2 bad input (a message, no traceback), 1 a failed simulat
 from __future__ import annotations
 
 import argparse
-import math
 import re
 import sys
 import time
 from pathlib import Path
 
+from ._version import __version__
 from .errors import DivergenceError, InputError
+from .tables import print_table
+
+# The commands import what they use when they run, so that `adaptcomp --help` and a bad
+# argument answer at once (numba, sympy and matplotlib take a second to import).
 
 EXIT_OK, EXIT_FAILED, EXIT_INPUT = 0, 1, 2
 
 
-def fmt(v) -> str:
-    """A number as a table shows it: 4 significant digits, '-' for NaN, 'inf'."""
-    if isinstance(v, float):
-        if math.isnan(v):
-            return "-"
-        if math.isinf(v):
-            return "inf"
-        return f"{v:.4g}"
-    return str(v)
-
-
-def print_table(rows: list[dict], columns: list[str], *, file=None) -> None:
-    """A plain fixed-width table (no extra dependency)."""
-    file = file or sys.stdout
-    cells = [[fmt(r.get(c, "")) for c in columns] for r in rows]
-    widths = [max(len(c), *(len(row[i]) for row in cells)) for i, c in enumerate(columns)]
-    line = "  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(columns, widths)))
-    print(line, file=file)
-    print("  ".join("-" * w for w in widths), file=file)
-    for row in cells:
-        print("  ".join(v.ljust(w) if i == 0 else v.rjust(w) for i, (v, w) in enumerate(zip(row, widths))), file=file)
-
-
 def safe_name(label: str) -> str:
+    """A label as a file name: letters, digits, '_', '.' and '-' only."""
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", label).strip("_") or "run"
 
 
-TABLE = ["label", "status", "iae_e1", "max_abs_e1_after", "settling_time_e1", "theta_tilde_final_norm",
-         "theta_conv_time", "control_effort", "V_max_increase"]
+TABLE = [
+    "label",
+    "status",
+    "iae_e1",
+    "max_abs_e1_after",
+    "settling_time_e1",
+    "theta_tilde_final_norm",
+    "theta_conv_time",
+    "control_effort",
+    "V_max_increase",
+]
 
 
 def _failures(results) -> int:
@@ -63,10 +54,12 @@ def _failures(results) -> int:
 
 
 def cmd_run(args) -> int:
+    """adaptcomp run: every law of a scenario, its files, figures and metrics."""
     from . import plots
-    from .reproduce import write_metrics_csv
     from .scenario import load
-    sc = load(args.file)                              # everything validated before anything is written
+    from .tables import metric_rows, write_csv
+
+    sc = load(args.file)  # everything validated before anything is written
     out = Path(args.out) if args.out else Path("out") / safe_name(sc.name)
     results = []
     for spec in sc.laws:
@@ -80,43 +73,44 @@ def cmd_run(args) -> int:
         res.save(out / f"{safe_name(res.label)}.csv")
         plots.parameter_figure(res, out / f"params_{safe_name(res.label)}", title=f"parameter errors: {res.label}")
     plots.overview(results, out / "errors", title=sc.name)
-    rows = write_metrics_csv(out / "metrics.csv", results, sc.metrics)
+    rows = metric_rows(results, sc.metrics)
+    write_csv(out / "metrics.csv", rows)
     print_table(rows, TABLE)
     print(f"wrote {len(results)} runs, figures and metrics.csv to {out}/")
     return _failures(results)
 
 
 def cmd_check(args) -> int:
+    """adaptcomp check: validate a scenario and print its design, each law's derived quantities and V."""
     import numpy as np
     import sympy as sp
+
     from .scenario import load
+
     sc = load(args.file)
     loops = sc.loops()
     pl, ct = sc.plant, sc.control
     print(f"scenario {sc.name} ({sc.file}): valid")
-    print(f"plant: order n = {pl.n}, r = {pl.r} basis functions phi = [{', '.join(pl.basis)}], "
-          f"theta = {pl.theta.tolist()}, x0 = {sc.x0}")
-    print(f"reference: x1d = {sc.reference.formula}; derivatives: "
-          + ", ".join(sp.sstr(d) for d in sc.reference.derivatives(pl.n)[1:]))
+    print(
+        f"plant: order n = {pl.n}, r = {pl.r} basis functions phi = [{', '.join(pl.basis)}], "
+        f"theta = {pl.theta.tolist()}, x0 = {sc.x0}"
+    )
+    print(
+        f"reference: x1d = {sc.reference.formula}; derivatives: "
+        + ", ".join(sp.sstr(d) for d in sc.reference.derivatives(pl.n)[1:])
+    )
     print(f"control: k = {ct.k.tolist()}")
     print("  A =", np.array2string(ct.A, precision=6).replace("\n", "\n      "))
     print("  eigenvalues of A:", np.array2string(ct.eigenvalues, precision=6))
     print("  Q =", np.array2string(ct.Q, precision=6).replace("\n", "\n      "))
-    print("  P =", np.array2string(ct.P(pl.n), precision=10).replace("\n", "\n      "),
-          " (A^T P + P A = -Q)")
-    print(f"simulation: {sc.simulation}")
+    print("  P =", np.array2string(ct.P(pl.n), precision=10).replace("\n", "\n      "), " (A^T P + P A = -Q)")
+    print(f"simulation: {sc.simulation.asdict()}")
     for spec, loop in zip(sc.laws, loops):
         eq = loop.equations
         print(f"law {spec.label!r} ({spec.law!r}):")
-        print(f"  internal states: {', '.join(loop.state_names[pl.n:]) or '(none)'}")
+        print(f"  internal states: {', '.join(loop.state_names[pl.n :]) or '(none)'}")
         for name, val in eq.derived.items():
-            if name == "g":
-                for i, g in enumerate(val):
-                    print(f"  g{i + 1}(x) = {sp.sstr(g)}")
-            elif name != "q":
-                print(f"  {name} = {val}")
-        if "q" in eq.derived:
-            print(f"  q(x) = {spec.law.q}")
+            print(f"  {name} = {val if isinstance(val, str) else sp.sstr(val)}")
         if eq.V is not None:
             print(f"  V = {eq.V_text};  V' = {eq.Vdot}")
         else:
@@ -125,7 +119,9 @@ def cmd_check(args) -> int:
 
 
 def cmd_reproduce(args) -> int:
+    """adaptcomp reproduce: the paper's case study, its figures and report."""
     from .reproduce import reproduce
+
     out = Path(args.out)
     result = reproduce(out)
     rows = result["metrics"]
@@ -138,35 +134,57 @@ def cmd_reproduce(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    from . import compare
+    """adaptcomp compare: every law of a scenario on one ranked table."""
+    from . import plots
+    from .compare import COLUMNS as COMPARE_COLUMNS
+    from .compare import HEAD as COMPARE_HEAD
+    from .compare import table as compare_table
+    from .compare import write as compare_write
     from .scenario import load
+
     sc = load(args.file)
-    if args.by not in compare.COLUMNS:
-        raise InputError(f"--by must be one of {', '.join(compare.COLUMNS)}, got {args.by!r}")
+    if args.by not in COMPARE_COLUMNS:
+        raise InputError(f"--by must be one of {', '.join(COMPARE_COLUMNS)}, got {args.by!r}", field="--by")
     out = Path(args.out) if args.out else Path("out") / f"{safe_name(sc.name)}-compare"
     results = [sc.run(spec) for spec in sc.laws]
-    rows = compare.table(results, sc.metrics, by=args.by)
-    files = compare.write(rows, out) + compare.figures(results, out, sc.name)
+    rows = compare_table(results, sc.metrics, by=args.by)
+    files = compare_write(rows, out) + plots.compare_figures(results, out, sc.name)
     for r in results:
         r.save(out / f"{safe_name(r.label)}.npz")
-    print_table(rows, compare.HEAD)
+    print_table(rows, COMPARE_HEAD)
     print(f"ranked by {args.by}; wrote {', '.join(p.name for p in files[:2])} and the figures to {out}/")
     return _failures(results)
 
 
 def cmd_sweep(args) -> int:
+    """adaptcomp sweep: a resumable Monte-Carlo study or parameter sweep."""
     from . import plots
     from .sweep import load_spec, sweep
-    spec = load_spec(args.spec)                         # validated before anything is written
+
+    spec = load_spec(args.spec)  # validated before anything is written
     plan, data = spec["plan"], spec["data"]
     out = Path(args.out)
     n_jobs = args.jobs
-    print(f"sweep {spec['file']}: {plan.n_points} points x {len(plan.laws)} laws = {plan.n_runs} runs "
-          f"in {len(plan.chunks())} chunks -> {out}/", file=sys.stderr)
+    print(
+        f"sweep {spec['file']}: {plan.n_points} points x {len(plan.laws)} laws = {plan.n_runs} runs "
+        f"in {len(plan.chunks())} chunks -> {out}/",
+        file=sys.stderr,
+    )
     tic = time.perf_counter()
-    table = sweep(spec["base"], data["axes"], laws=data.get("laws"), runs=data.get("runs"), seed=data.get("seed", 0),
-                  metrics=data.get("metrics"), chunk_size=data.get("chunk_size"), out=out, scheduler=args.scheduler,
-                  n_jobs=n_jobs, progress=True, trace_every=data.get("trace_every", 0))
+    table = sweep(
+        spec["base"],
+        data["axes"],
+        laws=data.get("laws"),
+        runs=data.get("runs"),
+        seed=data.get("seed", 0),
+        metrics=data.get("metrics"),
+        chunk_size=data.get("chunk_size"),
+        out=out,
+        scheduler=args.scheduler,
+        n_jobs=n_jobs,
+        progress=True,
+        trace_every=data.get("trace_every", 0),
+    )
     seconds = time.perf_counter() - tic
     axes = [a.path for a in plan.axes]
     grid = [a.path for a in plan.axes if a.is_grid]
@@ -174,8 +192,10 @@ def cmd_sweep(args) -> int:
         plots.sweep_figures(table, axes, plan.metrics, out, grid_axes=grid, title=plan.scenario.name)
     counts = table["status"].map(lambda s: s.split(":")[0].split(" at ")[0]).value_counts()
     summary = ", ".join(f"{v} {k}" for k, v in counts.items())
-    print(f"{len(table)} runs ({summary}) in {seconds:.1f} s; wrote results.parquet, results.csv and the figures "
-          f"to {out}/")
+    print(
+        f"{len(table)} runs ({summary}) in {seconds:.1f} s; wrote results.parquet, results.csv and the figures "
+        f"to {out}/"
+    )
     rows = []
     for law, sub in table.groupby("law", sort=False):
         okr = sub[sub["status"] == "ok"]
@@ -188,52 +208,71 @@ def cmd_sweep(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import __version__
-    p = argparse.ArgumentParser(prog="adaptcomp", description="Adaptive compensation of linearly parameterized "
-                                "systems: simulate, check and compare update laws (Yoo & Yang 2005 and peers).")
+    """The argument parser of the command."""
+    p = argparse.ArgumentParser(
+        prog="adaptcomp",
+        description="Adaptive compensation of linearly parameterized "
+        "systems: simulate, check and compare update laws (Yoo & Yang 2005 and peers).",
+    )
     p.add_argument("--version", action="version", version=f"adaptcomp {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
-    r = sub.add_parser("run", help="simulate every law of a scenario file",
-                       description="Simulate every law of a scenario file; write each run (npz and CSV), the "
-                       "figures and metrics.csv, and print a table of metrics.")
+    r = sub.add_parser(
+        "run",
+        help="simulate every law of a scenario file",
+        description="Simulate every law of a scenario file; write each run (npz and CSV), the "
+        "figures and metrics.csv, and print a table of metrics.",
+    )
     r.add_argument("file", metavar="FILE", help="a scenario TOML file")
     r.add_argument("--out", metavar="DIR", help="output folder (default: out/<scenario name>)")
     r.set_defaults(func=cmd_run)
-    c = sub.add_parser("check", help="validate a scenario file and print its design",
-                       description="Validate a scenario file without simulating, and print the design: A's "
-                       "eigenvalues, P, and each law's derived quantities (Huang's g_i, V).")
+    c = sub.add_parser(
+        "check",
+        help="validate a scenario file and print its design",
+        description="Validate a scenario file without simulating, and print the design: A's "
+        "eigenvalues, P, and each law's derived quantities (Huang's g_i, V).",
+    )
     c.add_argument("file", metavar="FILE", help="a scenario TOML file")
     c.set_defaults(func=cmd_check)
-    m = sub.add_parser("compare", help="run every law of a scenario and rank them",
-                       description="Run every law of a scenario file and print one ranked table (tracking IAE, "
-                       "steady-state |e1|, parameter convergence time, final parameter error, control effort, "
-                       "largest V increase) with the behaviour of each estimate (converges, stalls, wanders); "
-                       "write it as comparison.csv and comparison.md, and draw every law's position and "
-                       "parameter errors on one figure each.")
+    m = sub.add_parser(
+        "compare",
+        help="run every law of a scenario and rank them",
+        description="Run every law of a scenario file and print one ranked table (tracking IAE, "
+        "steady-state |e1|, parameter convergence time, final parameter error, control effort, "
+        "largest V increase) with the behaviour of each estimate (converges, stalls, wanders); "
+        "write it as comparison.csv and comparison.md, and draw every law's position and "
+        "parameter errors on one figure each.",
+    )
     m.add_argument("file", metavar="FILE", help="a scenario TOML file")
     m.add_argument("--out", metavar="DIR", help="output folder (default: out/<scenario name>-compare)")
     m.add_argument("--by", default="iae_e1", help="the column to rank by (default: iae_e1)")
     m.set_defaults(func=cmd_compare)
-    w = sub.add_parser("sweep", help="Monte-Carlo studies and parameter sweeps (resumable)",
-                       description="Vary a base scenario along the axes of a sweep file (grids and distributions), "
-                       "run every law at every point with the batched kernel, and write one table (results.parquet "
-                       "and results.csv: the varied values, the law, the status and the metrics) and figures. The "
-                       "output folder is a resumable store: run the same command again after an interruption and "
-                       "it continues where it stopped.")
+    w = sub.add_parser(
+        "sweep",
+        help="Monte-Carlo studies and parameter sweeps (resumable)",
+        description="Vary a base scenario along the axes of a sweep file (grids and distributions), "
+        "run every law at every point with the batched kernel, and write one table (results.parquet "
+        "and results.csv: the varied values, the law, the status and the metrics) and figures. The "
+        "output folder is a resumable store: run the same command again after an interruption and "
+        "it continues where it stopped.",
+    )
     w.add_argument("spec", metavar="SPEC", help="a sweep TOML file (base = scenario, [axes], runs, metrics, ...)")
     w.add_argument("--out", metavar="DIR", required=True, help="the output folder (and resumable store)")
     w.add_argument("--scheduler", metavar="ADDRESS", help="a Dask distributed scheduler, e.g. tcp://host:8786")
     w.add_argument("--jobs", metavar="N", type=int, help="threads of the local pool (default: all cores)")
     w.set_defaults(func=cmd_sweep)
-    q = sub.add_parser("reproduce", help="reproduce the paper's case study",
-                       description="Reproduce Yoo & Yang (2005), Section IV: the four figures, metrics.csv and "
-                       "report.md with a verdict on each of the paper's six claims.")
+    q = sub.add_parser(
+        "reproduce",
+        help="reproduce the paper's case study",
+        description="Reproduce Yoo & Yang (2005), Section IV: the four figures, metrics.csv and "
+        "report.md with a verdict on each of the paper's six claims.",
+    )
     q.add_argument("--out", metavar="DIR", default="out", help="output folder (default: out)")
     q.set_defaults(func=cmd_reproduce)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the command; the exit code (0 success, 1 a failed simulation, 2 bad input)."""
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "command", None):

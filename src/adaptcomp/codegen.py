@@ -1,24 +1,51 @@
-"""Turn a :class:`~adaptcomp.loop.ClosedLoop` into the source of a numba module.
+"""Turn a :class:`~adaptcomp.loop.ClosedLoop` and a method into the source of a numba module.
 
-The module has five generated functions -- ``refs`` (x^d and x1d^(n) at a time
-t, into a small buffer ``rb``), ``rhs`` (y' = f(t, y, p) given ``rb``),
-``outputs`` (the recorded signals), ``rhs_out`` (both at once) and ``init``
-(y(0) from x(0)) -- and the
-fixed-step integrators of :mod:`adaptcomp.integrators`, which call them.  The
-reference depends on t alone, so the integrators evaluate it once per distinct
-time (twice per RK4 step), not once per stage; and the signals recorded at the
-end of a step come with the first stage of the next (``rhs_out``), so an RK4
-step costs four evaluations of the loop, recording included.  The
-source depends only on the loop's structure, so its hash names the compiled
-kernel in the disk cache.
+The module is ``kernel_template.py`` with its named blocks filled:
+
+* ``constants``: the sizes (NY, NO, NR, NS, NRB) and the status codes of
+  :class:`~adaptcomp.status.Status`;
+* ``loop``: ``refs`` (x^d and x1d^(n) at a time t, into a buffer ``rb``), ``rhs``
+  (y' = f(t, y, p) given ``rb``), ``rhs_out`` (y' and the recorded signals at once)
+  and ``init`` (y(0) from x(0)), printed from the loop's expressions;
+* ``step``: one step of an explicit Runge-Kutta method, unrolled from its Butcher
+  tableau (:mod:`adaptcomp.integrators`);
+* ``metrics``: the on-the-fly accumulation of every declared metric
+  (:mod:`adaptcomp.metrics`), for the batched kernel.
+
+Before anything is printed, every free symbol of every expression is checked to
+be an input of the function it goes into (t, the states, the parameters, the
+reference values and the signals computed before it).  With ``cse=True`` common
+subexpressions of ``rhs``/``rhs_out`` are computed once (``sympy.cse``).  The
+source depends only on the structure, so its hash names the compiled kernel in
+the disk cache.
 """
 
 from __future__ import annotations
 
+import re
+from dataclasses import dataclass
+from fractions import Fraction
+from importlib import resources
+from math import lcm
+
 import sympy as sp
 from sympy.printing.pycode import PythonCodePrinter
 
+from .errors import ContractError
+from .expr import TIME
+from .integrators import ButcherTableau
 from .loop import ClosedLoop
+from .metrics import OPTIONS, layout
+from .status import Status
+
+JIT = "@njit(cache=True, error_model='numpy', nogil=True)"
+
+
+@dataclass(frozen=True)
+class CodegenOptions:
+    """Settings of the generated code. ``cse``: compute common subexpressions once."""
+
+    cse: bool = False
 
 
 class _Printer(PythonCodePrinter):
@@ -56,73 +83,224 @@ class _Printer(PythonCodePrinter):
 _PRINTER = _Printer({"fully_qualified_modules": True, "inline": True, "allow_unknown_functions": False})
 
 
-def _code(expr) -> str:
+def code(expr) -> str:
+    """One expression as numba-compatible Python."""
     return _PRINTER.doprint(sp.sympify(expr))
 
 
-def _body(loop: ClosedLoop, assignments, *, with_states: bool) -> list[str]:
-    lines = [f"    {sym.name} = rb[{i}]" for i, (sym, _) in enumerate(loop.ref_assignments)]
-    for i, sym in enumerate(loop.states[:loop.n] if not with_states else loop.states):
-        src = "x0" if not with_states else "y"
-        lines.append(f"    {sym.name} = {src}[{i}]")
-    i = 0
-    for b in loop.blocks:
-        for sym in b.symbols:
-            lines.append(f"    {sym.name} = p[{i}]")
-            i += 1
-    for sym, expr in assignments:
-        lines.append(f"    {sym.name} = {_code(expr)}")
+# -- the loop block ------------------------------------------------------------------------
+
+
+def _param_symbols(loop: ClosedLoop) -> list[sp.Symbol]:
+    return [sym for b in loop.blocks for sym in b.symbols]
+
+
+def _unpack(loop: ClosedLoop, *, refs: bool, states: str | None) -> list[str]:
+    """Lines that bind the inputs of a function to their names: reference, state, parameters."""
+    lines = []
+    if refs:
+        lines += [f"    {sym.name} = rb[{i}]" for i, (sym, _) in enumerate(loop.ref_assignments)]
+    if states == "y":
+        lines += [f"    {sym.name} = y[{i}]" for i, sym in enumerate(loop.states)]
+    elif states == "x0":
+        lines += [f"    {sym.name} = x0[{i}]" for i, sym in enumerate(loop.states[: loop.n])]
+    lines += [f"    {sym.name} = p[{i}]" for i, sym in enumerate(_param_symbols(loop))]
     return lines
 
 
-def module_source(loop: ClosedLoop, integrators: str, header: str) -> str:
-    out = [header, "import math", "import numpy as np", "from numba import njit, prange", "",
-           f"NY = {loop.n + loop.m}", f"NO = {len(loop.outputs)}", ""]
-    opts = "cache=True, error_model='numpy', nogil=True"
-    out.insert(6, f"NR = {len(loop.ref_assignments)}")
-    # refs
-    out.append(f"@njit({opts})")
-    out.append("def refs(t, p, rb):")
-    i = 0
-    for b in loop.blocks:
-        for sym in b.symbols:
-            out.append(f"    {sym.name} = p[{i}]")
-            i += 1
-    for k, (sym, expr) in enumerate(loop.ref_assignments):
-        out.append(f"    {sym.name} = {_code(expr)}")
-        out.append(f"    rb[{k}] = {sym.name}")
-    out.append("")
-    # rhs
-    out.append(f"@njit({opts})")
-    out.append("def rhs(t, y, p, rb, dy):")
-    out += _body(loop, loop.assignments, with_states=True)
-    for i, d in enumerate(loop.derivatives):
-        out.append(f"    dy[{i}] = {_code(d)}")
-    out.append("")
-    # rhs_out: the derivative and the recorded signals at one point, computed together
-    out.append(f"@njit({opts})")
-    out.append("def rhs_out(t, y, p, rb, dy, o):")
-    out += _body(loop, loop.assignments, with_states=True)
-    for i, d in enumerate(loop.derivatives):
-        out.append(f"    dy[{i}] = {_code(d)}")
-    for i, o in enumerate(loop.outputs):
-        out.append(f"    o[{i}] = {_code(o)}")
-    out.append("")
-    # outputs
-    out.append(f"@njit({opts})")
-    out.append("def outputs(t, y, p, rb, o):")
-    out += _body(loop, loop.assignments, with_states=True)
-    for i, o in enumerate(loop.outputs):
-        out.append(f"    o[{i}] = {_code(o)}")
-    out.append("")
-    # init
-    out.append(f"@njit({opts})")
-    out.append("def init(t, x0, p, rb, y0):")
-    out += _body(loop, loop.init_assignments, with_states=False)
-    for i in range(loop.n):
-        out.append(f"    y0[{i}] = x0[{i}]")
-    for i, z0 in enumerate(loop.z0):
-        out.append(f"    y0[{loop.n + i}] = {_code(z0)}")
-    out.append("")
-    out.append(integrators)
+def _check_inputs(where: str, items: list[tuple[str, sp.Expr]], known: set[sp.Symbol]) -> None:
+    """Every free symbol of each expression, in order, is an input or was assigned before it."""
+    known = set(known)
+    for target, expr in items:
+        missing = sp.sympify(expr).free_symbols - known
+        if missing:
+            names = ", ".join(sorted(s.name for s in missing))
+            raise ContractError(
+                f"code generation, {where}: {target} = {sp.sstr(expr)} uses {names}, which is not an input of "
+                "the generated function nor a signal computed before it"
+            )
+        known.add(sp.Symbol(target, real=True))
+
+
+def _assign_lines(items: list[tuple[str, sp.Expr]], cse: bool) -> list[str]:
+    """``target = expr`` lines; with cse, shared subexpressions first become temporaries."""
+    if not cse:
+        return [f"    {t} = {code(e)}" for t, e in items]
+    names = sp.numbered_symbols("cse_", real=True)
+    repl, reduced = sp.cse([sp.sympify(e) for _, e in items], symbols=names, optimizations="basic")
+    # each temporary goes just before the first expression that needs it (directly or through another)
+    temps = {sym for sym, _ in repl}
+    first: dict[sp.Symbol, int] = {}
+    for j, e in enumerate(reduced):
+        for sym in e.free_symbols & temps:
+            first.setdefault(sym, j)
+    for sym, e in reversed(repl):
+        j = first.get(sym, len(reduced))
+        for used in e.free_symbols & temps:
+            first[used] = min(first.get(used, j), j)
+    lines = []
+    pending = list(repl)
+    for j, ((target, _), e) in enumerate(zip(items, reduced)):
+        now = [(s, v) for s, v in pending if first.get(s, len(reduced)) <= j]
+        pending = [(s, v) for s, v in pending if first.get(s, len(reduced)) > j]
+        lines += [f"    {s.name} = {code(v)}" for s, v in now]
+        lines.append(f"    {target} = {code(e)}")
+    return lines
+
+
+def loop_source(loop: ClosedLoop, options: CodegenOptions = CodegenOptions()) -> str:
+    """The ``loop`` block: refs, rhs, rhs_out and init."""
+    params = set(_param_symbols(loop))
+    refsyms = {sym for sym, _ in loop.ref_assignments}
+    out: list[str] = []
+
+    ref_items = [(sym.name, e) for sym, e in loop.ref_assignments]
+    _check_inputs("refs", ref_items, params | {TIME})
+    out += ["", JIT, "def refs(t, p, rb):"] + _unpack(loop, refs=False, states=None)
+    out += _assign_lines(ref_items, cse=False)
+    out += [f"    rb[{k}] = {sym.name}" for k, (sym, _) in enumerate(loop.ref_assignments)]
+
+    signals = [(sym.name, e) for sym, e in loop.assignments]
+    dys = [(f"dy[{i}]", d) for i, d in enumerate(loop.derivatives)]
+    outs = [(f"o[{i}]", o) for i, o in enumerate(loop.outputs)]
+    inputs = params | refsyms | set(loop.states) | {TIME}
+    _check_inputs("rhs", signals + dys + outs, inputs)
+    for name, args, items in (
+        ("rhs", "t, y, p, rb, dy", signals + dys),
+        ("rhs_out", "t, y, p, rb, dy, o", signals + dys + outs),
+    ):
+        out += ["", "", JIT, f"def {name}({args}):"] + _unpack(loop, refs=True, states="y")
+        out += _assign_lines(items, options.cse)
+
+    init_items = [(sym.name, e) for sym, e in loop.init_assignments]
+    y0s = [(f"y0[{loop.n + i}]", z0) for i, z0 in enumerate(loop.z0)]
+    _check_inputs("init", init_items + y0s, params | refsyms | set(loop.states[: loop.n]) | {TIME})
+    out += ["", "", JIT, "def init(t, x0, p, rb, y0):"] + _unpack(loop, refs=True, states="x0")
+    out += _assign_lines(init_items + y0s, cse=False)
+    out += [f"    y0[{i}] = x0[{i}]" for i in range(loop.n)]
     return "\n".join(out) + "\n"
+
+
+# -- the step block ------------------------------------------------------------------------
+
+
+def _combination(coeffs, stages: str) -> str | None:
+    """dt * sum_j coeffs[j] K[j, :] as code, with a common denominator where the coefficients are rational
+    (so that RK4's update reads (dt / 6.0) * (K[0, j] + 2.0 * K[1, j] + 2.0 * K[2, j] + K[3, j]))."""
+    terms = [(j, c) for j, c in enumerate(coeffs) if c != 0]
+    if not terms:
+        return None
+    fracs = [Fraction(c).limit_denominator(10**6) if not isinstance(c, Fraction) else c for _, c in terms]
+    exact = all(float(f) == float(c) for f, (_, c) in zip(fracs, terms))
+    den = lcm(*[f.denominator for f in fracs]) if exact else 1
+    parts = []
+    for (j, c), f in zip(terms, fracs):
+        num = f * den if exact else c
+        ref = f"K[{j}, {stages}]"
+        if num == 1:
+            parts.append(("+", ref))
+        elif num == -1:
+            parts.append(("-", ref))
+        else:
+            parts.append(("-" if num < 0 else "+", f"{float(abs(num))!r} * {ref}"))
+    text = ("-" if parts[0][0] == "-" else "") + parts[0][1]
+    for sign, p in parts[1:]:
+        text += f" {sign} {p}"
+    scale = "dt" if den == 1 else f"(dt / {float(den)!r})"
+    return f"{scale} * ({text})" if len(parts) > 1 else f"{scale} * {text}"
+
+
+def step_source(tableau: ButcherTableau) -> tuple[str, int]:
+    """The ``step`` block for an explicit method, and how many reference buffers it uses.
+
+    RB[0] holds refs(t) on entry and refs(tn) on return; each other distinct stage
+    time t + c dt gets a buffer of its own, filled once per step.
+    """
+    lines = ["", JIT, "def step(t, tn, dt, y, p, RB, K, yt, o):",
+             f'    """One step of {tableau.name} ({tableau.description}), order {tableau.order}."""']  # fmt: skip
+    buffers: dict[Fraction | float, int] = {}
+    at_end = False
+    for i in range(1, tableau.stages):
+        c = tableau.c[i]
+        if c == 0:
+            rb, tc = "RB[0]", "t"
+        elif c == 1:
+            if not at_end:
+                lines.append("    refs(tn, p, RB[0])")
+                at_end = True
+            rb, tc = "RB[0]", "tn"
+        else:
+            if c not in buffers:
+                buffers[c] = len(buffers) + 1
+                lines.append(f"    tc{buffers[c]} = t + {float(c)!r} * dt")
+                lines.append(f"    refs(tc{buffers[c]}, p, RB[{buffers[c]}])")
+            rb, tc = f"RB[{buffers[c]}]", f"tc{buffers[c]}"
+        inc = _combination(tableau.a[i - 1], "j")
+        lines += ["    for j in range(NY):", f"        yt[j] = y[j] + {inc}" if inc else "        yt[j] = y[j]"]
+        lines.append(f"    rhs({tc}, yt, p, {rb}, K[{i}])")
+    inc = _combination(tableau.b, "j")
+    lines += ["    for j in range(NY):", f"        y[j] = y[j] + {inc}"]
+    if not at_end:
+        lines.append("    refs(tn, p, RB[0])")
+    lines.append("    rhs_out(tn, y, p, RB[0], K[0], o)")
+    return "\n".join(lines) + "\n", 1 + len(buffers)
+
+
+# -- the metrics block -------------------------------------------------------------------------
+
+
+def metrics_source(loop: ClosedLoop) -> tuple[str, int]:
+    """The ``metrics`` block: every declared metric accumulated on the fly; and the raw slot count."""
+    lay = layout(loop.n, loop.r, loop.has_V)
+    col = {name: i for i, name in enumerate(loop.output_names)}
+    offsets = loop.offsets()
+    after = list(OPTIONS).index("after")
+    start = ["", JIT, "def metrics_start(t, o, p, opts, raw):", f"    late = t >= opts[{after}] - 1e-12"]
+    step = ["", "", JIT, "def metrics_step(t, h, o, p, opts, raw):", f"    late = t >= opts[{after}] - 1e-12"]
+    for inst in lay.instances:
+        if inst.spec.needs_V and not loop.has_V:
+            continue
+        out = inst.spec.output.format(i=inst.index)
+        s = f"o[{col[out]}]"
+        if inst.spec.minus:
+            off, _ = offsets[inst.spec.minus]
+            s += f" - p[{off + inst.index - 1}]"
+        for target, body in ((start, inst.accumulate.start_code(inst.slot)),
+                             (step, inst.accumulate.step_code(inst.slot))):  # fmt: skip
+            if body:
+                target.append(f"    s = {s}  # {inst.name}")
+                target += [f"    {line}" for line in body]
+    return "\n".join(start + step) + "\n", max(lay.n_raw, 1)
+
+
+# -- the module -----------------------------------------------------------------------------------
+
+_BLOCK = re.compile(r"^# <<(\w+)\n.*?^# \1>>\n", re.S | re.M)
+
+
+def template() -> str:
+    """The text of ``kernel_template.py``."""
+    return resources.files("adaptcomp").joinpath("kernel_template.py").read_text()
+
+
+def fill(text: str, blocks: dict[str, str]) -> str:
+    """Replace every named block of the template; each must be given, and each given must exist."""
+    found = _BLOCK.findall(text)
+    if sorted(found) != sorted(blocks):
+        raise ContractError(f"the kernel template has the blocks {found}, the generator fills {sorted(blocks)}")
+    return _BLOCK.sub(lambda m: f"# -- {m.group(1)} (generated)\n{blocks[m.group(1)]}\n", text)
+
+
+def module_source(loop: ClosedLoop, tableau: ButcherTableau, header: str,
+                  options: CodegenOptions = CodegenOptions()) -> str:  # fmt: skip
+    """The complete kernel module of a loop integrated by a method."""
+    step, nrb = step_source(tableau)
+    metrics, _ = metrics_source(loop)
+    constants = "\n".join([
+        f"NY = {loop.n_y}", f"NO = {len(loop.outputs)}", f"NR = {len(loop.ref_assignments)}",
+        f"NS = {tableau.stages}", f"NRB = {nrb}", *[f"{s.name} = {int(s)}" for s in Status],
+    ])  # fmt: skip
+    body = fill(template(), {"constants": constants, "loop": loop_source(loop, options), "step": step,
+                             "metrics": metrics})  # fmt: skip
+    doc_end = body.index('"""', 3) + 3  # the template's own docstring is not the kernel's
+    return header + "\n" + body[doc_end:].lstrip("\n")

@@ -11,16 +11,22 @@ The behaviour of an estimate is read from the last quarter of the run, [0.75 T, 
 
 from __future__ import annotations
 
-import csv
 import math
 from pathlib import Path
 
 import numpy as np
 
 from .result import Result
+from .tables import fmt, markdown, write_csv
 
-COLUMNS = ["iae_e1", "max_abs_e1_after", "theta_conv_time", "theta_tilde_final_norm", "control_effort",
-           "V_max_increase"]
+COLUMNS = [
+    "iae_e1",
+    "max_abs_e1_after",
+    "theta_conv_time",
+    "theta_tilde_final_norm",
+    "control_effort",
+    "V_max_increase",
+]
 LOWER_IS_BETTER = set(COLUMNS)
 
 
@@ -35,9 +41,13 @@ def behaviour(res: Result, *, conv_tol: float = 0.05, stall_frac: float = 0.10) 
     final = np.abs(res.theta_tilde[-1])
     sg = np.sign(res.x[w, -1])
     sg = sg[sg != 0]
-    nums = {"window_start": float(res.time[w][0]), "xn_sign_changes_in_window": int(np.sum(sg[1:] != sg[:-1])),
-            "max_rel_error_in_window": float(worst.max()),
-            "largest_move_in_window": float(moved.max()), "final_abs_error": float(final.max())}
+    nums = {
+        "window_start": float(res.time[w][0]),
+        "xn_sign_changes_in_window": int(np.sum(sg[1:] != sg[:-1])),
+        "max_rel_error_in_window": float(worst.max()),
+        "largest_move_in_window": float(moved.max()),
+        "final_abs_error": float(final.max()),
+    }
     if res.status != "ok":
         return "diverged", nums
     if np.all(worst < conv_tol):
@@ -54,13 +64,22 @@ def table(results: list[Result], metric_opts: dict, *, by: str = "iae_e1") -> li
     for res in results:
         m = res.metrics(**metric_opts)
         kind, nums = behaviour(res)
-        rows.append({"label": res.label, "law": res.law, "status": res.status, "estimate": kind,
-                     **{c: m[c] for c in COLUMNS}, **nums})
+        rows.append(
+            {
+                "label": res.label,
+                "law": res.law,
+                "status": res.status,
+                "estimate": kind,
+                **{c: m[c] for c in COLUMNS},
+                **nums,
+            }
+        )
 
     def key(r):
         v = r[by]
         bad = r["status"] != "ok" or (isinstance(v, float) and math.isnan(v))
         return (bad, v if not bad else 0.0)
+
     rows.sort(key=key)
     for i, r in enumerate(rows):
         r["rank"] = i + 1
@@ -71,48 +90,20 @@ HEAD = ["rank", "label", "law", "estimate"] + COLUMNS + ["xn_sign_changes_in_win
 
 
 def write(rows: list[dict], out: Path) -> list[Path]:
+    """comparison.csv (every number) and comparison.md (the printed columns) in ``out``."""
     out.mkdir(parents=True, exist_ok=True)
-    keys = ["rank", "label", "law", "status", "estimate"] + COLUMNS + ["window_start", "xn_sign_changes_in_window",
-                                                                       "max_rel_error_in_window",
-                                                                       "largest_move_in_window", "final_abs_error"]
-    with open(out / "comparison.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=keys)
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: (f"{r[k]:.10g}" if isinstance(r[k], float) else r[k]) for k in keys})
-    lines = ["| " + " | ".join(HEAD) + " |", "|" + "---|" * len(HEAD)]
-    from .cli import fmt
-    lines += ["| " + " | ".join(fmt(r[k]) for k in HEAD) + " |" for r in rows]
-    (out / "comparison.md").write_text("\n".join(lines) + "\n")
+    keys = (
+        ["rank", "label", "law", "status", "estimate"]
+        + COLUMNS
+        + [
+            "window_start",
+            "xn_sign_changes_in_window",
+            "max_rel_error_in_window",
+            "largest_move_in_window",
+            "final_abs_error",
+        ]
+    )
+    write_csv(out / "comparison.csv", rows, keys)
+    md = markdown(HEAD, [[fmt(r[k]) for k in HEAD] for r in rows])
+    (out / "comparison.md").write_text("\n".join(md) + "\n")
     return [out / "comparison.csv", out / "comparison.md"]
-
-
-def figures(results: list[Result], out: Path, title: str) -> list[Path]:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from .plots import STYLES, _save
-    files = []
-    fig, ax = plt.subplots(figsize=(8, 4.5))
-    for j, r in enumerate(results):
-        ax.plot(r.time, r.e[:, 0], STYLES[j % 4], lw=1.2, label=r.label)
-    ax.set_xlabel("time t [s]")
-    ax.set_ylabel("position error e1 = x1 - x1d")
-    ax.set_title(f"{title}: position error of every law")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, ncol=2)
-    files += _save(fig, out / "compare_position_error")
-    r_ = results[0].r
-    fig, axes = plt.subplots(r_, 1, figsize=(8, 3.2 * r_), sharex=True, squeeze=False)
-    for i in range(r_):
-        a = axes[i, 0]
-        for j, r in enumerate(results):
-            a.plot(r.time, r.theta_tilde[:, i], STYLES[j % 4], lw=1.2, label=r.label)
-        a.set_ylabel(f"theta_tilde{i + 1} = theta_hat{i + 1} - theta{i + 1}")
-        a.axhline(0, color="0.6", lw=0.6)
-        a.grid(alpha=0.3)
-    axes[0, 0].set_title(f"{title}: parameter error of every law")
-    axes[0, 0].legend(fontsize=8, ncol=2)
-    axes[-1, 0].set_xlabel("time t [s]")
-    files += _save(fig, out / "compare_parameter_error")
-    return files

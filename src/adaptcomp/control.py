@@ -5,7 +5,7 @@
     A^T P + P A = -Q                                               (13)
 
 The paper's (3) prints ``+ k^T e``, which contradicts (5); ``- k^T e`` is
-used (see ``shared/design/math.md``).
+used (see ``docs/math.md``, "Plant, error, control").
 """
 
 from __future__ import annotations
@@ -32,21 +32,40 @@ def gains_from_poles(poles: Sequence[complex]) -> np.ndarray:
     """k such that the companion A has the given eigenvalues.
 
     The characteristic polynomial of A is s^n + k_n s^(n-1) + ... + k_1.
+
+    Parameters
+    ----------
+    poles : sequence of complex
+        The eigenvalues, each with a negative real part; complex ones in conjugate pairs.
+
+    Returns
+    -------
+    numpy.ndarray
+        k = [k1, ..., kn].
+
+    Examples
+    --------
+    >>> gains_from_poles([-2, -3]).tolist()
+    [6.0, 5.0]
     """
     try:
         p = np.array(poles, dtype=complex)
     except (TypeError, ValueError):
-        raise InputError(f"poles must be a list of numbers, got {poles!r}") from None
+        raise InputError(f"poles must be a list of numbers, got {poles!r}", field="poles") from None
     if p.ndim != 1 or p.size == 0:
-        raise InputError(f"poles must be a non-empty list of numbers, got {poles!r}")
+        raise InputError(f"poles must be a non-empty list of numbers, got {poles!r}", field="poles")
     if not np.all(np.isfinite(p)):
-        raise InputError(f"poles must be finite, got {poles!r}")
+        raise InputError(f"poles must be finite, got {poles!r}", field="poles")
     if np.any(p.real >= 0):
-        raise InputError(f"poles must all have a negative real part for a stable loop, got "
-                         f"{np.array2string(p, precision=6)}")
+        raise InputError(
+            f"poles must all have a negative real part for a stable loop, got {np.array2string(p, precision=6)}",
+            field="poles",
+        )
     coeffs = np.poly(p)
     if np.max(np.abs(coeffs.imag)) > 1e-9 * max(1.0, np.max(np.abs(coeffs.real))):
-        raise InputError(f"complex poles must come in conjugate pairs, got {np.array2string(p, precision=6)}")
+        raise InputError(
+            f"complex poles must come in conjugate pairs, got {np.array2string(p, precision=6)}", field="poles"
+        )
     return coeffs.real[1:][::-1].copy()
 
 
@@ -70,23 +89,30 @@ class LinearizingControl:
     [[1.35, 0.05], [0.05, 0.11]]
     """
 
-    def __init__(self, gains: Sequence[float] | None = None, poles: Sequence[complex] | None = None,
-                 Q=None):
+    def __init__(self, gains: Sequence[float] | None = None, poles: Sequence[complex] | None = None, Q=None):
         if (gains is None) == (poles is None):
-            raise InputError("give either gains=[k1, ..., kn] or poles=[p1, ..., pn], not "
-                             + ("both" if gains is not None else "neither"))
+            raise InputError(
+                "give either gains=[k1, ..., kn] or poles=[p1, ..., pn], not "
+                + ("both" if gains is not None else "neither"),
+                field="gains",
+            )
+        self._given = "gains" if gains is not None else "poles"
         if gains is not None:
             self.k = check.vector("gains", gains)
         else:
             self.k = gains_from_poles(poles)
+        self.gains = gains
         self.poles = poles
         self.n = self.k.size
         A = companion(self.k)
         eig = np.linalg.eigvals(A)
         if not np.all(eig.real < 0):
-            raise InputError(f"gains {self.k.tolist()} do not make A Hurwitz: the eigenvalues of A are "
-                             f"{np.array2string(eig, precision=6)}; every real part must be < 0 "
-                             "(for n = 2, k1 > 0 and k2 > 0)")
+            raise InputError(
+                f"gains {self.k.tolist()} do not make A Hurwitz: the eigenvalues of A are "
+                f"{np.array2string(eig, precision=6)}; every real part must be < 0 "
+                "(for n = 2, k1 > 0 and k2 > 0)",
+                field=self._given,
+            )
         self.A = A
         self.B = np.zeros((self.n, 1))
         self.B[-1, 0] = 1.0
@@ -97,20 +123,30 @@ class LinearizingControl:
     def P(self, n: int | None = None) -> np.ndarray:
         """The solution of A^T P + P A = -Q."""
         if n is not None and n != self.n:
-            raise InputError(f"the control has {self.n} gains but the plant has order {n}")
+            raise InputError(f"the control has {self.n} gains but the plant has order {n}", field=self._given)
         return self._P.copy()
 
     @property
     def eigenvalues(self) -> np.ndarray:
+        """The eigenvalues of A (the poles of the error dynamics)."""
         return np.linalg.eigvals(self.A)
 
     def check_order(self, n: int) -> None:
+        """Raise an InputError (on ``gains`` or ``poles``) unless the control is of order n."""
         if n != self.n:
-            raise InputError(f"the control has {self.n} gains (k = {self.k.tolist()}) but the plant has "
-                             f"order {n}; give {n} gains or {n} poles")
+            raise InputError(
+                f"the control has {self.n} gains (k = {self.k.tolist()}) but the plant has "
+                f"order {n}; give {n} gains or {n} poles",
+                field=self._given,
+            )
 
-    def _structure(self) -> tuple:
+    def structure(self) -> tuple:
+        """What changes the compiled code: only the order."""
         return ("linearizing", self.n)
+
+    def parameters(self) -> dict[str, np.ndarray]:
+        """k and P, the numbers of u and of s = B^T P e."""
+        return {"k": self.k, "P": self.P()}
 
     def __repr__(self) -> str:
         return f"LinearizingControl(gains={self.k.tolist()!r})"

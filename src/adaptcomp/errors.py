@@ -12,8 +12,14 @@ from __future__ import annotations
 class InputError(ValueError):
     """A setting, formula or file given by the user is not acceptable.
 
-    ``field`` names the setting the error is about (``"gamma"``, ``"basis[1]"``), when one
-    is; a scenario file turns it into the dotted key of its message.
+    Parameters
+    ----------
+    message : str
+        What is wrong: the field, the value and what is allowed.
+    field : str, optional
+        The setting the error is about (``"gamma"``, ``"basis[1]"``, ``"constants.a"``), when
+        one is; a scenario file prefixes its section and turns it into the dotted key of its
+        message (``plant.constants.a``).
     """
 
     def __init__(self, message: str, *, field: str | None = None):
@@ -21,22 +27,94 @@ class InputError(ValueError):
         self.field = field
 
 
-class FormulaError(InputError):
-    """A formula could not be parsed: the message shows where and why."""
+class FileError(InputError):
+    """A file (a scenario, a sweep specification) is malformed or holds a bad value.
 
-    def __init__(self, message: str, *, formula: str = "", position: int | None = None,
-                 field: str | None = None):
+    The message is ``FILE: KEY: what is wrong``.
+
+    Parameters
+    ----------
+    file : str
+        The file's name.
+    key : str
+        The dotted path of the key (``laws[2].gamma``), or "" for the whole file.
+    message : str
+        What is wrong.
+    """
+
+    def __init__(self, file: str, key: str, message: str):
+        where = f"{file}: {key}: " if key else f"{file}: "
+        super().__init__(where + message, field=key or None)
+        self.file, self.key = file, key
+
+
+class FormulaError(InputError):
+    """A formula could not be parsed: the message shows where and why.
+
+    Parameters
+    ----------
+    message : str
+        The formula, the position (with a caret) and what is allowed.
+    formula : str
+        The text of the formula.
+    position : int, optional
+        The 0-based position of the error in the formula.
+    field : str, optional
+        The setting that holds the formula (``"basis[0]"``).
+    """
+
+    def __init__(self, message: str, *, formula: str = "", position: int | None = None, field: str | None = None):
         super().__init__(message, field=field)
         self.formula = formula
         self.position = position
 
 
+class NotApplicable(InputError):
+    """A law does not apply to a plant (its order or basis); the message says which laws do.
+
+    Parameters
+    ----------
+    message : str
+        Why the law does not apply (the assembler adds the laws that do).
+    field : str, optional
+        The setting the error is about, if any.
+    """
+
+
 class DerivationError(InputError):
-    """A symbolic derivation (an integral, a derivative) has no usable closed form."""
+    """A symbolic derivation (an integral, a derivative) has no usable closed form.
+
+    Parameters
+    ----------
+    message : str
+        Which derivation failed, and what to change.
+    field : str, optional
+        The setting the error is about, if any.
+    """
+
+
+class ContractError(RuntimeError):
+    """An extension (a law, an integrator, a metric) broke the contract its base class states.
+
+    This is a bug in that extension, not in the user's input: the message names the
+    extension and what it got wrong.
+    """
 
 
 class DivergenceError(RuntimeError):
-    """The closed loop diverged; ``result`` holds what was computed until then."""
+    """The closed loop diverged; ``result`` holds what was computed until then.
+
+    Parameters
+    ----------
+    message : str
+        When, at which step and in which signal.
+    time : float
+        The time of the step where the divergence was detected.
+    signal : str
+        The state or signal that diverged.
+    result : Result, optional
+        The run up to the last recorded sample.
+    """
 
     def __init__(self, message: str, *, time: float, signal: str, result=None):
         super().__init__(message)

@@ -16,6 +16,7 @@ from collections.abc import Mapping
 
 import sympy as sp
 
+from . import _validate as check
 from .errors import FormulaError
 
 MAX_LENGTH = 2000
@@ -59,9 +60,11 @@ def _fail(what: str, text: str, pos: int, reason: str, allowed: str = "") -> For
 
 def _allowed_names(symbols: Mapping[str, sp.Symbol]) -> str:
     names = sorted(symbols) + sorted(CONSTANTS)
-    return (f"allowed names: {', '.join(names) if names else '(none)'}; "
-            f"allowed functions: {', '.join(sorted(FUNCTIONS))}; "
-            f"operators: + - * / ** and parentheses")
+    return (
+        f"allowed names: {', '.join(names) if names else '(none)'}; "
+        f"allowed functions: {', '.join(sorted(FUNCTIONS))}; "
+        f"operators: + - * / ** and parentheses"
+    )
 
 
 def parse(text: str, symbols: Mapping[str, sp.Symbol], *, what: str = "formula") -> sp.Expr:
@@ -84,15 +87,16 @@ def parse(text: str, symbols: Mapping[str, sp.Symbol], *, what: str = "formula")
         formula, the position and what is allowed.
     """
     if not isinstance(text, str):
-        raise FormulaError(f"{what} must be a text formula such as 'x1*x2', got {text!r}",
-                           formula=repr(text))
+        raise FormulaError(f"{what} must be a text formula such as 'x1*x2', got {text!r}", formula=repr(text))
     allowed = _allowed_names(symbols)
     if not text.strip():
-        raise FormulaError(f"{what} is empty; write a formula such as 'x1*x2'\n{allowed}",
-                           formula=text, position=0)
+        raise FormulaError(f"{what} is empty; write a formula such as 'x1*x2'\n{allowed}", formula=text, position=0)
     if len(text) > MAX_LENGTH:
-        raise FormulaError(f"{what} is {len(text)} characters long; at most {MAX_LENGTH} are allowed",
-                           formula=text[:40] + "...", position=MAX_LENGTH)
+        raise FormulaError(
+            f"{what} is {len(text)} characters long; at most {MAX_LENGTH} are allowed",
+            formula=text[:40] + "...",
+            position=MAX_LENGTH,
+        )
     for i, ch in enumerate(text):
         if not _ALLOWED_CHARS.fullmatch(ch):
             raise _fail(what, text, i, f"the character {ch!r} is not allowed", allowed)
@@ -122,8 +126,7 @@ def parse(text: str, symbols: Mapping[str, sp.Symbol], *, what: str = "formula")
             if node.id in CONSTANTS:
                 return CONSTANTS[node.id]
             if node.id in FUNCTIONS:
-                raise _fail(what, text, pos, f"the function {node.id!r} needs arguments in parentheses",
-                            allowed)
+                raise _fail(what, text, pos, f"the function {node.id!r} needs arguments in parentheses", allowed)
             raise _fail(what, text, pos, f"unknown name {node.id!r}", allowed)
         if isinstance(node, ast.UnaryOp):
             if isinstance(node.op, ast.USub):
@@ -133,8 +136,13 @@ def parse(text: str, symbols: Mapping[str, sp.Symbol], *, what: str = "formula")
             raise _fail(what, text, pos, "this operator is not allowed", allowed)
         if isinstance(node, ast.BinOp):
             if isinstance(node.op, ast.BitXor):
-                raise _fail(what, text, lead + node.left.end_col_offset,
-                            "'^' is not a power here; write '**' for powers", allowed)
+                raise _fail(
+                    what,
+                    text,
+                    lead + node.left.end_col_offset,
+                    "'^' is not a power here; write '**' for powers",
+                    allowed,
+                )
             if type(node.op) not in _BINOPS:
                 raise _fail(what, text, pos, "this operator is not allowed", allowed)
             a, b = build(node.left), build(node.right)
@@ -148,7 +156,7 @@ def parse(text: str, symbols: Mapping[str, sp.Symbol], *, what: str = "formula")
                 if b == 0:
                     raise _fail(what, text, pos, "division by zero", allowed)
                 return a / b
-            return a ** b
+            return a**b
         if isinstance(node, ast.Call):
             if not isinstance(node.func, ast.Name):
                 raise _fail(what, text, pos, "only a named function may be called", allowed)
@@ -184,18 +192,34 @@ TIME = sp.Symbol("t", real=True)
 
 
 def constant_symbols(constants: Mapping[str, float] | None, *, field: str, reserved) -> dict[str, sp.Symbol]:
-    """Symbols for user constants, checking their names against reserved ones."""
-    from ._validate import real
+    """Symbols for user constants, checking their names against reserved ones.
 
+    ``field`` is the setting that holds them (``"constants"``); an error about the
+    constant NAME carries the field ``constants.NAME``.
+    """
+    if constants is not None and not isinstance(constants, Mapping):
+        raise FormulaError(
+            f"{field} must be a table of named numbers such as {{a = 1.0}}, got {constants!r}",
+            formula=repr(constants),
+            field=field,
+        )
     out: dict[str, sp.Symbol] = {}
     for name, value in (constants or {}).items():
+        key = f"{field}.{name}"
         if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*", name):
-            raise FormulaError(f"{field}: the constant name {name!r} is not a valid name "
-                               "(a letter, then letters, digits or '_')", formula=str(name))
+            raise FormulaError(
+                f"the constant name {name!r} is not a valid name (a letter, then letters, digits or '_')",
+                formula=str(name),
+                field=key,
+            )
         if name in reserved or name in FUNCTIONS or name in CONSTANTS:
-            raise FormulaError(f"{field}: the constant name {name!r} is reserved "
-                               f"(reserved: {', '.join(sorted(set(reserved) | set(CONSTANTS)))} and the "
-                               "function names)", formula=name)
-        real(f"{field}.{name}", value)
+            raise FormulaError(
+                f"the constant name {name!r} is reserved "
+                f"(reserved: {', '.join(sorted(set(reserved) | set(CONSTANTS)))} and the "
+                "function names)",
+                formula=name,
+                field=key,
+            )
+        check.real(key, value)
         out[name] = sp.Symbol(f"c_{name}", real=True)
     return out

@@ -1,202 +1,88 @@
-"""The fixed-step integrators, as source text compiled into every kernel module.
+"""The fixed-step integrators: explicit Runge-Kutta methods given as Butcher tableaux.
 
-They call the module's generated ``refs``, ``rhs`` and ``rhs_out`` and know
-nothing of laws.  ``METHODS[name]`` is the code passed to a kernel.  The time of
-step i is t0 + i*dt (no accumulated rounding).  The reference is evaluated once
-per distinct time, and the first stage of a step is computed together with the
-signals recorded at its start (``rhs_out``), so an RK4 step costs four loop
-evaluations, recording included.
+A method is data, not code: :class:`ButcherTableau` holds ``c``, ``a`` and ``b``
+(as exact fractions where they are rational), is checked when it is made, and
+:func:`adaptcomp.codegen.step_source` unrolls it into the ``step`` function of a
+kernel module.  The kernel (``kernel_template.py``) calls ``step`` and knows no
+method.  Adding a method is one entry in :data:`METHODS`.
 
-``run`` (one run, recorded) returns (status, steps_done, index, records):
-status 0 = finished; 1 = state ``index`` non-finite or beyond ``bound``;
-2 = recorded output ``index`` non-finite (``skip``: an output that is NaN by
-design, such as V of a law without one, or -1).
-
-``run_batch`` integrates many runs in parallel and keeps only the raw figures
-of their metrics (see :mod:`adaptcomp.batch`), and optionally a decimated trace.
+What every generated step keeps (the template's invariant): the first stage is
+f(t, y) computed at the end of the previous step together with the recorded
+signals (``rhs_out``), so an s-stage step costs s evaluations of the loop,
+recording included; and the reference is evaluated once per distinct time of a
+step, not once per stage.
 """
 
-METHODS = {"rk4": 0, "euler": 1}
+from __future__ import annotations
 
-SOURCE = '''
-@njit(cache=True, error_model='numpy', nogil=True)
-def step(method, t, tn, dt, y, p, rbh, rb1, k1, k2, k3, k4, yt, o):
-    """One step from (t, y) to tn = t + dt, given k1 = f(t, y).  On return y is the new
-    state, rb1 = refs(tn), k1 = f(tn, y) and o = the recorded signals at (tn, y)."""
-    ny = y.shape[0]
-    if method == 0:
-        th = t + 0.5 * dt
-        refs(th, p, rbh)
-        for j in range(ny):
-            yt[j] = y[j] + 0.5 * dt * k1[j]
-        rhs(th, yt, p, rbh, k2)
-        for j in range(ny):
-            yt[j] = y[j] + 0.5 * dt * k2[j]
-        rhs(th, yt, p, rbh, k3)
-        for j in range(ny):
-            yt[j] = y[j] + dt * k3[j]
-        refs(tn, p, rb1)
-        rhs(tn, yt, p, rb1, k4)
-        for j in range(ny):
-            y[j] = y[j] + (dt / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
-    else:
-        for j in range(ny):
-            y[j] = y[j] + dt * k1[j]
-        refs(tn, p, rb1)
-    rhs_out(tn, y, p, rb1, k1, o)
+from dataclasses import dataclass
+from fractions import Fraction
+
+from .errors import ContractError, InputError
+
+Number = Fraction | float
 
 
-@njit(cache=True, error_model='numpy', nogil=True)
-def check_state(y, bound):
-    for j in range(y.shape[0]):
-        if not (abs(y[j]) <= bound):
-            return j
-    return -1
+@dataclass(frozen=True)
+class ButcherTableau:
+    """An explicit Runge-Kutta method: y_{k+1} = y_k + dt sum_i b_i k_i, k_i = f(t + c_i dt, y + dt sum_j a_ij k_j).
+
+    ``a`` lists the rows below the diagonal (row i has i entries), so the first
+    stage is always f(t, y).
+    """
+
+    name: str
+    order: int
+    c: tuple[Number, ...]
+    a: tuple[tuple[Number, ...], ...]
+    b: tuple[Number, ...]
+    description: str = ""
+
+    def __post_init__(self):
+        s = len(self.b)
+        where = f"the Butcher tableau of {self.name!r}"
+        if len(self.c) != s or len(self.a) != s - 1 or any(len(row) != i + 1 for i, row in enumerate(self.a)):
+            raise ContractError(f"{where}: c needs {s} entries and a needs rows of 1..{s - 1} entries")
+        if self.c[0] != 0:
+            raise ContractError(f"{where}: an explicit method starts with c_1 = 0, got {self.c[0]}")
+        for i, row in enumerate(self.a):
+            if abs(float(sum(row)) - float(self.c[i + 1])) > 1e-14:
+                raise ContractError(
+                    f"{where}: row {i + 2} of a sums to {float(sum(row))}, not c_{i + 2} = {self.c[i + 1]}"
+                )
+        if abs(float(sum(self.b)) - 1.0) > 1e-14:
+            raise ContractError(f"{where}: the weights b sum to {float(sum(self.b))}, not 1")
+        seen_end = False
+        for ci in self.c[1:]:
+            seen_end = seen_end or ci == 1
+            if ci == 0 and seen_end:
+                raise ContractError(f"{where}: a stage at c = 0 after one at c = 1 is not supported")
+
+    @property
+    def stages(self) -> int:
+        """The number of stages s (evaluations of the loop per step)."""
+        return len(self.b)
 
 
-@njit(cache=True, error_model='numpy', nogil=True)
-def check_outputs(o, skip):
-    for j in range(o.shape[0]):
-        if j != skip and not math.isfinite(o[j]):
-            return j
-    return -1
+_ = Fraction
+METHODS: dict[str, ButcherTableau] = {
+    t.name: t
+    for t in (
+        ButcherTableau(
+            "rk4",
+            4,
+            c=(0, _(1, 2), _(1, 2), 1),
+            a=((_(1, 2),), (0, _(1, 2)), (0, 0, 1)),
+            b=(_(1, 6), _(1, 3), _(1, 3), _(1, 6)),
+            description="the classical 4th-order Runge-Kutta",
+        ),
+        ButcherTableau("euler", 1, c=(0,), a=(), b=(1,), description="the explicit Euler method"),
+    )  # fmt: skip
+}
 
 
-@njit(cache=True, error_model='numpy', nogil=True)
-def run(t0, dt, nsteps, method, rec_every, bound, skip, y0, p, T, Y, O):
-    ny = y0.shape[0]
-    y = y0.copy()
-    k1 = np.empty(ny); k2 = np.empty(ny); k3 = np.empty(ny); k4 = np.empty(ny); yt = np.empty(ny)
-    rbh = np.empty(NR); rb1 = np.empty(NR)
-    o = np.empty(NO)
-    refs(t0, p, rb1)
-    rhs_out(t0, y, p, rb1, k1, o)
-    T[0] = t0
-    Y[0, :] = y
-    O[0, :] = o
-    bad = check_outputs(o, skip)
-    if bad >= 0:
-        return 2, 0, bad, 1
-    rec = 1
-    for i in range(nsteps):
-        t = t0 + i * dt
-        tn = t0 + (i + 1) * dt
-        step(method, t, tn, dt, y, p, rbh, rb1, k1, k2, k3, k4, yt, o)
-        bad = check_state(y, bound)
-        if bad >= 0:
-            return 1, i + 1, bad, rec
-        if (i + 1) % rec_every == 0 or i + 1 == nsteps:
-            T[rec] = tn
-            Y[rec, :] = y
-            O[rec, :] = o
-            bad = check_outputs(o, skip)
-            rec += 1
-            if bad >= 0:
-                return 2, i + 1, bad, rec
-    return 0, nsteps, -1, rec
-'''
-
-# The batched kernel: one call integrates N runs of one structure (rows of X0 and P),
-# in parallel over runs.  m layout per run (finished in adaptcomp.batch.finish):
-# [iae_i, ise_i, maxafter_i] * n, last_e1, tt_final * r, last_th * r, effort, V0, Vinc
-BATCH_SOURCE = '''
-@njit(cache=True, error_model='numpy', nogil=True)
-def one_run(t0, dt, nsteps, method, bound, skip, after, tol, theta_tol, x0, p, e_idx, th_idx, th_true_idx,
-            u_idx, v_idx, m, trace, trace_every):
-    n = e_idx.shape[0]
-    r = th_idx.shape[0]
-    ny = NY
-    y = np.empty(ny)
-    rbh = np.empty(NR); rb1 = np.empty(NR)
-    refs(t0, p, rb1)
-    init(t0, x0, p, rb1, y)
-    for j in range(ny):
-        if not (abs(y[j]) <= bound):
-            return 3, 0, j
-    k1 = np.empty(ny); k2 = np.empty(ny); k3 = np.empty(ny); k4 = np.empty(ny); yt = np.empty(ny)
-    o = np.empty(NO)
-    rhs_out(t0, y, p, rb1, k1, o)
-    bad = check_outputs(o, skip)
-    if bad >= 0:
-        return 2, 0, bad
-    for i in range(n):
-        m[3 * i] = 0.0
-        m[3 * i + 1] = 0.0
-        m[3 * i + 2] = abs(o[e_idx[i]]) if t0 >= after - 1e-12 else -1.0
-    base = 3 * n
-    m[base] = -1.0 if abs(o[e_idx[0]]) < tol else 0.0
-    for i in range(r):
-        tt = o[th_idx[i]] - p[th_true_idx[i]]
-        m[base + 1 + r + i] = -1.0 if abs(tt) < theta_tol else 0.0
-    m[base + 1 + 2 * r] = 0.0
-    vmin = o[v_idx] if v_idx >= 0 else 0.0
-    m[base + 2 + 2 * r] = vmin
-    m[base + 3 + 2 * r] = 0.0
-    eprev = np.empty(n)
-    for i in range(n):
-        eprev[i] = o[e_idx[i]]
-    uprev = o[u_idx]
-    rec = 0
-    if trace_every > 0:
-        for j in range(ny):
-            trace[0, j] = y[j]
-        for j in range(NO):
-            trace[0, ny + j] = o[j]
-        rec = 1
-    for s in range(nsteps):
-        t = t0 + s * dt
-        tn = t0 + (s + 1) * dt
-        step(method, t, tn, dt, y, p, rbh, rb1, k1, k2, k3, k4, yt, o)
-        bad = check_state(y, bound)
-        if bad >= 0:
-            return 1, s + 1, bad
-        bad = check_outputs(o, skip)
-        if bad >= 0:
-            return 2, s + 1, bad
-        h = tn - t
-        late = tn >= after - 1e-12
-        for i in range(n):
-            a = o[e_idx[i]]
-            b = eprev[i]
-            m[3 * i] += 0.5 * h * (abs(a) + abs(b))
-            m[3 * i + 1] += 0.5 * h * (a * a + b * b)
-            if late and abs(a) > m[3 * i + 2]:
-                m[3 * i + 2] = abs(a)
-            eprev[i] = a
-        if not (abs(o[e_idx[0]]) < tol):
-            m[base] = s + 1.0
-        for i in range(r):
-            tt = o[th_idx[i]] - p[th_true_idx[i]]
-            if not (abs(tt) < theta_tol):
-                m[base + 1 + r + i] = s + 1.0
-        ua = o[u_idx]
-        m[base + 1 + 2 * r] += 0.5 * h * (ua * ua + uprev * uprev)
-        uprev = ua
-        if v_idx >= 0:
-            v = o[v_idx]
-            if v < vmin:
-                vmin = v
-            if v - vmin > m[base + 3 + 2 * r]:
-                m[base + 3 + 2 * r] = v - vmin
-        if trace_every > 0 and ((s + 1) % trace_every == 0 or s + 1 == nsteps) and rec < trace.shape[0]:
-            for j in range(ny):
-                trace[rec, j] = y[j]
-            for j in range(NO):
-                trace[rec, ny + j] = o[j]
-            rec += 1
-    for i in range(r):
-        m[base + 1 + i] = o[th_idx[i]] - p[th_true_idx[i]]
-    return 0, nsteps, -1
-
-
-@njit(cache=True, error_model='numpy', nogil=True, parallel=True)
-def run_batch(t0, dt, nsteps, method, bound, skip, after, tol, theta_tol, X0, P, e_idx, th_idx, th_true_idx,
-              u_idx, v_idx, M, S, TRACE, trace_every):
-    N = X0.shape[0]
-    for j in prange(N):
-        st, done, idx = one_run(t0, dt, nsteps, method, bound, skip, after, tol, theta_tol, X0[j], P[j], e_idx,
-                                th_idx, th_true_idx, u_idx, v_idx, M[j], TRACE[j], trace_every)
-        S[j, 0] = st
-        S[j, 1] = done
-        S[j, 2] = idx
-'''
+def method(name: str, *, field: str = "method") -> ButcherTableau:
+    """The tableau of a method by name; an InputError that lists the methods otherwise."""
+    if not isinstance(name, str) or name not in METHODS:
+        raise InputError(f"method must be one of {', '.join(METHODS)}, got {name!r}", field=field)
+    return METHODS[name]

@@ -1,13 +1,401 @@
-"""Tracking, convergence and Lyapunov figures of a simulated run."""
+"""The figures of merit of a run, each declared once.
+
+A metric is one entry of :data:`METRICS`: its name, the signal it reads and the
+accumulator that reduces the signal to a number (an integral, a maximum, the
+time after which it stays small, ...).  From that one declaration come
+
+* :meth:`adaptcomp.Result.metrics`, over a recorded run (NumPy, :meth:`Accumulator.series`);
+* the batched kernel of sweeps, which accumulates the same metrics on the fly,
+  storing no trajectory (numba code from :meth:`Accumulator.start_code` and
+  :meth:`Accumulator.step_code`, unrolled by :func:`adaptcomp.codegen.metrics_source`);
+* the columns of the sweep table (:func:`metric_names`).
+
+Each accumulator class holds both of its implementations side by side, so they
+cannot drift apart; ``tests/test_sweep.py`` checks that a sweep equals
+``simulate`` for every declared metric.  Adding a metric of an existing kind is
+one entry; a ``[metrics]`` option is one entry of :data:`OPTIONS`.
+"""
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
 
 import numpy as np
 from scipy.integrate import trapezoid
 
 from . import _validate as check
+
+# -- options ------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Option:
+    """A setting of the metrics (a ``[metrics]`` key of a scenario)."""
+
+    default: float | None
+    description: str
+    positive: bool = False
+
+
+OPTIONS: dict[str, Option] = {
+    "after": Option(None, "the time from which errors count as steady state (default: the middle of the run)"),
+    "tol": Option(0.01, "a number > 0, the tolerance of the settling time of e1", positive=True),
+    "theta_tol": Option(0.01, "a number > 0, the tolerance of parameter convergence", positive=True),
+}
+
+
+def resolve_options(t0: float, t_end: float, **given: Any) -> dict[str, float]:
+    """The options with their defaults, validated; ``after`` defaults to the middle of [t0, t_end]."""
+    out = {}
+    for key in given:
+        if key not in OPTIONS:
+            raise check.InputError(f"unknown metric option {key!r}; the options are: {', '.join(OPTIONS)}", field=key)
+    for key, opt in OPTIONS.items():
+        value = given.get(key)
+        if value is None:
+            value = opt.default if opt.default is not None else t0 + 0.5 * (t_end - t0)
+        out[key] = check.real(key, value, positive=opt.positive)
+    return out
+
+
+# -- signals ------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Signal:
+    """What a metric reads: a recorded output, less a parameter where one is named.
+
+    ``count`` says how many there are: one per error (``"n"``), one per basis
+    function (``"r"``) or one.  ``{i}`` in the names is 1-based.
+    """
+
+    output: str
+    count: str = "1"
+    minus: str | None = None  # a parameter block, e.g. theta for theta_tilde = theta_hat - theta
+    needs_V: bool = False
+
+
+SIGNALS: dict[str, Signal] = {
+    "e{i}": Signal("e{i}", count="n"),
+    "u": Signal("u"),
+    "V": Signal("V", needs_V=True),
+    "theta_tilde{i}": Signal("theta_hat{i}", count="r", minus="theta"),
+}
+
+
+# -- accumulators --------------------------------------------------------------------------
+
+
+class Accumulator:
+    """How a metric reduces its signal s(t) to a number, written twice side by side.
+
+    ``series`` reduces a recorded signal (NumPy).  ``start_code``/``step_code`` are the
+    numba lines that do the same on the fly: they read ``s`` (the signal now), ``t``
+    (the time now), ``h`` (the step just taken), ``late`` (t >= after) and ``opts``
+    (the options in the order of :data:`OPTIONS`), and keep their state in
+    ``raw[k], raw[k + 1], ...`` (``slots`` of them).  ``finish`` turns those slots
+    into the metric.
+    """
+
+    slots: ClassVar[int] = 1
+
+    def series(self, t: np.ndarray, s: np.ndarray, opts: dict[str, float]) -> float:
+        raise NotImplementedError
+
+    def start_code(self, k: int) -> list[str]:
+        raise NotImplementedError
+
+    def step_code(self, k: int) -> list[str]:
+        raise NotImplementedError
+
+    def finish(self, raw: np.ndarray, opts: dict[str, float]) -> np.ndarray:
+        return raw[:, 0]
+
+
+@dataclass(frozen=True)
+class Integral(Accumulator):
+    """The trapezoidal integral of |s| (``square=False``) or of s^2 over the run."""
+
+    square: bool = False
+    slots: ClassVar[int] = 2  # the integral, the previous integrand
+
+    def _f(self, s: str) -> str:
+        return f"{s} * {s}" if self.square else f"abs({s})"
+
+    def series(self, t, s, opts):
+        return float(trapezoid(s * s if self.square else np.abs(s), t))
+
+    def start_code(self, k):
+        return [f"raw[{k}] = 0.0", f"raw[{k + 1}] = {self._f('s')}"]
+
+    def step_code(self, k):
+        return [f"a = {self._f('s')}", f"raw[{k}] += 0.5 * h * (a + raw[{k + 1}])", f"raw[{k + 1}] = a"]
+
+
+@dataclass(frozen=True)
+class MaxAbs(Accumulator):
+    """The largest |s|, over the whole run or (``after=True``) over t >= after; NaN if no sample is."""
+
+    after: bool = False
+
+    def series(self, t, s, opts):
+        w = t >= opts["after"] - 1e-12 if self.after else np.ones(t.size, dtype=bool)
+        return float(np.max(np.abs(s[w]))) if w.any() else math.nan
+
+    def start_code(self, k):
+        cond = "late" if self.after else "True"
+        return [f"raw[{k}] = abs(s) if {cond} else -1.0"]
+
+    def step_code(self, k):
+        cond = "late and " if self.after else ""
+        return [f"if {cond}abs(s) > raw[{k}]:", f"    raw[{k}] = abs(s)"]
+
+    def finish(self, raw, opts):
+        return np.where(raw[:, 0] < 0, math.nan, raw[:, 0])
+
+
+@dataclass(frozen=True)
+class StaysBelow(Accumulator):
+    """The time after which |s| < tol for good (the option named ``tol``); inf if it never does."""
+
+    tol: str = "tol"
+
+    def _tol(self) -> str:
+        return f"opts[{list(OPTIONS).index(self.tol)}]"
+
+    def series(self, t, s, opts):
+        return stays_below_after(t, s, opts[self.tol])
+
+    def start_code(self, k):
+        return [f"raw[{k}] = t if abs(s) < {self._tol()} else math.inf"]
+
+    def step_code(self, k):
+        return [f"if not (abs(s) < {self._tol()}):", f"    raw[{k}] = math.inf",
+                f"elif raw[{k}] == math.inf:", f"    raw[{k}] = t"]  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Final(Accumulator):
+    """The last value of s."""
+
+    def series(self, t, s, opts):
+        return float(s[-1])
+
+    def start_code(self, k):
+        return [f"raw[{k}] = s"]
+
+    def step_code(self, k):
+        return [f"raw[{k}] = s"]
+
+
+@dataclass(frozen=True)
+class Initial(Accumulator):
+    """The first value of s."""
+
+    def series(self, t, s, opts):
+        return float(s[0])
+
+    def start_code(self, k):
+        return [f"raw[{k}] = s"]
+
+    def step_code(self, k):
+        return []
+
+
+@dataclass(frozen=True)
+class LargestRise(Accumulator):
+    """max over t2 >= t1 of s(t2) - s(t1): how far s ever rose above an earlier value."""
+
+    slots: ClassVar[int] = 2  # the rise, the running minimum
+
+    def series(self, t, s, opts):
+        return largest_increase(s)
+
+    def start_code(self, k):
+        return [f"raw[{k}] = 0.0", f"raw[{k + 1}] = s"]
+
+    def step_code(self, k):
+        return [f"if s < raw[{k + 1}]:", f"    raw[{k + 1}] = s",
+                f"if s - raw[{k + 1}] > raw[{k}]:", f"    raw[{k}] = s - raw[{k + 1}]"]  # fmt: skip
+
+
+# -- the metrics ------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Metric:
+    """A metric: a name (``{i}`` expands like the signal's), a signal and an accumulator."""
+
+    name: str
+    signal: str
+    accumulate: Accumulator
+    doc: str = ""
+    public: bool = True
+
+
+@dataclass(frozen=True)
+class Derived:
+    """A metric finished from others: ``combine`` maps their (N,)-arrays to one (N,)-array."""
+
+    name: str
+    inputs: str  # a metric name, with {i} for all of them
+    combine: Any
+    doc: str = ""
+    public: bool = True
+
+
+def _norm(*cols):
+    return np.linalg.norm(np.column_stack(cols), axis=1)
+
+
+def _max(*cols):
+    return np.max(np.column_stack(cols), axis=1)
+
+
+def _rel(rise, v0):
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(v0 > 0, rise / np.where(v0 > 0, v0, 1.0), math.nan)
+
+
+METRICS: list[Metric | Derived] = [
+    Metric("iae_e{i}", "e{i}", Integral(), "integral of |e_i| dt"),
+    Metric("ise_e{i}", "e{i}", Integral(square=True), "integral of e_i^2 dt"),
+    Metric("max_abs_e{i}_after", "e{i}", MaxAbs(after=True), "max |e_i| over t >= after"),
+    Metric("settling_time_e1", "e{i}", StaysBelow("tol"), "the time after which |e1| < tol for good (inf: never)"),
+    Metric("theta_tilde_final{i}", "theta_tilde{i}", Final(), "theta_hat_i - theta_i at the end"),
+    Derived("theta_tilde_final_norm", "theta_tilde_final{i}", _norm, "the norm of the final theta_tilde"),
+    Metric("theta_conv_time{i}", "theta_tilde{i}", StaysBelow("theta_tol"),
+           "the time after which |theta_tilde_i| < theta_tol for good (inf: never)"),
+    Derived("theta_conv_time", "theta_conv_time{i}", _max, "the largest theta_conv_time_i"),
+    Metric("control_effort", "u", Integral(square=True), "integral of u^2 dt"),
+    Metric("V_max_increase", "V", LargestRise(), "the largest rise of the law's V (NaN without a V)"),
+    Metric("V_initial", "V", Initial(), "V(0)", public=False),
+    Derived("V_max_increase_rel", "V_max_increase V_initial", _rel, "V_max_increase / V(0)"),
+]  # fmt: skip
+
+
+@dataclass
+class Instance:
+    """One concrete metric of a loop of order n with r parameters (``{i}`` filled in)."""
+
+    name: str
+    signal: str  # the concrete signal, e.g. "e1" or "theta_tilde2"
+    spec: Signal
+    index: int  # the 1-based i of the signal (0 if it has none)
+    accumulate: Accumulator
+    public: bool
+    slot: int = 0  # its first raw slot in the batched kernel
+
+
+@dataclass
+class Layout:
+    """The concrete metrics of a loop (order n, r parameters, with or without V) and their raw slots."""
+
+    n: int
+    r: int
+    has_V: bool
+    instances: list[Instance] = field(default_factory=list)
+    derived: list[tuple[str, list[str], Any, bool]] = field(default_factory=list)
+    n_raw: int = 0
+
+    @property
+    def names(self) -> list[str]:
+        """The public metric names, in declaration order."""
+        out = []
+        for m in METRICS:
+            for name in self._expand(m):
+                if m.public:
+                    out.append(name)
+        return out
+
+    def _count(self, signal: Signal) -> int:
+        return {"n": self.n, "r": self.r, "1": 1}[signal.count]
+
+    def _expand(self, m) -> list[str]:
+        if isinstance(m, Derived):
+            return [m.name]
+        sig = SIGNALS[m.signal]
+        if "{i}" not in m.name:
+            return [m.name]
+        return [m.name.format(i=i) for i in range(1, self._count(sig) + 1)]
+
+
+def layout(n: int, r: int, has_V: bool) -> Layout:
+    """The metrics of a loop, with the raw slots the batched kernel keeps them in."""
+    lay = Layout(n=n, r=r, has_V=has_V)
+    slot = 0
+    for m in METRICS:
+        if isinstance(m, Derived):
+            continue
+        sig = SIGNALS[m.signal]
+        count = lay._count(sig) if "{i}" in m.name else 1
+        for i in range(1, count + 1):
+            idx = i if "{i}" in m.signal else 0
+            inst = Instance(m.name.format(i=i), m.signal.format(i=i), sig, idx, m.accumulate, m.public, slot)
+            lay.instances.append(inst)
+            slot += m.accumulate.slots
+    lay.n_raw = slot
+    for m in METRICS:
+        if isinstance(m, Derived):
+            names = [w for part in m.inputs.split() for w in _expand_name(part, lay)]
+            lay.derived.append((m.name, names, m.combine, m.public))
+    return lay
+
+
+def _expand_name(name: str, lay: Layout) -> list[str]:
+    if "{i}" not in name:
+        return [name]
+    return [inst.name for inst in lay.instances if _matches(name, inst.name)]
+
+
+def _matches(pattern: str, name: str) -> bool:
+    head, tail = pattern.split("{i}")
+    mid = name[len(head) : len(name) - len(tail)] if tail else name[len(head) :]
+    return name.startswith(head) and name.endswith(tail) and mid.isdigit()
+
+
+def metric_names(n: int, r: int) -> list[str]:
+    """The names of the metrics of a loop of order n with r parameters (the sweep table's columns)."""
+    return layout(n, r, True).names
+
+
+def finish(lay: Layout, raw: np.ndarray, opts: dict[str, float]) -> dict[str, np.ndarray]:
+    """The metrics from the raw slots of N runs ((N, n_raw) array), public ones only."""
+    values: dict[str, np.ndarray] = {}
+    for inst in lay.instances:
+        k = inst.slot
+        v = inst.accumulate.finish(raw[:, k : k + inst.accumulate.slots], opts)
+        if inst.spec.needs_V and not lay.has_V:
+            v = np.full(raw.shape[0], math.nan)
+        values[inst.name] = np.asarray(v, dtype=float)
+    for name, inputs, combine, _public in lay.derived:
+        values[name] = np.asarray(combine(*[values[i] for i in inputs]), dtype=float)
+    public = {i.name for i in lay.instances if i.public} | {d[0] for d in lay.derived if d[3]}
+    return {k: v for k, v in values.items() if k in public}
+
+
+def compute(res, **options) -> dict[str, float]:
+    """The metrics of :meth:`adaptcomp.Result.metrics` over a recorded run; see there."""
+    t = res.time
+    opts = resolve_options(float(t[0]), float(t[-1]), **options)
+    lay = layout(res.n, res.r, res.V is not None)
+    cols = res.columns()
+    values: dict[str, float] = {}
+    for inst in lay.instances:
+        if inst.spec.needs_V and res.V is None:
+            values[inst.name] = math.nan
+            continue
+        values[inst.name] = inst.accumulate.series(t, np.asarray(cols[inst.signal], dtype=float), opts)
+    for name, inputs, combine, _public in lay.derived:
+        values[name] = float(combine(*[np.array([values[i]]) for i in inputs])[0])
+    out = {k: values[k] for k in lay.names}
+    out.update(opts)
+    return out
+
+
+# -- helpers on recorded signals ---------------------------------------------------------------
 
 
 def stays_below_after(time: np.ndarray, y: np.ndarray, tol: float) -> float:
@@ -24,41 +412,3 @@ def largest_increase(v: np.ndarray) -> float:
     if v.size == 0:
         return math.nan
     return float(np.max(v - np.minimum.accumulate(v)))
-
-
-def compute(res, *, after: float | None = None, tol: float = 0.01, theta_tol: float = 0.01) -> dict[str, float]:
-    """The metrics of :meth:`adaptcomp.Result.metrics`; see there."""
-    t = res.time
-    if after is None:
-        after = float(t[0] + 0.5 * (t[-1] - t[0]))
-    after = check.real("after", after)
-    tol = check.real("tol", tol, positive=True)
-    theta_tol = check.real("theta_tol", theta_tol, positive=True)
-    out: dict[str, float] = {}
-    n = res.e.shape[1]
-    late = t >= after - 1e-12
-    for i in range(n):
-        ei = res.e[:, i]
-        out[f"iae_e{i + 1}"] = float(trapezoid(np.abs(ei), t))
-        out[f"ise_e{i + 1}"] = float(trapezoid(ei * ei, t))
-        out[f"max_abs_e{i + 1}_after"] = float(np.max(np.abs(ei[late]))) if late.any() else math.nan
-    out["settling_time_e1"] = stays_below_after(t, res.e[:, 0], tol)
-    tt = res.theta_tilde
-    for i in range(tt.shape[1]):
-        out[f"theta_tilde_final{i + 1}"] = float(tt[-1, i])
-    out["theta_tilde_final_norm"] = float(np.linalg.norm(tt[-1]))
-    for i in range(tt.shape[1]):
-        out[f"theta_conv_time{i + 1}"] = stays_below_after(t, tt[:, i], theta_tol)
-    out["theta_conv_time"] = max(out[f"theta_conv_time{i + 1}"] for i in range(tt.shape[1]))
-    out["control_effort"] = float(trapezoid(res.u * res.u, t))
-    if res.V is not None:
-        inc = largest_increase(res.V)
-        out["V_max_increase"] = inc
-        out["V_max_increase_rel"] = float(inc / res.V[0]) if res.V[0] > 0 else math.nan
-    else:
-        out["V_max_increase"] = math.nan
-        out["V_max_increase_rel"] = math.nan
-    out["after"] = after
-    out["tol"] = tol
-    out["theta_tol"] = theta_tol
-    return out

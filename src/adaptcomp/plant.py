@@ -1,12 +1,15 @@
 """The plant: a chain of n integrators with a linearly parameterized uncertainty.
 
     x1' = x2, ..., x_{n-1}' = x_n,   x_n' = u - theta^T phi(x)        (1)-(2)
+
+(``docs/math.md``, "Plant, error, control").
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 
+import numpy as np
 import sympy as sp
 
 from . import _validate as check
@@ -38,42 +41,65 @@ class Plant:
     (2, 3)
     """
 
-    def __init__(self, order: int, basis: Sequence[str], theta: Sequence[float],
-                 constants: Mapping[str, float] | None = None):
+    def __init__(
+        self,
+        order: int,
+        basis: Sequence[str],
+        theta: Sequence[float],
+        constants: Mapping[str, float] | None = None,
+    ):
         self.n = check.integer("order", order, minimum=1)
         if isinstance(basis, str) or not isinstance(basis, Sequence) or len(basis) == 0:
-            raise InputError(f"basis must be a non-empty list of formulas such as ['sign(x2)', 'x1'], "
-                             f"got {basis!r}", field="basis")
-        self.basis = [str(b) if isinstance(b, str) else b for b in basis]
+            raise InputError(
+                f"basis must be a non-empty list of formulas such as ['sign(x2)', 'x1'], got {basis!r}", field="basis"
+            )
+        self.basis = list(basis)
         self.r = len(self.basis)
         self.x = state_symbols(self.n)
         names = {f"x{i + 1}": s for i, s in enumerate(self.x)}
         self.constants = dict(constants or {})
-        self.constant_symbols = constant_symbols(self.constants, field="constants",
-                                                 reserved=set(names) | {"t"})
-        symbols = {**names, **self.constant_symbols}
-        self.phi: list[sp.Expr] = []
-        for i, text in enumerate(self.basis):
-            what = f"basis function {i + 1} (phi{i + 1})"
-            try:
-                expr = parse(text, symbols, what=what)
-            except FormulaError as exc:
-                if isinstance(text, str) and "'t'" in str(exc) and "unknown name" in str(exc):
-                    raise FormulaError(f"{what} {text!r} uses the time t; a basis function may depend "
-                                       f"only on the state x1..x{self.n} (and named constants)",
-                                       formula=text, field=f"basis[{i}]") from None
-                exc.field = f"basis[{i}]"
-                raise
-            self.phi.append(expr)
-        self.theta = check.vector("theta", theta, self.r,
-                                  what=f"one per basis function; the basis has {self.r}: {self.basis}")
-        if TIME in set().union(*(p.free_symbols for p in self.phi)):
-            raise InputError("a basis function may not depend on t")
+        self.constant_symbols = constant_symbols(self.constants, field="constants", reserved=set(names) | {"t"})
+        self.phi: list[sp.Expr] = self._formulas("basis", self.basis, "basis function {i} (phi{i})")
+        self.theta = check.vector(
+            "theta", theta, self.r, what=f"one per basis function; the basis has {self.r}: {self.basis}"
+        )
 
-    def _structure(self) -> tuple:
+    def _formulas(self, key: str, texts: list, what: str) -> list[sp.Expr]:
+        symbols = {**{f"x{i + 1}": s for i, s in enumerate(self.x)}, **self.constant_symbols}
+        out = []
+        for i, text in enumerate(texts):
+            label = what.format(i=i + 1)
+            try:
+                expr = parse(text, symbols, what=label)
+            except FormulaError as exc:
+                if isinstance(text, str) and "unknown name 't'" in str(exc):
+                    raise FormulaError(
+                        f"{label} {text!r} uses the time t; it may depend only on the state x1..x{self.n} "
+                        "(and named constants)",
+                        formula=text,
+                        field=f"{key}[{i}]",
+                    ) from None
+                exc.field = f"{key}[{i}]"
+                raise
+            if TIME in expr.free_symbols:  # pragma: no cover - the parser does not offer t here
+                raise InputError(f"{label} may not depend on t", field=f"{key}[{i}]")
+            out.append(expr)
+        return out
+
+    # -- the protocol of a part of the loop ---------------------------------
+    def structure(self) -> tuple:
+        """What changes the compiled code: n, the formulas and the names of the constants."""
         return ("plant", self.n, tuple(self.basis), tuple(sorted(self.constant_symbols)))
 
-    def with_theta(self, theta: Sequence[float]) -> "Plant":
+    def parameters(self) -> dict[str, np.ndarray]:
+        """The plant's numbers: theta first, then the constants (``plant_c_NAME``)."""
+        return {"theta": self.theta, **{f"plant_c_{k}": np.array([float(v)]) for k, v in self.constants.items()}}
+
+    def acceleration(self, u: sp.Expr, theta: Sequence[sp.Expr], phi: Sequence[sp.Expr], consts: Mapping) -> sp.Expr:
+        """x_n' of (2) in the symbols of the loop (``consts`` maps constant symbols to parameters)."""
+        return u - sum(theta[i] * phi[i] for i in range(self.r))
+
+    def with_theta(self, theta: Sequence[float]) -> Plant:
         """The same plant with another true theta (no re-parsing, no recompiling)."""
         other = object.__new__(Plant)
         other.__dict__.update(self.__dict__)
@@ -81,5 +107,8 @@ class Plant:
         return other
 
     def __repr__(self) -> str:
-        return (f"Plant(order={self.n}, basis={self.basis!r}, theta={self.theta.tolist()!r}"
-                + (f", constants={self.constants!r}" if self.constants else "") + ")")
+        return (
+            f"Plant(order={self.n}, basis={self.basis!r}, theta={self.theta.tolist()!r}"
+            + (f", constants={self.constants!r}" if self.constants else "")
+            + ")"
+        )

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -44,8 +45,7 @@ def _finish(ax, *, ylabel: str, title: str, span) -> None:
     ax.legend()
 
 
-def error_figure(results: Sequence[Result], i: int, stem: Path, *, title: str, ylabel: str,
-                 span=None) -> list[Path]:
+def error_figure(results: Sequence[Result], i: int, stem: Path, *, title: str, ylabel: str, span=None) -> list[Path]:
     """The tracking error e_i of several runs on one axis."""
     fig, ax = plt.subplots(figsize=(7, 4))
     for j, res in enumerate(results):
@@ -55,8 +55,15 @@ def error_figure(results: Sequence[Result], i: int, stem: Path, *, title: str, y
     return _save(fig, stem)
 
 
-def parameter_figure(res: Result, stem: Path, *, title: str, names: Sequence[str] | None = None,
-                     span=None, ylabel: str = "parameter error theta_hat - theta (units in the legend)") -> list[Path]:
+def parameter_figure(
+    res: Result,
+    stem: Path,
+    *,
+    title: str,
+    names: Sequence[str] | None = None,
+    span=None,
+    ylabel: str = "parameter error theta_hat - theta (units in the legend)",
+) -> list[Path]:
     """The parameter errors theta_hat_i - theta_i of one run on one axis."""
     fig, ax = plt.subplots(figsize=(7, 4))
     w = _window(res, span)
@@ -76,8 +83,9 @@ def overview(results: Sequence[Result], stem: Path, *, title: str = "") -> list[
         st = STYLES[j % len(STYLES)]
         for i in range(n):
             axes[i].plot(res.time, res.e[:, i], st, lw=1.2, label=res.label)
-        axes[n].semilogy(res.time, np.maximum(np.linalg.norm(res.theta_tilde, axis=1), 1e-16), st, lw=1.2,
-                         label=res.label)
+        axes[n].semilogy(
+            res.time, np.maximum(np.linalg.norm(res.theta_tilde, axis=1), 1e-16), st, lw=1.2, label=res.label
+        )
     for i in range(n):
         axes[i].set_ylabel(f"e{i + 1} = x{i + 1} - x{i + 1}d")
         axes[i].grid(alpha=0.3)
@@ -90,8 +98,9 @@ def overview(results: Sequence[Result], stem: Path, *, title: str = "") -> list[
     return _save(fig, stem)
 
 
-def sweep_figures(table, axes: Sequence[str], metrics: Sequence[str], out: Path, *, grid_axes: Sequence[str] = (),
-                  title: str = "") -> list[Path]:
+def sweep_figures(
+    table, axes: Sequence[str], metrics: Sequence[str], out: Path, *, grid_axes: Sequence[str] = (), title: str = ""
+) -> list[Path]:
     """Each kept metric against each axis (one figure per axis), and a heat map per law of the
     first metric when exactly two axes are grids (its mean over the random samples)."""
     files: list[Path] = []
@@ -104,15 +113,19 @@ def sweep_figures(table, axes: Sequence[str], metrics: Sequence[str], out: Path,
         fig, axs = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.2 * nrow), squeeze=False)
         for k, metric in enumerate(shown):
             a = axs[k // ncol, k % ncol]
-            for j, law in enumerate(laws):
+            for law in laws:
                 sub = ok[ok["law"] == law]
                 y = sub[metric].to_numpy(dtype=float)
                 x = sub[ax_name].to_numpy(dtype=float)
                 fin = np.isfinite(y)
                 if ax_name in grid_axes and len(x):
                     xs = np.unique(x)
-                    mean = [np.nanmean(np.where(np.isfinite(y[x == v]), y[x == v], np.nan)) if np.any(fin[x == v])
-                            else np.nan for v in xs]
+                    mean = [
+                        np.nanmean(np.where(np.isfinite(y[x == v]), y[x == v], np.nan))
+                        if np.any(fin[x == v])
+                        else np.nan
+                        for v in xs
+                    ]
                     a.plot(xs, mean, "o-", lw=1.2, ms=4, label=law)
                 else:
                     a.plot(x[fin], y[fin], ".", ms=3, alpha=0.6, label=law)
@@ -153,6 +166,33 @@ def sweep_figures(table, axes: Sequence[str], metrics: Sequence[str], out: Path,
     return files
 
 
+def compare_figures(results: Sequence[Result], out: Path, title: str) -> list[Path]:
+    """Every law's position error on one axis, and every law's parameter errors (one axis each)."""
+    files = []
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for j, r in enumerate(results):
+        ax.plot(r.time, r.e[:, 0], STYLES[j % 4], lw=1.2, label=r.label)
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("position error e1 = x1 - x1d")
+    ax.set_title(f"{title}: position error of every law")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, ncol=2)
+    files += _save(fig, out / "compare_position_error")
+    r_ = results[0].r
+    fig, axes = plt.subplots(r_, 1, figsize=(8, 3.2 * r_), sharex=True, squeeze=False)
+    for i in range(r_):
+        a = axes[i, 0]
+        for j, r in enumerate(results):
+            a.plot(r.time, r.theta_tilde[:, i], STYLES[j % 4], lw=1.2, label=r.label)
+        a.set_ylabel(f"theta_tilde{i + 1} = theta_hat{i + 1} - theta{i + 1}")
+        a.axhline(0, color="0.6", lw=0.6)
+        a.grid(alpha=0.3)
+    axes[0, 0].set_title(f"{title}: parameter error of every law")
+    axes[0, 0].legend(fontsize=8, ncol=2)
+    axes[-1, 0].set_xlabel("time t [s]")
+    files += _save(fig, out / "compare_parameter_error")
+    return files
+
+
 def _stem(name: str) -> str:
-    import re
     return re.sub(r"[^A-Za-z0-9_]+", "_", name).strip("_")

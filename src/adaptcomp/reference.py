@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
+import numpy as np
 import sympy as sp
 
 from .errors import FormulaError
@@ -18,8 +19,8 @@ class Reference:
 
     Parameters
     ----------
-    formula : str
-        x1d(t), e.g. ``"cos(t)"`` or ``"A*sin(w*t)"``.
+    x1d : str
+        The formula of x1d(t), e.g. ``"cos(t)"`` or ``"A*sin(w*t)"``.
     constants : mapping of str to float, optional
         Named constants of the formula (changeable without recompiling).
 
@@ -29,18 +30,27 @@ class Reference:
     [cos(t), -sin(t), -cos(t)]
     """
 
-    def __init__(self, formula: str, constants: Mapping[str, float] | None = None):
-        self.formula = formula
+    def __init__(self, x1d: str, constants: Mapping[str, float] | None = None):
+        self.x1d = formula = x1d
         self.constants = dict(constants or {})
-        self.constant_symbols = constant_symbols(self.constants, field="reference constants",
-                                                 reserved={"t"})
+        self.constant_symbols = constant_symbols(self.constants, field="constants", reserved={"t"})
         try:
             self.expr = parse(formula, {"t": TIME, **self.constant_symbols}, what="reference x1d(t)")
         except FormulaError as exc:
             if "unknown name 'x" in str(exc):
-                raise FormulaError(f"reference x1d(t) {formula!r} may depend only on t and named "
-                                   "constants, not on the state\n" + str(exc), formula=formula) from None
+                raise FormulaError(
+                    f"reference x1d(t) {formula!r} may depend only on t and named "
+                    "constants, not on the state\n" + str(exc),
+                    formula=formula,
+                    field="x1d",
+                ) from None
+            exc.field = "x1d"
             raise
+
+    @property
+    def formula(self) -> str:
+        """The formula of x1d(t) (the setting ``x1d``)."""
+        return self.x1d
 
     def derivatives(self, n: int) -> list[sp.Expr]:
         """[x1d, x1d', ..., x1d^(n)]: n + 1 expressions in t."""
@@ -49,8 +59,13 @@ class Reference:
             out.append(sp.diff(out[-1], TIME))
         return out
 
-    def _structure(self) -> tuple:
+    def structure(self) -> tuple:
+        """What changes the compiled code: the formula and the names of its constants."""
         return ("reference", self.formula, tuple(sorted(self.constant_symbols)))
+
+    def parameters(self) -> dict[str, np.ndarray]:
+        """The constants' values (``ref_c_NAME``)."""
+        return {f"ref_c_{k}": np.array([float(v)]) for k, v in self.constants.items()}
 
     def __repr__(self) -> str:
         extra = f", constants={self.constants!r}" if self.constants else ""

@@ -2,35 +2,56 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from . import metrics as _metrics
 from .errors import InputError
 
-_ARRAYS = ("time", "x", "z", "xd", "e", "s", "phi", "theta_hat", "u", "V")
+if TYPE_CHECKING:
+    from .engine import RunOutput
+    from .loop import ClosedLoop
 
 
 @dataclass
 class Result:
-    """One run of a closed loop.
+    """One run of a closed loop: named arrays (``docs/math.md`` names), metrics, files.
 
-    Attributes
+    Parameters
     ----------
     time : (N,) array
-    x, xd, e : (N, n) arrays -- state, desired state, tracking error e = x - x^d
-    z : (N, m) array -- the law's internal state
-    s : (N,) array -- s = B^T P e
-    phi, theta_hat : (N, r) arrays -- basis values, estimate
-    u : (N,) array -- the applied control
-    V : (N,) array or None -- the law's Lyapunov function (None if it has none)
-    theta : (r,) array -- the true parameters
+        The sample times.
+    x : (N, n) array
+        The state.
+    z : (N, m) array
+        The law's internal state.
+    xd, e : (N, n) arrays
+        The desired state and the tracking error e = x - x^d.
+    s : (N,) array
+        s = B^T P e.
+    phi, theta_hat : (N, r) arrays
+        The basis values and the estimate.
+    u : (N,) array
+        The applied control.
+    V : (N,) array or None
+        The law's Lyapunov function (None if it has none).
+    theta : (r,) array
+        The true parameters.
     law, label : str
-    status : "ok" or "diverged"; message says where a diverged run stopped
-    info : dict -- dt, method, parameters, timing
+        The law's name and the run's label.
+    status : str
+        "ok" or "diverged".
+    message : str
+        Where a diverged run stopped.
+    z_names : list of str
+        The names of the law's states.
+    info : dict
+        dt, method, timing and the kernel.
     """
 
     time: np.ndarray
@@ -51,6 +72,21 @@ class Result:
     z_names: list[str] = field(default_factory=list)
     info: dict[str, Any] = field(default_factory=dict)
 
+    @classmethod
+    def from_run(cls, loop: ClosedLoop, law, plant, run: RunOutput, *, label: str, **info) -> Result:
+        """The Result of a kernel run: the recorded outputs sliced into named signals."""
+        n, r = loop.n, loop.r
+        col = {nm: i for i, nm in enumerate(loop.output_names)}
+        O = run.O  # noqa: E741
+
+        def block(first: str, size: int) -> np.ndarray:
+            return O[:, col[first] : col[first] + size]
+
+        return cls(time=run.T, x=run.Y[:, :n], z=run.Y[:, n:], xd=block("xd1", n), e=block("e1", n),
+                   s=O[:, col["s"]], phi=block("phi1", r), theta_hat=block("theta_hat1", r), u=O[:, col["u"]],
+                   V=O[:, col["V"]] if loop.has_V else None, theta=plant.theta.copy(), law=law.name, label=label,
+                   z_names=loop.state_names[n:], info=info)  # fmt: skip
+
     @property
     def theta_tilde(self) -> np.ndarray:
         """theta_hat - theta, (N, r)."""
@@ -64,18 +100,16 @@ class Result:
     def r(self) -> int:
         return self.theta.size
 
-    def metrics(self, *, after: float | None = None, tol: float = 0.01, theta_tol: float = 0.01) -> dict:
-        """Figures of merit.
+    def metrics(self, **options) -> dict:
+        """Figures of merit, as :data:`adaptcomp.metrics.METRICS` declares them.
 
         Parameters
         ----------
-        after : float, optional
-            Start of the "steady state" for ``max_abs_e{i}_after`` (default: the
-            middle of the run).
-        tol : float
-            Tolerance on |e1| for ``settling_time_e1``.
-        theta_tol : float
-            Tolerance on |theta_tilde_i| for ``theta_conv_time{i}``.
+        **options
+            The metric options of :data:`adaptcomp.metrics.OPTIONS`: ``after`` (the
+            start of the "steady state" of ``max_abs_e{i}_after``; default: the middle of
+            the run), ``tol`` (the tolerance on |e1| of ``settling_time_e1``, 0.01) and
+            ``theta_tol`` (the tolerance on |theta_tilde_i| of ``theta_conv_time{i}``, 0.01).
 
         Returns
         -------
@@ -86,14 +120,35 @@ class Result:
             ``theta_tilde_final_norm``, ``theta_conv_time{i}`` (time after which
             |theta_tilde_i| < theta_tol for good; inf if never) and their
             maximum ``theta_conv_time``, ``control_effort`` (integral of u^2),
-            ``V_max_increase`` (max over t2 >= t1 of V(t2) - V(t1); NaN without
-            a V) and ``V_max_increase_rel`` (the same over V(0)).
+            ``V_max_increase`` (max over t2 >= t1 of V(t2) - V(t1);
+            NaN without a V) and ``V_max_increase_rel`` (the same over V(0)); and
+            the options used.
         """
-        from . import metrics
-        return metrics.compute(self, after=after, tol=tol, theta_tol=theta_tol)
+        return _metrics.compute(self, **options)
+
+    def window(self, t0: float, t1: float) -> Result:
+        """The samples with t0 <= t <= t1 (a 30 s run's first 10 s equal a 10 s run).
+
+        Parameters
+        ----------
+        t0, t1 : float
+            The first and last time to keep (inclusive, to 1e-12).
+
+        Returns
+        -------
+        Result
+            The same run, its arrays cut to the window.
+        """
+        w = (self.time >= t0 - 1e-12) & (self.time <= t1 + 1e-12)
+        cut = {k: (None if getattr(self, k) is None else getattr(self, k)[w]) for k in _ARRAYS}
+        return dataclasses.replace(self, **cut)
 
     # -- tables and files -------------------------------------------------
     def columns(self) -> dict[str, np.ndarray]:
+        """Every signal as a named 1-d column.
+
+        t, x1.., xd1.., e1.., s, u, phi1.., theta_hat1.., theta_tilde1.., z_NAME.. and V.
+        """
         cols: dict[str, np.ndarray] = {"t": self.time}
         for name, arr in (("x", self.x), ("xd", self.xd), ("e", self.e)):
             for i in range(arr.shape[1]):
@@ -111,13 +166,24 @@ class Result:
     def to_pandas(self):
         """A DataFrame indexed by nothing, one column per signal (t first)."""
         import pandas as pd
+
         return pd.DataFrame(self.columns())
 
     def _meta(self) -> dict:
         info = {k: v for k, v in self.info.items() if _jsonable(v)}
-        return {"format": "adaptcomp.Result/1", "law": self.law, "label": self.label, "status": self.status,
-                "message": self.message, "theta": self.theta.tolist(), "z_names": self.z_names,
-                "n": self.n, "r": self.r, "has_V": self.V is not None, "info": info}
+        return {
+            "format": "adaptcomp.Result/1",
+            "law": self.law,
+            "label": self.label,
+            "status": self.status,
+            "message": self.message,
+            "theta": self.theta.tolist(),
+            "z_names": self.z_names,
+            "n": self.n,
+            "r": self.r,
+            "has_V": self.V is not None,
+            "info": info,
+        }
 
     def save(self, path: str | Path) -> Path:
         """Write the run to ``.npz`` (all arrays and metadata) or ``.csv`` (a table whose
@@ -129,14 +195,15 @@ class Result:
         elif path.suffix == ".csv":
             with open(path, "w", newline="") as fh:
                 fh.write("# " + json.dumps(self._meta()) + "\n")
-                self.to_pandas().to_csv(fh, index=False)      # shortest round-trip repr: exact
+                self.to_pandas().to_csv(fh, index=False)  # shortest round-trip repr: exact
         else:
-            raise InputError(f"cannot save a result as {path.suffix or 'a file without suffix'!r}; "
-                             "use a .npz or .csv path")
+            raise InputError(
+                f"cannot save a result as {path.suffix or 'a file without suffix'!r}; use a .npz or .csv path"
+            )
         return path
 
     @classmethod
-    def load(cls, path: str | Path) -> "Result":
+    def load(cls, path: str | Path) -> Result:
         """Read a run written by :meth:`save` (.npz or .csv)."""
         path = Path(path)
         if path.suffix == ".npz":
@@ -146,31 +213,62 @@ class Result:
             arrays.setdefault("V", None)
         elif path.suffix == ".csv":
             import pandas as pd
+
             with open(path) as fh:
                 first = fh.readline()
             if not first.startswith("# "):
-                raise InputError(f"{path}: not an adaptcomp result CSV (its first line is not the '# {{...}}' "
-                                 "metadata line)")
+                raise InputError(
+                    f"{path}: not an adaptcomp result CSV (its first line is not the '# {{...}}' metadata line)"
+                )
             meta = json.loads(first[2:])
             df = pd.read_csv(path, skiprows=1, float_precision="round_trip")
-            n, r = meta["n"], meta["r"]
-            grab = lambda name, k: np.column_stack([df[f"{name}{i + 1}"].to_numpy() for i in range(k)])
-            arrays = {"time": df["t"].to_numpy(), "x": grab("x", n), "xd": grab("xd", n), "e": grab("e", n),
-                      "s": df["s"].to_numpy(), "u": df["u"].to_numpy(), "phi": grab("phi", r),
-                      "theta_hat": grab("theta_hat", r),
-                      "z": (np.column_stack([df[f"z_{nm}"].to_numpy() for nm in meta["z_names"]])
-                            if meta["z_names"] else np.empty((len(df), 0))),
-                      "V": df["V"].to_numpy() if meta["has_V"] else None}
+            arrays = _from_columns(df, meta)
         else:
-            raise InputError(f"cannot load a result from {path.suffix or 'a file without suffix'!r}; "
-                             "use a .npz or .csv path")
-        return cls(theta=np.array(meta["theta"], dtype=float), law=meta["law"], label=meta["label"],
-                   status=meta["status"], message=meta["message"], z_names=list(meta["z_names"]),
-                   info=meta.get("info", {}), **arrays)
+            raise InputError(
+                f"cannot load a result from {path.suffix or 'a file without suffix'!r}; use a .npz or .csv path"
+            )
+        return cls(
+            theta=np.array(meta["theta"], dtype=float),
+            law=meta["law"],
+            label=meta["label"],
+            status=meta["status"],
+            message=meta["message"],
+            z_names=list(meta["z_names"]),
+            info=meta.get("info", {}),
+            **arrays,
+        )
 
     def __repr__(self) -> str:
-        return (f"Result(law={self.law!r}, label={self.label!r}, status={self.status!r}, "
-                f"steps={self.time.size}, t=[{self.time[0]:g}, {self.time[-1]:g}])")
+        return (
+            f"Result(law={self.law!r}, label={self.label!r}, status={self.status!r}, "
+            f"steps={self.time.size}, t=[{self.time[0]:g}, {self.time[-1]:g}])"
+        )
+
+
+_ARRAYS = tuple(
+    f.name for f in dataclasses.fields(Result) if f.type in ("np.ndarray", "np.ndarray | None") and f.name != "theta"
+)
+# the table columns of a signal of several components (see Result.columns)
+_SPLIT = {"x": "x{i}", "xd": "xd{i}", "e": "e{i}", "phi": "phi{i}", "theta_hat": "theta_hat{i}"}
+
+
+def _from_columns(df, meta: dict) -> dict[str, Any]:
+    """The arrays of a Result from the table of :meth:`Result.to_pandas`."""
+    size = {"x": meta["n"], "xd": meta["n"], "e": meta["n"], "phi": meta["r"], "theta_hat": meta["r"]}
+    out: dict[str, Any] = {}
+    for name in _ARRAYS:
+        if name == "time":
+            out[name] = df["t"].to_numpy()
+        elif name in _SPLIT:
+            out[name] = np.column_stack([df[_SPLIT[name].format(i=i + 1)].to_numpy() for i in range(size[name])])
+        elif name == "z":
+            cols = [df[f"z_{nm}"].to_numpy() for nm in meta["z_names"]]
+            out[name] = np.column_stack(cols) if cols else np.empty((len(df), 0))
+        elif name == "V":
+            out[name] = df["V"].to_numpy() if meta["has_V"] else None
+        else:
+            out[name] = df[name].to_numpy()
+    return out
 
 
 def _jsonable(v) -> bool:

@@ -11,49 +11,45 @@ from . import _validate as check
 from .control import LinearizingControl
 from .engine import integrate, kernel
 from .errors import DivergenceError, InputError
-from .integrators import METHODS
 from .laws.base import Law
 from .loop import assemble_with_values
 from .plant import Plant
 from .reference import Reference
 from .result import Result
+from .settings import SimulationSettings, steps_of
+from .status import Status
+
+__all__ = ["simulate", "steps_of"]
 
 
-def steps_of(t_end: float, dt: float, t0: float = 0.0) -> int:
-    """The number of steps of size dt from t0 to t_end (which must be a multiple of dt)."""
-    span = t_end - t0
-    if not span > 0:
-        raise InputError(f"t_end must be > t0 = {t0!r}, got t_end = {t_end!r}")
-    nsteps = int(round(span / dt))
-    if nsteps < 1 or abs(nsteps * dt - span) > 1e-9 * max(1.0, abs(span)):
-        raise InputError(f"t_end - t0 = {span!r} is not a whole number of steps dt = {dt!r}; "
-                         "choose dt that divides the time span")
-    return nsteps
-
-
-def simulate(plant: Plant, control: LinearizingControl, law: Law, reference: Reference,
-             x0: Sequence[float], t_end: float, dt: float = 1e-3, *, method: str = "rk4",
-             record_every: int = 1, bound: float = 1e6, t0: float = 0.0, label: str | None = None,
-             on_divergence: str = "raise") -> Result:
+def simulate(plant: Plant, control: LinearizingControl, law: Law, reference: Reference, x0: Sequence[float],
+             t_end: float, dt: float = 1e-3, *, method: str = "rk4", record_every: int = 1, bound: float = 1e6,
+             t0: float = 0.0, label: str | None = None, on_divergence: str = "raise") -> Result:  # fmt: skip
     """Simulate the closed loop of a plant, a linearizing control, an update law and a reference.
 
     The loop is assembled symbolically, compiled once per structure into a
-    numba kernel (cached on disk), and integrated with a fixed step.
+    numba kernel (cached on disk), and integrated with a fixed step
+    (``docs/math.md`` states every equation).
 
     Parameters
     ----------
     plant : Plant
+        The plant (its basis, true theta and constants).
     control : LinearizingControl
+        The linearizing control (gains or poles, Q).
     law : adaptcomp.laws.Law
+        The update law.
     reference : Reference
+        The desired trajectory x1d(t).
     x0 : sequence of float
         The initial state (n values).
     t_end : float
         The final time; ``t_end - t0`` must be a whole number of steps.
     dt : float
         The fixed step (the paper: 1 ms).
-    method : {"rk4", "euler"}
-        The integrator (classical 4th-order Runge-Kutta by default).
+    method : str
+        The integrator: one of ``adaptcomp.integrators.METHODS`` ("rk4", the classical
+        4th-order Runge-Kutta, by default; "euler").
     record_every : int
         Record every m-th step (and the last), so that a long run needs little memory.
     bound : float
@@ -69,6 +65,14 @@ def simulate(plant: Plant, control: LinearizingControl, law: Law, reference: Ref
     Returns
     -------
     Result
+        The recorded run.
+
+    Raises
+    ------
+    InputError
+        For any bad setting; the error's ``field`` names it.
+    DivergenceError
+        When the loop diverges and ``on_divergence == "raise"``.
 
     Examples
     --------
@@ -79,55 +83,31 @@ def simulate(plant: Plant, control: LinearizingControl, law: Law, reference: Ref
     >>> res.metrics()["theta_tilde_final_norm"] < 1e-2
     True
     """
-    if method not in METHODS:
-        raise InputError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     if on_divergence not in ("raise", "return"):
-        raise InputError(f"on_divergence must be 'raise' or 'return', got {on_divergence!r}")
-    dt = check.real("dt", dt, positive=True)
-    t0 = check.real("t0", t0)
-    t_end = check.real("t_end", t_end)
-    record_every = check.integer("record_every", record_every, minimum=1)
-    bound = check.real("bound", bound, positive=True)
+        raise InputError(f"on_divergence must be 'raise' or 'return', got {on_divergence!r}", field="on_divergence")
+    sim = SimulationSettings(t_end=t_end, dt=dt, method=method, record_every=record_every, bound=bound, t0=t0)
     loop, values = assemble_with_values(plant, control, law, reference)
     x0 = check.vector("x0", x0, plant.n, what=f"one per state x1..x{plant.n}")
-    nsteps = steps_of(t_end, dt, t0)
-    p = loop.pack(plant, control, law, reference, values)
-    k = kernel(loop)
+    p = loop.pack(values)
+    k = kernel(loop, sim.method)
     tic = _time.perf_counter()
-    status, done, index, T, Y, O, y0 = integrate(k, loop, x0, p, t0=t0, dt=dt, nsteps=nsteps, method=method,
-                                                 record_every=record_every, bound=bound)
+    run = integrate(k, loop, x0, p, t0=sim.t0, dt=sim.dt, nsteps=sim.nsteps, record_every=sim.record_every,
+                    bound=sim.bound)  # fmt: skip
     seconds = _time.perf_counter() - tic
-    if not np.all(np.isfinite(y0)):
-        bad = loop.state_names[int(np.flatnonzero(~np.isfinite(y0))[0])]
-        raise InputError(f"the initial state of {bad} is not finite at x0 = {x0.tolist()}: check the law's "
-                         "settings and the basis at x0")
-    res = _result(loop, law, plant, T, Y, O, label, dt=dt, method=method, nsteps=nsteps,
-                  record_every=record_every, seconds=seconds, kernel=k)
-    if status != 0:
-        t_fail = t0 + done * dt
-        if status == 1:
-            sig = loop.state_names[index]
-            what = f"the state {sig} left the bound |{sig}| <= {bound:g} (or became NaN/inf)"
-        else:
-            sig = loop.output_names[index]
-            what = f"the signal {sig} became NaN or infinite"
-        msg = (f"the closed loop diverged at t = {t_fail:.6g} (step {done} of {nsteps}): {what}; "
-               f"the result holds the {T.size} recorded samples up to t = {T[-1]:.6g}")
+    if not np.all(np.isfinite(run.y0)):
+        name = loop.state_names[int(np.flatnonzero(~np.isfinite(run.y0))[0])]
+        raise InputError(f"the initial state of {name} is not finite at x0 = {x0.tolist()}: check the law's "
+                         "settings and the basis at x0", field="x0")  # fmt: skip
+    res = Result.from_run(loop, law, plant, run, label=label or law.name, dt=sim.dt, method=sim.method,
+                          nsteps=sim.nsteps, record_every=sim.record_every, seconds=seconds, kernel=k.digest,
+                          kernel_load_seconds=k.load_seconds, first_call_seconds=k.first_call_seconds)  # fmt: skip
+    if run.status is not Status.OK:
+        t_fail = sim.t0 + run.steps_done * sim.dt
+        sig = loop.state_names[run.index] if run.status.is_state else loop.output_names[run.index]
+        msg = (f"the closed loop diverged at t = {t_fail:.6g} (step {run.steps_done} of {sim.nsteps}): "
+               f"{run.status.describe(sig, bound=sim.bound)}; the result holds the {run.T.size} recorded samples "
+               f"up to t = {run.T[-1]:.6g}")  # fmt: skip
         res.status, res.message = "diverged", msg
         if on_divergence == "raise":
             raise DivergenceError(msg, time=t_fail, signal=sig, result=res)
     return res
-
-
-def _result(loop, law, plant, T, Y, O, label, **info) -> Result:
-    n, r = loop.n, loop.r
-    names = loop.output_names
-    col = {nm: i for i, nm in enumerate(names)}
-    k = info.pop("kernel")
-    return Result(time=T, x=Y[:, :n], z=Y[:, n:], xd=O[:, col["xd1"]:col["xd1"] + n],
-                  e=O[:, col["e1"]:col["e1"] + n], s=O[:, col["s"]],
-                  phi=O[:, col["phi1"]:col["phi1"] + r], theta_hat=O[:, col["theta_hat1"]:col["theta_hat1"] + r],
-                  u=O[:, col["u"]], V=O[:, col["V"]] if loop.has_V else None, theta=plant.theta.copy(),
-                  law=law.name, label=label or law.name, z_names=loop.state_names[n:],
-                  info={**info, "kernel": k.digest, "kernel_load_seconds": k.load_seconds,
-                        "first_call_seconds": k.first_call_seconds})

@@ -1,29 +1,45 @@
-"""Update laws, one per file, each a transcription of design/math.md's table.
+"""Update laws, one per file, each a transcription of a row of ``docs/math.md``'s table.
 
-``REGISTRY`` maps a law's name (as written in scenario files) to its class.
+Every module of this package is imported here, and every law class in it that
+sets ``name`` registers itself (:class:`~adaptcomp.laws.base.Law`), so a new law
+is one new file.  ``REGISTRY`` maps a law's name (as written in scenario files)
+to its class; each class is also an attribute of this package
+(``adaptcomp.laws.SpeedGradient``).
 """
 
-from .base import Law, LawContext, LawEquations
-from .gradient import Gradient
-from .huang import Huang
-from .none import NoCompensation
-from .sg import SpeedGradient
-from .friedland_park import FriedlandPark
-from .yazdizadeh_khorasani import YazdizadehKhorasani
-from .liao_chien import LiaoChien
+import importlib
+import pkgutil
 
-REGISTRY: dict[str, type[Law]] = {cls.name: cls for cls in (NoCompensation, Gradient, SpeedGradient, Huang, FriedlandPark,
-                                                             YazdizadehKhorasani, LiaoChien)}
+from ..errors import InputError
+from .base import REGISTRY, Law, LawContext, LawEquations, applicable
+
+for _info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
+    if not _info.name.startswith("_") and _info.name != "base":
+        importlib.import_module(f"{__name__}.{_info.name}")
+
+globals().update({cls.__name__: cls for cls in REGISTRY.values()})
 
 
 def make(name: str, **settings) -> Law:
-    """Build a law from its registered name and settings."""
-    from ..errors import InputError
+    """Build a law from its registered name and settings.
+
+    Parameters
+    ----------
+    name : str
+        The law's name, as scenario files write it (a key of ``REGISTRY``).
+    **settings
+        The settings of its ``__init__``.
+
+    Returns
+    -------
+    Law
+        The law.
+    """
     if name not in REGISTRY:
-        raise InputError(f"unknown law {name!r}; the laws are: {', '.join(REGISTRY)}")
+        raise InputError(f"unknown law {name!r}; the laws are: {', '.join(REGISTRY)}", field="law")
     return REGISTRY[name](**settings)
 
 
-__all__ = ["Law", "LawContext", "LawEquations", "NoCompensation", "Gradient", "SpeedGradient", "Huang",
-           "FriedlandPark", "YazdizadehKhorasani", "LiaoChien",
-           "REGISTRY", "make"]
+__all__ = ["Law", "LawContext", "LawEquations", "REGISTRY", "applicable", "make"] + [
+    cls.__name__ for cls in REGISTRY.values()
+]

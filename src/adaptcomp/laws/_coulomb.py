@@ -16,9 +16,10 @@ from collections.abc import Mapping
 import numpy as np
 import sympy as sp
 
-from ..errors import InputError
+from .. import _validate as check
+from ..errors import InputError, NotApplicable
 from ..expr import constant_symbols, parse
-from .base import Law, LawContext
+from .base import Law, LawContext, LawEquations
 
 V = sp.Symbol("v", nonnegative=True, real=True)
 
@@ -29,37 +30,34 @@ def derivative(g: sp.Expr) -> sp.Expr:
 
 
 def require_coulomb_plant(law: Law, plant) -> None:
-    """The friction observers need n = 2 and phi = [sgn(x2)]; say which laws do apply otherwise."""
+    """The friction observers need n = 2 and phi = [sgn(x2)] (the caller says which laws do apply)."""
     ok = plant.n == 2 and plant.r == 1 and sp.simplify(plant.phi[0] - sp.sign(plant.x[1])) == 0
-    if ok:
-        return
-    from . import REGISTRY
-    usable = []
-    for name, cls in REGISTRY.items():
-        if getattr(cls, "coulomb_only", False):
-            continue
-        usable.append(name)
-    raise InputError(f"law {law.name!r} estimates one Coulomb coefficient: it applies only to a plant of order 2 "
-                     f"with basis ['sign(x2)'] (x2' = u - theta sgn(x2)); this plant has order {plant.n} and basis "
-                     f"{plant.basis}. Laws that apply to it: {', '.join(usable)}")
+    if not ok:
+        raise NotApplicable(
+            f"law {law.name!r} estimates one Coulomb coefficient: it applies only to a plant of order 2 "
+            f"with basis ['sign(x2)'] (x2' = u - theta sgn(x2)); this plant has order {plant.n} and basis "
+            f"{plant.basis}."
+        )
 
 
 class CoulombObserver(Law):
     """Base of friedland_park, yazdizadeh_khorasani and liao_chien."""
 
-    coulomb_only = True
     applies_to = "order 2 with phi = [sgn(x2)] (one Coulomb coefficient)"
-    coupling = False          # liao_chien adds - 2 s sgn(x2) to z'
+    coupling = False  # liao_chien adds - 2 s sgn(x2) to z'
 
     def _init_g(self, g: str, constants, k_max: float, v_max: float) -> None:
         """The settings shared by the observers that take a user's g(v)."""
-        from .. import _validate as check
         self.constants = dict(constants or {})
         self.g = parse_g(g, self.constants, self.name)
-        self._g_text = repr(self.g)
         self._constant_names = tuple(sorted(self.constants))
         self.k_max = check.real("k_max", k_max, positive=True)
         self.v_max = check.real("v_max", v_max, positive=True)
+
+    @property
+    def g_text(self) -> str:
+        """g(v) as the messages show it."""
+        return repr(self.g)
 
     def g_expr(self, consts: dict[str, sp.Symbol]) -> sp.Expr:
         """g as a sympy expression in v (the observers with a user's g; Friedland-Park overrides it)."""
@@ -67,7 +65,7 @@ class CoulombObserver(Law):
 
     # -- g as a formula in v ------------------------------------------------
     def _constants(self) -> dict[str, sp.Symbol]:
-        return constant_symbols(getattr(self, "constants", {}), field=f"{self.name}.constants", reserved={"v"})
+        return constant_symbols(getattr(self, "constants", {}), field="constants", reserved={"v"})
 
     def numeric_g(self):
         """g and g' as numpy functions of v with the constants' values substituted."""
@@ -102,27 +100,37 @@ class CoulombObserver(Law):
         gv, dgv = self._eval(fg, v), self._eval(fdg, v)
         bad = np.flatnonzero(~np.isfinite(gv) | ~np.isfinite(dgv))
         if bad.size:
-            raise InputError(f"{self.name}: g(v) = {self._g_text} is not finite at v = {v[bad[0]]:.6g} "
-                             f"(g' = {sp.sstr(dg)})", field="g")
+            raise InputError(
+                f"{self.name}: g(v) = {self.g_text} is not finite at v = {v[bad[0]]:.6g} (g' = {sp.sstr(dg)})",
+                field="g",
+            )
         dec = np.flatnonzero(np.diff(gv) <= 0)
         if dec.size:
-            raise InputError(f"{self.name}: g(v) = {self._g_text} must be increasing (condition 1), but "
-                             f"g({v[dec[0] + 1]:.6g}) = {gv[dec[0] + 1]:.6g} <= g({v[dec[0]]:.6g}) = {gv[dec[0]]:.6g}", field="g")
+            raise InputError(
+                f"{self.name}: g(v) = {self.g_text} must be increasing (condition 1), but "
+                f"g({v[dec[0] + 1]:.6g}) = {gv[dec[0] + 1]:.6g} <= g({v[dec[0]]:.6g}) = {gv[dec[0]]:.6g}",
+                field="g",
+            )
         lo = k_min if k_min is not None else 0.0
         low = np.flatnonzero(dgv < lo) if k_min is not None else np.flatnonzero(dgv <= 0)
         if low.size:
             cond = f"{k_min:g} = K_min <= g'(v)" if k_min is not None else "0 < g'(v)"
-            raise InputError(f"{self.name}: the condition {cond} fails at v = {v[low[0]]:.6g}, where "
-                             f"g'(v) = {sp.sstr(dg)} = {dgv[low[0]]:.6g}", field="g")
+            raise InputError(
+                f"{self.name}: the condition {cond} fails at v = {v[low[0]]:.6g}, where "
+                f"g'(v) = {sp.sstr(dg)} = {dgv[low[0]]:.6g}",
+                field="g",
+            )
         high = np.flatnonzero(dgv >= k_max if strict_max else dgv > k_max)
         if high.size:
             op = "<" if strict_max else "<="
-            raise InputError(f"{self.name}: the condition g'(v) {op} K_max = {k_max:g} fails at v = "
-                             f"{v[high[0]]:.6g}, where g'(v) = {sp.sstr(dg)} = {dgv[high[0]]:.6g}", field="g")
+            raise InputError(
+                f"{self.name}: the condition g'(v) {op} K_max = {k_max:g} fails at v = "
+                f"{v[high[0]]:.6g}, where g'(v) = {sp.sstr(dg)} = {dgv[high[0]]:.6g}",
+                field="g",
+            )
 
     # -- equations ----------------------------------------------------------
     def equations(self, ctx: LawContext):
-        from .base import LawEquations
         consts = self._constants()
         g = self.g_expr(consts)
         shown = g.subs({c: sp.Symbol(n) for n, c in consts.items()})
@@ -142,33 +150,41 @@ class CoulombObserver(Law):
         tt = ctx.theta_hat[0] - ctx.theta[0]
         if self.coupling:
             e = sp.Matrix(ctx.e)
-            Vf = (e.T * ctx.P * e)[0] + tt ** 2 / 2
+            Vf = (e.T * ctx.P * e)[0] + tt**2 / 2
             vt, vdot = "e^T P e + (1/2) theta_tilde^2", "-e^T Q e - g'(|x2|) theta_tilde^2"
         else:
-            Vf = tt ** 2
+            Vf = tt**2
             vt, vdot = "theta_tilde^2", "-2 g'(|x2|) theta_tilde^2"
-        return LawEquations(theta_hat=[theta_hat], dz=[dz], z0=[th0[0] + g_x], V=Vf, V_text=vt, Vdot=vdot,
-                            derived={"g(v)": sp.sstr(shown), "g'(v)": sp.sstr(derivative(shown))})
+        return LawEquations(
+            theta_hat=[theta_hat],
+            dz=[dz],
+            z0=[th0[0] + g_x],
+            V=Vf,
+            V_text=vt,
+            Vdot=vdot,
+            derived={"g(v)": sp.sstr(shown), "g'(v)": sp.sstr(derivative(shown))},
+        )
 
     def _param_subs(self, ctx) -> dict:
         return {}
 
     def parameters(self, plant):
-        return {**super().parameters(plant),
-                **{f"c_{n}": np.array([float(v)]) for n, v in getattr(self, "constants", {}).items()}}
+        return {
+            **super().parameters(plant),
+            **{f"c_{n}": np.array([float(v)]) for n, v in getattr(self, "constants", {}).items()},
+        }
 
 
 def parse_g(text: str, constants: Mapping[str, float] | None, name: str) -> str:
     """Check a g(v) formula where it is given; return the text."""
     if not isinstance(text, str):
         raise InputError(f"{name}: g must be a formula in v = |x2| such as '2*v', got {text!r}", field="g")
-    consts = constant_symbols(constants or {}, field=f"{name}.constants", reserved={"v"})
+    consts = constant_symbols(constants or {}, field="constants", reserved={"v"})
     try:
         expr = parse(text, {"v": V, **consts}, what=f"{name} g(v)")
     except InputError as exc:
         exc.field = "g"
         raise
     if V not in expr.free_symbols:
-        raise InputError(f"{name}: g(v) = {text!r} does not depend on v; it must be increasing in v = |x2|",
-                         field="g")
+        raise InputError(f"{name}: g(v) = {text!r} does not depend on v; it must be increasing in v = |x2|", field="g")
     return text

@@ -1,33 +1,77 @@
 """What an update law is: a small object that states its equations symbolically.
 
 A law never sees x_n' or the true theta: it may use t, x, x^d, e, s = B^T P e,
-phi(x), the applied control u and its own state z.  It states
+phi(x), the applied control u and its own state z (``docs/math.md``, "The update
+laws").  It states, in :class:`LawEquations`,
 
 * ``theta_hat``: the estimate as expressions of those signals and z;
 * ``dz``: the derivative of its state z (which may use u and theta_hat);
 * ``z0``: the initial state, from x(0), e(0), phi(0) and its settings;
-* ``V``: its Lyapunov function from ``design/math.md`` (which may use the
-  true theta, for checks only), or None.
+* ``V``: its Lyapunov function (which may use the true theta, for checks only), or None.
 
-Settings go in ``__init__`` and are validated there (scikit-learn style);
-numeric settings are returned by :meth:`Law.parameters` so that a change of a
-number never changes the generated code.
+Every law class that sets ``name`` registers itself in :data:`REGISTRY` when it
+is defined; the engine, the scenario files, the sweeps and ``adaptcomp check``
+find it there and never name it.
 """
 
 from __future__ import annotations
 
+import abc
+import inspect
+import numbers
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import sympy as sp
 
 from .. import _validate as check
+from ..errors import InputError, NotApplicable
+
+if TYPE_CHECKING:
+    from ..plant import Plant
+
+#: name (as written in scenario files) -> law class, in the order the classes were defined
+REGISTRY: dict[str, type[Law]] = {}
 
 
 @dataclass
 class LawContext:
-    """The signals a law may use, as sympy symbols, and a way to ask for parameters."""
+    """The signals a law may use, as sympy symbols, and a way to ask for parameters and states.
+
+    :meth:`param` turns one of the law's numeric parameters into symbols, :meth:`state`
+    declares states; the assembler reads ``symbols`` and ``states`` back after
+    :meth:`Law.equations`.
+
+    Parameters
+    ----------
+    n, r : int
+        The order and the number of basis functions.
+    t : sympy.Symbol
+        The time.
+    x, xd, e : list of sympy.Symbol
+        The state, the desired state x^d and the error e = x - x^d (n each).
+    s : sympy.Symbol
+        s = B^T P e.
+    phi : list of sympy.Symbol
+        The values of the basis functions (r).
+    phi_expr : list of sympy.Expr
+        The basis functions as formulas in x, for derivations (Huang's g_i).
+    u : sympy.Symbol
+        The applied control.
+    theta_hat : list of sympy.Symbol
+        The estimate's own symbols, for z' (r).
+    theta : list of sympy.Symbol
+        The true theta: for V only.
+    P : sympy.Matrix
+        The Lyapunov matrix, as symbols.
+    values : dict
+        The law's numeric parameters (from :meth:`Law.parameters`), by name.
+    symbols : dict
+        The symbols handed out by :meth:`param`, by name.
+    states : list of (str, int)
+        The states declared by :meth:`state`: name and size.
+    """
 
     n: int
     r: int
@@ -37,88 +81,219 @@ class LawContext:
     e: list[sp.Symbol]
     s: sp.Symbol
     phi: list[sp.Symbol]
-    phi_expr: list[sp.Expr]          # phi as formulas in x, for derivations
+    phi_expr: list[sp.Expr]  # phi as formulas in x, for derivations
     u: sp.Symbol
-    theta_hat: list[sp.Symbol]       # the estimate's own symbols (for dz)
-    theta: list[sp.Symbol]           # the true theta: for V only
+    theta_hat: list[sp.Symbol]  # the estimate's own symbols (for dz)
+    theta: list[sp.Symbol]  # the true theta: for V only
     P: sp.Matrix
-    _params: dict[str, np.ndarray] = field(default_factory=dict)
-    _symbols: dict[str, sp.Matrix] = field(default_factory=dict)
-    _states: list[tuple[str, int]] = field(default_factory=list)
+    values: dict[str, np.ndarray] = field(default_factory=dict)
+    symbols: dict[str, sp.Matrix] = field(default_factory=dict)
+    states: list[tuple[str, int]] = field(default_factory=list)
 
     def param(self, name: str) -> sp.Matrix:
         """The symbols of the law's numeric parameter ``name`` (a column or a matrix)."""
-        if name not in self._symbols:
-            value = np.atleast_1d(self._params[name])
+        if name not in self.symbols:
+            if name not in self.values:
+                raise KeyError(f"the law asked for parameter {name!r}, which its parameters() does not return")
+            value = np.atleast_1d(self.values[name])
             shape = value.shape if value.ndim == 2 else (value.size, 1)
-            syms = [[sp.Symbol(f"p_law_{name}_{i}_{j}" if shape[1] > 1 else f"p_law_{name}_{i}", real=True)
-                     for j in range(shape[1])] for i in range(shape[0])]
-            self._symbols[name] = sp.Matrix(syms)
-        return self._symbols[name]
+            syms = [
+                [
+                    sp.Symbol(f"p_law_{name}_{i}_{j}" if shape[1] > 1 else f"p_law_{name}_{i}", real=True)
+                    for j in range(shape[1])
+                ]
+                for i in range(shape[0])
+            ]
+            self.symbols[name] = sp.Matrix(syms)
+        return self.symbols[name]
 
     def state(self, name: str, size: int) -> list[sp.Symbol]:
         """Declare ``size`` internal states of the law, named ``name1..``."""
-        self._states.append((name, size))
-        return [sp.Symbol(f"z_{name}{i + 1}", real=True) for i in range(size)]
+        self.states.append((name, size))
+        return state_symbols(name, size)
+
+
+def state_symbols(name: str, size: int) -> list[sp.Symbol]:
+    """The symbols of a law state block ``name`` of ``size`` entries (``z_name1``, ...)."""
+    return [sp.Symbol(f"z_{name}{i + 1}", real=True) for i in range(size)]
 
 
 @dataclass
 class LawEquations:
+    """What :meth:`Law.equations` returns.
+
+    Parameters
+    ----------
+    theta_hat : list of sympy.Expr
+        The estimate (r expressions).
+    dz : list of sympy.Expr
+        The derivative of each state the law declared.
+    z0 : list of sympy.Expr
+        The initial value of each state, from x(0), e(0), phi(0) and the parameters.
+    V : sympy.Expr, optional
+        The Lyapunov function (it may use the true theta), or None.
+    V_text, Vdot : str
+        V and V' as ``docs/math.md`` writes them.
+    derived : dict
+        What ``adaptcomp check`` prints for the law, display-ready: a name (``"g1(x)"``)
+        and a text or a sympy expression.
+    """
+
     theta_hat: list[sp.Expr]
     dz: list[sp.Expr] = field(default_factory=list)
     z0: list[sp.Expr] = field(default_factory=list)
     V: sp.Expr | None = None
-    V_text: str = ""                 # the V column of math.md, as text
-    Vdot: str = ""                   # the V' column of math.md, as text
+    V_text: str = ""  # the V column of docs/math.md, as text
+    Vdot: str = ""  # the V' column of docs/math.md, as text
     derived: dict[str, Any] = field(default_factory=dict)
 
 
-class Law:
-    """Base class of update laws.  Subclasses set ``name`` and implement
-    :meth:`parameters` and :meth:`equations`."""
+class Law(abc.ABC):
+    """Base class of update laws.
+
+    The contract a law keeps (the engine, the scenario files and the sweeps rely on it,
+    and ``tests/test_every_law.py`` checks it for every registered law):
+
+    * **Name and registration.** A subclass that sets the class attribute ``name`` is
+      registered in ``REGISTRY[name]`` when it is defined (``class L(Law, register=False)``
+      opts out).  ``name`` is what scenario files write as ``law = "..."``.
+    * **Settings.** The parameters of ``__init__`` are the law's settings; they become
+      scenario keys and sweep axes.  Each is stored under its own name
+      (``self.gamma = gamma``), so that ``type(law)(**law.get_params())`` rebuilds the
+      same law.  ``__init__`` validates them, so that an error points at the place where a
+      setting was given (not at the first run); errors are :class:`InputError` whose
+      ``field`` is the setting's name.
+    * **Numbers.** :meth:`parameters` returns every number the equations use, as arrays
+      checked against the plant; :meth:`equations` asks for their symbols with
+      ``ctx.param(name)``.  A number never changes the generated code.
+    * **Structure.** Two laws share a compiled kernel when their :meth:`structure` is
+      equal.  By default it is derived from every attribute of the law, public and
+      private: texts, booleans, names and keys count; numbers (and None) do not.  So two
+      laws that differ in a formula or a discrete setting never share a kernel, whether or
+      not the author declared anything.  A number that changes the *form* of the
+      equations (Friedland-Park's mu < 1) must also be kept as a non-numeric attribute
+      (``self._regularized = mu < 1``).
+    * **Plants.** :meth:`check_plant` raises :class:`NotApplicable` when the law does not
+      apply to a plant (the caller adds the laws that do), and :class:`InputError` for a
+      setting that is wrong on this plant.
+
+    Parameters
+    ----------
+    theta_hat0 : sequence of float, optional
+        The initial estimate (zeros by default); every law has it.
+    """
 
     name: str = ""
-    structural: tuple[str, ...] = ()     # settings that change the equations (not just numbers)
     applies_to: str = "any order n and any basis phi(x)"
+
+    def __init_subclass__(cls, register: bool = True, **kwargs):
+        super().__init_subclass__(**kwargs)
+        name = cls.__dict__.get("name")
+        if not register or not name:
+            return
+        if name in REGISTRY and REGISTRY[name].__qualname__ != cls.__qualname__:
+            raise TypeError(f"two update laws are named {name!r}: {REGISTRY[name].__qualname__} and {cls.__qualname__}")
+        REGISTRY[name] = cls
 
     def __init__(self, theta_hat0=None):
         self.theta_hat0 = None if theta_hat0 is None else check.vector("theta_hat0", theta_hat0)
 
     # -- numbers -----------------------------------------------------------
     def initial_estimate(self, r: int) -> np.ndarray:
+        """theta_hat0 checked against the basis size r (zeros when not given)."""
         if self.theta_hat0 is None:
             return np.zeros(r)
         if self.theta_hat0.size != r:
-            raise check.InputError(f"theta_hat0 has {self.theta_hat0.size} values but the basis has "
-                                   f"{r} functions", field="theta_hat0")
+            raise InputError(
+                f"theta_hat0 has {self.theta_hat0.size} values but the basis has {r} functions", field="theta_hat0"
+            )
         return self.theta_hat0
 
-    def parameters(self, plant) -> dict[str, np.ndarray]:
+    def parameters(self, plant: Plant) -> dict[str, np.ndarray]:
         """Numeric parameters, validated against the plant (r, n)."""
         return {"theta_hat0": self.initial_estimate(plant.r)}
 
-    def check_plant(self, plant) -> None:
-        """Raise an InputError if the law does not apply to this plant."""
+    def check_plant(self, plant: Plant) -> None:  # noqa: B027 - a hook, empty by default
+        """Raise :class:`NotApplicable` if the law does not apply to this plant."""
 
     # -- equations ---------------------------------------------------------
-    def equations(self, ctx: LawContext) -> LawEquations:  # pragma: no cover - abstract
-        raise NotImplementedError
+    @abc.abstractmethod
+    def equations(self, ctx: LawContext) -> LawEquations:
+        """The law's equations in the signals of ``ctx`` (see :class:`LawContext`)."""
 
-    def _structure(self) -> tuple:
-        return (type(self).__module__, type(self).__qualname__) + tuple(
-            getattr(self, k) for k in self.structural)
+    def structure(self) -> tuple:
+        """What makes the compiled code: the class, and every non-numeric attribute."""
+        return (type(self).__module__, type(self).__qualname__, structural_part(vars(self)))
+
+    # -- settings ------------------------------------------------------------
+    @classmethod
+    def setting_names(cls) -> list[str]:
+        """The names of the law's settings: the parameters of ``__init__``."""
+        return [k for k in inspect.signature(cls.__init__).parameters if k != "self"]
 
     def get_params(self) -> dict[str, Any]:
-        return {k: v for k, v in vars(self).items() if not k.startswith("_")}
+        """The settings, as given to ``__init__`` (``type(law)(**law.get_params())`` rebuilds it)."""
+        return {k: getattr(self, k) for k in self.setting_names()}
 
     def __repr__(self) -> str:
         def show(v):
             return v.tolist() if isinstance(v, np.ndarray) else v
+
         args = ", ".join(f"{k}={show(v)!r}" for k, v in self.get_params().items() if v is not None)
         return f"{type(self).__name__}({args})"
 
 
+NUMBER = "#"
+
+
+def structural_part(value: Any) -> Any:
+    """``value`` with every number (and None) replaced by a marker: what can change the code.
+
+    Texts, booleans, names and dictionary keys are kept; a list of numbers is one number.
+    """
+    if value is None or isinstance(value, np.ndarray) and value.dtype.kind in "fiuc":
+        return NUMBER
+    if isinstance(value, (bool, np.bool_, str)):
+        return value
+    if isinstance(value, (numbers.Number, np.generic)):
+        return NUMBER
+    if isinstance(value, dict):
+        return tuple(sorted((str(k), structural_part(v)) for k, v in value.items()))
+    if isinstance(value, (list, tuple)):
+        parts = tuple(structural_part(v) for v in value)
+        return NUMBER if all(p == NUMBER for p in parts) else parts
+    if isinstance(value, sp.Basic):
+        return sp.srepr(value)
+    return (type(value).__qualname__, repr(value))
+
+
+def applicable(plant: Plant) -> list[str]:
+    """The names of the registered laws that apply to a plant (with their default settings).
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant.
+
+    Returns
+    -------
+    list of str
+        The names, in the order of ``REGISTRY``.
+    """
+    out = []
+    for name, cls in REGISTRY.items():
+        try:
+            cls().check_plant(plant)
+        except NotApplicable:
+            continue
+        except InputError:  # applies, but its default settings do not suit this plant
+            pass
+        out.append(name)
+    return out
+
+
 def column(values) -> sp.Matrix:
+    """A sympy column of the given entries."""
     return sp.Matrix(list(values))
 
 
@@ -130,4 +305,5 @@ def gain(ctx: LawContext, name: str, diagonal: bool) -> sp.Matrix:
 
 
 def gain_values(G: np.ndarray, diagonal: bool) -> np.ndarray:
+    """The numbers of a gain matrix as :func:`gain` lays them out."""
     return np.diag(G).copy() if diagonal else G

@@ -1,6 +1,6 @@
 """Friedland & Park (1992), (7)-(8):
 
-    theta_hat = z - alpha |x2|^mu,   z' = alpha mu |x2|^(mu-1) (u - theta_hat sgn x2) sgn x2
+theta_hat = z - alpha |x2|^mu,   z' = alpha mu |x2|^(mu-1) (u - theta_hat sgn x2) sgn x2
 """
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ import numpy as np
 import sympy as sp
 
 from .. import _validate as check
-from ._coulomb import V, CoulombObserver
+from ._coulomb import CoulombObserver, V
 
 
 class FriedlandPark(CoulombObserver):
@@ -39,21 +39,23 @@ class FriedlandPark(CoulombObserver):
     """
 
     name = "friedland_park"
-    structural = ("_regularized",)
 
     def __init__(self, alpha: float = 1.0, mu: float = 1.0, v_eps: float = 1e-4, theta_hat0=None):
         super().__init__(theta_hat0)
         self.alpha = check.real("alpha", alpha, positive=True)
         self.mu = check.real("mu", mu, positive=True)
         self.v_eps = check.real("v_eps", v_eps, positive=True)
-        self._regularized = self.mu < 1
-        self._g_text = f"{self.alpha:g} * v**{self.mu:g}"
+        self._regularized = self.mu < 1  # a number that changes the equations: kept as a flag
+
+    @property
+    def g_text(self) -> str:
+        return f"{self.alpha:g} * v**{self.mu:g}"
 
     def g_expr(self, consts) -> sp.Expr:
         a, m, ve = sp.symbols("alpha mu v_eps", positive=True)
-        g = a * V ** m
+        g = a * V**m
         if self._regularized:
-            tangent = a * ve ** m + a * m * ve ** (m - 1) * (V - ve)
+            tangent = a * ve**m + a * m * ve ** (m - 1) * (V - ve)
             g = sp.Piecewise((g, V >= ve), (tangent, True))
         return g
 
@@ -69,8 +71,12 @@ class FriedlandPark(CoulombObserver):
         return {a: ctx.param("alpha")[0], m: ctx.param("mu")[0], ve: ctx.param("v_eps")[0]}
 
     def parameters(self, plant):
-        return {**super().parameters(plant), "alpha": np.array([self.alpha]), "mu": np.array([self.mu]),
-                "v_eps": np.array([self.v_eps])}
+        return {
+            **super().parameters(plant),
+            "alpha": np.array([self.alpha]),
+            "mu": np.array([self.mu]),
+            "v_eps": np.array([self.v_eps]),
+        }
 
     def check_conditions(self) -> None:
         # alpha > 0, mu > 0 make g increasing with g' > 0 for v > 0; nothing more to check.

@@ -23,7 +23,6 @@ class Gradient(Law):
     """
 
     name = "gradient"
-    structural = ("_diagonal",)
 
     def __init__(self, gamma=1.0, theta_hat0=None):
         super().__init__(theta_hat0)
@@ -44,4 +43,11 @@ class Gradient(Law):
         dz = -(G * phi) * ctx.s
         tt = z - column(ctx.theta)
         V = (e.T * ctx.P * e)[0] + (tt.T * Ginv * tt)[0]
-        return LawEquations(theta_hat=list(z), dz=list(dz), z0=list(th0), V=V, V_text="e^T P e + theta_tilde^T Gamma^-1 theta_tilde", Vdot="-e^T Q e")
+        return LawEquations(
+            theta_hat=list(z),
+            dz=list(dz),
+            z0=list(th0),
+            V=V,
+            V_text="e^T P e + theta_tilde^T Gamma^-1 theta_tilde",
+            Vdot="-e^T Q e",
+        )

@@ -9,6 +9,7 @@ The g_i are derived here by symbolic integration; dg_i/dx_n = q phi_i exactly.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Mapping
 
 import numpy as np
@@ -25,6 +26,7 @@ def _fold_sign(expr: sp.Expr, x: sp.Symbol) -> sp.Expr:
     sympy integrates sign(xi) and |xi| piecewise; the integral from 0 is
     continuous, so an odd split is exactly sign(x) b.
     """
+
     def fold(pw):
         if isinstance(pw, sp.Piecewise) and len(pw.args) == 2:
             (a, ca), (b, cb) = pw.args
@@ -38,8 +40,8 @@ def _fold_sign(expr: sp.Expr, x: sp.Symbol) -> sp.Expr:
                 if sp.simplify(a - b) == 0:
                     return b
         return pw
-    return sp.expand(expr.replace(lambda e: isinstance(e, sp.Piecewise), fold)) if expr.has(sp.Piecewise) \
-        else expr
+
+    return sp.expand(expr.replace(lambda e: isinstance(e, sp.Piecewise), fold)) if expr.has(sp.Piecewise) else expr
 
 
 def huang_g(q: sp.Expr, phi: list[sp.Expr], x: list[sp.Symbol]) -> list[sp.Expr]:
@@ -54,7 +56,8 @@ def huang_g(q: sp.Expr, phi: list[sp.Expr], x: list[sp.Symbol]) -> list[sp.Expr]
             raise DerivationError(
                 f"huang: g{i + 1} = integral from 0 to {xn} of q*phi{i + 1} = {sp.sstr(q * ph)} d{xn} has no "
                 "closed form that sympy can find; choose another gain function q (q = 1 always works "
-                "when phi has elementary antiderivatives) or another basis")
+                "when phi has elementary antiderivatives) or another basis"
+            )
         g = _fold_sign(sp.simplify(g) if not g.has(sp.Piecewise) else g, xn)
         out.append(g)
     return out
@@ -77,7 +80,6 @@ class Huang(Law):
     """
 
     name = "huang"
-    structural = ("q", "_constant_names")
 
     def __init__(self, q: str = "1", constants: Mapping[str, float] | None = None, theta_hat0=None):
         super().__init__(theta_hat0)
@@ -93,8 +95,7 @@ class Huang(Law):
 
     def _parse(self, n: int):
         x = state_symbols(n)
-        consts = constant_symbols(self.constants, field="huang.constants",
-                                  reserved={f"x{i + 1}" for i in range(n)} | {"t"})
+        consts = constant_symbols(self.constants, field="constants", reserved={f"x{i + 1}" for i in range(n)} | {"t"})
         try:
             expr = parse(self.q, {**{f"x{i + 1}": s for i, s in enumerate(x)}, **consts}, what="huang gain q(x)")
         except FormulaError as exc:
@@ -107,8 +108,7 @@ class Huang(Law):
         free = {s.name for s in expr.free_symbols} - {c.name for c in consts.values()}
         bad = sorted(n for n in free if int(n[1:]) > plant.n)
         if bad:
-            raise InputError(f"huang gain q(x) {self.q!r} uses {bad[0]}, but the plant has order {plant.n}",
-                             field="q")
+            raise InputError(f"huang gain q(x) {self.q!r} uses {bad[0]}, but the plant has order {plant.n}", field="q")
         # q > 0 (18): exact for a constant, sampled on a box otherwise
         vals = {c: float(self.constants[n]) for n, c in consts.items()}
         qv = expr.subs(vals)
@@ -124,15 +124,18 @@ class Huang(Law):
             bad_i = np.flatnonzero(~(v > 0))
             if bad_i.size:
                 p = pts[bad_i[0]]
-                raise InputError(f"huang gain q(x) = {self.q!r} must be > 0 for every x (condition (18)); "
-                                 f"at x = {np.round(p, 4).tolist()} it is {v[bad_i[0]]!r}", field="q")
+                raise InputError(
+                    f"huang gain q(x) = {self.q!r} must be > 0 for every x (condition (18)); "
+                    f"at x = {np.round(p, 4).tolist()} it is {v[bad_i[0]]!r}",
+                    field="q",
+                )
 
     def parameters(self, plant) -> dict[str, np.ndarray]:
-        return {**super().parameters(plant),
-                **{f"c_{n}": np.array([float(v)]) for n, v in self.constants.items()}}
+        return {**super().parameters(plant), **{f"c_{n}": np.array([float(v)]) for n, v in self.constants.items()}}
 
     def equations(self, ctx: LawContext) -> LawEquations:
         q, consts = self._parse(ctx.n)
+        named = {ctx.param(f"c_{name}")[0]: sp.Symbol(name) for name in consts}
         q = q.subs({c: ctx.param(f"c_{name}")[0] for name, c in consts.items()})
         x = ctx.x
         g = huang_g(q, ctx.phi_expr, x)
@@ -148,11 +151,16 @@ class Huang(Law):
         e = column(ctx.e)
         tt = column(ctx.theta_hat) - column(ctx.theta)
         V = (e.T * ctx.P * e)[0] + (tt.T * tt)[0]
-        return LawEquations(theta_hat=theta_hat, dz=dz, z0=z0, V=V, V_text="e^T P e + theta_tilde^T theta_tilde",
-                            Vdot="-e^T Q e - 2 q (phi^T theta_tilde)^2",
-                            derived={"q": q, "g": g})
+        return LawEquations(
+            theta_hat=theta_hat,
+            dz=dz,
+            z0=z0,
+            V=V,
+            V_text="e^T P e + theta_tilde^T theta_tilde",
+            Vdot="-e^T Q e - 2 q (phi^T theta_tilde)^2",
+            derived={"q(x)": q.subs(named), **{f"g{i + 1}(x)": gi.subs(named) for i, gi in enumerate(g)}},
+        )
 
 
 def _names(text: str) -> set[str]:
-    import re
     return set(re.findall(r"[A-Za-z_][A-Za-z0-9_]*", text))

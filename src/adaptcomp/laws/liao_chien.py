@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
+import numpy as np
+
 from .. import _validate as check
 from ..errors import InputError
 from ._coulomb import CoulombObserver
@@ -35,11 +37,17 @@ class LiaoChien(CoulombObserver):
     """
 
     name = "liao_chien"
-    structural = ("g", "_constant_names")
     coupling = True
 
-    def __init__(self, g: str = "v", k_min: float = 0.1, k_max: float = 10.0, v_max: float = 10.0,
-                 constants: Mapping[str, float] | None = None, theta_hat0=None):
+    def __init__(
+        self,
+        g: str = "v",
+        k_min: float = 0.1,
+        k_max: float = 10.0,
+        v_max: float = 10.0,
+        constants: Mapping[str, float] | None = None,
+        theta_hat0=None,
+    ):
         super().__init__(theta_hat0)
         self._init_g(g, constants, k_max, v_max)
         self.k_min = check.real("k_min", k_min, positive=True)
@@ -51,6 +59,5 @@ class LiaoChien(CoulombObserver):
 
     def decay_rate(self, control) -> float:
         """c = min(lambda_min(Q) / lambda_max(P), 2 K_min): V(t) <= V(0) exp(-c t)."""
-        import numpy as np
         P = control.P()
         return float(min(np.linalg.eigvalsh(control.Q).min() / np.linalg.eigvalsh(P).max(), 2 * self.k_min))

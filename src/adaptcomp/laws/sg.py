@@ -38,7 +38,6 @@ class SpeedGradient(Law):
     """
 
     name = "sg"
-    structural = ("_diagonal", "_diagonal_p")
 
     def __init__(self, gamma=120.0, gamma_p=1.0, theta_hat0=None):
         super().__init__(theta_hat0)
@@ -53,8 +52,12 @@ class SpeedGradient(Law):
         G = check.gain_matrix("gamma", self.gamma, plant.r)
         GP = check.gain_matrix("gamma_p", self.gamma_p, plant.r, semi=True)
         d = self._diagonal
-        return {**super().parameters(plant), "Gamma": gain_values(G, d), "Gamma_inv": gain_values(np.linalg.inv(G), d),
-                "Gamma_P": gain_values(GP, self._diagonal_p)}
+        return {
+            **super().parameters(plant),
+            "Gamma": gain_values(G, d),
+            "Gamma_inv": gain_values(np.linalg.inv(G), d),
+            "Gamma_P": gain_values(GP, self._diagonal_p),
+        }
 
     def equations(self, ctx: LawContext) -> LawEquations:
         G, Ginv = gain(ctx, "Gamma", self._diagonal), gain(ctx, "Gamma_inv", self._diagonal)
@@ -64,8 +67,14 @@ class SpeedGradient(Law):
         phi, e = column(ctx.phi), column(ctx.e)
         psi = (GP * phi) * ctx.s
         theta_hat = th0 - psi - G * z
-        w = theta_hat - column(ctx.theta) + psi          # theta_tilde + psi
-        V = sum((e.T * ctx.P * e)) / 2 + (w.T * Ginv * w)[0] / 2
-        return LawEquations(theta_hat=list(theta_hat), dz=list(phi * ctx.s), z0=[0] * ctx.r, V=V, V_text="(1/2) e^T P e + (1/2) (theta_tilde + psi)^T Gamma^-1 (theta_tilde + psi)",
-                            Vdot="-(1/2) e^T Q e - s^2 phi^T Gamma_P phi",
-                            derived={"psi": "Gamma_P phi(x) s", "grad_w": "phi(x) s"})
+        w = theta_hat - column(ctx.theta) + psi  # theta_tilde + psi
+        V = sum(e.T * ctx.P * e) / 2 + (w.T * Ginv * w)[0] / 2
+        return LawEquations(
+            theta_hat=list(theta_hat),
+            dz=list(phi * ctx.s),
+            z0=[0] * ctx.r,
+            V=V,
+            V_text="(1/2) e^T P e + (1/2) (theta_tilde + psi)^T Gamma^-1 (theta_tilde + psi)",
+            Vdot="-(1/2) e^T Q e - s^2 phi^T Gamma_P phi",
+            derived={"psi": "Gamma_P phi(x) s", "grad_w": "phi(x) s"},
+        )

@@ -1,7 +1,7 @@
 """Yazdizadeh & Khorasani (1996), (10)-(11):
 
-    theta_hat = z - g(|x2|),   z' = g'(|x2|) (u - theta_hat sgn x2) sgn x2,
-    g increasing and 0 < g' < K_max.
+theta_hat = z - g(|x2|),   z' = g'(|x2|) (u - theta_hat sgn x2) sgn x2,
+g increasing and 0 < g' < K_max.
 """
 
 from __future__ import annotations
@@ -32,10 +32,15 @@ class YazdizadehKhorasani(CoulombObserver):
     """
 
     name = "yazdizadeh_khorasani"
-    structural = ("g", "_constant_names")
 
-    def __init__(self, g: str = "v", k_max: float = 10.0, v_max: float = 10.0,
-                 constants: Mapping[str, float] | None = None, theta_hat0=None):
+    def __init__(
+        self,
+        g: str = "v",
+        k_max: float = 10.0,
+        v_max: float = 10.0,
+        constants: Mapping[str, float] | None = None,
+        theta_hat0=None,
+    ):
         super().__init__(theta_hat0)
         self._init_g(g, constants, k_max, v_max)
 

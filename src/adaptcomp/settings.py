@@ -1,0 +1,86 @@
+"""The settings of a simulation, validated in one place for ``simulate``, scenarios and sweeps.
+
+Each field of :class:`SimulationSettings` is a keyword of
+:func:`adaptcomp.simulate` and a key of a scenario's ``[simulation]`` table (the
+scenario loader reads the fields, their types and their ``doc``); an error names
+the field.  A new setting is one field here, and the code that uses it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+from . import _validate as check
+from .errors import InputError
+from .integrators import METHODS, method
+
+
+def steps_of(t_end: float, dt: float, t0: float = 0.0) -> int:
+    """The number of steps of size dt from t0 to t_end (which must be a multiple of dt)."""
+    span = t_end - t0
+    if not span > 0:
+        raise InputError(f"t_end must be > t0 = {t0!r}, got t_end = {t_end!r}", field="t_end")
+    nsteps = int(round(span / dt))
+    if nsteps < 1 or abs(nsteps * dt - span) > 1e-9 * max(1.0, abs(span)):
+        raise InputError(
+            f"t_end - t0 = {span!r} is not a whole number of steps dt = {dt!r}; choose dt that divides the time span",
+            field="dt",
+        )
+    return nsteps
+
+
+@dataclass(frozen=True)
+class SimulationSettings:
+    """How a run is integrated: the span, the fixed step, the method, recording and the divergence bound.
+
+    Parameters
+    ----------
+    t_end : float
+        The final time; ``t_end - t0`` must be a whole number of steps.
+    dt : float
+        The fixed step (the paper: 1 ms).
+    method : str
+        The integrator, one of :data:`adaptcomp.integrators.METHODS` (rk4 by default).
+    record_every : int
+        Record every m-th step (and the last).
+    bound : float
+        A state whose magnitude exceeds this is a divergence.
+    t0 : float
+        The initial time.
+    """
+
+    t_end: float = field(metadata={"doc": "a number > t0, the final time"})
+    dt: float = field(default=1e-3, metadata={"doc": "a number > 0 that divides t_end - t0"})
+    method: str = field(default="rk4", metadata={"doc": f"one of {', '.join(METHODS)}"})
+    record_every: int = field(default=1, metadata={"doc": "an integer >= 1"})
+    bound: float = field(default=1e6, metadata={"doc": "a number > 0"})
+    t0: float = field(default=0.0, metadata={"doc": "a number, the initial time"})
+
+    def __post_init__(self):
+        set_ = object.__setattr__
+        set_(self, "t_end", check.real("t_end", self.t_end))
+        set_(self, "dt", check.real("dt", self.dt, positive=True))
+        method(self.method)
+        set_(self, "record_every", check.integer("record_every", self.record_every, minimum=1))
+        set_(self, "bound", check.real("bound", self.bound, positive=True))
+        set_(self, "t0", check.real("t0", self.t0))
+        steps_of(self.t_end, self.dt, self.t0)
+
+    @property
+    def nsteps(self) -> int:
+        """The number of steps from t0 to t_end."""
+        return steps_of(self.t_end, self.dt, self.t0)
+
+    def replace(self, **changes) -> SimulationSettings:
+        """The same settings with some changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    def asdict(self) -> dict:
+        """The settings as keywords of :func:`adaptcomp.simulate`."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def fields(cls) -> list[dataclasses.Field]:
+        """The fields: names, types (as text), defaults and ``metadata['doc']``."""
+        return list(dataclasses.fields(cls))

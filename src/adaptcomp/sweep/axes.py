@@ -1,0 +1,171 @@
+"""Sweep axes: which number of the base scenario varies, and over which values or distribution.
+
+Axis paths (the same dotted paths as scenario errors): ``plant.theta[i]``,
+``plant.x0[i]``, ``plant.constants.NAME``, ``reference.constants.NAME``,
+``control.gains[i]``, ``control.poles[i]``, ``laws.LABEL.SETTING`` or
+``laws[j].SETTING`` (and ``...SETTING[i]`` for a vector setting such as theta_hat0).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..errors import FileError
+from ..scenario import Scenario
+
+__all__ = ["Axis", "SweepError", "DISTRIBUTIONS", "ALLOWED", "parse_axis", "sample"]
+
+DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std"), "log-uniform": ("low", "high")}
+
+
+class SweepError(FileError):
+    """A sweep specification is malformed or holds a bad value: ``FILE: KEY: message``, as a scenario's."""
+
+    def __init__(self, file: str, key: str, message: str):
+        super().__init__(file or "sweep", key, message)
+
+
+@dataclass
+class Axis:
+    """One varied number: its path, what kind of number it is, and its grid or distribution."""
+
+    path: str
+    kind: str  # "x0" | "param" | "control" | "law"
+    values: np.ndarray | None  # the grid, or None for a distribution
+    dist: dict | None = None
+    index: int | None = None  # vector element
+    name: str = ""  # parameter block / setting name
+    law: int | None = None  # the law an axis of kind "law" belongs to
+
+    @property
+    def is_grid(self) -> bool:
+        """A list of values (else a distribution)."""
+        return self.values is not None
+
+
+_PATHS = [
+    (re.compile(r"^plant\.(theta|x0)\[(\d+)\]$"), "plant_vec"),
+    (re.compile(r"^plant\.constants\.([A-Za-z]\w*)$"), "plant_const"),
+    (re.compile(r"^reference\.constants\.([A-Za-z]\w*)$"), "ref_const"),
+    (re.compile(r"^control\.(gains|poles)\[(\d+)\]$"), "control"),
+    (re.compile(r"^laws(?:\[(\d+)\]|\.([^\[\]]+?))\.([A-Za-z]\w*)(?:\[(\d+)\])?$"), "law"),
+]
+ALLOWED = ("plant.theta[i], plant.x0[i], plant.constants.NAME, reference.constants.NAME, control.gains[i], "
+           "control.poles[i], laws.LABEL.SETTING or laws[j].SETTING (SETTING[i] for a vector setting)")  # fmt: skip
+
+
+def _target(path: str, sc: Scenario, fail) -> Axis:
+    """What the path names in the base scenario."""
+    found = [(m, kind) for rx, kind in _PATHS if (m := rx.match(path))]
+    if not found:
+        raise fail(f"not a path that can vary; allowed: {ALLOWED}")
+    m, kind = found[0]
+    ax = Axis(path=path, kind="", values=None)
+    n, r = sc.plant.n, sc.plant.r
+    if kind == "plant_vec":
+        vec, i = m.group(1), int(m.group(2))
+        size = r if vec == "theta" else n
+        if i >= size:
+            raise fail(f"index {i} is out of range: plant.{vec} has {size} values")
+        ax.kind, ax.index, ax.name = ("param", i, "theta") if vec == "theta" else ("x0", i, "x0")
+    elif kind in ("plant_const", "ref_const"):
+        part = sc.plant if kind == "plant_const" else sc.reference
+        where = "plant" if kind == "plant_const" else "reference"
+        if m.group(1) not in part.constants:
+            raise fail(f"the {where} has no constant {m.group(1)!r} (its constants: "
+                       f"{', '.join(part.constants) or 'none'})")  # fmt: skip
+        ax.kind, ax.name, ax.index = "param", f"{'plant' if kind == 'plant_const' else 'ref'}_c_{m.group(1)}", 0
+    elif kind == "control":
+        what, i = m.group(1), int(m.group(2))
+        given = "gains" if sc.control.gains is not None else "poles"
+        if what != given:
+            raise fail(f"the base scenario gives control.{given}, so vary control.{given}[i]")
+        if i >= n:
+            raise fail(f"index {i} is out of range: the plant has order {n}")
+        ax.kind, ax.name, ax.index = "control", what, i
+    else:
+        j, label, setting, idx = m.group(1), m.group(2), m.group(3), m.group(4)
+        labels = [s.label for s in sc.laws]
+        if j is not None:
+            if int(j) >= len(labels):
+                raise fail(f"laws[{j}] does not exist: the base has {len(labels)} laws")
+            li = int(j)
+        else:
+            if label not in labels:
+                raise fail(f"no law labelled {label!r}; the labels are: {', '.join(labels)}")
+            li = labels.index(label)
+        allowed = sc.laws[li].law.setting_names()
+        if setting not in allowed:
+            raise fail(f"law {labels[li]!r} has no setting {setting!r}; its settings are: {', '.join(allowed)}")
+        ax.kind, ax.name, ax.law = "law", setting, li
+        ax.index = None if idx is None else int(idx)
+    return ax
+
+
+def parse_axis(path: str, spec: Any, sc: Scenario, *, file: str = "") -> Axis:
+    """Check one axis against the base scenario; its values or its distribution."""
+    key = f"axes.{path!r}" if file else f"axis {path!r}"
+
+    def fail(message: str) -> SweepError:
+        return SweepError(file, key, message)
+
+    ax = _target(path, sc, fail)
+    if isinstance(spec, list):
+        if not spec:
+            raise fail("an empty list; give at least one value")
+        bad = [v for v in spec if isinstance(v, bool) or not isinstance(v, (int, float))]
+        if bad:
+            raise fail(f"a grid must be a list of numbers, got {bad[0]!r}")
+        ax.values = np.array(spec, dtype=float)
+        if not np.all(np.isfinite(ax.values)):
+            raise fail("a grid must hold finite numbers")
+    elif isinstance(spec, Mapping):
+        d = dict(spec)
+        name = d.pop("distribution", None)
+        if name not in DISTRIBUTIONS:
+            raise fail(f"distribution must be one of {', '.join(DISTRIBUTIONS)}, got {name!r}")
+        need = DISTRIBUTIONS[name]
+        seed = d.pop("seed", None)
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
+            raise fail(f"seed must be an integer >= 0, got {seed!r}")
+        extra = set(d) - set(need)
+        if extra:
+            raise fail(
+                f"unknown key {sorted(extra)[0]!r} of a {name} distribution; it takes {', '.join(need)} and seed"
+            )
+        for k in need:
+            if k not in d or isinstance(d[k], bool) or not isinstance(d[k], (int, float)) or not math.isfinite(d[k]):
+                raise fail(f"a {name} distribution needs a number {k!r}")
+        a, b = float(d[need[0]]), float(d[need[1]])
+        if name == "normal" and not b > 0:
+            raise fail(f"std must be > 0, got {b!r}")
+        if name != "normal" and not b > a:
+            raise fail(f"high must be > low, got low = {a!r}, high = {b!r}")
+        if name == "log-uniform" and not a > 0:
+            raise fail(f"a log-uniform distribution needs low > 0, got {a!r}")
+        ax.dist = {"distribution": name, need[0]: a, need[1]: b, "seed": seed}
+    else:
+        raise fail("must be a list of values (a grid) or a table {distribution = 'uniform', low = ..., high = ...}")
+    return ax
+
+
+def sample(ax: Axis, runs: int, seed: int, position: int) -> np.ndarray:
+    """``runs`` samples of a distribution axis.
+
+    An axis with a seed of its own draws from that seed; the others draw from the
+    stream ``[seed, position]`` (``position``: the axis' place in the spec), so two
+    axes never share a stream.
+    """
+    d = ax.dist
+    rng = np.random.default_rng(d["seed"] if d["seed"] is not None else [seed, position])
+    if d["distribution"] == "uniform":
+        return rng.uniform(d["low"], d["high"], runs)
+    if d["distribution"] == "normal":
+        return rng.normal(d["mean"], d["std"], runs)
+    return np.exp(rng.uniform(math.log(d["low"]), math.log(d["high"]), runs))

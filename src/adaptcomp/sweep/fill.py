@@ -1,0 +1,144 @@
+"""One law's runs of a chunk: their parameter vectors and initial states, then their table rows."""
+
+from __future__ import annotations
+
+import copy
+import math
+import threading
+
+import numpy as np
+
+from ..batch import run_batch
+from ..control import LinearizingControl
+from ..errors import InputError
+from ..loop import assemble_with_values
+from ..scenario import LawSpec
+from ..status import Status
+from .plan import Plan
+
+__all__ = ["Template", "chunk_frame"]
+
+KERNEL_LOCK = threading.Lock()  # numba's default threading layer runs one parallel kernel at a time
+
+
+class Template:
+    """Fills the parameter vectors and initial states of one law for many points, fast."""
+
+    def __init__(self, plan: Plan, law_pos: int):
+        sc = plan.scenario
+        self.plan, self.law_pos = plan, law_pos
+        self.spec: LawSpec = sc.laws[plan.laws[law_pos]]
+        self.loop, values = assemble_with_values(sc.plant, sc.control, self.spec.law, sc.reference)
+        self.params0 = self.loop.pack(values)
+        self.offsets = self.loop.offsets()
+        self.x0 = np.array(sc.x0, dtype=float)
+
+    def fill(self, rows: np.ndarray):
+        """(X0, params, rejected) for the points ``rows`` (indices into plan.point_values)."""
+        plan = self.plan
+        values = plan.point_values[rows]
+        N = len(rows)
+        X0 = np.tile(self.x0, (N, 1))
+        params = np.tile(self.params0, (N, 1))
+        rejected = np.full(N, None, dtype=object)
+        ctl_axes, law_axes = [], []
+        for k, ax in enumerate(plan.axes):
+            if ax.kind == "x0":
+                X0[:, ax.index] = values[:, k]
+            elif ax.kind == "param":
+                params[:, self.offsets[ax.name][0] + ax.index] = values[:, k]
+            elif ax.kind == "control":
+                ctl_axes.append(k)
+            elif ax.kind == "law" and ax.law == plan.laws[self.law_pos]:
+                law_axes.append(k)
+        if ctl_axes:
+            self._derived(values, ctl_axes, params, rejected, self._control_values)
+        if law_axes:
+            self._derived(values, law_axes, params, rejected, self._law_values)
+        return X0, params, rejected
+
+    def _derived(self, values, cols, params, rejected, build):
+        """Numbers derived from the varied ones (P from the gains, Gamma^-1 from Gamma), once per combination."""
+        keys = values[:, cols]
+        uniq, inverse = np.unique(keys, axis=0, return_inverse=True)
+        inverse = inverse.reshape(-1)
+        for u, combo in enumerate(uniq):
+            where = np.flatnonzero(inverse == u)
+            try:
+                blocks = build(dict(zip(cols, combo)))
+            except InputError as exc:
+                rejected[where] = f"rejected: {exc}".replace("\n", " ")
+                continue
+            for name, v in blocks.items():
+                off, size = self.offsets[name]
+                params[np.ix_(where, np.arange(off, off + size))] = np.asarray(v, dtype=float).reshape(-1)
+
+    def _control_values(self, combo: dict[int, float]) -> dict[str, np.ndarray]:
+        ctl = self.plan.scenario.control
+        kind = "gains" if ctl.gains is not None else "poles"
+        base = list(ctl.gains if ctl.gains is not None else ctl.poles)
+        for k, v in combo.items():
+            base[self.plan.axes[k].index] = float(v)
+        return LinearizingControl(**{kind: base}, Q=ctl.Q).parameters()
+
+    def _law_values(self, combo: dict[int, float]) -> dict[str, np.ndarray]:
+        sc = self.plan.scenario
+        settings = copy.deepcopy(self.spec.settings)
+        for k, v in combo.items():
+            ax = self.plan.axes[k]
+            if ax.index is None:
+                settings[ax.name] = float(v)
+            else:
+                cur = settings.get(ax.name, getattr(self.spec.law, ax.name, None))
+                vec = (np.zeros(sc.plant.r) if cur is None else np.atleast_1d(np.array(cur, dtype=float))).copy()
+                if ax.index >= vec.size:
+                    raise InputError(f"{ax.path}: index {ax.index} is out of range ({ax.name} has {vec.size} values)")
+                vec[ax.index] = float(v)
+                settings[ax.name] = vec.tolist()
+        law = type(self.spec.law)(**settings)
+        law.check_plant(sc.plant)
+        if law.structure() != self.spec.law.structure():
+            raise InputError(
+                f"this value changes the compiled structure of law {self.spec.label!r} "
+                "(e.g. mu crossing 1 in friedland_park); sweep it in a scenario of its own"
+            )
+        return {f"law_{k}": v for k, v in law.parameters(sc.plant).items()}
+
+
+def chunk_frame(plan: Plan, law_pos: int, chunk: int, template: Template | None = None):
+    """The result rows of one chunk (a pandas DataFrame), and its trace (or None)."""
+    import pandas as pd
+
+    sc = plan.scenario
+    tpl = template or Template(plan, law_pos)
+    rows = plan.chunk_rows(chunk)
+    X0, params, rejected = tpl.fill(rows)
+    todo = np.flatnonzero(rejected == None)  # noqa: E711  (object array)
+    sim = sc.simulation
+    N = len(rows)
+    table = {m: np.full(N, math.nan) for m in plan.metrics}
+    status = np.array(rejected, dtype=object)
+    trace = None
+    if todo.size:
+        with KERNEL_LOCK:
+            out = run_batch(tpl.loop, X0[todo], params[todo], sim=sim, options=sc.metrics,
+                            trace_every=plan.trace_every)  # fmt: skip
+        for name in plan.metrics:
+            table[name][todo] = out.metrics[name]
+        loop = tpl.loop
+        for j, (code, done, idx) in zip(todo, out.status):
+            code = Status(int(code))
+            if code is Status.OK:
+                status[j] = "ok"
+                continue
+            sig = loop.state_names[idx] if code.is_state else loop.output_names[idx]
+            status[j] = (f"rejected: {code.describe(sig)}" if code is Status.INITIAL_NONFINITE
+                         else f"diverged at t = {sim.t0 + done * sim.dt:.6g} ({sig})")  # fmt: skip
+        if out.trace is not None:
+            trace = np.full((N,) + out.trace.shape[1:], math.nan)
+            trace[todo] = out.trace
+    L = len(plan.laws)
+    df = pd.DataFrame({"run": rows * L + law_pos, "point": rows, "law": tpl.spec.label, "law_name": tpl.spec.law.name,
+                       **{ax.path: plan.point_values[rows, k] for k, ax in enumerate(plan.axes)},
+                       "status": status.astype(str), **table})  # fmt: skip
+    return df, trace

@@ -1,0 +1,134 @@
+"""The plan of a sweep: its axes, the laws, the points (grid x samples) and the chunks."""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .._version import __version__
+from ..metrics import metric_names
+from ..scenario import Scenario, loads
+from .axes import Axis, SweepError, parse_axis, sample
+
+__all__ = ["Plan", "make_plan", "payload_of", "plan_from_payload", "DEFAULT_METRICS"]
+
+DEFAULT_METRICS = ["iae_e1", "max_abs_e1_after", "settling_time_e1", "theta_tilde_final_norm", "theta_conv_time",
+                   "control_effort", "V_max_increase"]  # fmt: skip
+
+
+@dataclass
+class Plan:
+    """What a sweep runs: ``point_values[k, a]`` is axis a's value at point k; every law runs every point."""
+
+    scenario: Scenario
+    base_text: str
+    axes: list[Axis]
+    laws: list[int]  # indices into scenario.laws
+    runs: int
+    seed: int
+    metrics: list[str]
+    chunk_size: int
+    trace_every: int
+    point_values: np.ndarray  # (n_points, n_axes)
+
+    @property
+    def n_points(self) -> int:
+        """The number of points (grid combinations x random samples)."""
+        return self.point_values.shape[0]
+
+    @property
+    def n_runs(self) -> int:
+        """Points x laws."""
+        return self.n_points * len(self.laws)
+
+    def chunks(self) -> list[tuple[int, int]]:
+        """(law position, chunk number) for every chunk, law by law."""
+        per = math.ceil(self.n_points / self.chunk_size)
+        return [(li, c) for li in range(len(self.laws)) for c in range(per)]
+
+    def chunk_rows(self, chunk: int) -> np.ndarray:
+        """The points of a chunk."""
+        lo = chunk * self.chunk_size
+        return np.arange(lo, min(lo + self.chunk_size, self.n_points))
+
+    def digest(self) -> str:
+        """A hash of everything that decides the table (a store refuses another sweep's chunks)."""
+        desc = {"version": __version__, "base": self.base_text,
+                "axes": [(a.path, None if a.values is None else a.values.tolist(), a.dist) for a in self.axes],
+                "laws": self.laws, "runs": self.runs, "seed": self.seed, "metrics": self.metrics,
+                "chunk_size": self.chunk_size, "trace_every": self.trace_every}  # fmt: skip
+        return hashlib.sha256(json.dumps(desc, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _integer(file: str, key: str, value, minimum: int, what: str = "") -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise SweepError(file, key, f"must be an integer >= {minimum}{what}, got {value!r}")
+    return value
+
+
+def make_plan(sc: Scenario, base_text: str, axes: Mapping[str, Any], *, laws: Sequence[str] | None = None,
+              runs: int | None = None, seed: int = 0, metrics: Sequence[str] | None = None,
+              chunk_size: int | None = None, trace_every: int = 0, file: str = "") -> Plan:  # fmt: skip
+    """Check a sweep's settings against its base scenario and lay out its points."""
+    if not isinstance(axes, Mapping) or not axes:
+        raise SweepError(file, "axes", "give at least one axis to vary, e.g. {'plant.theta[0]': [0.1, 0.3]}")
+    parsed = [parse_axis(p, s, sc, file=file) for p, s in axes.items()]
+    labels = [s.label for s in sc.laws]
+    if laws is None:
+        law_idx = list(range(len(labels)))
+    else:
+        if isinstance(laws, str) or not all(isinstance(w, str) for w in laws) or not laws:
+            raise SweepError(file, "laws", f"must be a non-empty list of law labels of the base: {labels}")
+        missing = [w for w in laws if w not in labels]
+        if missing:
+            raise SweepError(file, "laws", f"no law labelled {missing[0]!r}; the labels are: {', '.join(labels)}")
+        law_idx = [labels.index(w) for w in laws]
+    random_axes = [a for a in parsed if not a.is_grid]
+    if runs is None:
+        if random_axes:
+            raise SweepError(file, "runs", "missing: a distribution axis needs the number of random samples")
+        runs = 1
+    _integer(file, "runs", runs, 1)
+    _integer(file, "seed", seed, 0)
+    all_metrics = metric_names(sc.plant.n, sc.plant.r)
+    metrics = list(metrics) if metrics is not None else [m for m in DEFAULT_METRICS if m in all_metrics]
+    bad = [m for m in metrics if m not in all_metrics]
+    if bad:
+        raise SweepError(file, "metrics", f"unknown metric {bad[0]!r}; the metrics are: {', '.join(all_metrics)}")
+    chunk_size = _integer(file, "chunk_size", 1024 if chunk_size is None else chunk_size, 1)
+    _integer(file, "trace_every", trace_every, 0, " (0: no trace)")
+    grid = [a for a in parsed if a.is_grid]
+    combos = list(itertools.product(*[a.values for a in grid])) if grid else [()]
+    samples = {id(a): sample(a, runs, seed, pos) for pos, a in enumerate(parsed) if not a.is_grid}
+    G, S = len(combos), (runs if random_axes else 1)
+    point_values = np.empty((G * S, len(parsed)))
+    for k, a in enumerate(parsed):
+        if a.is_grid:
+            gi = grid.index(a)
+            point_values[:, k] = np.repeat(np.array([c[gi] for c in combos]), S)
+        else:
+            point_values[:, k] = np.tile(samples[id(a)], G)
+    return Plan(scenario=sc, base_text=base_text, axes=parsed, laws=law_idx, runs=S, seed=seed, metrics=metrics,
+                chunk_size=chunk_size, trace_every=trace_every, point_values=point_values)  # fmt: skip
+
+
+def payload_of(plan: Plan, axes: Mapping[str, Any]) -> dict:
+    """What a remote worker needs to rebuild the plan (plain data)."""
+    return {"digest": plan.digest(), "base_text": plan.base_text, "base_file": plan.scenario.file,
+            "axes": {k: (list(v) if isinstance(v, (list, tuple, np.ndarray)) else dict(v)) for k, v in axes.items()},
+            "laws": [plan.scenario.laws[i].label for i in plan.laws], "runs": plan.runs, "seed": plan.seed,
+            "metrics": plan.metrics, "chunk_size": plan.chunk_size, "trace_every": plan.trace_every}  # fmt: skip
+
+
+def plan_from_payload(p: dict) -> Plan:
+    """The plan of a payload (on a worker)."""
+    sc = loads(p["base_text"], file=p["base_file"])
+    return make_plan(sc, p["base_text"], p["axes"], laws=p["laws"], runs=p["runs"], seed=p["seed"],
+                     metrics=p["metrics"], chunk_size=p["chunk_size"], trace_every=p["trace_every"])  # fmt: skip

@@ -1,0 +1,60 @@
+"""Where the chunks of a sweep run: one after the other here (each on every core), or on a Dask cluster."""
+
+from __future__ import annotations
+
+import os
+
+from ..errors import InputError
+from .fill import Template, chunk_frame
+from .plan import Plan, plan_from_payload
+
+__all__ = ["run_local", "run_dask", "remote_chunk"]
+
+
+def run_local(plan: Plan, todo, keep) -> None:
+    """Compute the chunks one after the other; the batched kernel itself runs on every core."""
+    templates: dict[int, Template] = {}
+    for c in todo:
+        if c[0] not in templates:
+            templates[c[0]] = Template(plan, c[0])
+        df, tr = chunk_frame(plan, c[0], c[1], templates[c[0]])
+        keep(c, df, tr)
+
+
+# remote side: rebuild the plan once per process, keyed by its digest
+_REMOTE: dict[str, tuple[Plan, dict]] = {}
+
+
+def remote_chunk(payload: dict, law_pos: int, chunk: int):
+    """One chunk on a Dask worker (the plan is rebuilt from the payload once per process)."""
+    crash = os.environ.get("ADAPTCOMP_TEST_KILL_WORKER")  # a testing aid: die once, mid-chunk
+    if crash and (law_pos, chunk) == (0, 1) and not os.path.exists(crash):
+        open(crash, "w").close()
+        os._exit(1)
+    key = payload["digest"]
+    if key not in _REMOTE:
+        _REMOTE[key] = (plan_from_payload(payload), {})
+    plan, templates = _REMOTE[key]
+    if law_pos not in templates:
+        templates[law_pos] = Template(plan, law_pos)
+    return chunk_frame(plan, law_pos, chunk, templates[law_pos])
+
+
+def run_dask(address: str, payload: dict, todo, keep) -> None:
+    """Send the chunks to a Dask scheduler (3 retries each), keeping each as it completes."""
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        raise InputError("--scheduler needs Dask: pip install 'adaptcomp[dask]'", field="scheduler") from None
+    try:
+        client = Client(address, timeout="20s")
+    except (OSError, TimeoutError) as exc:
+        raise InputError(f"cannot reach the Dask scheduler at {address!r}: {exc}", field="scheduler") from None
+    try:
+        futures = {client.submit(remote_chunk, payload, li, c, key=f"adaptcomp-{payload['digest']}-{li}-{c}",
+                                 retries=3, pure=False): (li, c) for li, c in todo}  # fmt: skip
+        for fut in as_completed(futures):
+            df, tr = fut.result()
+            keep(futures[fut], df, tr)
+    finally:
+        client.close()

@@ -1,0 +1,63 @@
+"""Sweep specification files: a base scenario, the axes and the settings of a sweep, in TOML."""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+from ..errors import InputError
+from ..scenario import ScenarioError, load, packaged
+from .axes import SweepError
+from .plan import make_plan
+
+__all__ = ["SPEC_KEYS", "load_spec"]
+
+SPEC_KEYS = {"base", "laws", "runs", "seed", "metrics", "chunk_size", "trace_every", "axes", "figures"}
+
+
+def load_spec(path: str | Path) -> dict:
+    """Read and check a sweep specification file; the base path is relative to it.
+
+    Parameters
+    ----------
+    path : str or Path
+        The TOML file.
+
+    Returns
+    -------
+    dict
+        ``file``, ``base`` (the scenario's path), ``data`` (the file's tables) and ``plan``.
+    """
+    path = Path(path)
+    file = str(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise SweepError(file, "", "no such file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SweepError(file, "", f"cannot read it: {exc}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise SweepError(file, "", f"malformed TOML: {exc}") from None
+    for k in data:
+        if k not in SPEC_KEYS:
+            raise SweepError(file, k, f"unknown key; the keys of a sweep file are: {', '.join(sorted(SPEC_KEYS))}")
+    if "base" not in data or not isinstance(data["base"], str):
+        raise SweepError(file, "base", "missing; give the scenario file to vary (relative to this file) or the name "
+                         "of a shipped one")  # fmt: skip
+    if not isinstance(data.get("axes"), dict):
+        raise SweepError(file, "axes", "missing; give a table [axes] of paths to vary")
+    base = path.parent / data["base"]
+    if not base.exists():
+        try:
+            base = packaged(data["base"].removesuffix(".toml"))
+        except InputError:
+            raise SweepError(file, "base", f"{data['base']!r} is neither a file (relative to {path.parent}) nor a "
+                             "shipped scenario") from None  # fmt: skip
+    try:
+        sc = load(base)
+    except ScenarioError as exc:
+        raise SweepError(file, "base", str(exc)) from None
+    plan = make_plan(sc, base.read_text(), data["axes"], laws=data.get("laws"), runs=data.get("runs"),
+                     seed=data.get("seed", 0), metrics=data.get("metrics"), chunk_size=data.get("chunk_size"),
+                     trace_every=data.get("trace_every", 0), file=file)  # fmt: skip
+    return {"file": file, "base": base, "data": data, "plan": plan}

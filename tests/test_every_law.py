@@ -1,0 +1,165 @@
+"""The common contract of every registered law, in the spirit of scikit-learn's common tests.
+
+Parametrised over ``adaptcomp.laws.REGISTRY``: a law added later gets all of this without
+writing a test.  What is checked (the contract is stated in ``adaptcomp.laws.base.Law``):
+
+- it builds from its defaults, stores each setting under its own name, and
+  ``type(law)(**law.get_params())`` gives the same structure and the same numbers;
+- a ``[[laws]]`` entry written from its settings loads back to the same law (scenario round trip);
+- it assembles on every plant it declares it applies to, and on the others raises
+  NotApplicable naming the laws that do apply;
+- its V does not rise beyond the allowance of test_lyapunov.py along a 10 s run of the case
+  study (the Coulomb servo for the laws of one Coulomb coefficient): 2 max|V'| dt per sign
+  change of x2, where f jumps, plus 1e-9 V(0) + 1e-12.
+"""
+
+import numpy as np
+import pytest
+
+import adaptcomp as ac
+from _helpers import crossings
+from adaptcomp import _toml
+from adaptcomp.errors import NotApplicable
+from adaptcomp.laws import REGISTRY
+from adaptcomp.laws.base import Law, LawEquations, applicable, column
+from adaptcomp.loop import assemble
+from adaptcomp.scenario import loads
+
+CASE = ac.Plant(order=2, basis=["sign(x2)", "x1", "x2"], theta=[0.3, 0.1, 0.3])
+COULOMB = ac.Plant(order=2, basis=["sign(x2)"], theta=[0.3])
+PLANTS = {
+    "case study": CASE,
+    "coulomb": COULOMB,
+    "first order": ac.Plant(order=1, basis=["x1"], theta=[0.5]),
+    "third order": ac.Plant(order=3, basis=["sign(x3)", "x1*x3"], theta=[0.2, -0.5]),
+}
+CONTROL = {
+    1: ac.LinearizingControl(poles=[-2]),
+    2: ac.LinearizingControl(gains=[10, 5]),
+    3: ac.LinearizingControl(poles=[-2, -2.5, -3]),
+}
+NAMES = list(REGISTRY)
+
+
+def applies(cls, plant) -> bool:
+    try:
+        cls().check_plant(plant)
+    except NotApplicable:
+        return False
+    return True
+
+
+def test_every_law_module_registered_itself():
+    assert set(NAMES) >= {"none", "gradient", "sg", "huang", "friedland_park", "yazdizadeh_khorasani", "liao_chien"}
+    for name, cls in REGISTRY.items():
+        assert cls.name == name and getattr(ac.laws, cls.__name__) is cls and cls.__name__ in ac.laws.__all__
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_settings_are_stored_under_their_names_and_rebuild_the_law(name):
+    cls = REGISTRY[name]
+    law = cls()
+    params = law.get_params()
+    assert list(params) == cls.setting_names()
+    for k in params:
+        assert k in vars(law), f"{name}: the setting {k!r} is not stored under its own name"
+    again = type(law)(**params)
+    assert again.structure() == law.structure()
+    assert repr(again) == repr(law)
+    plant = CASE if applies(cls, CASE) else COULOMB
+    a, b = law.parameters(plant), again.parameters(plant)
+    assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_a_scenario_round_trip_gives_the_same_law(name):
+    cls = REGISTRY[name]
+    law = cls()
+    plant = CASE if applies(cls, CASE) else COULOMB
+    text = (
+        _toml.table("[plant]", {"order": plant.n, "basis": plant.basis, "theta": plant.theta, "x0": [0.5, 0.0]})
+        + _toml.table("[reference]", {"x1d": "cos(t)"})
+        + _toml.table("[control]", {"gains": [10.0, 5.0]})
+        + _toml.table("[simulation]", {"t_end": 1.0, "dt": 1e-3})
+        + _toml.table("[[laws]]", {"law": name, "label": "it", **law.get_params()})
+    )
+    back = loads(text, file=f"{name}.toml").laws[0].law
+    assert type(back) is cls and back.structure() == law.structure() and repr(back) == repr(law)
+    a, b = law.parameters(plant), back.parameters(plant)
+    assert all(np.array_equal(a[k], b[k]) for k in a)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_it_assembles_where_it_applies_and_says_which_laws_apply_elsewhere(name):
+    cls = REGISTRY[name]
+    where = {label: applies(cls, plant) for label, plant in PLANTS.items()}
+    assert any(where.values()), f"{name} applies to none of {list(PLANTS)}"
+    for label, plant in PLANTS.items():
+        ref = ac.Reference("cos(t)")
+        if where[label]:
+            loop = assemble(plant, CONTROL[plant.n], cls(), ref)
+            assert loop.law_name == name and len(loop.outputs) == len(loop.output_names)
+            continue
+        with pytest.raises(NotApplicable) as err:
+            assemble(plant, CONTROL[plant.n], cls(), ref)
+        others = applicable(plant)
+        assert name not in others and others
+        assert str(err.value).endswith(f"Laws that apply to it: {', '.join(others)}")
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_V_does_not_rise_beyond_the_allowance(name):
+    cls = REGISTRY[name]
+    law = cls()
+    plant = CASE if applies(cls, CASE) else COULOMB
+    dt = 1e-3
+    res = ac.simulate(plant, CONTROL[2], law, ac.Reference("cos(t)"), x0=[0.5, 0.0], t_end=10, dt=dt)
+    if res.V is None:
+        assert np.isnan(res.metrics()["V_max_increase"])
+        return
+    rate = np.max(np.abs(np.diff(res.V) / np.diff(res.time)))
+    tol = 1e-9 * res.V[0] + 1e-12 + 2 * rate * dt * (crossings(res.x[:, 1]) + 1)
+    assert res.metrics()["V_max_increase"] <= tol
+    assert res.V[-1] < res.V[0]
+
+
+# -- the structure is derived safely, with nothing declared -------------------------------------
+
+
+class _Scaled(Law, register=False):
+    """A test law: theta_hat' = -gain(x) phi s, where the formula and the shape are settings."""
+
+    name = "scaled_test_law"
+
+    def __init__(self, formula: str = "1", shape: str = "plain", gamma: float = 1.0, theta_hat0=None):
+        super().__init__(theta_hat0)
+        self.formula, self.shape, self.gamma = formula, shape, gamma
+
+    def parameters(self, plant):
+        return {**super().parameters(plant), "gamma": np.array([self.gamma])}
+
+    def equations(self, ctx):
+        from adaptcomp.expr import parse
+
+        q = parse(self.formula, {f"x{i + 1}": x for i, x in enumerate(ctx.x)})
+        z = column(ctx.state("theta_hat", ctx.r))
+        phi = column(ctx.phi)
+        k = ctx.param("gamma")[0] * (2 if self.shape == "double" else 1)
+        return LawEquations(theta_hat=list(z), dz=list(-k * q * phi * ctx.s), z0=list(ctx.param("theta_hat0")))
+
+
+def test_laws_that_differ_in_a_formula_or_a_discrete_setting_never_share_a_kernel():
+    from adaptcomp.engine import kernel
+
+    ref = ac.Reference("cos(t)")
+    base = _Scaled()
+    others = [_Scaled(formula="1 + x1**2"), _Scaled(shape="double")]
+    same = _Scaled(gamma=5.0, theta_hat0=[1, 1, 1])
+    k0 = kernel(assemble(CASE, CONTROL[2], base, ref)).digest
+    assert kernel(assemble(CASE, CONTROL[2], same, ref)).digest == k0  # a number: the same kernel
+    runs = [ac.simulate(CASE, CONTROL[2], law, ref, x0=[0.5, 0], t_end=1, dt=1e-3) for law in [base] + others]
+    for law, res in zip(others, runs[1:]):
+        assert law.structure() != base.structure()
+        assert kernel(assemble(CASE, CONTROL[2], law, ref)).digest != k0
+        assert not np.allclose(res.theta_hat, runs[0].theta_hat)
+    assert "scaled_test_law" not in REGISTRY
