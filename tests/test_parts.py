@@ -97,7 +97,7 @@ def test_bad_simulation_settings(case):
         ac.simulate(*args, x0=[0, 0], t_end=1, dt=-0.01)
     with pytest.raises(InputError, match="not a whole number of steps"):
         ac.simulate(*args, x0=[0, 0], t_end=1, dt=0.3)
-    with pytest.raises(InputError, match="method must be one of rk4, euler, got 'rk45'"):
+    with pytest.raises(InputError, match="method must be one of rk4, euler, heun, got 'rk45'"):
         ac.simulate(*args, x0=[0, 0], t_end=1, dt=0.01, method="rk45")
     with pytest.raises(InputError, match="record_every must be an integer >= 1, got 0"):
         ac.simulate(*args, x0=[0, 0], t_end=1, dt=0.01, record_every=0)

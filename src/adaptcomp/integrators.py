@@ -77,6 +77,14 @@ METHODS: dict[str, ButcherTableau] = {
             description="the classical 4th-order Runge-Kutta",
         ),
         ButcherTableau("euler", 1, c=(0,), a=(), b=(1,), description="the explicit Euler method"),
+        ButcherTableau(
+            "heun",
+            2,
+            c=(0, 1),
+            a=((1,),),
+            b=(_(1, 2), _(1, 2)),
+            description="Heun's method (the explicit trapezoidal rule), 2nd order",
+        ),
     )  # fmt: skip
 }
 

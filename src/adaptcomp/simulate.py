@@ -49,7 +49,7 @@ def simulate(plant: Plant, control: LinearizingControl, law: Law, reference: Ref
         The fixed step (the paper: 1 ms).
     method : str
         The integrator: one of ``adaptcomp.integrators.METHODS`` ("rk4", the classical
-        4th-order Runge-Kutta, by default; "euler").
+        4th-order Runge-Kutta, by default; "euler"; "heun").
     record_every : int
         Record every m-th step (and the last), so that a long run needs little memory.
     bound : float
