@@ -71,6 +71,7 @@ def test_metrics_numbers(res):
     assert m["ise_e2"] == pytest.approx(np.trapezoid(res.e[:, 1] ** 2, t), rel=1e-12)
     assert m["max_abs_e1_after"] == pytest.approx(np.max(np.abs(e1[t >= 1.0])))
     assert m["control_effort"] == pytest.approx(np.trapezoid(res.u**2, t), rel=1e-12)
+    assert m["max_abs_u"] == np.max(np.abs(res.u))  # every sample, the first included
     assert m["theta_tilde_final_norm"] == pytest.approx(np.linalg.norm(res.theta_tilde[-1]))
     assert abs(e1[t >= m["settling_time_e1"]]).max() < 0.05
     assert m["V_max_increase"] <= 1e-9 * res.V[0]

@@ -270,6 +270,7 @@ METRICS: list[Metric | Derived] = [
            "the time after which |theta_tilde_i| < theta_tol for good (inf: never)"),
     Derived("theta_conv_time", "theta_conv_time{i}", _max, "the largest theta_conv_time_i"),
     Metric("control_effort", "u", Integral(square=True), "integral of u^2 dt"),
+    Metric("max_abs_u", "u", MaxAbs(), "max |u| over the run (the actuator's peak)"),
     Metric("V_max_increase", "V", LargestRise(), "the largest rise of the law's V (NaN without a V)"),
     Metric("V_initial", "V", Initial(), "V(0)", public=False),
     Derived("V_max_increase_rel", "V_max_increase V_initial", _rel, "V_max_increase / V(0)"),

@@ -120,7 +120,7 @@ class Result:
             ``theta_tilde_final_norm``, ``theta_conv_time{i}`` (time after which
             |theta_tilde_i| < theta_tol for good; inf if never) and their
             maximum ``theta_conv_time``, ``control_effort`` (integral of u^2),
-            ``V_max_increase`` (max over t2 >= t1 of V(t2) - V(t1);
+            ``max_abs_u``, ``V_max_increase`` (max over t2 >= t1 of V(t2) - V(t1);
             NaN without a V) and ``V_max_increase_rel`` (the same over V(0)); and
             the options used.
         """
