@@ -132,3 +132,30 @@ def test_a_scenario_reads_Q_with_gains_and_with_poles():
         P = sc.control.P(2)
         assert np.max(np.abs(sc.control.A.T @ P + P @ sc.control.A + np.diag([2.0, 0.5]))) < 1e-12
         assert not np.allclose(P, ac.LinearizingControl(gains=[10, 5]).P(2))
+
+
+def test_forces_are_in_the_truth_and_not_in_the_model(case):
+    """x2' = u - theta^T phi - f(x) with f = c x1^3: the loop equals a hand-written NumPy RK4, and no law sees f."""
+    from _helpers import numpy_rk4
+    from adaptcomp.scenario import loads, packaged
+
+    plant = ac.Plant(order=2, basis=["x1", "x2"], theta=[0.1, 0.3], constants={"c": 0.5}, forces=["c*x1**3"])
+    control, ref, law = case["control"], case["reference"], ac.laws.NoCompensation()
+    res = ac.simulate(plant, control, law, ref, x0=[0.5, 0.0], t_end=2, dt=1e-3)
+
+    def f(t, y):
+        e = y - np.array([np.cos(t), -np.sin(t)])
+        u = -np.cos(t) - np.array([10.0, 5.0]) @ e  # theta_hat = 0: the law does not know f either
+        return np.array([y[1], u - 0.1 * y[0] - 0.3 * y[1] - 0.5 * y[0] ** 3])
+
+    assert np.max(np.abs(res.x - numpy_rk4(f, [0.5, 0.0], 1e-3, 2000))) < 1e-9
+    ideal = ac.simulate(
+        ac.Plant(order=2, basis=["x1", "x2"], theta=[0.1, 0.3]), control, law, ref, x0=[0.5, 0.0], t_end=2, dt=1e-3
+    )
+    assert np.max(np.abs(res.x - ideal.x)) > 1e-3
+    with pytest.raises(InputError) as err:
+        loads(
+            packaged("yoo-yang-2005").read_text().replace("x0 = [0.5, 0.0]", 'x0 = [0.5, 0.0]\nforces = ["x1 + t"]'),
+            file="f.toml",
+        )
+    assert "f.toml: plant.forces[0]: force 1 'x1 + t' uses the time t" in str(err.value)

@@ -93,7 +93,7 @@ def cmd_check(args) -> int:
     print(f"scenario {sc.name} ({sc.file}): valid")
     print(
         f"plant: order n = {pl.n}, r = {pl.r} basis functions phi = [{', '.join(pl.basis)}], "
-        f"theta = {pl.theta.tolist()}, x0 = {sc.x0}"
+        f"theta = {pl.theta.tolist()}, x0 = {sc.x0}" + (f", forces = {pl.forces}" if pl.forces else "")
     )
     print(
         f"reference: x1d = {sc.reference.formula}; derivatives: "

@@ -10,7 +10,7 @@ Signals, in the order they are computed at each evaluation (``docs/math.md``):
 
     x, z  ->  x^d, x1d^(n)  ->  e = x - x^d  ->  s = B^T P e  ->  phi(x)
           ->  theta_hat (the law)  ->  u = x1d^(n) - k^T e + theta_hat^T phi
-          ->  x' = [x2..xn, u - theta^T phi],  z' (the law)
+          ->  x' = [x2..xn, u - theta^T phi - f(x)],  z' (the law)
 """
 
 from __future__ import annotations

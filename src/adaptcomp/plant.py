@@ -1,8 +1,9 @@
 """The plant: a chain of n integrators with a linearly parameterized uncertainty.
 
-    x1' = x2, ..., x_{n-1}' = x_n,   x_n' = u - theta^T phi(x)        (1)-(2)
+    x1' = x2, ..., x_{n-1}' = x_n,   x_n' = u - theta^T phi(x) - f(x)        (1)-(2)
 
-(``docs/math.md``, "Plant, error, control").
+f(x) (``forces``, zero by default) is a known part of the truth that is not in
+the compensator's model class: the laws never see it (``docs/math.md``, "Plant").
 """
 
 from __future__ import annotations
@@ -31,8 +32,12 @@ class Plant:
         The true parameter vector (r values).  The laws never see it; it is used
         to simulate the plant and to evaluate Lyapunov functions.
     constants : mapping of str to float, optional
-        Named constants the basis may use; their values can change between runs
-        without recompiling.
+        Named constants the basis and the forces may use; their values can change
+        between runs without recompiling.
+    forces : sequence of str, optional
+        Further forces f_j(x) of the truth, outside the model theta^T phi(x):
+        x_n' = u - theta^T phi(x) - sum_j f_j(x).  The laws do not know them, so a
+        Lyapunov function of a law no longer has to decrease.
 
     Examples
     --------
@@ -47,6 +52,7 @@ class Plant:
         basis: Sequence[str],
         theta: Sequence[float],
         constants: Mapping[str, float] | None = None,
+        forces: Sequence[str] | None = None,
     ):
         self.n = check.integer("order", order, minimum=1)
         if isinstance(basis, str) or not isinstance(basis, Sequence) or len(basis) == 0:
@@ -63,6 +69,10 @@ class Plant:
         self.theta = check.vector(
             "theta", theta, self.r, what=f"one per basis function; the basis has {self.r}: {self.basis}"
         )
+        if forces is not None and (isinstance(forces, str) or not isinstance(forces, Sequence)):
+            raise InputError(f"forces must be a list of formulas such as ['0.1*x1'], got {forces!r}", field="forces")
+        self.forces = None if forces is None else list(forces)
+        self.force_exprs: list[sp.Expr] = self._formulas("forces", self.forces or [], "force {i}")
 
     def _formulas(self, key: str, texts: list, what: str) -> list[sp.Expr]:
         symbols = {**{f"x{i + 1}": s for i, s in enumerate(self.x)}, **self.constant_symbols}
@@ -89,7 +99,7 @@ class Plant:
     # -- the protocol of a part of the loop ---------------------------------
     def structure(self) -> tuple:
         """What changes the compiled code: n, the formulas and the names of the constants."""
-        return ("plant", self.n, tuple(self.basis), tuple(sorted(self.constant_symbols)))
+        return ("plant", self.n, tuple(self.basis), tuple(self.forces or ()), tuple(sorted(self.constant_symbols)))
 
     def parameters(self) -> dict[str, np.ndarray]:
         """The plant's numbers: theta first, then the constants (``plant_c_NAME``)."""
@@ -97,7 +107,8 @@ class Plant:
 
     def acceleration(self, u: sp.Expr, theta: Sequence[sp.Expr], phi: Sequence[sp.Expr], consts: Mapping) -> sp.Expr:
         """x_n' of (2) in the symbols of the loop (``consts`` maps constant symbols to parameters)."""
-        return u - sum(theta[i] * phi[i] for i in range(self.r))
+        f = sum((fj.subs(consts) for fj in self.force_exprs), sp.Integer(0))
+        return u - sum(theta[i] * phi[i] for i in range(self.r)) - f
 
     def with_theta(self, theta: Sequence[float]) -> Plant:
         """The same plant with another true theta (no re-parsing, no recompiling)."""
@@ -110,5 +121,6 @@ class Plant:
         return (
             f"Plant(order={self.n}, basis={self.basis!r}, theta={self.theta.tolist()!r}"
             + (f", constants={self.constants!r}" if self.constants else "")
+            + (f", forces={self.forces!r}" if self.forces else "")
             + ")"
         )
