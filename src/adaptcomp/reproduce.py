@@ -223,7 +223,9 @@ def _specs(sc: Scenario):
     by = {spec.law.name: spec for spec in sc.laws}
     missing = [n for n in ROLES if n not in by]
     if missing:
-        raise InputError(f"{sc.file}: the reproduction needs laws none, huang and sg; missing: {', '.join(missing)}")
+        raise InputError(
+            f"{sc.file}: the reproduction needs laws none, huang and sg; missing: {', '.join(missing)}", field="laws"
+        )
     return by
 
 

@@ -198,7 +198,8 @@ class Result:
                 self.to_pandas().to_csv(fh, index=False)  # shortest round-trip repr: exact
         else:
             raise InputError(
-                f"cannot save a result as {path.suffix or 'a file without suffix'!r}; use a .npz or .csv path"
+                f"cannot save a result as {path.suffix or 'a file without suffix'!r}; use a .npz or .csv path",
+                field="path",
             )
         return path
 
@@ -218,14 +219,16 @@ class Result:
                 first = fh.readline()
             if not first.startswith("# "):
                 raise InputError(
-                    f"{path}: not an adaptcomp result CSV (its first line is not the '# {{...}}' metadata line)"
+                    f"{path}: not an adaptcomp result CSV (its first line is not the '# {{...}}' metadata line)",
+                    field="path",
                 )
             meta = json.loads(first[2:])
             df = pd.read_csv(path, skiprows=1, float_precision="round_trip")
             arrays = _from_columns(df, meta)
         else:
             raise InputError(
-                f"cannot load a result from {path.suffix or 'a file without suffix'!r}; use a .npz or .csv path"
+                f"cannot load a result from {path.suffix or 'a file without suffix'!r}; use a .npz or .csv path",
+                field="path",
             )
         return cls(
             theta=np.array(meta["theta"], dtype=float),

@@ -299,5 +299,5 @@ def packaged(name: str) -> Path:
     path = Path(str(base / f"{name}.toml"))
     if not path.exists():
         names = sorted(p.name[:-5] for p in Path(str(base)).glob("*.toml"))
-        raise InputError(f"no shipped scenario {name!r}; the shipped ones are: {', '.join(names)}")
+        raise InputError(f"no shipped scenario {name!r}; the shipped ones are: {', '.join(names)}", field="base")
     return path

@@ -36,7 +36,8 @@ def require_coulomb_plant(law: Law, plant) -> None:
         raise NotApplicable(
             f"law {law.name!r} estimates one Coulomb coefficient: it applies only to a plant of order 2 "
             f"with basis ['sign(x2)'] (x2' = u - theta sgn(x2)); this plant has order {plant.n} and basis "
-            f"{plant.basis}."
+            f"{plant.basis}.",
+            field="law",
         )
 
 

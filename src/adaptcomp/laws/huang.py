@@ -56,7 +56,8 @@ def huang_g(q: sp.Expr, phi: list[sp.Expr], x: list[sp.Symbol]) -> list[sp.Expr]
             raise DerivationError(
                 f"huang: g{i + 1} = integral from 0 to {xn} of q*phi{i + 1} = {sp.sstr(q * ph)} d{xn} has no "
                 "closed form that sympy can find; choose another gain function q (q = 1 always works "
-                "when phi has elementary antiderivatives) or another basis"
+                "when phi has elementary antiderivatives) or another basis",
+                field="q",
             )
         g = _fold_sign(sp.simplify(g) if not g.has(sp.Piecewise) else g, xn)
         out.append(g)

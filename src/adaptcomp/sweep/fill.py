@@ -92,7 +92,9 @@ class Template:
                 cur = settings.get(ax.name, getattr(self.spec.law, ax.name, None))
                 vec = (np.zeros(sc.plant.r) if cur is None else np.atleast_1d(np.array(cur, dtype=float))).copy()
                 if ax.index >= vec.size:
-                    raise InputError(f"{ax.path}: index {ax.index} is out of range ({ax.name} has {vec.size} values)")
+                    raise InputError(
+                        f"{ax.path}: index {ax.index} is out of range ({ax.name} has {vec.size} values)", field=ax.path
+                    )
                 vec[ax.index] = float(v)
                 settings[ax.name] = vec.tolist()
         law = type(self.spec.law)(**settings)
@@ -100,7 +102,8 @@ class Template:
         if law.structure() != self.spec.law.structure():
             raise InputError(
                 f"this value changes the compiled structure of law {self.spec.label!r} "
-                "(e.g. mu crossing 1 in friedland_park); sweep it in a scenario of its own"
+                "(e.g. mu crossing 1 in friedland_park); sweep it in a scenario of its own",
+                field=f"laws.{self.spec.label}",
             )
         return {f"law_{k}": v for k, v in law.parameters(sc.plant).items()}
 
