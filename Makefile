@@ -5,7 +5,7 @@ PYTHON ?= $(shell command -v python3.11 2>/dev/null || command -v python3)
 VENV   := .venv
 BIN    := $(VENV)/bin
 
-.PHONY: demo test lint install bench clean
+.PHONY: demo test lint install bench mutation clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -33,5 +33,14 @@ bench: install
 	$(BIN)/python benchmarks/bench_sweep.py
 	$(BIN)/python benchmarks/bench_one_run.py
 
+# Mutation testing of the mathematical core ([tool.mutmut] in pyproject.toml); slow, not part of CI.
+# Writes mutation-report.txt: every mutant that survived, then the counts.
+mutation: install
+	$(BIN)/python -m pip install --quiet -e '.[test,mutation]'
+	$(BIN)/mutmut run --max-children 2 || true
+	$(BIN)/mutmut results > mutation-report.txt || true
+	$(BIN)/mutmut export-cicd-stats && cat mutants/mutmut-cicd-stats.json >> mutation-report.txt
+	@echo "survivors and counts: mutation-report.txt"
+
 clean:
-	rm -rf $(VENV) out build *.egg-info src/*.egg-info
+	rm -rf $(VENV) out build *.egg-info src/*.egg-info mutants mutation-report.txt

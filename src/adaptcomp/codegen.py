@@ -14,8 +14,9 @@ The module is ``kernel_template.py`` with its named blocks filled:
 
 Before anything is printed, every free symbol of every expression is checked to
 be an input of the function it goes into (t, the states, the parameters, the
-reference values and the signals computed before it).  With ``cse=True`` common
-subexpressions of ``rhs``/``rhs_out`` are computed once (``sympy.cse``).  The
+reference values and the signals computed before it).  With ``cse=True`` (the
+default) common subexpressions of ``rhs``/``rhs_out`` are computed once
+(``sympy.cse``).  The
 source depends only on the structure, so its hash names the compiled kernel in
 the disk cache.
 """
@@ -43,9 +44,9 @@ JIT = "@njit(cache=True, error_model='numpy', nogil=True)"
 
 @dataclass(frozen=True)
 class CodegenOptions:
-    """Settings of the generated code. ``cse``: compute common subexpressions once."""
+    """Settings of the generated code. ``cse``: compute common subexpressions of rhs/rhs_out once."""
 
-    cse: bool = False
+    cse: bool = True
 
 
 class _Printer(PythonCodePrinter):

@@ -8,8 +8,9 @@ structure imports that file and loads the machine code without compiling;
 changing any number only changes the parameter vector.
 
 The cache directory is ``$ADAPTCOMP_CACHE_DIR`` if set, else
-``~/.cache/adaptcomp/kernels``.  ``ADAPTCOMP_CSE=1`` turns on common-subexpression
-elimination in the generated code (:class:`~adaptcomp.codegen.CodegenOptions`).
+``~/.cache/adaptcomp/kernels``.  The generated code computes common subexpressions
+once (:class:`~adaptcomp.codegen.CodegenOptions`, measured faster by
+``benchmarks/bench_cse.py``); ``ADAPTCOMP_CSE=0`` turns that off.
 """
 
 from __future__ import annotations
@@ -43,8 +44,8 @@ def cache_dir() -> Path:
 
 
 def default_options() -> CodegenOptions:
-    """The code generation options of this process (``ADAPTCOMP_CSE=1`` for CSE)."""
-    return CodegenOptions(cse=os.environ.get("ADAPTCOMP_CSE", "") not in ("", "0"))
+    """The code generation options of this process (CSE unless ``ADAPTCOMP_CSE=0``)."""
+    return CodegenOptions(cse=os.environ.get("ADAPTCOMP_CSE", "1") != "0")
 
 
 @dataclass
