@@ -16,7 +16,7 @@ Signals, in the order they are computed at each evaluation (``docs/math.md``):
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import sympy as sp
@@ -138,7 +138,14 @@ def check_parts(plant, control, law, reference) -> None:
         raise NotApplicable(f"{exc} Laws that apply to it: {', '.join(applicable(plant))}", field=exc.field) from None
 
 
-def assemble_with_values(plant, control, law, reference) -> tuple[ClosedLoop, dict[str, np.ndarray]]:
+class Assembled(NamedTuple):
+    """An assembled loop and the validated numbers of its parts (for :meth:`ClosedLoop.pack`)."""
+
+    loop: ClosedLoop
+    values: dict[str, np.ndarray]
+
+
+def assemble_with_values(plant, control, law, reference) -> Assembled:
     """:func:`assemble`, and the validated numbers, for :meth:`ClosedLoop.pack`."""
     check_parts(plant, control, law, reference)
     values = numeric_parameters(plant, control, law, reference)  # validates every number, memo or not
@@ -147,7 +154,7 @@ def assemble_with_values(plant, control, law, reference) -> tuple[ClosedLoop, di
     if loop is None:
         loop = _build(plant, control, law, reference, key, values)
         _MEMO[key] = loop
-    return loop, values
+    return Assembled(loop, values)
 
 
 def _block(name: str, shape: tuple[int, ...]) -> ParamBlock:

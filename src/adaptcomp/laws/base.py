@@ -26,7 +26,7 @@ import numpy as np
 import sympy as sp
 
 from .. import _validate as check
-from ..errors import InputError, NotApplicable
+from ..errors import ContractError, InputError, NotApplicable
 
 if TYPE_CHECKING:
     from ..plant import Plant
@@ -94,7 +94,7 @@ class LawContext:
         """The symbols of the law's numeric parameter ``name`` (a column or a matrix)."""
         if name not in self.symbols:
             if name not in self.values:
-                raise KeyError(f"the law asked for parameter {name!r}, which its parameters() does not return")
+                raise ContractError(f"the law asked for parameter {name!r}, which its parameters() does not return")
             value = np.atleast_1d(self.values[name])
             shape = value.shape if value.ndim == 2 else (value.size, 1)
             syms = [

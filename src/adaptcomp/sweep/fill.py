@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import math
 import threading
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -16,7 +17,7 @@ from ..scenario import LawSpec
 from ..status import Status
 from .plan import Plan
 
-__all__ = ["Template", "chunk_frame"]
+__all__ = ["Chunk", "Template", "chunk_frame"]
 
 KERNEL_LOCK = threading.Lock()  # numba's default threading layer runs one parallel kernel at a time
 
@@ -108,8 +109,15 @@ class Template:
         return {f"law_{k}": v for k, v in law.parameters(sc.plant).items()}
 
 
-def chunk_frame(plan: Plan, law_pos: int, chunk: int, template: Template | None = None):
-    """The result rows of one chunk (a pandas DataFrame), and its trace (or None)."""
+class Chunk(NamedTuple):
+    """The table rows of one chunk (a pandas DataFrame), and its trace (an array, or None)."""
+
+    frame: Any
+    trace: np.ndarray | None
+
+
+def chunk_frame(plan: Plan, law_pos: int, chunk: int, template: Template | None = None) -> Chunk:
+    """The result rows of one chunk, and its trace."""
     import pandas as pd
 
     sc = plan.scenario
@@ -144,4 +152,4 @@ def chunk_frame(plan: Plan, law_pos: int, chunk: int, template: Template | None 
     df = pd.DataFrame({"run": rows * L + law_pos, "point": rows, "law": tpl.spec.label, "law_name": tpl.spec.law.name,
                        **{ax.path: plan.point_values[rows, k] for k, ax in enumerate(plan.axes)},
                        "status": status.astype(str), **table})  # fmt: skip
-    return df, trace
+    return Chunk(df, trace)
