@@ -1,5 +1,5 @@
 """The case study with the sg law written as plain Python over NumPy, as a user of scipy or
-python-control would write it (design/math.md): y = [x1, x2, z1, z2, z3]."""
+python-control would write it (docs/math.md): y = [x1, x2, z1, z2, z3]."""
 
 import numpy as np
 

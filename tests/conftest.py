@@ -16,7 +16,7 @@ CASE_THETA = [0.3, 0.1, 0.3]
 
 @pytest.fixture(scope="session")
 def case():
-    """The paper's case study (Section IV, design/math.md)."""
+    """The paper's case study (Section IV, docs/math.md)."""
     plant = ac.Plant(order=2, basis=["sign(x2)", "x1", "x2"], theta=CASE_THETA)
     return {
         "plant": plant,

@@ -21,7 +21,7 @@ THETA = np.array([0.3, 0.1, 0.3])
 
 
 def case_rhs(law, gamma):
-    """The case study's closed loop written out by hand (design/math.md), y = [x1, x2, z1..z3]."""
+    """The case study's closed loop written out by hand (docs/math.md), y = [x1, x2, z1..z3]."""
     G = gamma * np.eye(3)
 
     def signals(t, y):

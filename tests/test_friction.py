@@ -1,4 +1,4 @@
-"""The friction observers (design/math.md (7)-(14)) on the shipped Coulomb studies.
+"""The friction observers (docs/math.md (7)-(14)) on the shipped Coulomb studies.
 
 V tolerances, and why: each observer's V contains theta_tilde = z - g(|x2|) - theta, and g(|x2|)
 has a kink where x2 changes sign, so an RK4 step that straddles x2 = 0 is only first-order accurate

@@ -1,4 +1,4 @@
-"""Each law's Lyapunov function V (design/math.md) does not increase along its solutions.
+"""Each law's Lyapunov function V (docs/math.md) does not increase along its solutions.
 
 Tolerances, and why:
 - A smooth loop (no sign in phi) and a law whose V is continuously differentiable in the state

@@ -1,4 +1,4 @@
-"""What the three friction observers share (design/math.md, (7)-(14)).
+"""What the three friction observers share (docs/math.md, (7)-(14)).
 
 They estimate one Coulomb coefficient of x2' = u - theta sgn(x2), so they
 apply to n = 2 with phi = [sgn(x2)] only.  Each is

@@ -12,7 +12,7 @@ class Gradient(Law):
     """theta_hat' = -Gamma phi(x) s,  s = B^T P e.
 
     Lyapunov function V = e^T P e + theta_tilde^T Gamma^-1 theta_tilde, with
-    V' = -e^T Q e (design/math.md).
+    V' = -e^T Q e (docs/math.md).
 
     Parameters
     ----------

@@ -68,7 +68,7 @@ class Huang(Law):
     """Huang's adaptive observer with gain function q(x) > 0.
 
     Lyapunov function V = e^T P e + theta_tilde^T theta_tilde, with
-    V' = -e^T Q e - 2 q (phi^T theta_tilde)^2 (design/math.md).
+    V' = -e^T Q e - 2 q (phi^T theta_tilde)^2 (docs/math.md).
 
     Parameters
     ----------

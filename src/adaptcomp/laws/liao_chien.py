@@ -4,7 +4,7 @@
     0 < K_min <= g' <= K_max.
 
 The review prints (12) with + 2 e^T P B sgn(x2); that sign belongs to e = x^d - x.
-With e = x - x^d, as here, the coupling term is - 2 s sgn(x2) (design/math.md).
+With e = x - x^d, as here, the coupling term is - 2 s sgn(x2) (docs/math.md).
 """
 
 from __future__ import annotations

@@ -1,0 +1,64 @@
+"""The package has no import cycles: its modules' imports form a DAG.
+
+Function-level imports count (a lazy import can hide a cycle), except in ``cli.py``,
+which imports what a command needs when it runs (start-up time) and which no module
+imports; imports under ``if TYPE_CHECKING:`` do not run and are left out.  The version
+comes from ``_version``, not from the half-imported package.
+"""
+
+import ast
+from pathlib import Path
+
+import adaptcomp
+
+SRC = Path(adaptcomp.__file__).parent
+
+
+def module_name(path: Path) -> str:
+    parts = ["adaptcomp", *path.relative_to(SRC).with_suffix("").parts]
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def imports(path: Path, name: str, modules) -> set[str]:
+    package = name if path.name == "__init__.py" else name.rsplit(".", 1)[0]
+    tree = ast.parse(path.read_text())
+    skipped = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+            skipped.update(id(n) for n in ast.walk(node))
+    top = {id(n) for n in tree.body}
+    out = set()
+    for node in ast.walk(tree):
+        if id(node) in skipped or (path.name == "cli.py" and id(node) not in top):
+            continue
+        if isinstance(node, ast.ImportFrom) and node.level:
+            base = package.split(".")
+            base = base[: len(base) - node.level + 1]
+            target = ".".join(base + ([node.module] if node.module else []))
+            for a in node.names:  # `from pkg import mod` imports the module; `from mod import name` the module
+                out.add(f"{target}.{a.name}" if f"{target}.{a.name}" in modules else target)
+        elif isinstance(node, ast.Import):
+            out.update(a.name for a in node.names if a.name.startswith("adaptcomp"))
+    return out
+
+
+def test_no_import_cycles():
+    modules = {module_name(p): p for p in SRC.rglob("*.py")}
+    graph = {m: {t for t in imports(p, m, modules) if t in modules and t != m} for m, p in modules.items()}
+    state: dict[str, int] = {}
+    stack: list[str] = []
+
+    def visit(m):
+        state[m] = 1
+        stack.append(m)
+        for t in graph[m]:
+            if state.get(t) == 1:
+                raise AssertionError("import cycle: " + " -> ".join(stack[stack.index(t) :] + [t]))
+            if t not in state:
+                visit(t)
+        stack.pop()
+        state[m] = 2
+
+    for m in sorted(graph):
+        if m not in state:
+            visit(m)
