@@ -14,6 +14,23 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 CASE_THETA = [0.3, 0.1, 0.3]
 
 
+@pytest.fixture(autouse=True)
+def _fresh_loops_under_mutation_testing():
+    """Under `make mutation` (mutmut sets MUTANT_UNDER_TEST) every test assembles its loops anew.
+
+    The in-process memo of assembled loops and loaded kernels would otherwise hand a mutant the
+    loop that unmutated code built earlier in the same process, and the mutant would survive
+    untested.  (A mutant that changes the generated code changes its hash, so the disk cache of
+    kernels is safe.)
+    """
+    if os.environ.get("MUTANT_UNDER_TEST"):
+        from adaptcomp import engine, loop
+
+        loop._MEMO.clear()
+        engine._LOADED.clear()
+    yield
+
+
 @pytest.fixture(scope="session")
 def case():
     """The paper's case study (Section IV, docs/math.md)."""

@@ -206,3 +206,27 @@ def test_a_new_process_loads_the_kernel_from_disk(tmp_path):
     assert runs[0]["digest"] == runs[1]["digest"]
     assert runs[0]["x"] != runs[1]["x"]
     assert len(list(tmp_path.glob("kernel_*.py"))) == 1
+
+
+def test_a_butcher_tableau_is_checked_when_it_is_made():
+    from fractions import Fraction as F
+
+    from adaptcomp.errors import ContractError
+    from adaptcomp.integrators import ButcherTableau
+
+    ok = ButcherTableau("midpoint", 2, c=(0, F(1, 2)), a=((F(1, 2),),), b=(0, 1))
+    assert ok.stages == 2
+    bad = {
+        "c needs 2 entries": dict(c=(0,), a=((F(1, 2),),), b=(0, 1)),
+        "a needs rows": dict(c=(0, F(1, 2)), a=(), b=(0, 1)),
+        "starts with c_1 = 0": dict(c=(F(1, 2), F(1, 2)), a=((F(1, 2),),), b=(0, 1)),
+        "row 2 of a sums to 0.25, not c_2 = 1/2": dict(c=(0, F(1, 2)), a=((F(1, 4),),), b=(0, 1)),
+        "the weights b sum to 0.5, not 1": dict(c=(0, F(1, 2)), a=((F(1, 2),),), b=(0, F(1, 2))),
+    }
+    for message, kw in bad.items():
+        with pytest.raises(ContractError, match=message.replace("(", r"\(")):
+            ButcherTableau("bad", 2, **kw)
+    with pytest.raises(ContractError, match="a stage at c = 0 after one at c = 1"):
+        ButcherTableau("bad", 1, c=(0, 1, 0), a=((1,), (1, -1)), b=(F(1, 3), F(1, 3), F(1, 3)))
+    for name, tab in METHODS.items():  # the shipped ones: consistent, and of the order they claim (see above)
+        assert tab.name == name and abs(float(sum(tab.b)) - 1) < 1e-15

@@ -163,3 +163,33 @@ def test_laws_that_differ_in_a_formula_or_a_discrete_setting_never_share_a_kerne
         assert kernel(assemble(CASE, CONTROL[2], law, ref)).digest != k0
         assert not np.allclose(res.theta_hat, runs[0].theta_hat)
     assert "scaled_test_law" not in REGISTRY
+
+
+def test_a_law_registers_itself_and_two_laws_cannot_share_a_name():
+    from adaptcomp.laws.base import REGISTRY as R
+
+    class Temporary(Law):
+        name = "temporary_test_law"
+
+        def equations(self, ctx):
+            return LawEquations(theta_hat=list(ctx.param("theta_hat0")))
+
+    try:
+        assert R["temporary_test_law"] is Temporary
+        with pytest.raises(TypeError, match="two update laws are named 'gradient'"):
+
+            class Clash(Law):
+                name = "gradient"
+
+                def equations(self, ctx):
+                    return LawEquations(theta_hat=[])
+
+        assert R["gradient"] is ac.laws.Gradient
+
+        class Unnamed(Law):  # no name: an abstract helper, not registered
+            def equations(self, ctx):
+                return LawEquations(theta_hat=[])
+
+        assert Unnamed not in R.values()
+    finally:
+        R.pop("temporary_test_law", None)
