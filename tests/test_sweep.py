@@ -294,3 +294,17 @@ def test_resume_redoes_exactly_a_deleted_middle_chunk(tmp_path):
     pd.testing.assert_frame_equal(again, full)
     assert middle.exists()
     assert all(p.stat().st_mtime_ns == t for p, t in stamps.items())  # only the missing chunk was redone
+
+
+def test_a_scenario_t0_is_honoured_by_runs_and_by_sweeps(tmp_path):
+    text = packaged("coulomb-servo").read_text().replace("t_end = 10.0", "t0 = 1.0\nt_end = 3.0")
+    f = tmp_path / "t0.toml"
+    f.write_text(text)
+    sc = load(f)
+    assert sc.simulation.t0 == 1.0
+    res = sc.run(next(s for s in sc.laws if s.label == "Huang"))
+    assert res.time[0] == 1.0 and res.time[-1] == pytest.approx(3.0) and res.time.size == 2001
+    df = sweep(f, {"plant.theta[0]": [0.3]}, laws=["Huang"], metrics=["iae_e1", "settling_time_e1"])
+    m = res.metrics(**sc.metrics)
+    assert df["iae_e1"][0] == pytest.approx(m["iae_e1"], rel=1e-12)
+    assert df["settling_time_e1"][0] == m["settling_time_e1"]
