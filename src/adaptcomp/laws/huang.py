@@ -91,8 +91,12 @@ class Huang(Law):
         self.q = q
         self.constants = dict(constants or {})
         self._constant_names = tuple(sorted(self.constants))
-        # parse now (with the most states a formula may name) to report errors where they are given
-        self._parse(max([int(n[1:]) for n in _names(q) if n[1:].isdigit() and n[0] == "x"] or [1]))
+        # parse now (with the most states the formula names) to report errors where they are given
+        self._parse(max(self._state_indices() or [1]))
+
+    def _state_indices(self) -> list[int]:
+        """The i of every state x_i that q names."""
+        return [int(n[1:]) for n in _names(self.q) if n[0] == "x" and n[1:].isdigit() and n not in self.constants]
 
     def _parse(self, n: int):
         x = state_symbols(n)
@@ -105,11 +109,12 @@ class Huang(Law):
         return expr, consts
 
     def check_plant(self, plant) -> None:
+        over = sorted(i for i in self._state_indices() if i > plant.n)
+        if over:
+            raise InputError(
+                f"huang gain q(x) {self.q!r} uses x{over[0]}, but the plant has order {plant.n}", field="q"
+            )
         expr, consts = self._parse(plant.n)
-        free = {s.name for s in expr.free_symbols} - {c.name for c in consts.values()}
-        bad = sorted(n for n in free if int(n[1:]) > plant.n)
-        if bad:
-            raise InputError(f"huang gain q(x) {self.q!r} uses {bad[0]}, but the plant has order {plant.n}", field="q")
         # q > 0 (18): exact for a constant, sampled on a box otherwise
         vals = {c: float(self.constants[n]) for n, c in consts.items()}
         qv = expr.subs(vals)
