@@ -122,3 +122,13 @@ def test_every_refused_construct_is_an_error_not_a_formula(text):
 )
 def test_each_allowed_operator_builds_its_own_expression(text, expected):
     assert parse(text, S) == expected
+
+
+def test_the_caret_stands_under_the_position_it_names():
+    with pytest.raises(FormulaError) as err:
+        parse("  x1 + y", S, what="phi1")
+    lines = str(err.value).splitlines()
+    assert lines[0] == "phi1 '  x1 + y': unknown name 'y' at position 8"
+    assert lines[1] == "      x1 + y" and lines[2] == "           ^"
+    assert err.value.position == 7 and err.value.formula == "  x1 + y"
+    assert lines[3].startswith("allowed names: x1, x2, pi; allowed functions: abs, acos, asin")

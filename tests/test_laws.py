@@ -94,3 +94,21 @@ def test_changing_numbers_reuses_the_compiled_kernel(case):
 
     k = kernel(asm(case["plant"], case["control"], law1, case["reference"]))
     assert len(k.module.run.signatures) == 1  # compiled once, for one signature
+
+
+def test_a_law_shows_its_settings_as_given():
+    assert repr(ac.laws.SpeedGradient(gamma=120)) == "SpeedGradient(gamma=120, gamma_p=1.0)"
+    assert (
+        repr(ac.laws.Huang(q="1 + x1**2", theta_hat0=[1, 2]))
+        == "Huang(q='1 + x1**2', constants={}, theta_hat0=[1.0, 2.0])"
+    )
+    assert repr(ac.laws.NoCompensation()) == "NoCompensation()"
+
+
+def test_liao_chien_decay_rate_is_the_smaller_of_its_two_bounds():
+    control = ac.LinearizingControl(gains=[10, 5])
+    lyap = 1 / np.linalg.eigvalsh(control.P()).max()  # lambda_min(Q) / lambda_max(P), Q = I
+    assert ac.laws.LiaoChien(k_min=0.1).decay_rate(control) == pytest.approx(0.2, rel=1e-15)  # 2 K_min
+    assert ac.laws.LiaoChien(k_min=0.9).decay_rate(control) == pytest.approx(lyap, rel=1e-15)
+    q2 = ac.LinearizingControl(gains=[10, 5], Q=np.diag([3.0, 2.0]))
+    assert ac.laws.LiaoChien(k_min=5).decay_rate(q2) == pytest.approx(2.0 / np.linalg.eigvalsh(q2.P()).max())
