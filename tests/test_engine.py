@@ -214,19 +214,27 @@ def test_a_butcher_tableau_is_checked_when_it_is_made():
     from adaptcomp.errors import ContractError
     from adaptcomp.integrators import ButcherTableau
 
-    ok = ButcherTableau("midpoint", 2, c=(0, F(1, 2)), a=((F(1, 2),),), b=(0, 1))
-    assert ok.stages == 2
+    h, t = F(1, 2), F(1, 3)
+    valid = [  # consistent, and each with stages the checks must not mistake: c = 0 again, c = 1 twice
+        ButcherTableau("midpoint", 2, c=(0, h), a=((h,),), b=(0, 1)),
+        ButcherTableau("zero-stage", 1, c=(0, 0, 1), a=((0,), (0, 1)), b=(t, t, t)),
+        ButcherTableau("back-to-zero", 1, c=(0, h, 0), a=((h,), (0, 0)), b=(t, t, t)),
+        ButcherTableau("twice-one", 1, c=(0, 1, 1), a=((1,), (h, h)), b=(t, t, t)),
+    ]
+    assert [tab.stages for tab in valid] == [2, 3, 3, 3]
+    where = "the Butcher tableau of 'bad': "
     bad = {
-        "c needs 2 entries": dict(c=(0,), a=((F(1, 2),),), b=(0, 1)),
-        "a needs rows": dict(c=(0, F(1, 2)), a=(), b=(0, 1)),
-        "starts with c_1 = 0": dict(c=(F(1, 2), F(1, 2)), a=((F(1, 2),),), b=(0, 1)),
-        "row 2 of a sums to 0.25, not c_2 = 1/2": dict(c=(0, F(1, 2)), a=((F(1, 4),),), b=(0, 1)),
-        "the weights b sum to 0.5, not 1": dict(c=(0, F(1, 2)), a=((F(1, 2),),), b=(0, F(1, 2))),
+        "c needs 2 entries and a needs rows of 1..1 entries": dict(c=(0,), a=((h,),), b=(0, 1)),
+        "c needs 3 entries and a needs rows of 1..2 entries": dict(c=(0, h, 1), a=((h,),), b=(0, 0, 1)),
+        "an explicit method starts with c_1 = 0, got 1/2": dict(c=(h, h), a=((h,),), b=(0, 1)),
+        "row 2 of a sums to 0.25, not c_2 = 1/2": dict(c=(0, h), a=((F(1, 4),),), b=(0, 1)),
+        "row 3 of a sums to 0.5, not c_3 = 1": dict(c=(0, h, 1), a=((h,), (0, h)), b=(0, 0, 1)),
+        "the weights b sum to 0.5, not 1": dict(c=(0, h), a=((h,),), b=(0, h)),
+        "a stage at c = 0 after one at c = 1 is not supported": dict(c=(0, 1, 0), a=((1,), (1, -1)), b=(t, t, t)),
     }
     for message, kw in bad.items():
-        with pytest.raises(ContractError, match=message.replace("(", r"\(")):
+        with pytest.raises(ContractError) as err:
             ButcherTableau("bad", 2, **kw)
-    with pytest.raises(ContractError, match="a stage at c = 0 after one at c = 1"):
-        ButcherTableau("bad", 1, c=(0, 1, 0), a=((1,), (1, -1)), b=(F(1, 3), F(1, 3), F(1, 3)))
+        assert str(err.value) == where + message
     for name, tab in METHODS.items():  # the shipped ones: consistent, and of the order they claim (see above)
         assert tab.name == name and abs(float(sum(tab.b)) - 1) < 1e-15

@@ -159,3 +159,21 @@ def test_forces_are_in_the_truth_and_not_in_the_model(case):
             file="f.toml",
         )
     assert "f.toml: plant.forces[0]: force 1 'x1 + t' uses the time t" in str(err.value)
+
+
+def test_complex_poles_must_be_conjugate_to_a_tolerance_relative_to_the_coefficients():
+    # small poles: the tolerance is 1e-9 absolute; an imaginary part of 1.5e-9 is refused
+    p1 = -0.1 + 0.1j
+    with pytest.raises(InputError, match="complex poles must come in conjugate pairs"):
+        ac.gains_from_poles([p1, np.conj(p1) + 1.5e-9j])
+    ac.gains_from_poles([p1, np.conj(p1) + 0.5e-9j])
+    # large poles: 1e-9 of the largest coefficient (here about 1e6), so 1e-4 is rounding, not a mistake
+    p2 = -1000 + 1j
+    k = ac.gains_from_poles([p2, np.conj(p2) + 1e-7j])
+    assert np.allclose(k, [1000001.0, 2000.0]) and k.dtype == float
+    with pytest.raises(InputError) as err:
+        ac.gains_from_poles([0.1234567891, -2])
+    assert (
+        str(err.value)
+        == "poles must all have a negative real part for a stable loop, got [ 0.123457+0.j -2.      +0.j]"
+    )

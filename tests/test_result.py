@@ -108,6 +108,7 @@ CASES = [  # accumulator, signal over t = 0..4 (or 0..3), options, the exact val
     (MaxAbs(after=True), np.array([9.0, 7.0, 5.0, -1.0, 2.0]), {"after": 2.0}, 5.0),  # t = after counts, t < after not
     (MaxAbs(after=True), np.array([9.0, 7.0, 5.0, -1.0, 2.0]), {"after": 4.5}, math.nan),
     (MaxAbs(), np.array([1.0, -9.0, 5.0, -1.0, 2.0]), {"after": 2.0}, 9.0),
+    (MaxAbs(after=True), np.array([1.0, 2.0, 0.0, 0.0, 0.0]), {"after": 2.0}, 0.0),  # 0 after: 0, not "none"
     (StaysBelow("tol"), np.array([1.0, 0.1, 0.7, 0.2, 0.1]), {"tol": 0.5}, 3.0),
     (StaysBelow("tol"), np.array([0.1, 0.1, 0.2, 0.2, 0.1]), {"tol": 0.5}, 0.0),
     (StaysBelow("tol"), np.array([0.1, 0.1, 0.2, 0.2, 0.5]), {"tol": 0.5}, math.inf),  # |s| < tol is strict
@@ -135,3 +136,26 @@ def test_window_cuts_every_array_and_keeps_the_rest(res):
     for name in ("x", "z", "xd", "e", "s", "phi", "theta_hat", "u", "V"):
         assert np.array_equal(getattr(w, name), getattr(res, name)[500:1001]), name
     assert w.label == res.label and np.array_equal(w.theta, res.theta)
+
+
+def test_the_default_after_is_the_middle_of_the_recorded_span():
+    t = np.array([0.0, 2.0, 2.75, 3.0, 4.0, 6.0])  # not evenly spaced: the middle is 3, not a sample's index
+    e1 = np.array([0.0, 9.0, 8.0, 5.0, 1.0, 0.0])
+    z = np.zeros((6, 0))
+    res = ac.Result(
+        time=t,
+        x=np.column_stack([e1, e1]),
+        z=z,
+        xd=np.zeros((6, 2)),
+        e=np.column_stack([e1, e1]),
+        s=e1,
+        phi=np.ones((6, 1)),
+        theta_hat=np.ones((6, 1)),
+        u=e1,
+        V=None,
+        theta=np.array([1.0]),
+    )
+    m = res.metrics()
+    assert m["after"] == 3.0 and m["max_abs_e1_after"] == 5.0
+    assert math.isnan(m["V_max_increase"]) and math.isnan(m["V_max_increase_rel"])
+    assert largest_increase(np.array([2.0])) == 0.0 and math.isnan(largest_increase(np.array([])))

@@ -246,7 +246,7 @@ def test_progress_log_lines_when_not_a_terminal():
 
 def test_trace_keeps_a_decimated_trajectory():
     df = sweep("coulomb-servo", {"plant.theta[0]": [0.2, 0.4]}, laws=["Huang"], trace_every=1000)
-    tr = df.attrs["trace"]
+    tr = df.attrs["trace"]["Huang"]
     assert tr["data"].shape == (2, 11, len(tr["columns"]))
     sc = load(packaged("coulomb-servo"))
     res = ac.simulate(
@@ -308,3 +308,42 @@ def test_a_scenario_t0_is_honoured_by_runs_and_by_sweeps(tmp_path):
     m = res.metrics(**sc.metrics)
     assert df["iae_e1"][0] == pytest.approx(m["iae_e1"], rel=1e-12)
     assert df["settling_time_e1"][0] == m["settling_time_e1"]
+
+
+def test_a_store_keeps_the_trace_and_a_law_without_V_has_no_V_metrics(tmp_path):
+    df = sweep(
+        "coulomb-servo",
+        {"plant.theta[0]": [0.2, 0.4]},
+        laws=["uncompensated", "Huang"],
+        trace_every=2500,
+        metrics=["iae_e1", "V_max_increase", "V_max_increase_rel"],
+        out=tmp_path,
+        progress=False,
+    )
+    assert df[df["law"] == "uncompensated"][["V_max_increase", "V_max_increase_rel"]].isna().all().all()
+    assert np.isfinite(df[df["law"] == "Huang"]["V_max_increase"]).all()
+    mem = sweep(
+        "coulomb-servo",
+        {"plant.theta[0]": [0.2, 0.4]},
+        laws=["uncompensated", "Huang"],
+        trace_every=2500,
+        metrics=["iae_e1"],
+    )
+    files = df.attrs["trace_files"]
+    assert len(files) == 2
+    for f, law_pos, label in zip(files, (0, 1), ("uncompensated", "Huang")):
+        with np.load(f) as data:
+            runs = data["run"].tolist()
+            assert runs == [2 * i + law_pos for i in range(2)]
+            tr = mem.attrs["trace"][label]
+            assert data["columns"].tolist() == tr["columns"] and len(tr["columns"]) == 11 + law_pos
+            assert np.array_equal(
+                data["trace"], tr["data"][[tr["run"].tolist().index(r) for r in runs]], equal_nan=True
+            )
+
+
+def test_a_store_with_an_unreadable_manifest_is_refused_naming_out(tmp_path):
+    (tmp_path / "sweep.json").write_text("{not json")
+    with pytest.raises(InputError, match="holds another sweep") as err:
+        sweep("coulomb-servo", {"plant.theta[0]": [0.3]}, laws=["Huang"], out=tmp_path, progress=False)
+    assert err.value.field == "out"

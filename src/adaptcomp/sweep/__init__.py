@@ -75,7 +75,9 @@ def sweep(base: Scenario | str | Path, axes: Mapping[str, Any], *, laws: Sequenc
     progress : bool, optional
         Show progress (default: when ``out`` is given).
     trace_every : int
-        Keep [state, signals] every m-th step of every run (0: metrics only).
+        Keep [state, signals] every m-th step of every run (0: metrics only): in memory as
+        ``table.attrs["trace"][law label] = {"run", "data", "columns"}``, in a store as one
+        ``chunks/*.trace.npz`` per chunk (run, trace, columns).
 
     Returns
     -------
@@ -103,9 +105,11 @@ def sweep(base: Scenario | str | Path, axes: Mapping[str, Any], *, laws: Sequenc
                     enabled=progress if progress is not None else out is not None)  # fmt: skip
     throttle = float(os.environ.get("ADAPTCOMP_SWEEP_THROTTLE", "0") or 0)  # a testing aid: seconds per chunk
 
+    columns = {li: _trace_columns(plan, li) for li in range(len(plan.laws))} if trace_every else {}
+
     def keep(c, df, tr):
         if store:
-            store.write(c[0], c[1], df, tr)
+            store.write(c[0], c[1], df, tr, columns.get(c[0]))
         else:
             frames[c], traces[c] = df, tr
         prog.update(len(df))
@@ -131,15 +135,21 @@ def sweep(base: Scenario | str | Path, axes: Mapping[str, Any], *, laws: Sequenc
         keys = plan.chunks()
         table = pd.concat([frames[c] for c in keys], ignore_index=True).sort_values("run", kind="stable")
         table = table.reset_index(drop=True)
-        if trace_every:
-            order = np.concatenate([frames[c]["run"].to_numpy() for c in keys])
-            data = np.concatenate([traces[c] for c in keys])
-            table.attrs["trace"] = {"run": order, "data": data, "columns": _trace_columns(plan)}
+        if trace_every:  # per law: the laws' states, and so the columns, differ
+            trace = {}
+            for li, spec in enumerate(plan.laws):
+                mine = [c for c in keys if c[0] == li]
+                trace[plan.scenario.laws[spec].label] = {
+                    "run": np.concatenate([frames[c]["run"].to_numpy() for c in mine]),
+                    "data": np.concatenate([traces[c] for c in mine]),
+                    "columns": columns[li],
+                }
+            table.attrs["trace"] = trace
     return table
 
 
-def _trace_columns(plan: Plan) -> list[str]:
-    tpl = Template(plan, 0)
+def _trace_columns(plan: Plan, law_pos: int) -> list[str]:
+    tpl = Template(plan, law_pos)
     return tpl.loop.state_names + tpl.loop.output_names
 
 

@@ -84,11 +84,11 @@ class Store:
                 p.unlink(missing_ok=True)
         return have
 
-    def write(self, law_pos: int, chunk: int, df, trace) -> None:
-        """Write one chunk's rows (and its trace)."""
+    def write(self, law_pos: int, chunk: int, df, trace, columns: list[str] | None = None) -> None:
+        """Write one chunk's rows (and its trace: the runs, the samples and their column names)."""
         if trace is not None:
             tb = io.BytesIO()
-            np.savez(tb, run=df["run"].to_numpy(), trace=trace)
+            np.savez(tb, run=df["run"].to_numpy(), trace=trace, columns=np.array(columns or [], dtype=str))
             atomic_write(self.path(law_pos, chunk).with_suffix(".trace.npz"), tb.getvalue())
         atomic_write(self.path(law_pos, chunk), parquet_bytes(df))
 
