@@ -226,7 +226,7 @@ def test_a_butcher_tableau_is_checked_when_it_is_made():
     bad = {
         "c needs 2 entries and a needs rows of 1..1 entries": dict(c=(0,), a=((h,),), b=(0, 1)),
         "c needs 3 entries and a needs rows of 1..2 entries": dict(c=(0, h, 1), a=((h,),), b=(0, 0, 1)),
-        "an explicit method starts with c_1 = 0, got 1/2": dict(c=(h, h), a=((h,),), b=(0, 1)),
+        "an explicit method starts with c_1 = 0, got 1/2": dict(c=(h, t), a=((t,),), b=(0, 1)),
         "row 2 of a sums to 0.25, not c_2 = 1/2": dict(c=(0, h), a=((F(1, 4),),), b=(0, 1)),
         "row 3 of a sums to 0.5, not c_3 = 1": dict(c=(0, h, 1), a=((h,), (0, h)), b=(0, 0, 1)),
         "the weights b sum to 0.5, not 1": dict(c=(0, h), a=((h,),), b=(0, h)),

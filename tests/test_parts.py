@@ -172,6 +172,9 @@ def test_complex_poles_must_be_conjugate_to_a_tolerance_relative_to_the_coeffici
     k = ac.gains_from_poles([p2, np.conj(p2) + 1e-7j])
     assert np.allclose(k, [1000001.0, 2000.0]) and k.dtype == float
     with pytest.raises(InputError) as err:
+        ac.gains_from_poles([-0.1234567891 + 1j, -2])
+    assert str(err.value) == "complex poles must come in conjugate pairs, got [-0.123457+1.j -2.      +0.j]"
+    with pytest.raises(InputError) as err:
         ac.gains_from_poles([0.1234567891, -2])
     assert (
         str(err.value)

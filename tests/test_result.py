@@ -159,3 +159,36 @@ def test_the_default_after_is_the_middle_of_the_recorded_span():
     assert m["after"] == 3.0 and m["max_abs_e1_after"] == 5.0
     assert math.isnan(m["V_max_increase"]) and math.isnan(m["V_max_increase_rel"])
     assert largest_increase(np.array([2.0])) == 0.0 and math.isnan(largest_increase(np.array([])))
+
+
+def synthetic(t, e1, V=None):
+    n = t.size
+    e = np.column_stack([e1, e1])
+    return ac.Result(
+        time=t,
+        x=e,
+        z=np.zeros((n, 0)),
+        xd=np.zeros((n, 2)),
+        e=e,
+        s=e1,
+        phi=np.ones((n, 1)),
+        theta_hat=np.ones((n, 1)),
+        u=e1,
+        V=V,
+        theta=np.array([1.0]),
+    )
+
+
+def test_option_defaults_and_the_middle_of_a_span_that_does_not_start_at_zero():
+    res = synthetic(np.array([1.0, 2.0, 3.0, 3.5, 4.0, 6.0]), np.array([0.0, 9.0, 8.0, 5.0, 1.0, 0.0]))
+    m = res.metrics()
+    assert (m["after"], m["tol"], m["theta_tol"]) == (3.5, 0.01, 0.01)  # 1 + (6 - 1) / 2
+    assert m["max_abs_e1_after"] == 5.0
+
+
+def test_the_relative_V_rise_is_over_V0_and_undefined_when_V0_is_zero():
+    t = np.arange(5.0)
+    m = synthetic(t, np.zeros(5), V=np.array([0.5, 0.25, 0.45, 0.1, 0.0])).metrics()
+    assert m["V_max_increase"] == pytest.approx(0.2) and m["V_max_increase_rel"] == pytest.approx(0.4)
+    m = synthetic(t, np.zeros(5), V=np.array([0.0, 0.0, 0.3, 0.1, 0.0])).metrics()
+    assert m["V_max_increase"] == pytest.approx(0.3) and math.isnan(m["V_max_increase_rel"])

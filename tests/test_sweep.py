@@ -2,6 +2,7 @@
 
 import logging
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -174,6 +175,12 @@ def test_an_unreachable_scheduler_is_a_clear_error():
     [
         ({"plant.mass": [1]}, "not a path that can vary"),
         ({"plant.theta[5]": [1]}, "index 5 is out of range: plant.theta has 3 values"),
+        ({"plant.theta[3]": [1]}, "index 3 is out of range: plant.theta has 3 values"),
+        ({"plant.x0[2]": [1]}, "index 2 is out of range: plant.x0 has 2 values"),
+        ({"control.gains[2]": [1]}, "index 2 is out of range: the plant has order 2"),
+        ({"plant.constants.a": [1]}, "the plant has no constant 'a' (its constants: none)"),
+        ({"reference.constants.w": [1]}, "the reference has no constant 'w' (its constants: none)"),
+        ({"laws[3].gamma": [1]}, "laws[3] does not exist: the base has 3 laws"),
         ({"laws.nobody.gamma": [1]}, "no law labelled 'nobody'"),
         ({"laws.proposed.gama": [1]}, "law 'proposed' has no setting 'gama'"),
         ({"plant.theta[0]": {"distribution": "cauchy"}}, "distribution must be one of uniform, normal, log-uniform"),
@@ -184,7 +191,7 @@ def test_an_unreachable_scheduler_is_a_clear_error():
     ],
 )
 def test_bad_axes(axes, needle):
-    with pytest.raises(InputError, match=needle.replace("[", r"\[").replace("]", r"\]")):
+    with pytest.raises(InputError, match=re.escape(needle)):
         sweep("yoo-yang-2005", axes, runs=2)
 
 
@@ -347,3 +354,28 @@ def test_a_store_with_an_unreadable_manifest_is_refused_naming_out(tmp_path):
     with pytest.raises(InputError, match="holds another sweep") as err:
         sweep("coulomb-servo", {"plant.theta[0]": [0.3]}, laws=["Huang"], out=tmp_path, progress=False)
     assert err.value.field == "out"
+
+
+def test_constants_are_axes_of_the_plant_and_of_the_reference(tmp_path):
+    text = packaged("coulomb-servo").read_text()
+    text = text.replace('x1d = "cos(t)"', 'x1d = "A*cos(t)"\nconstants = {A = 1.0}').replace(
+        "x0 = [0.5, 0.0]", 'x0 = [0.5, 0.0]\nconstants = {c = 0.0}\nforces = ["c*x1"]'
+    )
+    f = tmp_path / "c.toml"
+    f.write_text(text)
+    df = sweep(
+        f, {"reference.constants.A": [0.5, 1.0], "plant.constants.c": [0.0, 2.0]}, laws=["Huang"], metrics=["iae_e1"]
+    )
+    sc = load(f)
+    for _, row in df.iterrows():
+        plant = ac.Plant(
+            order=2, basis=["sign(x2)"], theta=[0.3], constants={"c": row["plant.constants.c"]}, forces=["c*x1"]
+        )
+        ref = ac.Reference("A*cos(t)", constants={"A": row["reference.constants.A"]})
+        res = ac.simulate(plant, sc.control, ac.laws.Huang(), ref, x0=sc.x0, t_end=10, dt=1e-3)
+        assert row["iae_e1"] == pytest.approx(res.metrics(**sc.metrics)["iae_e1"], rel=1e-12)
+    assert df["iae_e1"].nunique() == 4
+    with pytest.raises(InputError, match=r"the plant has no constant 'x' \(its constants: c\)"):
+        sweep(f, {"plant.constants.x": [1.0]}, laws=["Huang"])
+    with pytest.raises(InputError, match=r"the reference has no constant 'x' \(its constants: A\)"):
+        sweep(f, {"reference.constants.x": [1.0]}, laws=["Huang"])
