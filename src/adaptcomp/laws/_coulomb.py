@@ -51,7 +51,6 @@ class CoulombObserver(Law):
         """The settings shared by the observers that take a user's g(v)."""
         self.constants = dict(constants or {})
         self.g = parse_g(g, self.constants, self.name)
-        self._constant_names = tuple(sorted(self.constants))
         self.k_max = check.real("k_max", k_max, positive=True)
         self.v_max = check.real("v_max", v_max, positive=True)
 

@@ -90,7 +90,6 @@ class Huang(Law):
             raise InputError(f"q must be a formula such as '1' or '1 + x1**2', got {q!r}", field="q")
         self.q = q
         self.constants = dict(constants or {})
-        self._constant_names = tuple(sorted(self.constants))
         # parse now (with the most states the formula names) to report errors where they are given
         self._parse(max(self._state_indices() or [1]))
 
