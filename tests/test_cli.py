@@ -204,3 +204,13 @@ def test_help_and_no_command():
 def test_loads_reports_the_file_name():
     with pytest.raises(ScenarioError, match="^my.toml: laws: is empty"):
         loads("laws = []\n" + BASE[: BASE.index("[[laws]]")], file="my.toml")
+
+
+def test_a_missing_key_says_what_it_holds():
+    with pytest.raises(ScenarioError) as err:
+        loads(BASE.replace('x1d = "cos(t)"', ""), file="s.toml")
+    assert (
+        str(err.value) == 's.toml: reference.x1d: missing; it is the formula of x1d(t), e.g. "cos(t)" or "A*sin(w*t)"'
+    )
+    with pytest.raises(ScenarioError, match=r"^s.toml: plant.order: missing; it is n >= 1, the number of integrators$"):
+        loads(BASE.replace("order = 2", ""), file="s.toml")

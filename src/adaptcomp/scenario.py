@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import dataclasses
 import inspect
+import re
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
@@ -64,6 +65,20 @@ def _keys_of(cls, extra: dict[str, bool] | None = None) -> dict[str, bool]:
     """The keys of a section built by ``cls(**table)``: its settings, and whether each is required."""
     keys = {k: p.default is inspect.Parameter.empty for k, p in _signature(cls).items()}
     return {**keys, **(extra or {})}
+
+
+def _described(section: str, key: str) -> str:
+    """What a key holds, from the numpydoc Parameters of the class its section builds."""
+    if (section, key) == ("plant", "x0"):
+        return "the initial state, a list of n numbers"
+    cls = {"plant": Plant, "reference": Reference, "control": LinearizingControl,
+           "simulation": SimulationSettings}.get(section)  # fmt: skip
+    m = re.search(rf"^{re.escape(key)} : .*\n((?:[ ]{{4}}.*\n?)+)", inspect.getdoc(cls) or "", re.M) if cls else None
+    if not m:
+        return ""
+    text = " ".join(m.group(1).split()).replace("``", "")
+    text = re.split(r"\. (?=[A-Z])", text)[0].rstrip(".")
+    return text[:1].lower() + text[1:]
 
 
 # section -> key -> required; each section's values are checked by the constructor it goes to
@@ -107,7 +122,8 @@ def _check_keys(file: str, prefix: str, table: dict, keys: dict[str, bool]) -> N
             )
     for key, required in keys.items():
         if required and key not in table:
-            raise ScenarioError(file, f"{prefix}{key}", "missing")
+            what = _described(prefix.rstrip("."), key)
+            raise ScenarioError(file, f"{prefix}{key}", "missing" + (f"; it is {what}" if what else ""))
 
 
 @dataclass
