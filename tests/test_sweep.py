@@ -379,3 +379,61 @@ def test_constants_are_axes_of_the_plant_and_of_the_reference(tmp_path):
         sweep(f, {"plant.constants.x": [1.0]}, laws=["Huang"])
     with pytest.raises(InputError, match=r"the reference has no constant 'x' \(its constants: A\)"):
         sweep(f, {"reference.constants.x": [1.0]}, laws=["Huang"])
+
+
+BAD_SPECS = {  # axis spec -> the whole message of the error, as a sweep file reports it
+    "[0.1, true]": "a grid must be a list of numbers, got True",
+    '[0.1, "a"]': "a grid must be a list of numbers, got 'a'",
+    "[0.1, inf]": "a grid must hold finite numbers",
+    "{low = 0.1, high = 0.2}": "distribution must be one of uniform, normal, log-uniform, got None",
+    '{distribution = "uniform", low = 0.1, high = 0.2, seed = -1}': "seed must be an integer >= 0, got -1",
+    '{distribution = "uniform", low = 0.1, high = 0.2, seed = 1.5}': "seed must be an integer >= 0, got 1.5",
+    '{distribution = "uniform", low = 0.1, high = 0.2, seed = true}': "seed must be an integer >= 0, got True",
+    '{distribution = "uniform", low = 0.1, high = 0.2, mean = 1}': (
+        "unknown key 'mean' of a uniform distribution; it takes low, high and seed"
+    ),
+    '{distribution = "normal", mean = 0.1}': "a normal distribution needs a number 'std'",
+    '{distribution = "normal", mean = 0.1, std = true}': "a normal distribution needs a number 'std'",
+    '{distribution = "normal", mean = 0.1, std = 0}': "std must be > 0, got 0.0",
+    '{distribution = "uniform", low = 0.2, high = 0.2}': "high must be > low, got low = 0.2, high = 0.2",
+    '{distribution = "log-uniform", low = -1, high = 0.2}': "a log-uniform distribution needs low > 0, got -1.0",
+    '"0.3"': "must be a list of values (a grid) or a table {distribution = 'uniform', low = ..., high = ...}",
+}
+
+
+@pytest.mark.parametrize("spec", list(BAD_SPECS))
+def test_a_bad_axis_in_a_sweep_file_names_the_file_the_axis_and_what_is_wrong(spec, tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text(f'base = "yoo-yang-2005"\nruns = 2\n[axes]\n"plant.theta[0]" = {spec}\n')
+    with pytest.raises(InputError) as err:
+        load_spec(f)
+    assert str(err.value) == f"{f}: axes.'plant.theta[0]': {BAD_SPECS[spec]}"
+    assert err.value.field == "axes.'plant.theta[0]'" and err.value.file == str(f)
+
+
+def test_vector_law_settings_and_poles_are_axes(tmp_path):
+    df = sweep(
+        "yoo-yang-2005",
+        {"laws.proposed.theta_hat0[1]": [0.0, 0.05], "laws[2].gamma": [60.0]},
+        laws=["proposed"],
+        metrics=["iae_e1"],
+    )
+    sc = load(packaged("yoo-yang-2005"))
+    for _, row in df.iterrows():
+        law = ac.laws.SpeedGradient(gamma=60.0, theta_hat0=[0.0, row["laws.proposed.theta_hat0[1]"], 0.0])
+        res = ac.simulate(sc.plant, sc.control, law, sc.reference, x0=sc.x0, t_end=10, dt=1e-3)
+        assert row["iae_e1"] == pytest.approx(res.metrics(**sc.metrics)["iae_e1"], rel=1e-12)
+    assert df["iae_e1"].nunique() == 2
+    f = tmp_path / "p.toml"
+    f.write_text(packaged("yoo-yang-2005").read_text().replace("gains = [10.0, 5.0]", "poles = [-2.0, -3.0]"))
+    df = sweep(f, {"control.poles[1]": [-3.0, -4.0]}, laws=["Huang"], metrics=["iae_e1"])
+    for _, row in df.iterrows():
+        control = ac.LinearizingControl(poles=[-2.0, row["control.poles[1]"]])
+        res = ac.simulate(sc.plant, control, ac.laws.Huang(), sc.reference, x0=sc.x0, t_end=10, dt=1e-3)
+        assert row["iae_e1"] == pytest.approx(res.metrics(**sc.metrics)["iae_e1"], rel=1e-12)
+    with pytest.raises(InputError, match=re.escape("the base scenario gives control.poles, so vary control.poles[i]")):
+        sweep(f, {"control.gains[0]": [1.0]}, laws=["Huang"])
+    df = sweep("yoo-yang-2005", {"laws.proposed.theta_hat0[3]": [0.0]}, laws=["proposed"], metrics=["iae_e1"])
+    assert df["status"][0] == (
+        "rejected: laws.proposed.theta_hat0[3]: index 3 is out of range (theta_hat0 has 3 values)"
+    )
