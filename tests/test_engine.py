@@ -22,7 +22,7 @@ THETA = np.array([0.3, 0.1, 0.3])
 
 def case_rhs(law, gamma):
     """The case study's closed loop written out by hand (docs/math.md), y = [x1, x2, z1..z3]."""
-    G = gamma * np.eye(3)
+    G = gamma * np.eye(3) if np.ndim(gamma) == 0 else np.asarray(gamma, dtype=float)
 
     def signals(t, y):
         x, z = y[:2], y[2:]
@@ -57,11 +57,14 @@ def case_rhs(law, gamma):
     return f, signals
 
 
+GM = [[12.0, 3.0, 0.0], [3.0, 8.0, 1.0], [0.0, 1.0, 5.0]]  # a full SPD Gamma
 LAWS = {
     "none": lambda: ac.laws.NoCompensation(),
     "sg": lambda: ac.laws.SpeedGradient(gamma=120),
     "gradient": lambda: ac.laws.Gradient(gamma=10),
     "huang": lambda: ac.laws.Huang(q="1"),
+    "gradient-matrix": lambda: ac.laws.Gradient(gamma=GM),
+    "sg-matrix": lambda: ac.laws.SpeedGradient(gamma=GM),
 }
 
 
@@ -72,7 +75,9 @@ def test_compiled_engine_matches_numpy_rk4(name, case):
     res = ac.simulate(
         case["plant"], case["control"], LAWS[name](), case["reference"], x0=case["x0"], t_end=t_end, dt=dt
     )
-    f, signals = case_rhs(name, 120.0 if name == "sg" else 10.0)
+    gamma = GM if name.endswith("-matrix") else (120.0 if name == "sg" else 10.0)
+    name = name.removesuffix("-matrix")
+    f, signals = case_rhs(name, gamma)
     x0 = np.array(case["x0"])
     z0 = {"none": [], "sg": [0, 0, 0], "gradient": [0, 0, 0], "huang": [0.0, 0.0, 0.0]}[name]
     if name == "huang":  # z(0) = theta_hat0 + g(x(0))

@@ -193,3 +193,13 @@ def test_a_law_registers_itself_and_two_laws_cannot_share_a_name():
         assert Unnamed not in R.values()
     finally:
         R.pop("temporary_test_law", None)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_a_law_with_V_states_V_and_V_prime_for_check(name):
+    cls = REGISTRY[name]
+    plant = CASE if applies(cls, CASE) else COULOMB
+    eqs = assemble(plant, CONTROL[2], cls(), ac.Reference("cos(t)")).equations
+    if eqs.V is not None:
+        assert isinstance(eqs.V_text, str) and "theta_tilde" in eqs.V_text
+        assert isinstance(eqs.Vdot, str) and eqs.Vdot.startswith("-")

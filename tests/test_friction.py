@@ -276,3 +276,30 @@ def test_the_compiled_observers_match_a_numpy_rk4(label, servo):
     assert np.max(np.abs(res.z[:, 0] - Y[:, 2])) < 1e-9
     th = np.array([signals(t, y)[3] for t, y in zip(res.time, Y)])
     assert np.max(np.abs(res.theta_hat[:, 0] - th)) < 1e-9
+
+
+@pytest.mark.parametrize("cls", [ac.laws.FriedlandPark, ac.laws.YazdizadehKhorasani, ac.laws.LiaoChien])
+def test_an_observer_starts_from_its_theta_hat0(cls, servo):
+    res = ac.simulate(servo.plant, servo.control, cls(theta_hat0=[0.2]), servo.reference, x0=[0.5, 0.7], t_end=0.01)
+    assert res.theta_hat[0, 0] == pytest.approx(0.2, abs=1e-15)  # z(0) = theta_hat0 + g(|x2(0)|)
+
+
+@pytest.mark.parametrize("cls", [ac.laws.YazdizadehKhorasani, ac.laws.LiaoChien])
+def test_an_observer_g_may_use_named_constants(cls, servo):
+    law = cls(g="a*v", constants={"a": 2.0}, **({"k_min": 0.5} if cls is ac.laws.LiaoChien else {}))
+    plain = cls(g="2*v", **({"k_min": 0.5} if cls is ac.laws.LiaoChien else {}))
+    run = lambda w: ac.simulate(servo.plant, servo.control, w, servo.reference, x0=servo.x0, t_end=2)
+    assert np.max(np.abs(run(law).theta_hat - run(plain).theta_hat)) < 1e-12
+    from adaptcomp.loop import assemble
+
+    assert assemble(servo.plant, servo.control, law, servo.reference).equations.derived["g(v)"] == "a*v"
+
+
+def test_observer_settings_are_checked_where_they_are_given():
+    for kw, field, message in (({"k_max": 0}, "k_max", "k_max must be > 0, got 0.0"),
+                               ({"v_max": -1}, "v_max", "v_max must be > 0, got -1.0"),
+                               ({"k_min": 0}, "k_min", "k_min must be > 0, got 0.0")):  # fmt: skip
+        with pytest.raises(InputError) as err:
+            ac.laws.LiaoChien(**kw)
+        assert err.value.field == field and str(err.value) == message
+    assert ac.laws.LiaoChien(g="v", k_min=1.0, k_max=1.0).k_min == 1.0  # K_min = K_max is allowed
