@@ -303,3 +303,15 @@ def test_observer_settings_are_checked_where_they_are_given():
             ac.laws.LiaoChien(**kw)
         assert err.value.field == field and str(err.value) == message
     assert ac.laws.LiaoChien(g="v", k_min=1.0, k_max=1.0).k_min == 1.0  # K_min = K_max is allowed
+
+
+def test_friedland_park_mu_of_one_or_more_is_not_continued_below_v_eps():
+    fg, fdg, *_ = ac.laws.FriedlandPark(alpha=2.0, mu=1.5, v_eps=1e-2).numeric_g()
+    v = np.array([1e-3, 5e-3])  # below v_eps: g itself, g' -> 0 at 0
+    assert np.allclose(fg(v), 2.0 * v**1.5, rtol=1e-12) and np.allclose(fdg(v), 3.0 * v**0.5, rtol=1e-12)
+    for kw, field, message in (({"alpha": 0}, "alpha", "alpha must be > 0, got 0.0"),
+                               ({"v_eps": 0}, "v_eps", "v_eps must be > 0, got 0.0"),
+                               ({"mu": -1}, "mu", "mu must be > 0, got -1.0")):  # fmt: skip
+        with pytest.raises(InputError) as err:
+            ac.laws.FriedlandPark(**kw)
+        assert err.value.field == field and str(err.value) == message
