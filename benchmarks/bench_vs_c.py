@@ -1,0 +1,106 @@
+"""adaptcomp against the plain C loops of a case-study run, measured interleaved in one run of the machine.
+
+Give the executables of a recording RK4 loop (``RK4 300 rec`` prints ``... X ms per 10 s trajectory``) and of
+a metrics-only batch loop (``BATCH 2000`` prints ``... X ms per run ...``), built with ``cc -O2``:
+
+    .venv/bin/python benchmarks/bench_vs_c.py --rk4 ./rk4 --batch ./bm [--rounds 3]
+
+Prints, per round and as best/median over the rounds: the C recording loop against the recording kernel and
+``simulate()`` (best of 50 each), and the C batch per core against the batched kernel on one thread
+(``NUMBA_NUM_THREADS=1`` in a child process; 2,000 runs, theta within +-50 %, x0 uniform in [-1, 1]^2).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+
+BATCH = textwrap.dedent("""
+    import json, sys, time
+    import numpy as np
+    from adaptcomp.batch import run_batch
+    from adaptcomp.loop import assemble_with_values
+    from adaptcomp.scenario import load, packaged
+    from adaptcomp.settings import SimulationSettings
+    sc = load(packaged("yoo-yang-2005"))
+    spec = next(s for s in sc.laws if s.label == "proposed")
+    loop, values = assemble_with_values(sc.plant, sc.control, spec.law, sc.reference)
+    N = int(sys.argv[1])
+    rng = np.random.default_rng(1)
+    params = np.tile(loop.pack(values), (N, 1))
+    params[:, :3] = np.array([0.3, 0.1, 0.3]) * rng.uniform(0.5, 1.5, (N, 3))
+    X0 = rng.uniform(-1, 1, (N, 2))
+    sim = SimulationSettings(t_end=10.0, dt=1e-3)
+    run_batch(loop, X0[:4], params[:4], sim=sim, options={"after": 5.0})
+    t = time.perf_counter()
+    run_batch(loop, X0, params, sim=sim, options={"after": 5.0})
+    print(json.dumps({"ms_per_run": (time.perf_counter() - t) / N * 1e3}))
+""")
+
+
+def c_ms(cmd: list[str]) -> float:
+    out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
+    return float(re.search(r"([0-9.]+) ms per", out).group(1))
+
+
+def best_median(f, repeats=50):
+    ts = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        f()
+        ts.append(time.perf_counter() - t0)
+    ts.sort()
+    return ts[0] * 1e3, ts[len(ts) // 2] * 1e3
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--rk4", required=True)
+    ap.add_argument("--batch", required=True)
+    ap.add_argument("--rounds", type=int, default=3)
+    args = ap.parse_args()
+    import adaptcomp as ac
+    from adaptcomp.engine import integrate, kernel
+    from adaptcomp.loop import assemble_with_values
+
+    plant = ac.Plant(order=2, basis=["sign(x2)", "x1", "x2"], theta=[0.3, 0.1, 0.3])
+    parts = (plant, ac.LinearizingControl(gains=[10, 5]), ac.laws.SpeedGradient(gamma=120), ac.Reference("cos(t)"))
+    loop, values = assemble_with_values(*parts)
+    k, p, x0 = kernel(loop), loop.pack(values), np.array([0.5, 0.0])
+    kern = lambda: integrate(k, loop, x0, p, t0=0.0, dt=1e-3, nsteps=10000, record_every=1, bound=1e6)
+    run = lambda: ac.simulate(*parts, x0=[0.5, 0.0], t_end=10, dt=1e-3)
+    run()
+    env = {**os.environ, "NUMBA_NUM_THREADS": "1"}
+    batch = lambda: json.loads(subprocess.run([sys.executable, "-c", BATCH, "2000"], env=env, capture_output=True,
+                                              text=True, check=True).stdout.strip().splitlines()[-1])  # fmt: skip
+    batch()  # compile or load the batched kernel
+    rows = []
+    for r in range(args.rounds):
+        c_rec = c_ms([args.rk4, "300", "rec"])
+        kb, km = best_median(kern)
+        sb, sm = best_median(run)
+        c_batch = c_ms([args.batch, "2000"])
+        b = batch()["ms_per_run"]
+        rows.append((c_rec, kb, km, sb, sm, c_batch, b))
+        print(f"round {r + 1}: C recording {c_rec:.3f} ms | kernel {kb:.3f} / {km:.3f} ms ({kb / c_rec:.2f}x) | "
+              f"simulate {sb:.3f} / {sm:.3f} ms ({sb / c_rec:.2f}x) | C batch {c_batch:.3f} ms/run per core | "
+              f"adaptcomp batch, 1 thread {b:.3f} ms/run ({c_batch / b:.2f} of C)")  # fmt: skip
+    a = np.array(rows)
+    print(f"kernel / C recording: best {a[:, 1].min() / a[:, 0].min():.2f}, median {np.median(a[:, 2] / a[:, 0]):.2f}")
+    print(
+        f"simulate / C recording: best {a[:, 3].min() / a[:, 0].min():.2f}, median {np.median(a[:, 4] / a[:, 0]):.2f}"
+    )
+    print(f"batch per core, C / adaptcomp: best {a[:, 5].min() / a[:, 6].min():.2f}, "
+          f"median {np.median(a[:, 5] / a[:, 6]):.2f}")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
