@@ -315,3 +315,41 @@ def test_friedland_park_mu_of_one_or_more_is_not_continued_below_v_eps():
         with pytest.raises(InputError) as err:
             ac.laws.FriedlandPark(**kw)
         assert err.value.field == field and str(err.value) == message
+
+
+G_CONDITIONS = [  # law, its settings, and the whole message of the condition that fails (None: accepted)
+    (ac.laws.YazdizadehKhorasani, dict(g="0.5*v"), None),
+    (
+        ac.laws.YazdizadehKhorasani,
+        dict(g="v**3", v_max=1.0),
+        "yazdizadeh_khorasani: the condition 0 < g'(v) fails at v = 0, where g'(v) = 3*v**2 = 0",
+    ),
+    (
+        ac.laws.YazdizadehKhorasani,
+        dict(g="min(v, 1)", v_max=2.0),
+        "yazdizadeh_khorasani: g(v) = 'min(v, 1)' must be increasing (condition 1), but g(1.0005) = 1 <= g(1) = 1",
+    ),
+    (
+        ac.laws.YazdizadehKhorasani,
+        dict(g="sqrt(v)"),
+        "yazdizadeh_khorasani: g(v) = 'sqrt(v)' is not finite at v = 0 (g' = 1/(2*sqrt(v)))",
+    ),
+    (ac.laws.LiaoChien, dict(g="v", k_min=0.5), None),
+    (ac.laws.LiaoChien, dict(g="v + v**2/2", k_min=1.0, k_max=20.0), None),  # g'(0) = K_min
+    (
+        ac.laws.LiaoChien,
+        dict(g="v**2/2 + 0.5*v", k_min=0.6, k_max=20.0),
+        "liao_chien: the condition 0.6 = K_min <= g'(v) fails at v = 0, where g'(v) = v + 1/2 = 0.5",
+    ),
+]
+
+
+@pytest.mark.parametrize("cls, kw, message", G_CONDITIONS)
+def test_the_conditions_on_g_accept_and_refuse_at_their_boundaries(cls, kw, message, servo):
+    law = cls(**kw)
+    if message is None:
+        law.check_plant(servo.plant)
+        return
+    with pytest.raises(InputError) as err:
+        law.check_plant(servo.plant)
+    assert err.value.field == "g" and str(err.value) == message
