@@ -203,3 +203,13 @@ def test_a_law_with_V_states_V_and_V_prime_for_check(name):
     if eqs.V is not None:
         assert isinstance(eqs.V_text, str) and "theta_tilde" in eqs.V_text
         assert isinstance(eqs.Vdot, str) and eqs.Vdot.startswith("-")
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_a_law_starts_from_its_theta_hat0(name):
+    cls = REGISTRY[name]
+    plant = CASE if applies(cls, CASE) else COULOMB
+    theta_hat0 = [0.2, -0.1, 0.4][: plant.r]
+    # x(0) = x^d(0) = [1, 0]: e(0) = 0, so s(0) = 0 and sg's psi(0) = 0 too
+    res = ac.simulate(plant, CONTROL[2], cls(theta_hat0=theta_hat0), ac.Reference("cos(t)"), x0=[1.0, 0.0], t_end=0.01)
+    assert np.allclose(res.theta_hat[0], theta_hat0, rtol=0, atol=1e-15)
