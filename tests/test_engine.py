@@ -91,6 +91,19 @@ def test_compiled_engine_matches_numpy_rk4(name, case):
     u = np.array([signals(t, y)[5] for t, y in zip(res.time, Y)])
     assert np.max(np.abs(res.theta_hat - th)) < 1e-9
     assert np.max(np.abs(res.u - u)) < 1e-9
+    # V as docs/math.md writes it, from the reference's own signals
+    G = np.eye(3) * gamma if np.ndim(gamma) == 0 else np.asarray(gamma)
+    tt = th - THETA
+    ePe = np.einsum("ni,ij,nj->n", res.e, P, res.e)
+    s = res.e @ P[1]
+    V = {"none": None, "gradient": ePe + np.einsum("ni,ij,nj->n", tt, np.linalg.inv(G), tt),
+         "sg": ePe / 2 + np.einsum("ni,ij,nj->n", tt + res.phi * s[:, None], np.linalg.inv(G),
+                                   tt + res.phi * s[:, None]) / 2,
+         "huang": ePe + np.sum(tt**2, axis=1)}[name]  # fmt: skip
+    if V is None:
+        assert res.V is None
+    else:
+        assert np.max(np.abs(res.V - V)) < 1e-9
 
 
 @pytest.fixture(scope="module")

@@ -276,6 +276,11 @@ def test_the_compiled_observers_match_a_numpy_rk4(label, servo):
     assert np.max(np.abs(res.z[:, 0] - Y[:, 2])) < 1e-9
     th = np.array([signals(t, y)[3] for t, y in zip(res.time, Y)])
     assert np.max(np.abs(res.theta_hat[:, 0] - th)) < 1e-9
+    # V as docs/math.md writes it: theta_tilde^2, and e^T P e + theta_tilde^2 / 2 for Liao-Chien
+    tt = th - 0.3
+    ePe = np.einsum("ni,ij,nj->n", res.e, P2, res.e)
+    V = ePe + tt**2 / 2 if kind == "liao_chien" else tt**2
+    assert np.max(np.abs(res.V - V)) < 1e-9
 
 
 @pytest.mark.parametrize("cls", [ac.laws.FriedlandPark, ac.laws.YazdizadehKhorasani, ac.laws.LiaoChien])
