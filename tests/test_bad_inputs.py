@@ -98,6 +98,12 @@ CASES = {
         "g",
         "yazdizadeh_khorasani: g(v) = 'log(v)' is not finite at v = 0",
     ),
+    "observer constant named v": (
+        lambda: ac.laws.YazdizadehKhorasani(g="v", constants={"v": 1.0}),
+        FormulaError,
+        "constants.v",
+        "the constant name 'v' is reserved (reserved: pi, v and the function",
+    ),
     "k_min above k_max": (
         lambda: ac.laws.LiaoChien(k_min=3, k_max=2),
         InputError,

@@ -281,6 +281,7 @@ def test_the_compiled_observers_match_a_numpy_rk4(label, servo):
     ePe = np.einsum("ni,ij,nj->n", res.e, P2, res.e)
     V = ePe + tt**2 / 2 if kind == "liao_chien" else tt**2
     assert np.max(np.abs(res.V - V)) < 1e-9
+    assert res.z_names == ["z1"]
 
 
 @pytest.mark.parametrize("cls", [ac.laws.FriedlandPark, ac.laws.YazdizadehKhorasani, ac.laws.LiaoChien])
