@@ -398,6 +398,7 @@ BAD_SPECS = {  # axis spec -> the whole message of the error, as a sweep file re
     '{distribution = "uniform", low = 0.2, high = 0.2}': "high must be > low, got low = 0.2, high = 0.2",
     '{distribution = "log-uniform", low = -1, high = 0.2}': "a log-uniform distribution needs low > 0, got -1.0",
     '"0.3"': "must be a list of values (a grid) or a table {distribution = 'uniform', low = ..., high = ...}",
+    '{distribution = "uniform", low = -inf, high = 0.2}': "a uniform distribution needs a number 'low'",
 }
 
 
@@ -437,3 +438,17 @@ def test_vector_law_settings_and_poles_are_axes(tmp_path):
     assert df["status"][0] == (
         "rejected: laws.proposed.theta_hat0[3]: index 3 is out of range (theta_hat0 has 3 values)"
     )
+
+
+def test_seed_zero_is_a_seed_and_an_api_axis_error_names_the_axis():
+    df = sweep(
+        "yoo-yang-2005",
+        {"plant.theta[0]": {"distribution": "uniform", "low": 0.1, "high": 0.5, "seed": 0}},
+        laws=["proposed"],
+        runs=3,
+        metrics=["iae_e1"],
+    )
+    assert np.array_equal(df["plant.theta[0]"].to_numpy(), np.random.default_rng(0).uniform(0.1, 0.5, 3))
+    with pytest.raises(InputError) as err:
+        sweep("yoo-yang-2005", {"plant.mass": [1.0]}, laws=["proposed"])
+    assert str(err.value).startswith("sweep: axis 'plant.mass': not a path that can vary; allowed: plant.theta[i]")
