@@ -19,9 +19,10 @@ import re
 import subprocess
 import sys
 import textwrap
-import time
 
 import numpy as np
+
+from bench_case_study import best_median  # noqa: E402 - the benchmarks' shared timer (seconds)
 
 BATCH = textwrap.dedent("""
     import json, sys, time
@@ -51,16 +52,6 @@ def c_ms(cmd: list[str]) -> float:
     return float(re.search(r"([0-9.]+) ms per", out).group(1))
 
 
-def best_median(f, repeats=50):
-    ts = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        f()
-        ts.append(time.perf_counter() - t0)
-    ts.sort()
-    return ts[0] * 1e3, ts[len(ts) // 2] * 1e3
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--rk4", required=True)
@@ -85,8 +76,8 @@ def main() -> None:
     rows = []
     for r in range(args.rounds):
         c_rec = c_ms([args.rk4, "300", "rec"])
-        kb, km = best_median(kern)
-        sb, sm = best_median(run)
+        kb, km = (1e3 * v for v in best_median(kern, 50))
+        sb, sm = (1e3 * v for v in best_median(run, 50))
         c_batch = c_ms([args.batch, "2000"])
         b = batch()["ms_per_run"]
         rows.append((c_rec, kb, km, sb, sm, c_batch, b))
