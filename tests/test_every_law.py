@@ -213,3 +213,14 @@ def test_a_law_starts_from_its_theta_hat0(name):
     # x(0) = x^d(0) = [1, 0]: e(0) = 0, so s(0) = 0 and sg's psi(0) = 0 too
     res = ac.simulate(plant, CONTROL[2], cls(theta_hat0=theta_hat0), ac.Reference("cos(t)"), x0=[1.0, 0.0], t_end=0.01)
     assert np.allclose(res.theta_hat[0], theta_hat0, rtol=0, atol=1e-15)
+
+
+def test_the_state_names_of_the_laws():
+    names = {}
+    for name, cls in REGISTRY.items():
+        plant = CASE if applies(cls, CASE) else COULOMB
+        names[name] = assemble(plant, CONTROL[2], cls(), ac.Reference("cos(t)")).state_names[2:]
+    assert names["gradient"] == ["theta_hat1", "theta_hat2", "theta_hat3"]
+    assert names["sg"] == ["int_phi_s1", "int_phi_s2", "int_phi_s3"]
+    assert names["huang"] == ["z1", "z2", "z3"] and names["none"] == []
+    assert all(names[n] == ["z1"] for n in ("friedland_park", "yazdizadeh_khorasani", "liao_chien"))

@@ -340,6 +340,11 @@ G_CONDITIONS = [  # law, its settings, and the whole message of the condition th
         dict(g="sqrt(v)"),
         "yazdizadeh_khorasani: g(v) = 'sqrt(v)' is not finite at v = 0 (g' = 1/(2*sqrt(v)))",
     ),
+    (
+        ac.laws.YazdizadehKhorasani,
+        dict(g="12*v"),
+        "yazdizadeh_khorasani: the condition g'(v) < K_max = 10 fails at v = 0, where g'(v) = 12 = 12",
+    ),
     (ac.laws.LiaoChien, dict(g="v", k_min=0.5), None),
     (ac.laws.LiaoChien, dict(g="v + v**2/2", k_min=1.0, k_max=20.0), None),  # g'(0) = K_min
     (
