@@ -292,69 +292,46 @@ class Instance:
 
 @dataclass
 class Layout:
-    """The concrete metrics of a loop (order n, r parameters, with or without V) and their raw slots."""
+    """The concrete metrics of a loop (order n, r parameters, with or without V) and their raw slots.
+
+    ``names`` lists the public metrics in declaration order; ``derived`` holds each
+    derived metric with the concrete names of its inputs.
+    """
 
     n: int
     r: int
     has_V: bool
     instances: list[Instance] = field(default_factory=list)
     derived: list[tuple[str, list[str], Any, bool]] = field(default_factory=list)
+    names: list[str] = field(default_factory=list)
     n_raw: int = 0
-
-    @property
-    def names(self) -> list[str]:
-        """The public metric names, in declaration order."""
-        out = []
-        for m in METRICS:
-            for name in self._expand(m):
-                if m.public:
-                    out.append(name)
-        return out
-
-    def _count(self, signal: Signal) -> int:
-        return {"n": self.n, "r": self.r, "1": 1}[signal.count]
-
-    def _expand(self, m) -> list[str]:
-        if isinstance(m, Derived):
-            return [m.name]
-        sig = SIGNALS[m.signal]
-        if "{i}" not in m.name:
-            return [m.name]
-        return [m.name.format(i=i) for i in range(1, self._count(sig) + 1)]
 
 
 def layout(n: int, r: int, has_V: bool) -> Layout:
-    """The metrics of a loop, with the raw slots the batched kernel keeps them in."""
+    """The metrics of a loop, with the raw slots the batched kernel keeps them in (one pass over METRICS)."""
     lay = Layout(n=n, r=r, has_V=has_V)
+    count = {"n": n, "r": r, "1": 1}
+    expanded: dict[str, list[str]] = {}  # a declared name -> its concrete names
     slot = 0
     for m in METRICS:
         if isinstance(m, Derived):
-            continue
-        sig = SIGNALS[m.signal]
-        count = lay._count(sig) if "{i}" in m.name else 1
-        for i in range(1, count + 1):
-            idx = i if "{i}" in m.signal else 0
-            inst = Instance(m.name.format(i=i), m.signal.format(i=i), sig, idx, m.accumulate, m.public, slot)
-            lay.instances.append(inst)
-            slot += m.accumulate.slots
+            inputs = [name for part in m.inputs.split() for name in expanded[part]]
+            lay.derived.append((m.name, inputs, m.combine, m.public))
+            concrete = [m.name]
+        else:
+            sig = SIGNALS[m.signal]
+            concrete = []
+            for i in range(1, (count[sig.count] if "{i}" in m.name else 1) + 1):
+                idx = i if "{i}" in m.signal else 0
+                inst = Instance(m.name.format(i=i), m.signal.format(i=i), sig, idx, m.accumulate, m.public, slot)
+                lay.instances.append(inst)
+                concrete.append(inst.name)
+                slot += m.accumulate.slots
+        expanded[m.name] = concrete
+        if m.public:
+            lay.names += concrete
     lay.n_raw = slot
-    for m in METRICS:
-        if isinstance(m, Derived):
-            names = [w for part in m.inputs.split() for w in _expand_name(part, lay)]
-            lay.derived.append((m.name, names, m.combine, m.public))
     return lay
-
-
-def _expand_name(name: str, lay: Layout) -> list[str]:
-    if "{i}" not in name:
-        return [name]
-    return [inst.name for inst in lay.instances if _matches(name, inst.name)]
-
-
-def _matches(pattern: str, name: str) -> bool:
-    head, tail = pattern.split("{i}")
-    mid = name[len(head) : len(name) - len(tail)] if tail else name[len(head) :]
-    return name.startswith(head) and name.endswith(tail) and mid.isdigit()
 
 
 def metric_names(n: int, r: int) -> list[str]:
