@@ -38,7 +38,7 @@ def test_huang_without_closed_form_is_a_clear_error():
 
 
 def test_huang_q_must_be_positive(case):
-    with pytest.raises(InputError, match="huang gain q must be > 0 .*, got q = -1.0"):
+    with pytest.raises(InputError, match="huang gain q must be > 0 .*, got q = -1"):
         assemble(case["plant"], case["control"], ac.laws.Huang(q="-1"), case["reference"])
     with pytest.raises(InputError, match=r"huang gain q\(x\) = 'x1' must be > 0 for every x"):
         assemble(case["plant"], case["control"], ac.laws.Huang(q="x1"), case["reference"])

@@ -304,7 +304,12 @@ def test_resume_redoes_exactly_a_deleted_middle_chunk(tmp_path):
 
 
 def test_a_scenario_t0_is_honoured_by_runs_and_by_sweeps(tmp_path):
-    text = packaged("coulomb-servo").read_text().replace("t_end = 10.0", "t0 = 1.0\nt_end = 3.0")
+    text = (
+        packaged("coulomb-servo")
+        .read_text()
+        .replace("t_end = 10.0", "t0 = 1.0\nt_end = 3.0")
+        .replace("after = 5.0", "after = 2.0")
+    )
     f = tmp_path / "t0.toml"
     f.write_text(text)
     sc = load(f)

@@ -30,9 +30,62 @@ def _named(check):
     return wrapper
 
 
-def _show(value: Any) -> str:
+def _show(value: Any, limit: int = 80) -> str:
+    """A value as a message shows it: plain numbers (no numpy reprs), cut to ``limit`` characters."""
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    elif isinstance(value, np.generic):
+        value = value.item()
     text = repr(value)
-    return text if len(text) <= 80 else text[:77] + "..."
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+show = _show
+
+# The largest integer a setting may hold: the kernels count in 64-bit integers.
+MAX_INTEGER = 2**62
+
+
+def _is_number(v: Any, *, complex_ok: bool = False) -> bool:
+    if isinstance(v, (bool, np.bool_)):
+        return False
+    kinds = (numbers.Number, np.number) if complex_ok else (numbers.Real, np.floating, np.integer)
+    return isinstance(v, kinds)
+
+
+def _leaves(name: str, value: Any, *, complex_ok: bool = False, what: str = "a number") -> None:
+    """Every entry of a (nested) list is a number: no text, no boolean, no complex is converted."""
+    if isinstance(value, np.ndarray):
+        kind = value.dtype.kind
+        if kind in "iuf" or (complex_ok and kind == "c"):
+            return
+        if kind != "O":
+            raise InputError(f"{name} must hold {what}s, got an array of {value.dtype} values", field=name)
+        value = value.tolist()
+    stack = [(name, value)]
+    while stack:
+        key, v = stack.pop()
+        if isinstance(v, (list, tuple)):
+            stack.extend((f"{key}[{i}]", e) for i, e in reversed(list(enumerate(v))))
+        elif not _is_number(v, complex_ok=complex_ok):
+            kind = "a complex number" if isinstance(v, numbers.Complex) and not isinstance(v, bool) else _show(v)
+            raise InputError(f"{key} must be {what}, got {kind}", field=key)
+
+
+def numbers_array(
+    name: str, value: Any, *, complex_ok: bool = False, kind: str = "a number or a list of numbers"
+) -> np.ndarray:
+    """An array of the numbers of ``value`` (a number, a list, nested lists, an array), checked entry by entry."""
+    if isinstance(value, (str, bytes)) or value is None or isinstance(value, (bool, np.bool_, dict)):
+        raise InputError(f"{name} must be {kind}, got {_show(value)}", field=name)
+    _leaves(name, value, complex_ok=complex_ok)
+    try:
+        arr = np.array(value, dtype=complex if complex_ok else float)
+    except (TypeError, ValueError, OverflowError):
+        raise InputError(
+            f"{name} must be a number or a regular list of numbers, got {_show(value)}", field=name
+        ) from None
+    return arr
 
 
 @_named
@@ -63,13 +116,15 @@ def real(
 
 
 @_named
-def integer(name: str, value: Any, *, minimum: int | None = None) -> int:
-    """An integer (a float with an integral value is not accepted)."""
+def integer(name: str, value: Any, *, minimum: int | None = None, maximum: int = MAX_INTEGER) -> int:
+    """An integer (a float with an integral value is not accepted) between ``minimum`` and ``maximum``."""
     if isinstance(value, bool) or not isinstance(value, (numbers.Integral, np.integer)):
         raise InputError(f"{name} must be an integer, got {_show(value)}")
     v = int(value)
     if minimum is not None and v < minimum:
-        raise InputError(f"{name} must be an integer >= {minimum}, got {v}")
+        raise InputError(f"{name} must be an integer >= {minimum}, got {_show(v)}")
+    if v > maximum:
+        raise InputError(f"{name} must be an integer <= {maximum}, got {_show(v)}")
     return v
 
 
@@ -78,18 +133,14 @@ def vector(name: str, value: Any, length: int | None = None, *, what: str = "") 
     """A 1-d array of finite reals; ``length`` is checked when given."""
     if isinstance(value, (str, bytes)):
         raise InputError(f"{name} must be a list of numbers, got the text {_show(value)}")
+    if isinstance(value, (bool, np.bool_, dict)) or value is None:
+        raise InputError(f"{name} must be a list of numbers, got {_show(value)}")
     if isinstance(value, (list, tuple)):
         for i, v in enumerate(value):
-            if isinstance(v, (bool, np.bool_, str, bytes)) or not isinstance(
-                v, (numbers.Real, np.floating, np.integer)
-            ):
-                raise InputError(f"{name}[{i}] must be a number, got {_show(v)}", field=f"{name}[{i}]")
-    elif isinstance(value, (bool, np.bool_)):
-        raise InputError(f"{name} must be a list of numbers, got {_show(value)}")
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be a list of numbers, got {_show(value)}") from None
+            if not _is_number(v):
+                kind = "a complex number" if isinstance(v, numbers.Complex) and not isinstance(v, bool) else _show(v)
+                raise InputError(f"{name}[{i}] must be a number, got {kind}", field=f"{name}[{i}]")
+    arr = numbers_array(name, value)
     if arr.ndim == 0:
         arr = arr.reshape(1)
     if arr.ndim != 1:
@@ -105,10 +156,7 @@ def vector(name: str, value: Any, length: int | None = None, *, what: str = "") 
 @_named
 def square(name: str, value: Any, size: int) -> np.ndarray:
     """A size x size matrix of finite reals."""
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be a {size}x{size} matrix of numbers, got {_show(value)}") from None
+    arr = numbers_array(name, value)
     if arr.shape != (size, size):
         raise InputError(f"{name} must be a {size}x{size} matrix, got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
@@ -122,7 +170,7 @@ def spd(name: str, value: np.ndarray, *, semi: bool = False) -> np.ndarray:
     arr = np.asarray(value, dtype=float)
     scale = max(1.0, float(np.max(np.abs(arr)))) if arr.size else 1.0
     if not np.allclose(arr, arr.T, rtol=0, atol=1e-12 * scale):
-        raise InputError(f"{name} must be symmetric, got {np.array2string(arr, precision=6)}")
+        raise InputError(f"{name} must be symmetric, got {_show(arr, 200)}")
     eig = np.linalg.eigvalsh(0.5 * (arr + arr.T))
     ok = np.all(eig >= -1e-14 * scale) if semi else np.all(eig > 0)
     if not ok:
@@ -134,9 +182,7 @@ def spd(name: str, value: np.ndarray, *, semi: bool = False) -> np.ndarray:
 @_named
 def gain_matrix(name: str, value: Any, size: int, *, semi: bool = False) -> np.ndarray:
     """A gain given as a scalar, a vector (the diagonal) or a full SPD matrix."""
-    if isinstance(value, str) or value is None:
-        raise InputError(f"{name} must be a number, a list or a matrix, got {_show(value)}")
-    arr = np.array(value, dtype=float) if not isinstance(value, np.ndarray) else value.astype(float)
+    arr = numbers_array(name, value, kind="a number, a list or a matrix")
     if arr.ndim == 0:
         mat = float(arr) * np.eye(size)
     elif arr.ndim == 1:
@@ -150,15 +196,25 @@ def gain_matrix(name: str, value: Any, size: int, *, semi: bool = False) -> np.n
     return spd(name, mat, semi=semi)
 
 
+def invertible(name: str, mat: np.ndarray) -> np.ndarray:
+    """The inverse of a gain matrix, refused when it overflows or is lost to rounding."""
+    with np.errstate(all="ignore"):
+        cond = np.linalg.cond(mat)
+        inv = np.linalg.inv(mat) if np.isfinite(cond) and cond < 1e12 else None
+    if inv is None or not np.all(np.isfinite(inv)):
+        raise InputError(
+            f"{name} is too close to singular to be inverted (condition number {float(cond):.3g}; its inverse "
+            f"{'overflows' if inv is None or not np.all(np.isfinite(inv)) else 'is lost to rounding'}); "
+            "give gains between about 1e-12 and 1e12 of each other and of 1",
+            field=name,
+        )
+    return inv
+
+
 @_named
 def gain_shape(name: str, value: Any, *, semi: bool = False) -> np.ndarray:
     """Early check of a gain before its size is known: numbers, positivity, squareness."""
-    if isinstance(value, (str, bytes)) or value is None or isinstance(value, bool):
-        raise InputError(f"{name} must be a number, a list or a matrix, got {_show(value)}")
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be a number, a list or a matrix, got {_show(value)}") from None
+    arr = numbers_array(name, value, kind="a number, a list or a matrix")
     if not np.all(np.isfinite(arr)):
         raise InputError(f"{name} must hold finite numbers, got {_show(value)}")
     lo = "> 0" if not semi else ">= 0"
@@ -167,13 +223,15 @@ def gain_shape(name: str, value: Any, *, semi: bool = False) -> np.ndarray:
             raise InputError(f"{name} must be {lo}, got {float(arr)!r}")
     elif arr.ndim == 1:
         if np.any(arr <= 0) if not semi else np.any(arr < 0):
-            raise InputError(f"{name} must have every diagonal value {lo}, got {arr.tolist()}")
+            raise InputError(f"{name} must have every diagonal value {lo}, got {_show(arr)}")
     elif arr.ndim == 2:
         if arr.shape[0] != arr.shape[1]:
             raise InputError(f"{name} must be a square matrix, got shape {arr.shape}")
         spd(name, arr, semi=semi)
     else:
         raise InputError(f"{name} must be a number, a list or a matrix, got an array of shape {arr.shape}")
+    if not semi:
+        invertible(name, np.diag(np.atleast_1d(arr)) if arr.ndim < 2 else arr)
     return arr
 
 

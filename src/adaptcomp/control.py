@@ -10,6 +10,7 @@ used (see ``docs/math.md``, "Plant, error, control").
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 
 import numpy as np
@@ -48,14 +49,18 @@ def gains_from_poles(poles: Sequence[complex]) -> np.ndarray:
     >>> gains_from_poles([-2, -3]).tolist()
     [6.0, 5.0]
     """
+    if isinstance(poles, (list, tuple)):
+        for i, v in enumerate(poles):
+            if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, complex, np.number)):
+                raise InputError(f"poles[{i}] must be a number, got {check.show(v)}", field="poles")
     try:
         p = np.array(poles, dtype=complex)
     except (TypeError, ValueError):
-        raise InputError(f"poles must be a list of numbers, got {poles!r}", field="poles") from None
+        raise InputError(f"poles must be a list of numbers, got {check.show(poles)}", field="poles") from None
     if p.ndim != 1 or p.size == 0:
-        raise InputError(f"poles must be a non-empty list of numbers, got {poles!r}", field="poles")
+        raise InputError(f"poles must be a non-empty list of numbers, got {check.show(poles)}", field="poles")
     if not np.all(np.isfinite(p)):
-        raise InputError(f"poles must be finite, got {poles!r}", field="poles")
+        raise InputError(f"poles must be finite, got {check.show(poles)}", field="poles")
     if np.any(p.real >= 0):
         raise InputError(
             f"poles must all have a negative real part for a stable loop, got {np.array2string(p, precision=6)}",
@@ -67,6 +72,39 @@ def gains_from_poles(poles: Sequence[complex]) -> np.ndarray:
             f"complex poles must come in conjugate pairs, got {np.array2string(p, precision=6)}", field="poles"
         )
     return coeffs.real[1:][::-1].copy()
+
+
+def _lyapunov(A: np.ndarray, Q: np.ndarray, field: str, k: np.ndarray) -> np.ndarray:
+    """P of A^T P + P A = -Q, refused unless it is finite, positive definite and solves the equation.
+
+    Nearly marginal gains make the equation ill-conditioned: scipy then returns (with a
+    warning) a P that is not positive definite, and every V built on it is wrong.
+    """
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            P = scipy.linalg.solve_continuous_lyapunov(A.T, -Q)
+        except (ValueError, np.linalg.LinAlgError, scipy.linalg.LinAlgError):
+            P = np.full_like(A, np.nan)
+        P = 0.5 * (P + P.T)
+        ok = bool(np.all(np.isfinite(P)))
+        residual = float(np.linalg.norm(A.T @ P + P @ A + Q) / np.linalg.norm(Q)) if ok else np.inf
+        eig = np.linalg.eigvalsh(P) if ok else np.array([np.nan])
+    if not (ok and residual < 1e-8 and eig.min() > 1e-12 * max(1.0, eig.max())):
+        why = (
+            "it is not finite"
+            if not ok
+            else f"its relative residual is {residual:.2g}"
+            if residual >= 1e-8
+            else f"its eigenvalues are {check.show(eig.tolist(), 120)}"
+        )
+        raise InputError(
+            f"the gains k = {check.show(k.tolist())} make A^T P + P A = -Q too ill-conditioned to solve: "
+            f"P is not an accurate positive definite solution ({why}); the poles of A are too close to the "
+            "imaginary axis or too far apart: choose gains with well-separated stable poles",
+            field=field,
+        )
+    return P
 
 
 class LinearizingControl:
@@ -108,7 +146,7 @@ class LinearizingControl:
         eig = np.linalg.eigvals(A)
         if not np.all(eig.real < 0):
             raise InputError(
-                f"gains {self.k.tolist()} do not make A Hurwitz: the eigenvalues of A are "
+                f"gains {check.show(self.k.tolist())} do not make A Hurwitz: the eigenvalues of A are "
                 f"{np.array2string(eig, precision=6)}; every real part must be < 0 "
                 "(for n = 2, k1 > 0 and k2 > 0)",
                 field=self._given,
@@ -117,8 +155,7 @@ class LinearizingControl:
         self.B = np.zeros((self.n, 1))
         self.B[-1, 0] = 1.0
         self.Q = np.eye(self.n) if Q is None else check.spd("Q", check.square("Q", Q, self.n))
-        self._P = scipy.linalg.solve_continuous_lyapunov(A.T, -self.Q)
-        self._P = 0.5 * (self._P + self._P.T)
+        self._P = _lyapunov(A, self.Q, self._given, self.k)
 
     def P(self, n: int | None = None) -> np.ndarray:
         """The solution of A^T P + P A = -Q."""
@@ -135,7 +172,7 @@ class LinearizingControl:
         """Raise an InputError (on ``gains`` or ``poles``) unless the control is of order n."""
         if n != self.n:
             raise InputError(
-                f"the control has {self.n} gains (k = {self.k.tolist()}) but the plant has "
+                f"the control has {self.n} gains (k = {check.show(self.k.tolist())}) but the plant has "
                 f"order {n}; give {n} gains or {n} poles",
                 field=self._given,
             )

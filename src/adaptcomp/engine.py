@@ -120,22 +120,44 @@ class RunOutput:
     y0: np.ndarray
 
 
+def recorded_samples(nsteps: int, record_every: int) -> int:
+    """How many samples a run of nsteps records: x(t0), every m-th step and the last."""
+    return nsteps // record_every + 1 + (1 if nsteps % record_every else 0)
+
+
+SEGMENT = 1_000_000  # steps between two reports of progress
+
+
 def integrate(k: Kernel, loop: ClosedLoop, x0: np.ndarray, p: np.ndarray, *, t0: float, dt: float, nsteps: int,
-              record_every: int, bound: float) -> RunOutput:  # fmt: skip
-    """Run the kernel from x(t0) = x0 with parameters p for nsteps steps of dt."""
+              record_every: int, bound: float, progress=None) -> RunOutput:  # fmt: skip
+    """Run the kernel from x(t0) = x0 with parameters p for nsteps steps of dt.
+
+    ``progress``, if given, is called with the number of steps done after every
+    :data:`SEGMENT` steps; the run is then done in segments, with the same result.
+    """
     y0 = np.empty(loop.n_y)
     first = k.first_call_seconds is None
     tic = time.perf_counter()
     rb = np.empty(len(loop.ref_assignments))
     k.module.refs(float(t0), p, rb)
     k.module.init(t0, x0, p, rb, y0)
-    nrec = nsteps // record_every + 1 + (1 if nsteps % record_every else 0)
+    nrec = recorded_samples(nsteps, record_every)
     T = np.empty(nrec)
     Y = np.empty((nrec, loop.n_y))
     O = np.empty((nrec, len(loop.outputs)))  # noqa: E741
     skip = -1 if loop.has_V else loop.output_names.index("V")
-    status, done, index, rec = k.module.run(float(t0), float(dt), int(nsteps), int(record_every), float(bound), skip,
-                                            y0, p, T, Y, O)  # fmt: skip
-    if first:
-        k.first_call_seconds = time.perf_counter() - tic
+    y = y0.copy()
+    step = nsteps if progress is None else SEGMENT
+    i0, rec = 0, 0
+    while True:
+        i1 = min(nsteps, i0 + step)
+        status, done, index, rec = k.module.run(float(t0), float(dt), int(nsteps), i0, i1, int(record_every),
+                                                float(bound), skip, y, p, T, Y, O, rec)  # fmt: skip
+        if first:
+            k.first_call_seconds, first = time.perf_counter() - tic, False
+        if progress is not None:
+            progress(int(done))
+        if status != 0 or i1 == nsteps:
+            break
+        i0 = i1
     return RunOutput(Status(int(status)), int(done), int(index), T[:rec], Y[:rec], O[:rec], y0)

@@ -43,7 +43,8 @@ class FileError(InputError):
     """
 
     def __init__(self, file: str, key: str, message: str):
-        where = f"{file}: {key}: " if key else f"{file}: "
+        shown = key if len(key) <= 100 else key[:97] + "..."
+        where = f"{file}: {shown}: " if key else f"{file}: "
         super().__init__(where + message, field=key or None)
         self.file, self.key = file, key
 

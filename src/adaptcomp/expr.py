@@ -20,6 +20,9 @@ from . import _validate as check
 from .errors import FormulaError
 
 MAX_LENGTH = 2000
+MAX_DEPTH = 100  # the deepest nesting of operations and calls
+MAX_EXPONENT = 1000  # the largest |exponent| of a power
+MAX_MAGNITUDE = 1e300  # the largest number a formula may hold (beyond it, doubles overflow)
 
 # name -> (sympy constructor, allowed numbers of arguments; None = two or more)
 FUNCTIONS: dict[str, tuple] = {
@@ -47,12 +50,27 @@ _ALLOWED_CHARS = re.compile(r"[A-Za-z0-9_ \t.+\-*/(),^]")
 _BINOPS = {ast.Add: sp.Add, ast.Sub: None, ast.Mult: sp.Mul, ast.Div: None, ast.Pow: sp.Pow}
 
 
+WINDOW = 60  # the characters of a long formula shown around the position of an error
+
+
+def _cut(text: str, pos: int) -> tuple[str, int]:
+    """The part of a long formula around ``pos``, and the position in it."""
+    if len(text) <= WINDOW:
+        return text, pos
+    start = max(0, min(pos - WINDOW // 2, len(text) - WINDOW))
+    part = text[start : start + WINDOW]
+    head, tail = ("..." if start else ""), ("..." if start + WINDOW < len(text) else "")
+    return head + part + tail, pos - start + len(head)
+
+
 def _caret(text: str, pos: int) -> str:
-    return f"    {text}\n    {' ' * pos}^"
+    part, at = _cut(text, pos)
+    return f"    {part}\n    {' ' * at}^"
 
 
 def _fail(what: str, text: str, pos: int, reason: str, allowed: str = "") -> FormulaError:
-    msg = f"{what} {text!r}: {reason} at position {pos + 1}\n{_caret(text, pos)}"
+    shown = repr(text) if len(text) <= WINDOW else f"of {len(text)} characters"
+    msg = f"{what} {shown}: {reason} at position {pos + 1}\n{_caret(text, pos)}"
     if allowed:
         msg += f"\n{allowed}"
     return FormulaError(msg, formula=text, position=pos)
@@ -87,7 +105,8 @@ def parse(text: str, symbols: Mapping[str, sp.Symbol], *, what: str = "formula")
         formula, the position and what is allowed.
     """
     if not isinstance(text, str):
-        raise FormulaError(f"{what} must be a text formula such as 'x1*x2', got {text!r}", formula=repr(text))
+        raise FormulaError(f"{what} must be a text formula such as 'x1*x2', got {check.show(text)}",
+                           formula=check.show(text))  # fmt: skip
     allowed = _allowed_names(symbols)
     if not text.strip():
         raise FormulaError(f"{what} is empty; write a formula such as 'x1*x2'\n{allowed}", formula=text, position=0)
@@ -104,8 +123,12 @@ def parse(text: str, symbols: Mapping[str, sp.Symbol], *, what: str = "formula")
         tree = ast.parse(text.strip(), mode="eval")
     except SyntaxError as exc:
         pos = max(0, (exc.offset or 1) - 1 + (len(text) - len(text.lstrip())))
-        raise _fail(what, text, min(pos, len(text) - 1), "syntax error", allowed) from None
+        reason = "nested too deeply" if "nested" in str(exc.msg) else "syntax error"
+        raise _fail(what, text, min(pos, len(text) - 1), reason, allowed) from None
+    except (RecursionError, MemoryError):
+        raise _fail(what, text, 0, f"nested too deeply (at most {MAX_DEPTH} levels)") from None
     lead = len(text) - len(text.lstrip())
+    _check_depth(tree.body, lambda pos, reason: _fail(what, text, lead + pos, reason))
 
     def build(node: ast.AST) -> sp.Expr:
         pos = lead + getattr(node, "col_offset", 0)
@@ -146,6 +169,8 @@ def parse(text: str, symbols: Mapping[str, sp.Symbol], *, what: str = "formula")
             if type(node.op) not in _BINOPS:
                 raise _fail(what, text, pos, "this operator is not allowed", allowed)
             a, b = build(node.left), build(node.right)
+            if isinstance(node.op, ast.Pow):
+                _check_power(a, b, lambda reason: _fail(what, text, lead + node.left.end_col_offset, reason))
             if isinstance(node.op, ast.Add):
                 return a + b
             if isinstance(node.op, ast.Sub):
@@ -179,8 +204,60 @@ def parse(text: str, symbols: Mapping[str, sp.Symbol], *, what: str = "formula")
 
     expr = build(tree.body)
     if expr.has(sp.zoo, sp.nan, sp.oo, -sp.oo):
-        raise FormulaError(f"{what} {text!r} is undefined (it evaluates to infinity or NaN)", formula=text)
+        raise FormulaError(f"{what} {check.show(text)} is undefined (it evaluates to infinity or NaN)", formula=text)
+    for number in expr.atoms(sp.Number):
+        if abs(number) > MAX_MAGNITUDE:
+            raise FormulaError(
+                f"{what} {check.show(text)} holds a number beyond {MAX_MAGNITUDE:g}, which a double cannot hold",
+                formula=text,
+            )
+    bad = _not_real(expr)
+    if bad is not None:
+        raise FormulaError(
+            f"{what} {check.show(text)} is not real: {sp.sstr(bad)} = {sp.sstr(sp.N(bad, 6))}; formulas must have real values",
+            formula=text,
+        )
     return expr
+
+
+def _check_depth(root: ast.AST, fail) -> None:
+    """Refuse a tree nested deeper than MAX_DEPTH (walked without recursion)."""
+    stack = [(root, 1)]
+    while stack:
+        node, depth = stack.pop()
+        if depth > MAX_DEPTH:
+            raise fail(getattr(node, "col_offset", 0), f"nested too deeply (at most {MAX_DEPTH} levels)")
+        stack.extend((child, depth + 1) for child in ast.iter_child_nodes(node))
+
+
+def _check_power(base: sp.Expr, exponent: sp.Expr, fail) -> None:
+    """Refuse a power that would build a huge number (sympy evaluates 9**9**9 exactly, for minutes)."""
+    if exponent.is_Number:
+        if abs(exponent) > MAX_EXPONENT:
+            raise fail(f"the exponent {_short(exponent)} is too large (at most {MAX_EXPONENT} in magnitude)")
+        if base.is_Number and base != 0:
+            digits = abs(float(exponent)) * abs(sp.log(abs(base), 10).evalf(15))
+            if digits > 300:
+                raise fail(f"this power is about 10^{float(digits):.0f}, beyond what a double can hold")
+
+
+def _short(number: sp.Expr) -> str:
+    text = sp.sstr(number)
+    return text if len(text) <= 20 else f"{text[:6]}...({len(text)} digits)"
+
+
+def _not_real(expr: sp.Expr) -> sp.Expr | None:
+    """The first constant part of expr (no symbols) whose value is not real, or None."""
+    stack = [expr]
+    while stack:
+        node = stack.pop()
+        if node.is_number and not node.is_Atom or node is sp.I:
+            value = sp.N(node, 15)
+            if not value.is_real and value.is_finite is not False and sp.im(value) != 0:
+                return node
+            continue
+        stack.extend(node.args)
+    return None
 
 
 def state_symbols(n: int) -> list[sp.Symbol]:

@@ -99,22 +99,29 @@ def check_outputs(o, skip):
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
-def run(t0, dt, nsteps, rec_every, bound, skip, y0, p, T, Y, O):
-    y = y0.copy()
+def run(t0, dt, nsteps, i0, i1, rec_every, bound, skip, y, p, T, Y, O, rec):
+    """Steps i0..i1-1 of a run of nsteps from y (updated in place); rec samples are recorded so far.
+
+    Steps are counted from t0 as in one uninterrupted run (t = t0 + i dt), so a run done in
+    segments (to show progress) is the same, bit for bit.  Returns (status, steps done, the
+    index of a bad state or signal, the number of recorded samples).
+    """
     K = np.empty((NS, NY))
     yt = np.empty(NY)
     RB = np.empty((NRB, NR))
     o = np.empty(NO)
-    refs(t0, p, RB[0])
-    rhs_out(t0, y, p, RB[0], K[0], o)
-    T[0] = t0
-    Y[0, :] = y
-    O[0, :] = o
-    bad = check_outputs(o, skip)
-    if bad >= 0:
-        return SIGNAL_NONFINITE, 0, bad, 1
-    rec = 1
-    for i in range(nsteps):
+    t = t0 + i0 * dt
+    refs(t, p, RB[0])
+    rhs_out(t, y, p, RB[0], K[0], o)
+    if i0 == 0:
+        T[0] = t0
+        Y[0, :] = y
+        O[0, :] = o
+        bad = check_outputs(o, skip)
+        if bad >= 0:
+            return SIGNAL_NONFINITE, 0, bad, 1
+        rec = 1
+    for i in range(i0, i1):
         t = t0 + i * dt
         tn = t0 + (i + 1) * dt
         step(t, tn, dt, y, p, RB, K, yt, o)
@@ -129,7 +136,7 @@ def run(t0, dt, nsteps, rec_every, bound, skip, y0, p, T, Y, O):
             rec += 1
             if bad >= 0:
                 return SIGNAL_NONFINITE, i + 1, bad, rec
-    return OK, nsteps, -1, rec
+    return OK, i1, -1, rec
 
 
 @njit(cache=True, error_model="numpy", nogil=True)

@@ -46,8 +46,12 @@ OPTIONS: dict[str, Option] = {
 }
 
 
-def resolve_options(t0: float, t_end: float, **given: Any) -> dict[str, float]:
-    """The options with their defaults, validated; ``after`` defaults to the middle of [t0, t_end]."""
+def resolve_options(t0: float, t_end: float, *, strict: bool = False, **given: Any) -> dict[str, float]:
+    """The options with their defaults, validated; ``after`` defaults to the middle of [t0, t_end].
+
+    ``strict``: ``after`` must lie in [t0, t_end) (a study's settings; a run that stopped early
+    may end before it).
+    """
     out = {}
     for key in given:
         if key not in OPTIONS:
@@ -57,6 +61,12 @@ def resolve_options(t0: float, t_end: float, **given: Any) -> dict[str, float]:
         if value is None:
             value = opt.default if opt.default is not None else t0 + 0.5 * (t_end - t0)
         out[key] = check.real(key, value, positive=opt.positive)
+    if strict and not t0 <= out["after"] < t_end:
+        raise check.InputError(
+            f"after = {out['after']!r} is outside the run [t0, t_end) = [{t0!r}, {t_end!r}): the steady state of "
+            "max_abs_e*_after starts inside the run",
+            field="after",
+        )
     return out
 
 

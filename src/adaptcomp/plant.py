@@ -17,6 +17,9 @@ from . import _validate as check
 from .errors import FormulaError, InputError
 from .expr import TIME, constant_symbols, parse, state_symbols
 
+MAX_ORDER = 32
+MAX_BASIS = 200
+
 
 class Plant:
     """A plant of order n with r known basis functions phi(x) and a true theta.
@@ -54,23 +57,28 @@ class Plant:
         constants: Mapping[str, float] | None = None,
         forces: Sequence[str] | None = None,
     ):
-        self.n = check.integer("order", order, minimum=1)
+        self.n = check.integer("order", order, minimum=1, maximum=MAX_ORDER)
         if isinstance(basis, str) or not isinstance(basis, Sequence) or len(basis) == 0:
             raise InputError(
-                f"basis must be a non-empty list of formulas such as ['sign(x2)', 'x1'], got {basis!r}", field="basis"
+                f"basis must be a non-empty list of formulas such as ['sign(x2)', 'x1'], got {check.show(basis)}",
+                field="basis",
             )
+        if len(basis) > MAX_BASIS:
+            raise InputError(f"basis has {len(basis)} functions; at most {MAX_BASIS} are allowed", field="basis")
         self.basis = list(basis)
         self.r = len(self.basis)
         self.x = state_symbols(self.n)
         names = {f"x{i + 1}": s for i, s in enumerate(self.x)}
+        self.constant_symbols = constant_symbols(constants, field="constants", reserved=set(names) | {"t"})
         self.constants = dict(constants or {})
-        self.constant_symbols = constant_symbols(self.constants, field="constants", reserved=set(names) | {"t"})
         self.phi: list[sp.Expr] = self._formulas("basis", self.basis, "basis function {i} (phi{i})")
         self.theta = check.vector(
             "theta", theta, self.r, what=f"one per basis function; the basis has {self.r}: {self.basis}"
         )
         if forces is not None and (isinstance(forces, str) or not isinstance(forces, Sequence)):
-            raise InputError(f"forces must be a list of formulas such as ['0.1*x1'], got {forces!r}", field="forces")
+            raise InputError(
+                f"forces must be a list of formulas such as ['0.1*x1'], got {check.show(forces)}", field="forces"
+            )
         self.forces = None if forces is None else list(forces)
         self.force_exprs: list[sp.Expr] = self._formulas("forces", self.forces or [], "force {i}")
 
@@ -84,7 +92,7 @@ class Plant:
             except FormulaError as exc:
                 if isinstance(text, str) and "unknown name 't'" in str(exc):
                     raise FormulaError(
-                        f"{label} {text!r} uses the time t; it may depend only on the state x1..x{self.n} "
+                        f"{label} {check.show(text)} uses the time t; it may depend only on the state x1..x{self.n} "
                         "(and named constants)",
                         formula=text,
                         field=f"{key}[{i}]",

@@ -7,7 +7,8 @@ from collections.abc import Mapping
 import numpy as np
 import sympy as sp
 
-from .errors import FormulaError
+from . import _validate as check
+from .errors import FormulaError, InputError
 from .expr import TIME, constant_symbols, parse
 
 
@@ -32,14 +33,14 @@ class Reference:
 
     def __init__(self, x1d: str, constants: Mapping[str, float] | None = None):
         self.x1d = formula = x1d
+        self.constant_symbols = constant_symbols(constants, field="constants", reserved={"t"})
         self.constants = dict(constants or {})
-        self.constant_symbols = constant_symbols(self.constants, field="constants", reserved={"t"})
         try:
             self.expr = parse(formula, {"t": TIME, **self.constant_symbols}, what="reference x1d(t)")
         except FormulaError as exc:
             if "unknown name 'x" in str(exc):
                 raise FormulaError(
-                    f"reference x1d(t) {formula!r} may depend only on t and named "
+                    f"reference x1d(t) {check.show(formula)} may depend only on t and named "
                     "constants, not on the state\n" + str(exc),
                     formula=formula,
                     field="x1d",
@@ -58,6 +59,41 @@ class Reference:
         for _ in range(n):
             out.append(sp.diff(out[-1], TIME))
         return out
+
+    def check_span(self, t0: float, t_end: float, n: int, samples: int = 2001) -> None:
+        """Refuse a reference that is not finite and real on [t0, t_end], with its n derivatives.
+
+        x1d and its derivatives are evaluated at t0, at t_end and at ``samples`` points between
+        (``log(t)`` at t = 0, ``sqrt(t - 1)`` before t = 1, ``asin(10*t)`` after t = 0.1 are
+        bad inputs, found here rather than as a divergence of the run).
+
+        Raises
+        ------
+        InputError
+            On ``x1d``, naming the derivative and the first time where it is not finite.
+        """
+        values = {c: float(self.constants[name]) for name, c in self.constant_symbols.items()}
+        times = np.linspace(t0, t_end, samples)
+        names = ["x1d"] + [f"x1d{chr(39) * k}" if k < 4 else f"x1d^({k})" for k in range(1, n + 1)]
+        for name, expr in zip(names, self.derivatives(n)):
+            # the impulses of sign() and abs() in a derivative are zero away from their jumps
+            expr = expr.subs(values).replace(lambda e: isinstance(e, sp.DiracDelta), lambda e: sp.Integer(0))
+            f = sp.lambdify(TIME, expr, modules="numpy")
+            with np.errstate(all="ignore"):
+                try:
+                    v = np.broadcast_to(np.asarray(f(times), dtype=complex), times.shape)
+                except (ValueError, TypeError, ZeroDivisionError, OverflowError):
+                    v = np.full(times.shape, np.nan, dtype=complex)
+                except Exception:  # noqa: BLE001 - a function numpy lacks: not checked here, the run will tell
+                    continue
+            bad = ~np.isfinite(v) | (np.abs(v.imag) > 0)
+            if bad.any():
+                t = float(times[np.flatnonzero(bad)[0]])
+                raise InputError(
+                    f"reference x1d(t) = {check.show(self.formula)}: {name} is not a finite real number at t = {t:.6g}"
+                    f" (checked on [{t0:g}, {t_end:g}], the span of the run); choose a reference defined there",
+                    field="x1d",
+                )
 
     def structure(self) -> tuple:
         """What changes the compiled code: the formula and the names of its constants."""

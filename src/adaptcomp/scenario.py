@@ -45,12 +45,12 @@ from .errors import FileError, InputError
 from .laws import REGISTRY
 from .laws.base import Law
 from .loop import assemble
-from .metrics import OPTIONS
+from .metrics import OPTIONS, resolve_options
 from .plant import Plant
 from .reference import Reference
 from .result import Result
 from .settings import SimulationSettings
-from .simulate import simulate
+from .simulate import initial_state, simulate
 
 
 class ScenarioError(FileError):
@@ -106,7 +106,7 @@ _TYPE_NAMES = {int: "an integer", float: "a number", str: "a text", list: "a lis
 
 def _typename(v) -> str:
     return (
-        _TYPE_NAMES.get(type(v), type(v).__name__) + f" ({v!r})"
+        _TYPE_NAMES.get(type(v), type(v).__name__) + f" ({check.show(v)})"
         if not isinstance(v, (dict, list))
         else _TYPE_NAMES.get(type(v), type(v).__name__)
     )
@@ -151,8 +151,11 @@ class Scenario:
     metrics: dict[str, float] = field(default_factory=dict)
     raw: dict[str, Any] = field(default_factory=dict)
 
-    def run(self, spec: LawSpec, **overrides) -> Result:
-        """Simulate one of the laws; never raises on divergence (the result says so)."""
+    def run(self, spec: LawSpec, *, progress=None, **overrides) -> Result:
+        """Simulate one of the laws; never raises on divergence (the result says so).
+
+        ``progress`` is that of :func:`adaptcomp.simulate`; ``overrides`` change simulation settings.
+        """
         sim = self.simulation.replace(**overrides) if overrides else self.simulation
         return simulate(
             self.plant,
@@ -162,6 +165,7 @@ class Scenario:
             x0=self.x0,
             label=spec.label,
             on_divergence="return",
+            progress=progress,
             **sim.asdict(),
         )
 
@@ -209,14 +213,31 @@ def load(path: str | Path) -> Scenario:
         value; the message names the file and the dotted key.
     """
     path = Path(path)
+    return loads(read_text(path, ScenarioError), file=str(path))
+
+
+def read_text(path: Path, error) -> str:
+    """The text of a study file; a missing, unreadable, huge, binary or non-UTF-8 file is an ``error``."""
     file = str(path)
     try:
-        text = path.read_text()
+        if path.is_dir():
+            raise error(file, "", "is a folder, not a TOML file")
+        if path.exists() and not path.is_file():
+            raise error(file, "", "is not a regular file (a device or a pipe?); give a TOML file")
+        with open(path, "rb") as fh:
+            raw = fh.read(MAX_FILE + 1)
     except FileNotFoundError:
-        raise ScenarioError(file, "", "no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(file, "", f"cannot read it: {exc}") from None
-    return loads(text, file=file)
+        raise error(file, "", "no such file") from None
+    except OSError as exc:
+        raise error(file, "", f"cannot read it: {exc.strerror or exc}") from None
+    if len(raw) > MAX_FILE:
+        raise error(file, "", f"is larger than {MAX_FILE} bytes; a study file is a small TOML text")
+    if b"\x00" in raw:
+        raise error(file, "", "is a binary file, not a TOML text")
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise error(file, "", f"is not UTF-8 text (byte {exc.start}); save it as UTF-8") from None
 
 
 def _poles(values) -> list:
@@ -226,12 +247,26 @@ def _poles(values) -> list:
     return [complex(p[0], p[1]) if isinstance(p, list) and len(p) == 2 else p for p in values]
 
 
+MAX_FILE = 1_000_000  # characters of a scenario or sweep file
+MAX_LABEL = 100  # characters of a label (it names files)
+
+
+def parse_toml(text: str, file: str, error=None) -> dict:
+    """The tables of a TOML text; malformed, huge or too deeply nested text is an ``error(file, "", why)``."""
+    error = error or ScenarioError
+    if len(text) > MAX_FILE:
+        raise error(file, "", f"is {len(text)} characters long; a study file holds at most {MAX_FILE}")
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise error(file, "", f"malformed TOML: {exc}") from None
+    except RecursionError:
+        raise error(file, "", "malformed TOML: its arrays or tables are nested too deeply") from None
+
+
 def loads(text: str, *, file: str = "<scenario>") -> Scenario:
     """Validate a scenario given as TOML text (see :func:`load`)."""
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(file, "", f"malformed TOML: {exc}") from None
+    data = parse_toml(text, file, ScenarioError)
     _check_keys(file, "", data, TOP)
     kinds = {
         **{s: (dict, f"a table [{s}]") for s in TABLES},
@@ -248,7 +283,6 @@ def loads(text: str, *, file: str = "<scenario>") -> Scenario:
     pl = dict(data["plant"])
     x0 = pl.pop("x0")
     plant = _build(file, "plant.", lambda: Plant(**pl))
-    x0 = _build(file, "plant.", lambda: check.vector("x0", x0, plant.n, what=f"one per state x1..x{plant.n}"))
     reference = _build(file, "reference.", lambda: Reference(**data["reference"]))
     ct = dict(data["control"])
     if "poles" in ct:
@@ -256,8 +290,11 @@ def loads(text: str, *, file: str = "<scenario>") -> Scenario:
     control = _build(file, "control.", lambda: LinearizingControl(**ct))
     _build(file, "control.", lambda: control.check_order(plant.n))
     sim = _build(file, "simulation.", lambda: SimulationSettings(**data["simulation"]))
-    metrics = {k: _build(file, "metrics.", lambda k=k, v=v: check.real(k, v, positive=OPTIONS[k].positive))
-               for k, v in data.get("metrics", {}).items()}  # fmt: skip
+    x0 = _build(file, "plant.", lambda: initial_state(x0, plant.n, sim.bound))
+    _build(file, "reference.", lambda: reference.check_span(sim.t0, sim.t_end, plant.n))
+    given = data.get("metrics", {})
+    resolved = _build(file, "metrics.", lambda: resolve_options(sim.t0, sim.t_end, strict=True, **given))
+    metrics = {k: resolved[k] for k in given}
 
     if not isinstance(data["laws"], list) or not data["laws"]:
         raise ScenarioError(file, "laws", "is empty; list at least one [[laws]] table")
@@ -271,7 +308,9 @@ def loads(text: str, *, file: str = "<scenario>") -> Scenario:
             raise ScenarioError(file, f"{prefix}.law", f"missing; it must be one of {', '.join(REGISTRY)}")
         name = entry["law"]
         if name not in REGISTRY:
-            raise ScenarioError(file, f"{prefix}.law", f"unknown law {name!r}; the laws are: {', '.join(REGISTRY)}")
+            raise ScenarioError(
+                file, f"{prefix}.law", f"unknown law {check.show(name)}; the laws are: {', '.join(REGISTRY)}"
+            )
         cls = REGISTRY[name]
         allowed = cls.setting_names()
         settings = {k: v for k, v in entry.items() if k not in ("law", "label")}
@@ -285,13 +324,19 @@ def loads(text: str, *, file: str = "<scenario>") -> Scenario:
         label = entry.get("label", name)
         if not isinstance(label, str) or not label.strip():
             raise ScenarioError(file, f"{prefix}.label", f"must be a non-empty text, got {_typename(label)}")
+        if len(label) > MAX_LABEL:
+            raise ScenarioError(file, f"{prefix}.label", f"is {len(label)} characters long; labels name the output "
+                                f"files and hold at most {MAX_LABEL}")  # fmt: skip
         if label in labels:
             raise ScenarioError(
-                file, f"{prefix}.label", f"{label!r} is used twice; labels name the output files and must be unique"
+                file,
+                f"{prefix}.label",
+                f"{check.show(label)} is used twice; labels name the output files and must be unique",
             )
         labels.add(label)
         law = _build(file, f"{prefix}.", lambda cls=cls, settings=settings: cls(**settings))
-        _build(file, f"{prefix}.", lambda law=law: assemble(plant, control, law, reference))  # derivations, checks
+        loop = _build(file, f"{prefix}.", lambda law=law: assemble(plant, control, law, reference))  # derivations
+        _build(file, "simulation.", lambda loop=loop: sim.check_memory(1 + loop.n_y + len(loop.outputs)))
         specs.append(LawSpec(label=label, law=law, settings=settings))
 
     return Scenario(
@@ -315,5 +360,7 @@ def packaged(name: str) -> Path:
     path = Path(str(base / f"{name}.toml"))
     if not path.exists():
         names = sorted(p.name[:-5] for p in Path(str(base)).glob("*.toml"))
-        raise InputError(f"no shipped scenario {name!r}; the shipped ones are: {', '.join(names)}", field="base")
+        raise InputError(
+            f"no shipped scenario {check.show(name)}; the shipped ones are: {', '.join(names)}", field="base"
+        )
     return path

@@ -9,11 +9,14 @@ the field.  A new setting is one field here, and the code that uses it.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 
 from . import _validate as check
 from .errors import InputError
 from .integrators import METHODS, method
+
+MAX_STEPS = 2**53  # beyond, t0 + i*dt no longer tells the steps apart
 
 
 def steps_of(t_end: float, dt: float, t0: float = 0.0) -> int:
@@ -21,6 +24,12 @@ def steps_of(t_end: float, dt: float, t0: float = 0.0) -> int:
     span = t_end - t0
     if not span > 0:
         raise InputError(f"t_end must be > t0 = {t0!r}, got t_end = {t_end!r}", field="t_end")
+    if not span / dt <= MAX_STEPS:
+        raise InputError(
+            f"t_end - t0 = {span!r} is {span / dt:.3g} steps of dt = {dt!r}; at most 2^53 = {MAX_STEPS:.3g} are "
+            "possible (the time of a step would be lost to rounding): choose a larger dt or a shorter span",
+            field="dt",
+        )
     nsteps = int(round(span / dt))
     if nsteps < 1 or abs(nsteps * dt - span) > 1e-9 * max(1.0, abs(span)):
         raise InputError(
@@ -28,6 +37,15 @@ def steps_of(t_end: float, dt: float, t0: float = 0.0) -> int:
             field="dt",
         )
     return nsteps
+
+
+def human_bytes(n: float) -> str:
+    """A size in B, kB, MB, GB, TB or PB."""
+    for unit in ("B", "kB", "MB", "GB", "TB"):
+        if n < 1000:
+            return f"{n:.3g} {unit}"
+        n /= 1000
+    return f"{n:.3g} PB"
 
 
 @dataclass(frozen=True)
@@ -48,6 +66,9 @@ class SimulationSettings:
         A state whose magnitude exceeds this is a divergence.
     t0 : float
         The initial time.
+    memory_limit_mb : float
+        The most memory the recorded arrays of one run may take, in MB (1024 by default):
+        a longer run is refused before it starts, with the ``record_every`` that fits.
     """
 
     t_end: float = field(metadata={"doc": "a number > t0, the final time"})
@@ -56,6 +77,7 @@ class SimulationSettings:
     record_every: int = field(default=1, metadata={"doc": "an integer >= 1"})
     bound: float = field(default=1e6, metadata={"doc": "a number > 0"})
     t0: float = field(default=0.0, metadata={"doc": "a number, the initial time"})
+    memory_limit_mb: float = field(default=1024.0, metadata={"doc": "a number > 0 (MB)"})
 
     def __post_init__(self):
         set_ = object.__setattr__
@@ -65,12 +87,41 @@ class SimulationSettings:
         set_(self, "record_every", check.integer("record_every", self.record_every, minimum=1))
         set_(self, "bound", check.real("bound", self.bound, positive=True))
         set_(self, "t0", check.real("t0", self.t0))
+        set_(self, "memory_limit_mb", check.real("memory_limit_mb", self.memory_limit_mb, positive=True))
         steps_of(self.t_end, self.dt, self.t0)
 
     @property
     def nsteps(self) -> int:
         """The number of steps from t0 to t_end."""
         return steps_of(self.t_end, self.dt, self.t0)
+
+    @property
+    def samples(self) -> int:
+        """The number of recorded samples: x(t0), every record_every-th step and the last."""
+        n, m = self.nsteps, self.record_every
+        return n // m + 1 + (1 if n % m else 0)
+
+    def check_memory(self, signals: int, runs: int = 1) -> int:
+        """The bytes that ``runs`` runs recording ``signals`` numbers per sample take; refused beyond the limit.
+
+        Raises
+        ------
+        InputError
+            On ``record_every``, saying the estimate and the ``record_every`` that fits.
+        """
+        need = self.samples * signals * 8 * runs
+        limit = self.memory_limit_mb * 2**20
+        if need > limit:
+            per_step = signals * 8 * runs
+            fit = max(self.record_every + 1, math.ceil(self.nsteps * per_step / limit))
+            raise InputError(
+                f"the run records {self.samples:.4g} samples of {signals} signals"
+                + (f" for {runs} runs" if runs > 1 else "")
+                + f": about {human_bytes(need)}, beyond memory_limit_mb = {self.memory_limit_mb:g} MB; record "
+                f"fewer samples (record_every = {fit} fits), shorten the run, or raise memory_limit_mb",
+                field="record_every",
+            )
+        return need
 
     def replace(self, **changes) -> SimulationSettings:
         """The same settings with some changed (validated again)."""

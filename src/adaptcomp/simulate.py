@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import sys
 import time as _time
 from collections.abc import Sequence
 
@@ -9,7 +11,7 @@ import numpy as np
 
 from . import _validate as check
 from .control import LinearizingControl
-from .engine import integrate, kernel
+from .engine import SEGMENT, integrate, kernel
 from .errors import DivergenceError, InputError
 from .laws.base import Law
 from .loop import assemble_with_values
@@ -19,12 +21,40 @@ from .result import Result
 from .settings import SimulationSettings, steps_of
 from .status import Status
 
-__all__ = ["simulate", "steps_of"]
+__all__ = ["simulate", "steps_of", "initial_state"]
+
+
+def initial_state(x0, n: int, bound: float) -> np.ndarray:
+    """x0 checked: n finite numbers, each of magnitude below the divergence bound."""
+    x0 = check.vector("x0", x0, n, what=f"one per state x1..x{n}")
+    if np.any(np.abs(x0) >= bound):
+        i = int(np.flatnonzero(np.abs(x0) >= bound)[0])
+        raise InputError(
+            f"x0[{i}] = {float(x0[i])!r} is beyond the divergence bound {bound:g}: the run would stop at once; "
+            "raise [simulation] bound or start closer",
+            field="x0",
+        )
+    return x0
+
+
+@contextlib.contextmanager
+def _progress(progress, nsteps: int, label: str):
+    """The progress callback of a run: the user's, a tqdm bar (progress=True, long runs), or None."""
+    if callable(progress):
+        yield progress
+    elif progress and nsteps > SEGMENT:
+        from tqdm import tqdm
+
+        with tqdm(total=nsteps, desc=label, unit="step", unit_scale=True, leave=False, file=sys.stderr) as bar:
+            yield lambda done: bar.update(done - bar.n)
+    else:
+        yield None
 
 
 def simulate(plant: Plant, control: LinearizingControl, law: Law, reference: Reference, x0: Sequence[float],
              t_end: float, dt: float = 1e-3, *, method: str = "rk4", record_every: int = 1, bound: float = 1e6,
-             t0: float = 0.0, label: str | None = None, on_divergence: str = "raise") -> Result:  # fmt: skip
+             t0: float = 0.0, memory_limit_mb: float = 1024.0, label: str | None = None,
+             on_divergence: str = "raise", progress=None) -> Result:  # fmt: skip
     """Simulate the closed loop of a plant, a linearizing control, an update law and a reference.
 
     The loop is assembled symbolically, compiled once per structure into a
@@ -56,11 +86,17 @@ def simulate(plant: Plant, control: LinearizingControl, law: Law, reference: Ref
         A state whose magnitude exceeds this is a divergence.
     t0 : float
         The initial time.
+    memory_limit_mb : float
+        The most memory the recorded arrays may take (MB); a longer run is refused before
+        it starts, with the ``record_every`` that fits.
     label : str, optional
         A name for the run (the law's name by default).
     on_divergence : {"raise", "return"}
         On divergence, raise :class:`DivergenceError` (its ``result`` holds the
         run up to then) or return that result with ``status == "diverged"``.
+    progress : callable or bool, optional
+        Called with the number of steps done every million steps; True shows a progress
+        bar on stderr for a run of more than a million steps.
 
     Returns
     -------
@@ -85,14 +121,18 @@ def simulate(plant: Plant, control: LinearizingControl, law: Law, reference: Ref
     """
     if on_divergence not in ("raise", "return"):
         raise InputError(f"on_divergence must be 'raise' or 'return', got {on_divergence!r}", field="on_divergence")
-    sim = SimulationSettings(t_end=t_end, dt=dt, method=method, record_every=record_every, bound=bound, t0=t0)
+    sim = SimulationSettings(t_end=t_end, dt=dt, method=method, record_every=record_every, bound=bound, t0=t0,
+                             memory_limit_mb=memory_limit_mb)  # fmt: skip
     loop, values = assemble_with_values(plant, control, law, reference)
-    x0 = check.vector("x0", x0, plant.n, what=f"one per state x1..x{plant.n}")
+    x0 = initial_state(x0, plant.n, sim.bound)
+    reference.check_span(sim.t0, sim.t_end, plant.n)
+    sim.check_memory(1 + loop.n_y + len(loop.outputs))
     p = loop.pack(values)
     k = kernel(loop, sim.method)
     tic = _time.perf_counter()
-    run = integrate(k, loop, x0, p, t0=sim.t0, dt=sim.dt, nsteps=sim.nsteps, record_every=sim.record_every,
-                    bound=sim.bound)  # fmt: skip
+    with _progress(progress, sim.nsteps, label or law.name) as report:
+        run = integrate(k, loop, x0, p, t0=sim.t0, dt=sim.dt, nsteps=sim.nsteps, record_every=sim.record_every,
+                        bound=sim.bound, progress=report)  # fmt: skip
     seconds = _time.perf_counter() - tic
     if not np.all(np.isfinite(run.y0)):
         name = loop.state_names[int(np.flatnonzero(~np.isfinite(run.y0))[0])]

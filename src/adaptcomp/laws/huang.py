@@ -15,6 +15,7 @@ from collections.abc import Mapping
 import numpy as np
 import sympy as sp
 
+from .. import _validate as check
 from ..errors import DerivationError, FormulaError, InputError
 from ..expr import constant_symbols, parse, state_symbols
 from .base import Law, LawContext, LawEquations, column
@@ -114,26 +115,25 @@ class Huang(Law):
                 f"huang gain q(x) {self.q!r} uses x{over[0]}, but the plant has order {plant.n}", field="q"
             )
         expr, consts = self._parse(plant.n)
-        # q > 0 (18): exact for a constant, sampled on a box otherwise
+        # q > 0 (18): decided symbolically where sympy can, else checked on points of the state space
         vals = {c: float(self.constants[n]) for n, c in consts.items()}
         qv = expr.subs(vals)
         if qv.is_number:
-            if not float(qv) > 0:
-                raise InputError(f"huang gain q must be > 0 (condition (18)), got q = {float(qv)!r}", field="q")
-        else:
-            xs = state_symbols(plant.n)
-            f = sp.lambdify(xs, qv, modules="numpy")
-            pts = np.random.default_rng(0).uniform(-10, 10, size=(2000, plant.n))
-            with np.errstate(all="ignore"):
-                v = np.broadcast_to(np.asarray(f(*pts.T), dtype=float), (pts.shape[0],))
-            bad_i = np.flatnonzero(~(v > 0))
-            if bad_i.size:
-                p = pts[bad_i[0]]
-                raise InputError(
-                    f"huang gain q(x) = {self.q!r} must be > 0 for every x (condition (18)); "
-                    f"at x = {np.round(p, 4).tolist()} it is {v[bad_i[0]]!r}",
-                    field="q",
-                )
+            value = complex(sp.N(qv))
+            if not (value.imag == 0 and value.real > 0):
+                raise InputError(f"huang gain q must be > 0 (condition (18)), got q = {_number(value)}", field="q")
+            return
+        if qv.is_positive:  # e.g. exp(x2**3), 1 + x1**2: true for every real x
+            return
+        xs = state_symbols(plant.n)
+        bad = _first_nonpositive(qv, xs)
+        if bad is not None:
+            point, value = bad
+            raise InputError(
+                f"huang gain q(x) = {check.show(self.q)} must be > 0 for every x (condition (18)); "
+                f"at x = {point} it is {value}",
+                field="q",
+            )
 
     def parameters(self, plant) -> dict[str, np.ndarray]:
         return {**super().parameters(plant), **{f"c_{n}": np.array([float(v)]) for n, v in self.constants.items()}}
@@ -165,6 +165,46 @@ class Huang(Law):
             Vdot="-e^T Q e - 2 q (phi^T theta_tilde)^2",
             derived={"q(x)": q.subs(named), **{f"g{i + 1}(x)": gi.subs(named) for i, gi in enumerate(g)}},
         )
+
+
+def _points(n: int) -> np.ndarray:
+    """Where q is checked: the origin, the axes and a grid out to 1e3, and random points of the box |x| <= 10."""
+    levels = np.array([0.0, 1e-6, 1e-3, 0.1, 0.5, 1.0, 2.0, 10.0, 100.0, 1e3])
+    levels = np.concatenate([levels, -levels[1:]])
+    axes = np.zeros((n * levels.size, n))
+    for i in range(n):
+        axes[i * levels.size : (i + 1) * levels.size, i] = levels
+    grid = np.stack(np.meshgrid(*[levels[:: 3 if n > 2 else 1]] * min(n, 4), indexing="ij"), -1).reshape(-1, min(n, 4))
+    grid = np.pad(grid, ((0, 0), (0, n - grid.shape[1])))
+    rand = np.random.default_rng(0).uniform(-10, 10, size=(2000, n))
+    return np.concatenate([axes, grid, rand])
+
+
+def _first_nonpositive(q: sp.Expr, xs: list[sp.Symbol]):
+    """The first point where q is not > 0 and its value, or None.
+
+    Points where doubles say "not > 0" are evaluated again exactly (sympy, 30 digits), so that an
+    underflow (exp(-1000) is 0.0 in doubles) is not taken for a zero.
+    """
+    f = sp.lambdify(xs, q, modules="numpy")
+    pts = _points(len(xs))
+    with np.errstate(all="ignore"):
+        try:
+            v = np.broadcast_to(np.asarray(f(*pts.T), dtype=complex), (pts.shape[0],))
+        except Exception:  # noqa: BLE001 - numpy lacks a function of q: every point is checked exactly
+            v = np.zeros(pts.shape[0], dtype=complex)
+    suspects = np.flatnonzero(~((v.imag == 0) & (v.real > 0)))
+    for i in suspects[:200]:
+        point = pts[i]
+        exact = sp.N(q.subs(dict(zip(xs, [sp.Float(float(c), 30) for c in point]))), 30)
+        if not (exact.is_real and exact > 0):
+            shown = _number(complex(exact)) if exact.is_finite is not False else "not finite"
+            return [float(f"{c:.6g}") for c in point], shown
+    return None
+
+
+def _number(value: complex) -> str:
+    return f"{value.real:.6g}" if value.imag == 0 else f"{value.real:.6g}{value.imag:+.6g}j (not real)"
 
 
 def _names(text: str) -> set[str]:

@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import tomllib
 from pathlib import Path
 
 from ..errors import InputError
-from ..scenario import ScenarioError, load, packaged
+from ..scenario import ScenarioError, load, packaged, parse_toml, read_text
 from .axes import SweepError
 from .plan import make_plan
 
@@ -30,14 +29,7 @@ def load_spec(path: str | Path) -> dict:
     """
     path = Path(path)
     file = str(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise SweepError(file, "", "no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SweepError(file, "", f"cannot read it: {exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise SweepError(file, "", f"malformed TOML: {exc}") from None
+    data = parse_toml(read_text(path, SweepError), file, SweepError)
     for k in data:
         if k not in SPEC_KEYS:
             raise SweepError(file, k, f"unknown key; the keys of a sweep file are: {', '.join(sorted(SPEC_KEYS))}")
