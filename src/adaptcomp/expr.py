@@ -214,7 +214,8 @@ def parse(text: str, symbols: Mapping[str, sp.Symbol], *, what: str = "formula")
     bad = _not_real(expr)
     if bad is not None:
         raise FormulaError(
-            f"{what} {check.show(text)} is not real: {sp.sstr(bad)} = {sp.sstr(sp.N(bad, 6))}; formulas must have real values",
+            f"{what} {check.show(text)} is not real: {sp.sstr(bad)} = {sp.sstr(sp.N(bad, 6))}; "
+            "formulas must have real values",
             formula=text,
         )
     return expr
