@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .engine import kernel
+from .engine import guarded, kernel, seal
 from .loop import ClosedLoop
 from .metrics import finish, layout, resolve_options
 from .settings import SimulationSettings
@@ -53,9 +53,14 @@ def run_batch(loop: ClosedLoop, X0: np.ndarray, params: np.ndarray, *, sim: Simu
     nrec = (nsteps // trace_every + 1 + (1 if nsteps % trace_every else 0)) if trace_every > 0 else 0
     width = loop.n_y + len(loop.outputs)
     trace = np.zeros((N, nrec, width)) if trace_every > 0 else np.zeros((N, 0, 0))
-    k.module.run_batch(float(sim.t0), float(sim.dt), int(nsteps), float(sim.bound), skip,
-                       np.array(list(opts.values()), dtype=float), X0, params, raw, status, trace,
-                       int(trace_every))  # fmt: skip
+    args = (float(sim.t0), float(sim.dt), int(nsteps), float(sim.bound), skip,
+            np.array(list(opts.values()), dtype=float), X0, params, raw, status, trace, int(trace_every))  # fmt: skip
+    if not k.batch_loaded:  # the first call loads (or compiles) the machine code: guarded, then sealed
+        k = guarded(k, loop, lambda m: m.run_batch(*args))
+        k.batch_loaded = True
+        seal(k)
+    else:
+        k.module.run_batch(*args)
     values = finish(lay, raw, opts)
     ok = status[:, 0] == Status.OK
     for key in values:

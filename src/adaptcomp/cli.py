@@ -5,6 +5,7 @@
     adaptcomp compare FILE [--out DIR] rank every law of a scenario on one table
     adaptcomp sweep SPEC --out DIR     Monte-Carlo studies and parameter sweeps (resumable, Dask)
     adaptcomp reproduce [--out DIR]    the paper's case study, figures and report
+    adaptcomp cache info|clear         the cache of compiled kernels
 
 Exit codes: 0 success, 2 bad input (a message, no traceback), 1 a failed simulation.
 """
@@ -12,13 +13,18 @@ Exit codes: 0 success, 2 bad input (a message, no traceback), 1 a failed simulat
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import re
 import sys
 import time
 from pathlib import Path
 
+from ._io import prepare_out
+from ._validate import show
 from ._version import __version__
-from .errors import DivergenceError, InputError
+from .errors import ContractError, DivergenceError, InputError, OutputError
+from .settings import human_bytes
 from .tables import print_table
 
 # The commands import what they use when they run, so that `adaptcomp --help` and a bad
@@ -60,14 +66,14 @@ def cmd_run(args) -> int:
     from .tables import metric_rows, write_csv
 
     sc = load(args.file)  # everything validated before anything is written
-    out = Path(args.out) if args.out else Path("out") / safe_name(sc.name)
+    check_output_size(sc, args.max_output_mb)
+    out = _output(Path(args.out) if args.out else Path("out") / safe_name(sc.name))
     results = []
     for spec in sc.laws:
         tic = time.perf_counter()
-        res = sc.run(spec)
+        res = sc.run(spec, progress=True)
         print(f"  {spec.label}: {res.status} ({time.perf_counter() - tic:.2f} s)", file=sys.stderr)
         results.append(res)
-    out.mkdir(parents=True, exist_ok=True)
     for res in results:
         res.save(out / f"{safe_name(res.label)}.npz")
         res.save(out / f"{safe_name(res.label)}.csv")
@@ -78,6 +84,31 @@ def cmd_run(args) -> int:
     print_table(rows, TABLE)
     print(f"wrote {len(results)} runs, figures and metrics.csv to {out}/")
     return _failures(results)
+
+
+# bytes per recorded number: a CSV cell (the shortest exact repr and a comma) and the npz copy
+CSV_BYTES, NPZ_BYTES = 22, 8
+
+
+def check_output_size(sc, limit_mb: float) -> int:
+    """The estimated size of the files `adaptcomp run` writes; refused beyond ``limit_mb`` before anything runs."""
+    from .loop import assemble
+
+    sim = sc.simulation
+    total = 0
+    for spec in sc.laws:
+        loop = assemble(sc.plant, sc.control, spec.law, sc.reference)
+        columns = 1 + 3 * loop.n + 2 + 3 * loop.r + (loop.n_y - loop.n) + 1
+        total += sim.samples * columns * (CSV_BYTES + NPZ_BYTES)
+    if total > limit_mb * 2**20:
+        fit = max(sim.record_every + 1, math.ceil(sim.record_every * total / (limit_mb * 2**20)))
+        raise InputError(
+            f"{sc.file}: simulation.record_every: the runs would write about {human_bytes(total)} of files "
+            f"({sim.samples:.4g} samples for each of {len(sc.laws)} laws), beyond --max-output-mb = {limit_mb:g}; "
+            f"record fewer samples ([simulation] record_every = {fit} fits), shorten the run, or raise --max-output-mb",
+            field="record_every",
+        )
+    return total
 
 
 def cmd_check(args) -> int:
@@ -122,7 +153,7 @@ def cmd_reproduce(args) -> int:
     """adaptcomp reproduce: the paper's case study, its figures and report."""
     from .reproduce import reproduce
 
-    out = Path(args.out)
+    out = _output(args.out)
     result = reproduce(out)
     rows = result["metrics"]
     print_table(rows, TABLE)
@@ -142,11 +173,12 @@ def cmd_compare(args) -> int:
     from .compare import write as compare_write
     from .scenario import load
 
-    sc = load(args.file)
     if args.by not in COMPARE_COLUMNS:
-        raise InputError(f"--by must be one of {', '.join(COMPARE_COLUMNS)}, got {args.by!r}", field="--by")
-    out = Path(args.out) if args.out else Path("out") / f"{safe_name(sc.name)}-compare"
-    results = [sc.run(spec) for spec in sc.laws]
+        raise InputError(f"--by must be one of {', '.join(COMPARE_COLUMNS)}, got {show(args.by)}", field="--by")
+    sc = load(args.file)
+    check_output_size(sc, args.max_output_mb)
+    out = _output(Path(args.out) if args.out else Path("out") / f"{safe_name(sc.name)}-compare")
+    results = [sc.run(spec, progress=True) for spec in sc.laws]
     rows = compare_table(results, sc.metrics, by=args.by)
     files = compare_write(rows, out) + plots.compare_figures(results, out, sc.name)
     for r in results:
@@ -163,7 +195,7 @@ def cmd_sweep(args) -> int:
 
     spec = load_spec(args.spec)  # validated before anything is written
     plan, data = spec["plan"], spec["data"]
-    out = Path(args.out)
+    out = _output(args.out)
     n_jobs = args.jobs
     print(
         f"sweep {spec['file']}: {plan.n_points} points x {len(plan.laws)} laws = {plan.n_runs} runs "
@@ -207,6 +239,33 @@ def cmd_sweep(args) -> int:
     return EXIT_OK
 
 
+def _output(path) -> Path:
+    """The output folder, made and probed after the kernel cache was checked: no folder is left for a refusal."""
+    from .engine import cache_dir
+
+    cache_dir()
+    return prepare_out(path)
+
+
+def cmd_cache(args) -> int:
+    """adaptcomp cache info|clear: where the compiled kernels are, how many and how large; or remove them."""
+    from .engine import cache_dir
+
+    folder = cache_dir()
+    files = [p for p in folder.rglob("*") if p.is_file()]
+    kernels = sorted(folder.glob("kernel_*.py"))
+    size = sum(p.stat().st_size for p in files)
+    if args.action == "clear":
+        for p in files:
+            p.unlink(missing_ok=True)
+        print(f"removed {len(kernels)} kernels ({len(files)} files, {human_bytes(size)}) from {folder}")
+    else:
+        mode = oct(folder.stat().st_mode & 0o777)[2:]
+        print(f"kernel cache: {folder} (mode {mode}; set ADAPTCOMP_CACHE_DIR to move it)")
+        print(f"{len(kernels)} kernels, {len(files)} files, {human_bytes(size)}")
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the command."""
     p = argparse.ArgumentParser(
@@ -224,6 +283,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     r.add_argument("file", metavar="FILE", help="a scenario TOML file")
     r.add_argument("--out", metavar="DIR", help="output folder (default: out/<scenario name>)")
+    r.add_argument("--max-output-mb", metavar="MB", type=float, default=2048.0,
+                   help="refuse a study whose files would exceed this size (default: 2048 MB)")  # fmt: skip
     r.set_defaults(func=cmd_run)
     c = sub.add_parser(
         "check",
@@ -245,6 +306,8 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("file", metavar="FILE", help="a scenario TOML file")
     m.add_argument("--out", metavar="DIR", help="output folder (default: out/<scenario name>-compare)")
     m.add_argument("--by", default="iae_e1", help="the column to rank by (default: iae_e1)")
+    m.add_argument("--max-output-mb", metavar="MB", type=float, default=2048.0,
+                   help="refuse a study whose files would exceed this size (default: 2048 MB)")  # fmt: skip
     m.set_defaults(func=cmd_compare)
     w = sub.add_parser(
         "sweep",
@@ -268,6 +331,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     q.add_argument("--out", metavar="DIR", default="out", help="output folder (default: out)")
     q.set_defaults(func=cmd_reproduce)
+    k = sub.add_parser(
+        "cache",
+        help="show or clear the cache of compiled kernels",
+        description="Show where the compiled kernels are kept, how many and how large (info), or remove them "
+        "all (clear); they are compiled again when next needed.",
+    )
+    k.add_argument("action", choices=["info", "clear"], help="info or clear")
+    k.set_defaults(func=cmd_cache)
     return p
 
 
@@ -278,17 +349,31 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "command", None):
         parser.print_help()
         return EXIT_INPUT
+    # the one error boundary of the command: a message, never a traceback (ADAPTCOMP_DEBUG=1 shows it)
     try:
         return args.func(args)
     except InputError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return EXIT_INPUT
-    except DivergenceError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return EXIT_FAILED
+        return _say(exc, EXIT_INPUT)
+    except (DivergenceError, OutputError) as exc:
+        return _say(exc, EXIT_FAILED)
     except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
+        print("interrupted; the files written so far are complete", file=sys.stderr)
         return 130
+    except MemoryError:
+        return _say("out of memory; lower [simulation] memory_limit_mb or record fewer samples", EXIT_FAILED)
+    except OSError as exc:
+        where = f"{exc.filename}: " if exc.filename else ""
+        return _say(f"{where}{exc.strerror or exc}", EXIT_FAILED)
+    except (ContractError, Exception) as exc:  # noqa: BLE001 - a bug: said in one line, not as a traceback
+        if os.environ.get("ADAPTCOMP_DEBUG"):
+            raise
+        return _say(f"internal error ({type(exc).__name__}: {show(str(exc), 300)}); please report it with the "
+                    "input that caused it (ADAPTCOMP_DEBUG=1 shows the traceback)", EXIT_FAILED)  # fmt: skip
+
+
+def _say(message, code: int) -> int:
+    print(f"error: {message}", file=sys.stderr)
+    return code
 
 
 if __name__ == "__main__":

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ._io import write_text
 from .result import Result
 from .tables import fmt, markdown, write_csv
 
@@ -105,5 +106,5 @@ def write(rows: list[dict], out: Path) -> list[Path]:
     )
     write_csv(out / "comparison.csv", rows, keys)
     md = markdown(HEAD, [[fmt(r[k]) for k in HEAD] for r in rows])
-    (out / "comparison.md").write_text("\n".join(md) + "\n")
+    write_text(out / "comparison.md", "\n".join(md) + "\n")
     return [out / "comparison.csv", out / "comparison.md"]

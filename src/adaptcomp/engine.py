@@ -15,9 +15,13 @@ once (:class:`~adaptcomp.codegen.CodegenOptions`, measured faster by
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib.util
+import json
 import os
+import pickle
+import stat
 import sys
 import tempfile
 import time
@@ -30,17 +34,122 @@ import numpy as np
 
 from ._version import __version__
 from .codegen import CodegenOptions, module_source
+from .errors import InputError
 from .integrators import method as get_method
 from .loop import ClosedLoop
 from .status import Status
 
 
 def cache_dir() -> Path:
-    """The folder of the kernel cache (made if missing)."""
+    """The folder of the kernel cache: made private (mode 0700) if missing, refused if others can write it.
+
+    numba keeps the machine code as pickles, and loading a pickle can run code: a folder that
+    another user can write is refused (:class:`~adaptcomp.errors.InputError` on
+    ``ADAPTCOMP_CACHE_DIR``, saying why), so nobody else can plant code in it.
+    """
     env = os.environ.get("ADAPTCOMP_CACHE_DIR")
     path = Path(env) if env else Path.home() / ".cache" / "adaptcomp" / "kernels"
-    path.mkdir(parents=True, exist_ok=True)
+    field = "ADAPTCOMP_CACHE_DIR"
+    try:
+        path.mkdir(parents=True, exist_ok=True, mode=0o700)
+        (path / "__pycache__").mkdir(exist_ok=True, mode=0o700)
+        for folder in (path, path / "__pycache__"):
+            st = folder.stat()
+            if st.st_mode & (stat.S_IWGRP | stat.S_IWOTH) or (hasattr(os, "getuid") and st.st_uid != os.getuid()):
+                raise InputError(
+                    f"the kernel cache {folder} can be written by other users (mode {stat.filemode(st.st_mode)}, "
+                    f"owner uid {st.st_uid}); its files are pickles that run code when loaded, so it is refused: "
+                    f"run `chmod 700 {folder}` or set ADAPTCOMP_CACHE_DIR to a private folder",
+                    field=field,
+                )
+    except OSError as exc:
+        raise InputError(f"the kernel cache {path} cannot be made: {exc.strerror or exc}", field=field) from None
     return path
+
+
+def _numba_files(folder: Path, digest: str) -> list[Path]:
+    """numba's index and data files of one kernel module."""
+    return sorted((folder / "__pycache__").glob(f"kernel_{digest}.*.nb[ic]"))
+
+
+def _sums_path(folder: Path, digest: str) -> Path:
+    return folder / f"kernel_{digest}.sums.json"
+
+
+def _sha(p: Path) -> str:
+    return hashlib.sha256(p.read_bytes()).hexdigest()
+
+
+def _verify(folder: Path, digest: str) -> str | None:
+    """Why numba's files of a kernel cannot be trusted (and are removed), or None.
+
+    The checksums are written by :func:`seal` after each compile; files without them, changed
+    since, or unreadable are removed before numba would unpickle them.
+    """
+    files = _numba_files(folder, digest)
+    if not files:
+        return None
+    try:
+        sums = json.loads(_sums_path(folder, digest).read_text())
+        bad = next((p.name for p in files if sums.get(p.name) != _sha(p)), None)
+    except FileNotFoundError:
+        bad, sums = "no checksums", None
+    except (OSError, ValueError, AttributeError):
+        bad = "its checksums are unreadable"
+    if bad is None:
+        return None
+    for p in [*files, _sums_path(folder, digest)]:
+        with contextlib.suppress(OSError):
+            p.unlink()
+    return None if sums is None and bad == "no checksums" else bad
+
+
+def seal(k: Kernel) -> None:
+    """Record the checksums of numba's files of a kernel (after it compiled something new)."""
+    folder = k.path.parent
+    sums = {p.name: _sha(p) for p in _numba_files(folder, k.digest)}
+    with contextlib.suppress(OSError):
+        from ._io import write_text
+
+        write_text(_sums_path(folder, k.digest), json.dumps(sums))
+
+
+def _warn(message: str) -> None:
+    print(f"adaptcomp: {message}", file=sys.stderr)
+
+
+# what numba raises when a cache entry cannot be loaded
+_LOAD_ERRORS = (pickle.UnpicklingError, EOFError, ValueError, TypeError, AttributeError, ImportError, OSError,
+                IndexError, KeyError)  # fmt: skip
+
+
+def guarded(k: Kernel, loop: ClosedLoop, first_calls) -> Kernel:
+    """Make the first calls of a kernel; if numba cannot load its cached machine code, heal and retry once.
+
+    On the first call of a kernel function numba loads its machine code from the cache; if
+    that fails (a corrupt entry that the checksums did not catch), the entry is removed, the
+    module is loaded again and compiles anew, with one warning line.
+    """
+    try:
+        first_calls(k.module)
+        return k
+    except _LOAD_ERRORS as exc:
+        k = heal(k, loop, f"{type(exc).__name__}: {str(exc)[:100]}")
+        first_calls(k.module)
+        return k
+
+
+def heal(k: Kernel, loop: ClosedLoop, why: str) -> Kernel:
+    """Remove a kernel's cache entry, warn once, and load the kernel again (it compiles anew)."""
+    _warn(f"the cached kernel {k.path.name} could not be loaded ({why}); removed it and compiling again")
+    folder = k.path.parent
+    for p in [*_numba_files(folder, k.digest), _sums_path(folder, k.digest), k.path]:
+        with contextlib.suppress(OSError):
+            p.unlink()
+    _LOADED.pop(k.digest, None)
+    for key in [key for key, v in loop.kernels.items() if v is k]:
+        del loop.kernels[key]
+    return kernel(loop, k.method, k.options)
 
 
 def default_options() -> CodegenOptions:
@@ -56,8 +165,10 @@ class Kernel:
     path: Path
     digest: str
     method: str
+    options: CodegenOptions | None = None
     load_seconds: float = 0.0  # import + (first call) compile or cache load
     first_call_seconds: float | None = None
+    batch_loaded: bool = False
 
 
 _LOADED: dict[str, Kernel] = {}
@@ -86,18 +197,32 @@ def kernel(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | None
     k = _LOADED.get(digest)
     if k is None:
         t0 = time.perf_counter()
-        path = cache_dir() / f"kernel_{digest}.py"
-        if not path.exists() or path.read_text() != src:
+        folder = cache_dir()
+        path = folder / f"kernel_{digest}.py"
+        try:
+            same = path.read_bytes() == src.encode()
+        except OSError:
+            same = False
+        if not same:
+            if path.exists():
+                _warn(f"the cached kernel {path.name} was changed or damaged; writing it again")
+            for p in [*_numba_files(folder, digest), _sums_path(folder, digest)]:
+                with contextlib.suppress(OSError):
+                    p.unlink()
             fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp_kernel_", suffix=".py")
             with os.fdopen(fd, "w") as fh:
                 fh.write(src)
             os.replace(tmp, path)  # atomic: parallel processes never see half a file
+        why = _verify(folder, digest)
+        if why:
+            _warn(f"the cached machine code of {path.name} was damaged ({why}); removed it, compiling again")
         name = f"adaptcomp_kernel_{digest}"
         spec = importlib.util.spec_from_file_location(name, path)
         module = importlib.util.module_from_spec(spec)
         sys.modules[name] = module
         spec.loader.exec_module(module)
-        k = Kernel(module=module, path=path, digest=digest, method=method, load_seconds=time.perf_counter() - t0)
+        k = Kernel(module=module, path=path, digest=digest, method=method, options=options,
+                   load_seconds=time.perf_counter() - t0)  # fmt: skip
         _LOADED[digest] = k
     loop.kernels[key] = k
     return k
@@ -139,6 +264,8 @@ def integrate(k: Kernel, loop: ClosedLoop, x0: np.ndarray, p: np.ndarray, *, t0:
     first = k.first_call_seconds is None
     tic = time.perf_counter()
     rb = np.empty(len(loop.ref_assignments))
+    if first:
+        k = guarded(k, loop, lambda m: (m.refs(float(t0), p, rb), m.init(t0, x0, p, rb, y0)))
     k.module.refs(float(t0), p, rb)
     k.module.init(t0, x0, p, rb, y0)
     nrec = recorded_samples(nsteps, record_every)
@@ -155,6 +282,7 @@ def integrate(k: Kernel, loop: ClosedLoop, x0: np.ndarray, p: np.ndarray, *, t0:
                                                 float(bound), skip, y, p, T, Y, O, rec)  # fmt: skip
         if first:
             k.first_call_seconds, first = time.perf_counter() - tic, False
+            seal(k)
         if progress is not None:
             progress(int(done))
         if status != 0 or i1 == nsteps:

@@ -102,6 +102,24 @@ class ContractError(RuntimeError):
     """
 
 
+class OutputError(RuntimeError):
+    """A file could not be written (a full disk, a folder that became unwritable).
+
+    Nothing half-written is left: the file is as it was before.
+
+    Parameters
+    ----------
+    file : str
+        The file that was being written.
+    reason : str
+        Why it could not be written.
+    """
+
+    def __init__(self, file: str, reason: str):
+        super().__init__(f"cannot write {file}: {reason}; no partial file was left")
+        self.file, self.reason = file, reason
+
+
 class DivergenceError(RuntimeError):
     """The closed loop diverged; ``result`` holds what was computed until then.
 

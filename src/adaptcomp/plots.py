@@ -12,6 +12,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from ._io import replacing  # noqa: E402
 from .result import Result  # noqa: E402
 
 STYLES = ["-", "--", "-.", ":"]
@@ -22,7 +23,8 @@ def _save(fig, stem: Path) -> list[Path]:
     paths = []
     for ext in ("png", "svg"):
         p = stem.with_suffix(f".{ext}")
-        fig.savefig(p, dpi=120 if ext == "png" else None, bbox_inches="tight")
+        with replacing(p) as tmp:
+            fig.savefig(tmp, format=ext, dpi=120 if ext == "png" else None, bbox_inches="tight")
         paths.append(p)
     plt.close(fig)
     return paths

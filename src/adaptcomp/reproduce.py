@@ -18,6 +18,7 @@ import numpy as np
 from scipy.integrate import trapezoid
 
 from . import plots
+from ._io import write_text
 from ._version import __version__
 from .errors import InputError
 from .laws import Huang, SpeedGradient
@@ -338,7 +339,7 @@ def reproduce(out: str | Path, *, scenario: str | Path | None = None, quiet: boo
         )
 
     report = _report(sc, runs, rows, claims, sens, numcheck, bad, metric_opts, runs30)
-    (out / "report.md").write_text(report)
+    write_text(out / "report.md", report)
     files.append(out / "report.md")
     seconds = time.perf_counter() - tic
     return {"claims": claims, "files": files, "seconds": seconds, "metrics": rows}

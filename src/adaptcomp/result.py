@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from . import metrics as _metrics
+from ._io import replacing
 from .errors import InputError
 
 if TYPE_CHECKING:
@@ -187,13 +188,17 @@ class Result:
 
     def save(self, path: str | Path) -> Path:
         """Write the run to ``.npz`` (all arrays and metadata) or ``.csv`` (a table whose
-        first line is a ``#`` comment holding the metadata as JSON)."""
+        first line is a ``#`` comment holding the metadata as JSON).
+
+        The file is written whole or not at all (a temporary file renamed over ``path``).
+        """
         path = Path(path)
         if path.suffix == ".npz":
             arrays = {k: getattr(self, k) for k in _ARRAYS if getattr(self, k) is not None}
-            np.savez_compressed(path, meta=np.array(json.dumps(self._meta())), **arrays)
+            with replacing(path) as tmp:
+                np.savez_compressed(tmp, meta=np.array(json.dumps(self._meta())), **arrays)
         elif path.suffix == ".csv":
-            with open(path, "w", newline="") as fh:
+            with replacing(path) as tmp, open(tmp, "w", newline="") as fh:
                 fh.write("# " + json.dumps(self._meta()) + "\n")
                 self.to_pandas().to_csv(fh, index=False)  # shortest round-trip repr: exact
         else:

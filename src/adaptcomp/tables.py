@@ -12,6 +12,8 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from ._io import replacing
+
 __all__ = ["fmt", "print_table", "markdown", "write_csv", "metric_rows"]
 
 
@@ -50,7 +52,7 @@ def markdown(header: Sequence[str], rows: Sequence[Sequence]) -> list[str]:
 def write_csv(path: Path, rows: list[dict], keys: list[str] | None = None) -> Path:
     """Rows of dicts as a CSV file; floats with 10 significant digits."""
     keys = keys or list(rows[0].keys())
-    with open(path, "w", newline="") as fh:
+    with replacing(path) as tmp, open(tmp, "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=keys)
         w.writeheader()
         for r in rows:

@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import io
 import json
-import os
-import threading
 from pathlib import Path
 
 import numpy as np
 
+from .._io import write_bytes
 from .._version import __version__
 from ..errors import InputError
 from .plan import Plan
@@ -19,12 +18,7 @@ __all__ = ["Store", "atomic_write", "parquet_bytes"]
 
 def atomic_write(path: Path, data: bytes) -> None:
     """Write a file so that a reader (or a kill) never sees half of it: temporary file, fsync, rename."""
-    tmp = path.parent / f".tmp-{path.name}-{os.getpid()}-{threading.get_ident()}"
-    with open(tmp, "wb") as fh:
-        fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    write_bytes(path, data)
 
 
 def parquet_bytes(df) -> bytes:

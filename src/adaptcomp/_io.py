@@ -1,0 +1,85 @@
+"""Every file adaptcomp writes is written whole or not at all, and an output folder is probed first.
+
+A file is written to a temporary file beside it, flushed to the disk and renamed over its
+name (an atomic step), so a kill or a full disk never leaves a truncated file that looks
+complete. A failure to write is an :class:`~adaptcomp.errors.OutputError` naming the file.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import os
+import threading
+from pathlib import Path
+
+from .errors import InputError, OutputError
+
+__all__ = ["replacing", "write_bytes", "write_text", "prepare_out"]
+
+
+def _reason(exc: OSError) -> str:
+    if exc.errno == errno.ENOSPC:
+        return "the disk is full (no space left on device)"
+    if exc.errno == errno.EDQUOT:
+        return "the disk quota is exceeded"
+    return exc.strerror or str(exc)
+
+
+@contextlib.contextmanager
+def replacing(path: str | Path):
+    """A temporary path (same folder, same suffix) that becomes ``path`` when the block succeeds.
+
+    On any failure the temporary file is removed and ``path`` is left as it was; an OSError
+    becomes an :class:`OutputError` naming ``path``.
+    """
+    path = Path(path)
+    tmp = path.parent / f".{path.stem}.tmp-{os.getpid()}-{threading.get_ident()}{path.suffix}"
+    try:
+        yield tmp
+        fd = os.open(tmp, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        os.replace(tmp, path)
+    except OSError as exc:
+        raise OutputError(str(path), _reason(exc)) from None
+    finally:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+
+
+def write_bytes(path: str | Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically."""
+    with replacing(path) as tmp, open(tmp, "wb") as fh:
+        fh.write(data)
+    return Path(path)
+
+
+def write_text(path: str | Path, text: str) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` atomically."""
+    return write_bytes(path, text.encode())
+
+
+def prepare_out(path: str | Path, *, field: str = "--out") -> Path:
+    """Make an output folder and check that files can be written in it, before any work is done.
+
+    Raises
+    ------
+    InputError
+        On ``field``, when the path is a file, lies under a file, or cannot be made or written.
+    """
+    path = Path(path)
+    for parent in [path, *path.parents]:
+        if parent.exists() and not parent.is_dir():
+            where = "is a file" if parent == path else f"lies under {parent}, which is a file"
+            raise InputError(f"{field} {path} {where}; give a folder", field=field)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / f".probe-{os.getpid()}"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise InputError(f"{field} {path} cannot be written: {_reason(exc)}", field=field) from None
+    return path
