@@ -8,6 +8,7 @@ folder made. The sweep files, the API calls and the crafted result files are hel
 from __future__ import annotations
 
 import copy
+import os
 import signal
 import time
 from contextlib import contextmanager
@@ -125,3 +126,182 @@ def test_the_base_scenario_of_the_corpus_is_valid(tmp_path, capsys):
     path.write_text(scenario_text({"set": {}}))
     code, err, _ = answer(capsys, "check", str(path))
     assert code == 0, err
+
+
+# -- sweep files ---------------------------------------------------------------------------------
+
+
+def sweep_text(change) -> bytes:
+    from hostile.sweeps import DROP as SDROP
+    from hostile.sweeps import SPEC
+
+    if isinstance(change, bytes):
+        return change
+    if isinstance(change, str):
+        return change.encode()
+    data = copy.deepcopy(SPEC)
+    for key, value in change["set"].items():
+        if value is SDROP:
+            data.pop(key, None)
+        else:
+            data[key] = value
+    lines = [f"{k} = {_toml.value(v)}" for k, v in data.items() if k != "axes"]
+    if "axes" in data:
+        axes = data["axes"]
+        if isinstance(axes, dict):
+            lines.append("[axes]")
+            lines += [f"{_toml.value(p)} = {_toml.value(v)}" for p, v in axes.items()]
+        else:
+            lines.insert(0, f"axes = {_toml.value(axes)}")
+    return ("\n".join(lines) + "\n").encode()
+
+
+from hostile.sweeps import SWEEPS  # noqa: E402
+
+
+@pytest.mark.parametrize("name", list(SWEEPS))
+def test_bad_sweep_file_is_refused(name, tmp_path, capsys, nothing_runs):
+    change, key = SWEEPS[name]
+    (tmp_path / "base.toml").write_text(scenario_text({"set": {}}))
+    (tmp_path / "bad.toml").write_text(scenario_text({"set": {"plant.order": 0}}))
+    spec = tmp_path / "spec.toml"
+    spec.write_bytes(sweep_text(change))
+    out = tmp_path / "out"
+    code, err, _ = answer(capsys, "sweep", str(spec), "--out", str(out))
+    assert code == 2, err[:500]
+    assert_clear(err, str(spec), key)
+    assert not out.exists()
+    assert nothing_runs == []
+
+
+def test_the_base_sweep_of_the_corpus_runs(tmp_path, capsys):
+    (tmp_path / "base.toml").write_text(scenario_text({"set": {}}))
+    spec = tmp_path / "spec.toml"
+    spec.write_bytes(sweep_text({"set": {"figures": False}}))
+    code, err, _ = answer(capsys, "sweep", str(spec), "--out", str(tmp_path / "out"))
+    assert code == 0, err
+    assert (tmp_path / "out" / "results.csv").read_text().count("\n") == 5  # a header and 4 runs
+
+
+# -- output folders and sizes --------------------------------------------------------------------
+
+OUTS = {
+    "out is a file": (lambda tmp: _file(tmp / "taken"), "is a file"),
+    "out under a file": (lambda tmp: _file(tmp / "taken") / "sub", "lies under"),
+}
+
+
+def _file(p):
+    p.write_text("x")
+    return p
+
+
+@pytest.mark.parametrize("command", ["run", "compare", "sweep", "reproduce"])
+@pytest.mark.parametrize("case", list(OUTS))
+def test_a_bad_output_folder_is_refused_before_anything_runs(command, case, tmp_path, capsys, nothing_runs):
+    make, words = OUTS[case]
+    out = make(tmp_path)
+    base = tmp_path / "base.toml"
+    base.write_text(scenario_text({"set": {}}))
+    spec = tmp_path / "spec.toml"
+    spec.write_bytes(sweep_text({"set": {}}))
+    argv = {"run": ["run", str(base)], "compare": ["compare", str(base)], "sweep": ["sweep", str(spec)],
+            "reproduce": ["reproduce"]}[command]  # fmt: skip
+    code, err, _ = answer(capsys, *argv, "--out", str(out))
+    assert code == 2, err
+    assert "--out" in err and words in err and "Traceback" not in err
+    assert nothing_runs == []
+
+
+@pytest.mark.skipif(hasattr(os, "geteuid") and os.geteuid() == 0, reason="root may write in any folder")
+def test_an_unwritable_output_folder_is_refused(tmp_path, capsys, nothing_runs):
+    locked = tmp_path / "locked"
+    locked.mkdir(mode=0o500)
+    base = tmp_path / "base.toml"
+    base.write_text(scenario_text({"set": {}}))
+    code, err, _ = answer(capsys, "run", str(base), "--out", str(locked / "out"))
+    assert code == 2 and "cannot be" in err
+
+
+def test_a_study_whose_files_would_be_huge_is_refused_with_the_record_every_that_fits(tmp_path, capsys, nothing_runs):
+    path = tmp_path / "long.toml"
+    path.write_text(scenario_text({"set": {"simulation.t_end": 1000.0, "simulation.dt": 1e-4,
+                                           "simulation.memory_limit_mb": 4096.0}}))  # fmt: skip
+    code, err, seconds = answer(capsys, "run", str(path), "--out", str(tmp_path / "out"))
+    assert code == 2, err
+    assert "simulation.record_every" in err and "record_every = " in err and "GB" in err
+    assert not (tmp_path / "out").exists()
+    # the same study in memory: refused by the memory guard of the run (1 GB by default)
+    path.write_text(scenario_text({"set": {"simulation.t_end": 1000.0, "simulation.dt": 1e-4}}))
+    code, err, _ = answer(capsys, "check", str(path))
+    assert code == 2 and "memory_limit_mb = 1024" in err and "record_every = " in err
+
+
+def test_compare_by_an_unknown_column_is_refused_before_loading(tmp_path, capsys, nothing_runs):
+    code, err, _ = answer(capsys, "compare", str(tmp_path / "missing.toml"), "--by", "speed")
+    assert code == 2 and "--by must be one of" in err
+
+
+# -- the API ---------------------------------------------------------------------------------------
+
+from adaptcomp.errors import InputError  # noqa: E402
+from hostile.calls import CALLS  # noqa: E402
+
+
+@pytest.mark.parametrize("name", list(CALLS))
+def test_bad_api_call_raises_an_input_error_naming_its_field(name):
+    call, field = CALLS[name]
+    with deadline(), pytest.raises(InputError) as err:
+        call()
+    assert err.value.field == field, (err.value.field, str(err.value))
+    text = str(err.value)
+    assert len(text) < 1500 and "np.float64" not in text and "array(" not in text, text
+
+
+# -- crafted result files --------------------------------------------------------------------------
+
+from hostile.results import RESULTS  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def saved(tmp_path_factory):
+    import numpy as np
+
+    from hostile.calls import run
+
+    folder = tmp_path_factory.mktemp("good")
+    res = run()
+    res.save(folder / "good.npz")
+    res.save(folder / "good.csv")
+    with np.load(folder / "good.npz") as f:
+        arrays = {k: f[k] for k in f.files}
+    return arrays, (folder / "good.csv").read_text()
+
+
+@pytest.mark.parametrize("name", list(RESULTS))
+def test_a_malformed_result_file_is_refused_naming_what_is_wrong(name, saved, tmp_path):
+    from adaptcomp import Result
+
+    suffix, make, words = RESULTS[name]
+    path = tmp_path / f"bad{suffix}"
+    path.write_bytes(make(*saved))
+    with pytest.raises(InputError) as err:
+        Result.load(path)
+    text = str(err.value)
+    assert str(path) in text and "not a valid adaptcomp result" in text and words in text, text
+    assert err.value.field == "path"
+
+
+def test_the_good_result_files_load(saved, tmp_path):
+    from adaptcomp import Result
+
+    arrays, csv_text = saved
+    (tmp_path / "g.csv").write_text(csv_text)
+    res = Result.load(tmp_path / "g.csv")
+    assert res.x.shape == arrays["x"].shape and np_equal(res.u, arrays["u"])
+
+
+def np_equal(a, b) -> bool:
+    import numpy as np
+
+    return bool(np.array_equal(a, b))

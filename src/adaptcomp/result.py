@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -210,31 +211,37 @@ class Result:
 
     @classmethod
     def load(cls, path: str | Path) -> Result:
-        """Read a run written by :meth:`save` (.npz or .csv)."""
-        path = Path(path)
-        if path.suffix == ".npz":
-            with np.load(path, allow_pickle=False) as f:
-                meta = json.loads(str(f["meta"]))
-                arrays = {k: f[k] for k in _ARRAYS if k in f.files}
-            arrays.setdefault("V", None)
-        elif path.suffix == ".csv":
-            import pandas as pd
+        """Read a run written by :meth:`save` (.npz or .csv), checking that it is whole and consistent.
 
-            with open(path) as fh:
-                first = fh.readline()
-            if not first.startswith("# "):
-                raise InputError(
-                    f"{path}: not an adaptcomp result CSV (its first line is not the '# {{...}}' metadata line)",
-                    field="path",
-                )
-            meta = json.loads(first[2:])
-            df = pd.read_csv(path, skiprows=1, float_precision="round_trip")
-            arrays = _from_columns(df, meta)
-        else:
+        Raises
+        ------
+        InputError
+            On ``path``, naming the file and what is wrong with it: not a result, a missing or
+            malformed entry, arrays of inconsistent shapes, or numbers that are not finite.
+            Pickled data is never loaded.
+        """
+        path = Path(path)
+        if path.suffix not in (".npz", ".csv"):
             raise InputError(
                 f"cannot load a result from {path.suffix or 'a file without suffix'!r}; use a .npz or .csv path",
                 field="path",
             )
+
+        def bad(why: str) -> InputError:
+            return InputError(f"{path}: not a valid adaptcomp result: {why}", field="path")
+
+        if not path.is_file():
+            raise bad("no such file" if not path.exists() else "it is not a file")
+        try:
+            if path.suffix == ".npz":
+                meta, arrays = _read_npz(path, bad)
+            else:
+                meta, arrays = _read_csv(path, bad)
+        except InputError:
+            raise
+        except (OSError, ValueError, KeyError, EOFError, UnicodeDecodeError, zipfile.BadZipFile) as exc:
+            raise bad(f"{type(exc).__name__}: {str(exc)[:200]}") from None
+        _check_consistent(meta, arrays, bad)
         return cls(
             theta=np.array(meta["theta"], dtype=float),
             law=meta["law"],
@@ -258,6 +265,115 @@ _ARRAYS = tuple(
 )
 # the table columns of a signal of several components (see Result.columns)
 _SPLIT = {"x": "x{i}", "xd": "xd{i}", "e": "e{i}", "phi": "phi{i}", "theta_hat": "theta_hat{i}"}
+
+
+META = {"format": str, "law": str, "label": str, "status": str, "message": str, "theta": list, "z_names": list,
+        "n": int, "r": int, "has_V": bool}  # fmt: skip
+FORMAT = "adaptcomp.Result/1"
+
+
+def _meta_of(text: str, bad) -> dict:
+    try:
+        meta = json.loads(text)
+    except ValueError:
+        raise bad("its metadata is not JSON") from None
+    if not isinstance(meta, dict):
+        raise bad("its metadata is not a JSON object")
+    for key, kind in META.items():
+        if key not in meta:
+            raise bad(f"its metadata lacks {key!r}")
+        if not isinstance(meta[key], kind) or (kind is int and isinstance(meta[key], bool)):
+            raise bad(f"its metadata {key!r} is not {kind.__name__}: {_shown(meta[key])}")
+    if meta["format"] != FORMAT:
+        raise bad(f"its format is {_shown(meta['format'])}, not {FORMAT!r}")
+    if not (1 <= meta["n"] <= 64 and 1 <= meta["r"] <= 1000):
+        raise bad(f"its metadata n = {meta['n']}, r = {meta['r']} are out of range")
+    if not all(isinstance(z, str) for z in meta["z_names"]):
+        raise bad("its metadata 'z_names' are not texts")
+    return meta
+
+
+def _shown(v) -> str:
+    text = repr(v)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _read_npz(path: Path, bad) -> tuple[dict, dict]:
+    with np.load(path, allow_pickle=False) as f:
+        if "meta" not in f.files:
+            raise bad("it has no 'meta' entry")
+        try:
+            text = str(f["meta"])
+            arrays = {k: f[k] for k in _ARRAYS if k in f.files}
+        except ValueError as exc:  # an object array: numpy refuses to unpickle it
+            raise bad(f"it holds pickled data, which is never loaded ({str(exc)[:80]})") from None
+        meta = _meta_of(text, bad)
+    missing = [k for k in _ARRAYS if k not in arrays and not (k == "V" and not meta["has_V"])]
+    if missing:
+        raise bad(f"it lacks the arrays {', '.join(missing)}")
+    arrays.setdefault("V", None)
+    return meta, arrays
+
+
+def _read_csv(path: Path, bad) -> tuple[dict, dict]:
+    import pandas as pd
+
+    with open(path, encoding="utf-8") as fh:
+        first = fh.readline()
+    if not first.startswith("# "):
+        raise bad("its first line is not the '# {...}' metadata line")
+    meta = _meta_of(first[2:], bad)
+    try:
+        df = pd.read_csv(path, skiprows=1, float_precision="round_trip")
+    except (ValueError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+        raise bad(f"its table cannot be read: {str(exc)[:120]}") from None
+    need = ["t", *(c for name, pat in _SPLIT.items() for c in _names_of(pat, meta, name)), "s", "u"]
+    need += [f"z_{nm}" for nm in meta["z_names"]] + (["V"] if meta["has_V"] else [])
+    missing = [c for c in need if c not in df.columns]
+    if missing:
+        raise bad(f"its table lacks the columns {', '.join(missing[:8])}")
+    if len(df) == 0:
+        raise bad("its table has no rows (a truncated file?)")
+    for c in need:
+        if df[c].dtype.kind not in "fi":
+            raise bad(f"its column {c} holds something other than numbers")
+    return meta, _from_columns(df, meta)
+
+
+def _names_of(pattern: str, meta: dict, name: str) -> list[str]:
+    size = meta["n"] if name in ("x", "xd", "e") else meta["r"]
+    return [pattern.format(i=i + 1) for i in range(size)]
+
+
+def _check_consistent(meta: dict, arrays: dict, bad) -> None:
+    """The arrays have the shapes the metadata says, the same number of samples, and finite numbers."""
+    n, r, m = meta["n"], meta["r"], len(meta["z_names"])
+    theta = meta["theta"]
+    if len(theta) != r or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in theta):
+        raise bad(f"its theta is not {r} numbers: {_shown(theta)}")
+    if not np.all(np.isfinite(np.array(theta, dtype=float))):
+        raise bad(f"its theta is not finite: {_shown(theta)}")
+    t = arrays["time"]
+    if t.ndim != 1 or t.size == 0 or t.dtype.kind not in "fi":
+        raise bad(f"its time is not a non-empty 1-d array of numbers (shape {t.shape})")
+    N = t.size
+    shapes = {"x": (N, n), "z": (N, m), "xd": (N, n), "e": (N, n), "s": (N,), "phi": (N, r), "theta_hat": (N, r),
+              "u": (N,), "V": (N,)}  # fmt: skip
+    for key, shape in shapes.items():
+        a = arrays.get(key)
+        if a is None:
+            continue
+        if a.dtype.kind not in "fi":
+            raise bad(f"its {key} is not numbers (dtype {a.dtype})")
+        if a.shape != shape:
+            raise bad(f"its {key} has shape {a.shape}; {shape} is needed ({N} samples, n = {n}, r = {r})")
+    if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
+        raise bad("its time is not finite and increasing")
+    if meta["status"] == "ok":
+        for key in shapes:
+            a = arrays.get(key)
+            if a is not None and not np.all(np.isfinite(a)):
+                raise bad(f"its {key} holds values that are not finite, though its status is 'ok'")
 
 
 def _from_columns(df, meta: dict) -> dict[str, Any]:

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from .._validate import show
 from ..errors import FileError
 from ..scenario import Scenario
 
@@ -121,7 +122,7 @@ def parse_axis(path: str, spec: Any, sc: Scenario, *, file: str = "") -> Axis:
             raise fail("an empty list; give at least one value")
         bad = [v for v in spec if isinstance(v, bool) or not isinstance(v, (int, float))]
         if bad:
-            raise fail(f"a grid must be a list of numbers, got {bad[0]!r}")
+            raise fail(f"a grid must be a list of numbers, got {show(bad[0])}")
         ax.values = np.array(spec, dtype=float)
         if not np.all(np.isfinite(ax.values)):
             raise fail("a grid must hold finite numbers")
@@ -129,11 +130,11 @@ def parse_axis(path: str, spec: Any, sc: Scenario, *, file: str = "") -> Axis:
         d = dict(spec)
         name = d.pop("distribution", None)
         if name not in DISTRIBUTIONS:
-            raise fail(f"distribution must be one of {', '.join(DISTRIBUTIONS)}, got {name!r}")
+            raise fail(f"distribution must be one of {', '.join(DISTRIBUTIONS)}, got {show(name)}")
         need = DISTRIBUTIONS[name]
         seed = d.pop("seed", None)
         if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
-            raise fail(f"seed must be an integer >= 0, got {seed!r}")
+            raise fail(f"seed must be an integer >= 0, got {show(seed)}")
         extra = set(d) - set(need)
         if extra:
             raise fail(

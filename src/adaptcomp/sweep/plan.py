@@ -12,9 +12,11 @@ from typing import Any
 
 import numpy as np
 
+from .._validate import MAX_INTEGER, show
 from .._version import __version__
 from ..metrics import metric_names
 from ..scenario import Scenario, loads
+from ..settings import human_bytes
 from .axes import Axis, SweepError, parse_axis, sample
 
 __all__ = ["Plan", "make_plan", "payload_of", "plan_from_payload", "DEFAULT_METRICS"]
@@ -68,9 +70,28 @@ class Plan:
 
 
 def _integer(file: str, key: str, value, minimum: int, what: str = "") -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise SweepError(file, key, f"must be an integer >= {minimum}{what}, got {value!r}")
+    if isinstance(value, bool) or not isinstance(value, int) or not minimum <= value <= MAX_INTEGER:
+        raise SweepError(file, key, f"must be an integer between {minimum} and {MAX_INTEGER}{what}, got {show(value)}")
     return value
+
+
+def _check_size(sc: Scenario, file: str, n_runs: int, columns: int, trace_every: int, n_laws: int) -> None:
+    """Refuse a sweep whose table (and traces) would not fit in ``[simulation] memory_limit_mb`` of the base."""
+    sim = sc.simulation
+    need = n_runs * columns * 8 * 4  # the points, the table, its Parquet and CSV copies
+    what = f"{n_runs:.4g} runs"
+    if trace_every:
+        steps = sim.nsteps
+        samples = steps // trace_every + 1 + (1 if steps % trace_every else 0)
+        width = 2 * sc.plant.n + 3 * sc.plant.r + 12  # a generous width of [state, signals]
+        need += n_runs * samples * width * 8
+        what += f" with traces of {samples} samples"
+    limit = sim.memory_limit_mb * 2**20
+    if need > limit:
+        raise SweepError(file, "runs" if not trace_every else "trace_every",
+                         f"the sweep of {what} needs about {human_bytes(need)}, beyond the base scenario's "
+                         f"memory_limit_mb = {sim.memory_limit_mb:g} MB; sweep fewer runs or grid points"
+                         + (", or keep a sparser trace (a larger trace_every)" if trace_every else ""))  # fmt: skip
 
 
 def make_plan(sc: Scenario, base_text: str, axes: Mapping[str, Any], *, laws: Sequence[str] | None = None,
@@ -84,11 +105,16 @@ def make_plan(sc: Scenario, base_text: str, axes: Mapping[str, Any], *, laws: Se
     if laws is None:
         law_idx = list(range(len(labels)))
     else:
-        if isinstance(laws, str) or not all(isinstance(w, str) for w in laws) or not laws:
+        if (
+            isinstance(laws, str)
+            or not isinstance(laws, Sequence)
+            or not all(isinstance(w, str) for w in laws)
+            or not laws
+        ):
             raise SweepError(file, "laws", f"must be a non-empty list of law labels of the base: {labels}")
         missing = [w for w in laws if w not in labels]
         if missing:
-            raise SweepError(file, "laws", f"no law labelled {missing[0]!r}; the labels are: {', '.join(labels)}")
+            raise SweepError(file, "laws", f"no law labelled {show(missing[0])}; the labels are: {', '.join(labels)}")
         law_idx = [labels.index(w) for w in laws]
     random_axes = [a for a in parsed if not a.is_grid]
     if runs is None:
@@ -98,13 +124,17 @@ def make_plan(sc: Scenario, base_text: str, axes: Mapping[str, Any], *, laws: Se
     _integer(file, "runs", runs, 1)
     _integer(file, "seed", seed, 0)
     all_metrics = metric_names(sc.plant.n, sc.plant.r)
+    if metrics is not None and (isinstance(metrics, str) or not isinstance(metrics, Sequence) or not metrics):
+        raise SweepError(file, "metrics", f"must be a non-empty list of metric names, got {show(metrics)}")
     metrics = list(metrics) if metrics is not None else [m for m in DEFAULT_METRICS if m in all_metrics]
     bad = [m for m in metrics if m not in all_metrics]
     if bad:
-        raise SweepError(file, "metrics", f"unknown metric {bad[0]!r}; the metrics are: {', '.join(all_metrics)}")
+        raise SweepError(file, "metrics", f"unknown metric {show(bad[0])}; the metrics are: {', '.join(all_metrics)}")
     chunk_size = _integer(file, "chunk_size", 1024 if chunk_size is None else chunk_size, 1)
     _integer(file, "trace_every", trace_every, 0, " (0: no trace)")
     grid = [a for a in parsed if a.is_grid]
+    n_points = math.prod(len(a.values) for a in grid) * (runs if random_axes else 1)
+    _check_size(sc, file, n_points * len(law_idx), len(parsed) + len(metrics) + 4, trace_every, len(law_idx))
     combos = list(itertools.product(*[a.values for a in grid])) if grid else [()]
     samples = {id(a): sample(a, runs, seed, pos) for pos, a in enumerate(parsed) if not a.is_grid}
     G, S = len(combos), (runs if random_axes else 1)

@@ -36,6 +36,8 @@ def load_spec(path: str | Path) -> dict:
     if "base" not in data or not isinstance(data["base"], str):
         raise SweepError(file, "base", "missing; give the scenario file to vary (relative to this file) or the name "
                          "of a shipped one")  # fmt: skip
+    if "figures" in data and not isinstance(data["figures"], bool):
+        raise SweepError(file, "figures", f"must be true or false, got {data['figures']!r:.60}")
     if not isinstance(data.get("axes"), dict):
         raise SweepError(file, "axes", "missing; give a table [axes] of paths to vary")
     base = path.parent / data["base"]

@@ -1,0 +1,90 @@
+"""Hostile calls of the Python API: (name, the call, the field its InputError must name)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+import adaptcomp as ac
+
+BASIS = ["sign(x2)", "x1", "x2"]
+PLANT = ac.Plant(2, BASIS, [0.3, 0.1, 0.3])
+K = ac.LinearizingControl(gains=[10, 5])
+REF = ac.Reference("cos(t)")
+
+
+def run(**kw):
+    args = dict(plant=PLANT, control=K, law=ac.laws.SpeedGradient(), reference=REF, x0=[0.5, 0.0], t_end=0.1)
+    args.update(kw)
+    return ac.simulate(**args)
+
+
+CALLS = {
+    # Plant
+    "Plant order text": (lambda: ac.Plant("2", BASIS, [0.3, 0.1, 0.3]), "order"),
+    "Plant order float": (lambda: ac.Plant(2.0, BASIS, [0.3, 0.1, 0.3]), "order"),
+    "Plant order numpy bool": (lambda: ac.Plant(np.bool_(True), BASIS, [0.3, 0.1, 0.3]), "order"),
+    "Plant order huge": (lambda: ac.Plant(10**9, BASIS, [0.3, 0.1, 0.3]), "order"),
+    "Plant basis None": (lambda: ac.Plant(2, None, [0.3]), "basis"),
+    "Plant basis dict": (lambda: ac.Plant(2, {"a": "x1"}, [0.3]), "basis"),
+    "Plant basis bytes formula": (lambda: ac.Plant(2, [b"x1"], [0.3]), "basis[0]"),
+    "Plant theta complex array": (lambda: ac.Plant(2, BASIS, np.array([0.3 + 1j, 0.1, 0.3])), "theta"),
+    "Plant theta complex element": (lambda: ac.Plant(2, BASIS, [0.3 + 1j, 0.1, 0.3]), "theta[0]"),
+    "Plant theta bool array": (lambda: ac.Plant(2, BASIS, np.array([True, False, True])), "theta"),
+    "Plant theta string array": (lambda: ac.Plant(2, BASIS, np.array(["0.3", "0.1", "0.3"])), "theta"),
+    "Plant theta object array": (lambda: ac.Plant(2, BASIS, np.array([0.3, "a", 0.3], dtype=object)), "theta[1]"),
+    "Plant theta None": (lambda: ac.Plant(2, BASIS, None), "theta"),
+    "Plant theta 2-d": (lambda: ac.Plant(2, BASIS, np.ones((3, 1))), "theta"),
+    "Plant constants set": (lambda: ac.Plant(2, ["a*x1"], [0.3], constants={"a"}), "constants"),
+    "Plant constant complex": (lambda: ac.Plant(2, ["a*x1"], [0.3], constants={"a": 1j}), "constants.a"),
+    "Plant forces dict": (lambda: ac.Plant(2, BASIS, [0.3, 0.1, 0.3], forces={"f": "x1"}), "forces"),
+    "Plant with_theta text": (lambda: PLANT.with_theta(["a", 0, 0]), "theta[0]"),
+    # Reference
+    "Reference number": (lambda: ac.Reference(1.0), "x1d"),
+    "Reference None": (lambda: ac.Reference(None), "x1d"),
+    "Reference tower": (lambda: ac.Reference("2**2**2**2**2"), "x1d"),
+    "Reference complex": (lambda: ac.Reference("log(-t - 1)").check_span(0, 1, 2), "x1d"),
+    "Reference constants list": (lambda: ac.Reference("a*t", constants=[1]), "constants"),
+    # control
+    "gains bool array": (lambda: ac.LinearizingControl(gains=np.array([True, True])), "gains"),
+    "gains complex": (lambda: ac.LinearizingControl(gains=[10 + 1j, 5]), "gains[0]"),
+    "gains None element": (lambda: ac.LinearizingControl(gains=[None, 5]), "gains[0]"),
+    "gains marginal": (lambda: ac.LinearizingControl(gains=[1e-9, 1e-9]), "gains"),
+    "gains numpy text": (lambda: ac.LinearizingControl(gains=np.array(["10", "5"])), "gains"),
+    "poles None": (lambda: ac.LinearizingControl(poles=[None, -1]), "poles"),
+    "poles text": (lambda: ac.LinearizingControl(poles="-1,-2"), "poles"),
+    "Q bool": (lambda: ac.LinearizingControl(gains=[10, 5], Q=np.eye(2, dtype=bool)), "Q"),
+    "Q complex": (lambda: ac.LinearizingControl(gains=[10, 5], Q=np.eye(2) * (1 + 1j)), "Q"),
+    "Q ragged": (lambda: ac.LinearizingControl(gains=[10, 5], Q=[[1, 0], [0]]), "Q"),
+    # laws
+    "sg gamma bool": (lambda: ac.laws.SpeedGradient(gamma=True), "gamma"),
+    "sg gamma complex": (lambda: ac.laws.SpeedGradient(gamma=1j), "gamma"),
+    "sg gamma bool array": (lambda: ac.laws.SpeedGradient(gamma=np.array([True, True, True])), "gamma"),
+    "sg gamma subnormal": (lambda: ac.laws.SpeedGradient(gamma=1e-320), "gamma"),
+    "sg gamma singular matrix": (lambda: ac.laws.SpeedGradient(gamma=np.diag([1.0, 1.0, 1e-300])), "gamma"),
+    "sg gamma_p text list": (lambda: ac.laws.SpeedGradient(gamma_p=["1", 1, 1]), "gamma_p[0]"),
+    "sg theta_hat0 complex": (lambda: ac.laws.SpeedGradient(theta_hat0=[1j, 0, 0]), "theta_hat0[0]"),
+    "sg theta_hat0 bools": (lambda: ac.laws.SpeedGradient(theta_hat0=np.zeros(3, dtype=bool)), "theta_hat0"),
+    "gradient gamma list of text": (lambda: ac.laws.Gradient(gamma=["1"]), "gamma[0]"),
+    "huang q bytes": (lambda: ac.laws.Huang(q=b"1"), "q"),
+    "huang q tower": (lambda: ac.laws.Huang(q="9**9**9"), "q"),
+    "huang q negative at origin": (lambda: run(law=ac.laws.Huang(q="x1**2 + x2**2 - 1e-6")), "q"),
+    # simulate
+    "simulate t_end inf": (lambda: run(t_end=float("inf")), "t_end"),
+    "simulate t_end numpy nan": (lambda: run(t_end=np.float64("nan")), "t_end"),
+    "simulate t_end text": (lambda: run(t_end="1"), "t_end"),
+    "simulate dt tiny": (lambda: run(dt=1e-14), "record_every"),
+    "simulate huge record_every": (lambda: run(record_every=2**70), "record_every"),
+    "simulate record_every float": (lambda: run(record_every=2.0), "record_every"),
+    "simulate memory limit": (lambda: run(t_end=1000.0, dt=1e-4, memory_limit_mb=10), "record_every"),
+    "simulate x0 inf": (lambda: run(x0=[float("inf"), 0.0]), "x0"),
+    "simulate x0 complex": (lambda: run(x0=[0.5j, 0.0]), "x0[0]"),
+    "simulate x0 beyond the bound": (lambda: run(x0=[2e6, 0.0]), "x0"),
+    "simulate x0 length": (lambda: run(x0=[0.5]), "x0"),
+    "simulate method": (lambda: run(method="dopri5"), "method"),
+    "simulate on_divergence": (lambda: run(on_divergence="ignore"), "on_divergence"),
+    "simulate reference log(t)": (lambda: run(reference=ac.Reference("log(t)")), "x1d"),
+    "simulate bound nan": (lambda: run(bound=float("nan")), "bound"),
+    "metrics after text": (lambda: run().metrics(after="x"), "after"),
+    "metrics unknown option": (lambda: run().metrics(tolerance=1), "tolerance"),
+    "save suffix": (lambda: run().save("/tmp/x.json"), "path"),
+}
