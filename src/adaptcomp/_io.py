@@ -82,4 +82,30 @@ def prepare_out(path: str | Path, *, field: str = "--out") -> Path:
         probe.unlink()
     except OSError as exc:
         raise InputError(f"{field} {path} cannot be written: {_reason(exc)}", field=field) from None
+    remove_stale(path)
     return path
+
+
+def remove_stale(folder: Path) -> int:
+    """Remove the temporary files that a killed process left in ``folder``; how many."""
+    removed = 0
+    for tmp in folder.glob(".*.tmp-*"):
+        try:
+            pid = int(tmp.name.split(".tmp-")[1].split("-")[0])
+        except (IndexError, ValueError):
+            continue
+        if pid != os.getpid() and not _alive(pid):
+            with contextlib.suppress(OSError):
+                tmp.unlink()
+                removed += 1
+    return removed
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:
+        return True
+    return True

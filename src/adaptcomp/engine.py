@@ -34,7 +34,7 @@ import numpy as np
 
 from ._version import __version__
 from .codegen import CodegenOptions, module_source
-from .errors import InputError
+from .errors import InputError, OutputError
 from .integrators import method as get_method
 from .loop import ClosedLoop
 from .status import Status
@@ -108,9 +108,9 @@ def seal(k: Kernel) -> None:
     """Record the checksums of numba's files of a kernel (after it compiled something new)."""
     folder = k.path.parent
     sums = {p.name: _sha(p) for p in _numba_files(folder, k.digest)}
-    with contextlib.suppress(OSError):
-        from ._io import write_text
+    from ._io import write_text
 
+    with contextlib.suppress(OSError, OutputError):  # without checksums the entry is rebuilt next time
         write_text(_sums_path(folder, k.digest), json.dumps(sums))
 
 
