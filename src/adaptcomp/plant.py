@@ -27,7 +27,7 @@ class Plant:
     Parameters
     ----------
     order : int
-        n >= 1, the number of integrators.
+        The number of integrators n, 1 <= n <= 32.
     basis : sequence of str
         The r >= 1 basis functions phi_i(x) as formulas over ``x1..xn`` and the
         named ``constants``, e.g. ``["sign(x2)", "x1", "x2"]``.
