@@ -1,3 +1,5 @@
+import re
+
 import numpy as np
 import pytest
 import sympy as sp
@@ -112,3 +114,32 @@ def test_liao_chien_decay_rate_is_the_smaller_of_its_two_bounds():
     assert ac.laws.LiaoChien(k_min=0.9).decay_rate(control) == pytest.approx(lyap, rel=1e-15)
     q2 = ac.LinearizingControl(gains=[10, 5], Q=np.diag([3.0, 2.0]))
     assert ac.laws.LiaoChien(k_min=5).decay_rate(q2) == pytest.approx(2.0 / np.linalg.eigvalsh(q2.P()).max())
+
+
+@pytest.mark.parametrize(
+    "q, verdict",
+    [
+        ("x1**2 + x2**2 - 1e-6", "at x = [0.0, 0.0] it is -1e-06"),  # negative at the origin only
+        ("1 - x1**2/1e6", "at x = [1000.0, 0.0] it is 0"),  # zero far out, found on the axes
+        ("exp(x2**3)", None),  # positive, decided by sympy although doubles underflow at x2 = -10
+        ("exp(-x1**2)*cos(x2)**2 + exp(-x1**4)", None),  # doubles give 0.0 at x1 = 1000: checked exactly
+    ],
+)
+def test_huang_q_is_checked_where_it_matters_without_false_refusals(q, verdict):
+    plant = ac.Plant(2, ["sign(x2)", "x1", "x2"], [0.3, 0.1, 0.3])
+    law = ac.laws.Huang(q=q)
+    if verdict is None:
+        law.check_plant(plant)
+        return
+    with pytest.raises(InputError, match=re.escape(verdict)) as err:
+        law.check_plant(plant)
+    assert err.value.field == "q"
+
+
+def test_huang_q_is_checked_at_x0():
+    plant = ac.Plant(2, ["sign(x2)", "x1", "x2"], [0.3, 0.1, 0.3])
+    law = ac.laws.Huang(q="(x1 - 0.75)**2")
+    law.check_plant(plant)  # zero only on the line x1 = 0.75, which no sampled point hits
+    with pytest.raises(InputError, match=re.escape("at x0 = [0.75, 0.0] it is 0")):
+        ac.simulate(plant, ac.LinearizingControl(gains=[10, 5]), law, ac.Reference("cos(t)"), x0=[0.75, 0.0],
+                    t_end=0.1)  # fmt: skip

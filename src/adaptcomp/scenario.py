@@ -336,6 +336,7 @@ def loads(text: str, *, file: str = "<scenario>") -> Scenario:
         labels.add(label)
         law = _build(file, f"{prefix}.", lambda cls=cls, settings=settings: cls(**settings))
         loop = _build(file, f"{prefix}.", lambda law=law: assemble(plant, control, law, reference))  # derivations
+        _build(file, f"{prefix}.", lambda law=law: law.check_initial(plant, x0))
         _build(file, "simulation.", lambda loop=loop: sim.check_memory(1 + loop.n_y + len(loop.outputs)))
         specs.append(LawSpec(label=label, law=law, settings=settings))
 

@@ -125,6 +125,7 @@ def simulate(plant: Plant, control: LinearizingControl, law: Law, reference: Ref
                              memory_limit_mb=memory_limit_mb)  # fmt: skip
     loop, values = assemble_with_values(plant, control, law, reference)
     x0 = initial_state(x0, plant.n, sim.bound)
+    law.check_initial(plant, x0)
     reference.check_span(sim.t0, sim.t_end, plant.n)
     sim.check_memory(1 + loop.n_y + len(loop.outputs))
     p = loop.pack(values)

@@ -225,6 +225,10 @@ CASES: dict[str, tuple[dict | str, str]] = {
     "huang q negative at the origin": ({"set": {"laws": [{"law": "huang", "q": "x1**2 + x2**2 - 1e-6"}]}}, "laws[0].q"),
     "huang q negative": ({"set": {"laws": [{"law": "huang", "q": "-1"}]}}, "laws[0].q"),
     "huang q zero": ({"set": {"laws": [{"law": "huang", "q": "0"}]}}, "laws[0].q"),
+    "huang q zero at x0": (
+        {"set": {"plant.x0": [0.75, 0.0], "laws": [{"law": "huang", "q": "(x1 - 0.75)**2"}]}},
+        "laws[0].q",
+    ),
     "huang q nan for x1 < 0": ({"set": {"laws": [{"law": "huang", "q": "sqrt(x1)"}]}}, "laws[0].q"),
     "huang q uses x3": ({"set": {"laws": [{"law": "huang", "q": "1 + x3**2"}]}}, "laws[0].q"),
     "huang q boolean": ({"set": {"laws": [{"law": "huang", "q": True}]}}, "laws[0].q"),

@@ -216,6 +216,9 @@ class Law(abc.ABC):
     def check_plant(self, plant: Plant) -> None:  # noqa: B027 - a hook, empty by default
         """Raise :class:`NotApplicable` if the law does not apply to this plant."""
 
+    def check_initial(self, plant: Plant, x0: np.ndarray) -> None:  # noqa: B027 - a hook, empty by default
+        """Raise :class:`InputError` if a condition of the law fails at the initial state x0."""
+
     # -- equations ---------------------------------------------------------
     @abc.abstractmethod
     def equations(self, ctx: LawContext) -> LawEquations:

@@ -135,6 +135,21 @@ class Huang(Law):
                 field="q",
             )
 
+    def check_initial(self, plant, x0: np.ndarray) -> None:
+        """q(x0) > 0: condition (18) where the run starts."""
+        expr, consts = self._parse(plant.n)
+        vals = {c: float(self.constants[n]) for n, c in consts.items()}
+        xs = state_symbols(plant.n)
+        at = {**vals, **{x: sp.Rational(float(v)) for x, v in zip(xs, x0)}}
+        value = sp.N(expr.subs(at), 30)
+        if not (value.is_real and value > 0):
+            shown = _number(complex(value)) if value.is_finite is not False else "not finite"
+            raise InputError(
+                f"huang gain q(x) = {check.show(self.q)} must be > 0 (condition (18)); at x0 = "
+                f"{[float(v) for v in x0]} it is {shown}",
+                field="q",
+            )
+
     def parameters(self, plant) -> dict[str, np.ndarray]:
         return {**super().parameters(plant), **{f"c_{n}": np.array([float(v)]) for n, v in self.constants.items()}}
 
@@ -196,7 +211,7 @@ def _first_nonpositive(q: sp.Expr, xs: list[sp.Symbol]):
     suspects = np.flatnonzero(~((v.imag == 0) & (v.real > 0)))
     for i in suspects[:200]:
         point = pts[i]
-        exact = sp.N(q.subs(dict(zip(xs, [sp.Float(float(c), 30) for c in point]))), 30)
+        exact = sp.N(q.subs(dict(zip(xs, [sp.Rational(float(c)) for c in point]))), 30)
         if not (exact.is_real and exact > 0):
             shown = _number(complex(exact)) if exact.is_finite is not False else "not finite"
             return [float(f"{c:.6g}") for c in point], shown
