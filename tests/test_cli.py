@@ -212,5 +212,7 @@ def test_a_missing_key_says_what_it_holds():
     assert (
         str(err.value) == 's.toml: reference.x1d: missing; it is the formula of x1d(t), e.g. "cos(t)" or "A*sin(w*t)"'
     )
-    with pytest.raises(ScenarioError, match=r"^s.toml: plant.order: missing; it is n >= 1, the number of integrators$"):
+    with pytest.raises(
+        ScenarioError, match=r"^s.toml: plant.order: missing; it is the number of integrators n, 1 <= n <= 32$"
+    ):
         loads(BASE.replace("order = 2", ""), file="s.toml")

@@ -73,6 +73,10 @@ class Reference:
             On ``x1d``, naming the derivative and the first time where it is not finite.
         """
         values = {c: float(self.constants[name]) for name, c in self.constant_symbols.items()}
+        key = (float(t0), float(t_end), int(n), samples, tuple(values.values()))
+        checked = self.__dict__.setdefault("_spans_checked", set())
+        if key in checked:  # simulate() in a loop checks once
+            return
         times = np.linspace(t0, t_end, samples)
         names = ["x1d"] + [f"x1d{chr(39) * k}" if k < 4 else f"x1d^({k})" for k in range(1, n + 1)]
         for name, expr in zip(names, self.derivatives(n)):
@@ -94,6 +98,7 @@ class Reference:
                     f" (checked on [{t0:g}, {t_end:g}], the span of the run); choose a reference defined there",
                     field="x1d",
                 )
+        checked.add(key)
 
     def structure(self) -> tuple:
         """What changes the compiled code: the formula and the names of its constants."""

@@ -9,6 +9,7 @@ The g_i are derived here by symbolic integration; dg_i/dx_n = q phi_i exactly.
 
 from __future__ import annotations
 
+import functools
 import re
 from collections.abc import Mapping
 
@@ -99,14 +100,8 @@ class Huang(Law):
         return [int(n[1:]) for n in _names(self.q) if n[0] == "x" and n[1:].isdigit() and n not in self.constants]
 
     def _parse(self, n: int):
-        x = state_symbols(n)
         consts = constant_symbols(self.constants, field="constants", reserved={f"x{i + 1}" for i in range(n)} | {"t"})
-        try:
-            expr = parse(self.q, {**{f"x{i + 1}": s for i, s in enumerate(x)}, **consts}, what="huang gain q(x)")
-        except FormulaError as exc:
-            exc.field = "q"
-            raise
-        return expr, consts
+        return _parsed(self.q, n, tuple(consts)), consts
 
     def check_plant(self, plant) -> None:
         over = sorted(i for i in self._state_indices() if i > plant.n)
@@ -140,8 +135,16 @@ class Huang(Law):
         expr, consts = self._parse(plant.n)
         vals = {c: float(self.constants[n]) for n, c in consts.items()}
         xs = state_symbols(plant.n)
-        at = {**vals, **{x: sp.Rational(float(v)) for x, v in zip(xs, x0)}}
-        value = sp.N(expr.subs(at), 30)
+        q = expr.subs(vals)
+        if q.is_number or q.is_positive:
+            return  # decided by check_plant
+        try:
+            fast = complex(_in_doubles(q, tuple(xs))(*[float(v) for v in x0]))
+        except (ValueError, OverflowError, ZeroDivisionError):
+            fast = complex(float("nan"))
+        if fast.imag == 0 and fast.real > 0:
+            return
+        value = sp.N(q.subs({x: sp.Rational(float(v)) for x, v in zip(xs, x0)}), 30)
         if not (value.is_real and value > 0):
             shown = _number(complex(value)) if value.is_finite is not False else "not finite"
             raise InputError(
@@ -216,6 +219,25 @@ def _first_nonpositive(q: sp.Expr, xs: list[sp.Symbol]):
             shown = _number(complex(exact)) if exact.is_finite is not False else "not finite"
             return [float(f"{c:.6g}") for c in point], shown
     return None
+
+
+@functools.lru_cache(maxsize=256)
+def _parsed(q: str, n: int, constants: tuple) -> sp.Expr:
+    """q parsed over x1..xn and the named constants (cached: simulate() in a loop parses once)."""
+    x = state_symbols(n)
+    symbols = {**{f"x{i + 1}": s for i, s in enumerate(x)}, **constant_symbols(dict.fromkeys(constants, 0.0),
+               field="constants", reserved=set())}  # fmt: skip
+    try:
+        return parse(q, symbols, what="huang gain q(x)")
+    except FormulaError as exc:
+        exc.field = "q"
+        raise
+
+
+@functools.lru_cache(maxsize=256)
+def _in_doubles(q: sp.Expr, xs: tuple):
+    """q as a function of floats (cached: simulate() in a loop lambdifies once)."""
+    return sp.lambdify(xs, q, modules="math")
 
 
 def _number(value: complex) -> str:
