@@ -256,3 +256,27 @@ def test_a_butcher_tableau_is_checked_when_it_is_made():
         assert str(err.value) == where + message
     for name, tab in METHODS.items():  # the shipped ones: consistent, and of the order they claim (see above)
         assert tab.name == name and abs(float(sum(tab.b)) - 1) < 1e-15
+
+
+def test_a_run_in_segments_for_progress_is_the_same_to_the_bit(case, monkeypatch):
+    """A long run reports progress by running in segments; the arithmetic is that of one piece."""
+    import adaptcomp.engine as engine
+
+    args = dict(plant=case["plant"], control=case["control"], law=ac.laws.SpeedGradient(), reference=case["reference"],
+                x0=case["x0"], t_end=10.0, record_every=7)  # fmt: skip
+    whole = ac.simulate(**args)
+    monkeypatch.setattr(engine, "SEGMENT", 999)
+    done = []
+    pieces = ac.simulate(**args, progress=done.append)
+    assert done == sorted(done) and done[-1] == 10_000 and len(done) == 11
+    for name in ("time", "x", "z", "theta_hat", "u", "V"):
+        assert np.array_equal(getattr(whole, name), getattr(pieces, name)), name
+    # a divergence inside a later segment stops there, as in one piece
+    monkeypatch.setattr(engine, "SEGMENT", 300)
+    args.update(bound=0.6)  # x2 leaves it at step 925, in the fourth segment
+    a, b = (
+        ac.simulate(**args, on_divergence="return"),
+        ac.simulate(**args, on_divergence="return", progress=lambda d: None),
+    )
+    assert a.status == b.status == "diverged" and "step 925 of 10000" in a.message
+    assert a.message == b.message and np.array_equal(a.x, b.x)
