@@ -277,7 +277,7 @@ def constant_symbols(constants: Mapping[str, float] | None, *, field: str, reser
     """
     if constants is not None and not isinstance(constants, Mapping):
         raise FormulaError(
-            f"{field} must be a table of named numbers such as {{a = 1.0}}, got {constants!r}",
+            f"{field} must be a table of named numbers such as {{a = 1.0}}, got {check.show(constants)}",
             formula=repr(constants),
             field=field,
         )
@@ -286,7 +286,7 @@ def constant_symbols(constants: Mapping[str, float] | None, *, field: str, reser
         key = f"{field}.{name}"
         if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*", name):
             raise FormulaError(
-                f"the constant name {name!r} is not a valid name (a letter, then letters, digits or '_')",
+                f"the constant name {check.show(name)} is not a valid name (a letter, then letters, digits or '_')",
                 formula=str(name),
                 field=key,
             )

@@ -18,6 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from fractions import Fraction
 
+from ._validate import show
 from .errors import ContractError, InputError
 
 Number = Fraction | float
@@ -92,5 +93,5 @@ METHODS: dict[str, ButcherTableau] = {
 def method(name: str, *, field: str = "method") -> ButcherTableau:
     """The tableau of a method by name; an InputError that lists the methods otherwise."""
     if not isinstance(name, str) or name not in METHODS:
-        raise InputError(f"method must be one of {', '.join(METHODS)}, got {name!r}", field=field)
+        raise InputError(f"method must be one of {', '.join(METHODS)}, got {show(name)}", field=field)
     return METHODS[name]

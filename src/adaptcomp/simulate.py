@@ -120,7 +120,9 @@ def simulate(plant: Plant, control: LinearizingControl, law: Law, reference: Ref
     True
     """
     if on_divergence not in ("raise", "return"):
-        raise InputError(f"on_divergence must be 'raise' or 'return', got {on_divergence!r}", field="on_divergence")
+        raise InputError(
+            f"on_divergence must be 'raise' or 'return', got {check.show(on_divergence)}", field="on_divergence"
+        )
     sim = SimulationSettings(t_end=t_end, dt=dt, method=method, record_every=record_every, bound=bound, t0=t0,
                              memory_limit_mb=memory_limit_mb)  # fmt: skip
     loop, values = assemble_with_values(plant, control, law, reference)

@@ -10,6 +10,7 @@ to its class; each class is also an attribute of this package
 import importlib
 import pkgutil
 
+from .._validate import show
 from ..errors import InputError
 from .base import REGISTRY, Law, LawContext, LawEquations, applicable
 
@@ -36,7 +37,7 @@ def make(name: str, **settings) -> Law:
         The law.
     """
     if name not in REGISTRY:
-        raise InputError(f"unknown law {name!r}; the laws are: {', '.join(REGISTRY)}", field="law")
+        raise InputError(f"unknown law {show(name)}; the laws are: {', '.join(REGISTRY)}", field="law")
     return REGISTRY[name](**settings)
 
 

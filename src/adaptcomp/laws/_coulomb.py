@@ -178,7 +178,7 @@ class CoulombObserver(Law):
 def parse_g(text: str, constants: Mapping[str, float] | None, name: str) -> str:
     """Check a g(v) formula where it is given; return the text."""
     if not isinstance(text, str):
-        raise InputError(f"{name}: g must be a formula in v = |x2| such as '2*v', got {text!r}", field="g")
+        raise InputError(f"{name}: g must be a formula in v = |x2| such as '2*v', got {check.show(text)}", field="g")
     consts = constant_symbols(constants or {}, field="constants", reserved={"v"})
     try:
         expr = parse(text, {"v": V, **consts}, what=f"{name} g(v)")
@@ -186,5 +186,7 @@ def parse_g(text: str, constants: Mapping[str, float] | None, name: str) -> str:
         exc.field = "g"
         raise
     if V not in expr.free_symbols:
-        raise InputError(f"{name}: g(v) = {text!r} does not depend on v; it must be increasing in v = |x2|", field="g")
+        raise InputError(
+            f"{name}: g(v) = {check.show(text)} does not depend on v; it must be increasing in v = |x2|", field="g"
+        )
     return text

@@ -89,7 +89,7 @@ class Huang(Law):
         if not isinstance(q, str):
             q = repr(q) if isinstance(q, (int, float)) and not isinstance(q, bool) else q
         if not isinstance(q, str):
-            raise InputError(f"q must be a formula such as '1' or '1 + x1**2', got {q!r}", field="q")
+            raise InputError(f"q must be a formula such as '1' or '1 + x1**2', got {check.show(q)}", field="q")
         self.q = q
         self.constants = dict(constants or {})
         # parse now (with the most states the formula names) to report errors where they are given
@@ -107,7 +107,7 @@ class Huang(Law):
         over = sorted(i for i in self._state_indices() if i > plant.n)
         if over:
             raise InputError(
-                f"huang gain q(x) {self.q!r} uses x{over[0]}, but the plant has order {plant.n}", field="q"
+                f"huang gain q(x) {check.show(self.q)} uses x{over[0]}, but the plant has order {plant.n}", field="q"
             )
         expr, consts = self._parse(plant.n)
         # q > 0 (18): decided symbolically where sympy can, else checked on points of the state space

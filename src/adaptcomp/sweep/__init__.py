@@ -93,8 +93,8 @@ def sweep(base: Scenario | str | Path, axes: Mapping[str, Any], *, laws: Sequenc
         import numba
 
         if isinstance(n_jobs, bool) or not isinstance(n_jobs, int) or not 1 <= n_jobs <= numba.config.NUMBA_NUM_THREADS:
-            raise InputError(f"n_jobs must be an integer from 1 to {numba.config.NUMBA_NUM_THREADS}, got {n_jobs!r}",
-                             field="n_jobs")  # fmt: skip
+            most = numba.config.NUMBA_NUM_THREADS
+            raise InputError(f"n_jobs must be an integer from 1 to {most}, got {str(n_jobs)[:40]}", field="n_jobs")
         numba.set_num_threads(n_jobs)
     store = Store(Path(out), plan, payload) if out is not None else None
     have = store.done() if store else set()
