@@ -68,6 +68,11 @@ class _Printer(PythonCodePrinter):
         a = self._print(expr.args[0])
         return f"(0.0 if {a} == 0.0 else math.copysign(1.0, {a}))"
 
+    def _print_Heaviside(self, expr):
+        a = self._print(expr.args[0])
+        at0 = self._print(expr.args[1]) if len(expr.args) > 1 else "0.5"
+        return f"(1.0 if {a} > 0.0 else (0.0 if {a} < 0.0 else {at0}))"
+
     def _print_Abs(self, expr):
         return f"abs({self._print(expr.args[0])})"
 

@@ -79,7 +79,17 @@ class Reference:
             return
         times = np.linspace(t0, t_end, samples)
         names = ["x1d"] + [f"x1d{chr(39) * k}" if k < 4 else f"x1d^({k})" for k in range(1, n + 1)]
-        for name, expr in zip(names, self.derivatives(n)):
+        derivatives = self.derivatives(n)
+        for k, (name, expr) in enumerate(zip(names, derivatives)):
+            if expr.has(sp.DiracDelta, sp.Derivative, sp.Subs):
+                raise InputError(
+                    f"reference x1d(t) = {check.show(self.formula)} has no derivative of order {k} where it jumps or "
+                    f"has a kink ({name} holds an impulse), but the loop of a plant of order {n} needs x1d and "
+                    f"{n} derivatives; smooth it (a square wave A*sign(sin(w*t)) as A*tanh(20*sin(w*t)), a "
+                    "ramp-and-hold min(t, 1) as a smooth polynomial or a filtered step)",
+                    field="x1d",
+                )
+        for name, expr in zip(names, derivatives):
             # the impulses of sign() and abs() in a derivative are zero away from their jumps
             expr = expr.subs(values).replace(lambda e: isinstance(e, sp.DiracDelta), lambda e: sp.Integer(0))
             f = sp.lambdify(TIME, expr, modules="numpy")

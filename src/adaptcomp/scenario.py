@@ -41,6 +41,7 @@ from typing import Any
 
 from . import _validate as check
 from .control import LinearizingControl
+from .engine import source_of
 from .errors import FileError, InputError
 from .laws import REGISTRY
 from .laws.base import Law
@@ -337,6 +338,7 @@ def loads(text: str, *, file: str = "<scenario>") -> Scenario:
         law = _build(file, f"{prefix}.", lambda cls=cls, settings=settings: cls(**settings))
         loop = _build(file, f"{prefix}.", lambda law=law: assemble(plant, control, law, reference))  # derivations
         _build(file, f"{prefix}.", lambda law=law: law.check_initial(plant, x0))
+        _build(file, prefix, lambda loop=loop: source_of(loop, sim.method))  # nothing the printer cannot print
         _build(file, "simulation.", lambda loop=loop: sim.check_memory(1 + loop.n_y + len(loop.outputs)))
         specs.append(LawSpec(label=label, law=law, settings=settings))
 
