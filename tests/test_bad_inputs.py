@@ -135,7 +135,7 @@ CASES = {
         lambda: assemble(CASE, K, ac.laws.Huang(), "cos(t)"),
         InputError,
         "reference",
-        "reference must be an adaptcomp.Reference, got str",
+        "reference must be an adaptcomp.Reference or ReferenceModel, got str",
     ),
     "pack size": (
         lambda: assemble_with_values(CASE, K, ac.laws.Huang(), REF).loop.pack(

@@ -210,7 +210,9 @@ def test_a_missing_key_says_what_it_holds():
     with pytest.raises(ScenarioError) as err:
         loads(BASE.replace('x1d = "cos(t)"', ""), file="s.toml")
     assert (
-        str(err.value) == 's.toml: reference.x1d: missing; it is the formula of x1d(t), e.g. "cos(t)" or "A*sin(w*t)"'
+        str(err.value) == "s.toml: reference.x1d: missing; give x1d = 'formula' (a smooth reference, e.g. \"cos(t)\"), "
+        "or the command of a reference model: command = 'formula', samples = [[t, r], ...] or file = 'r.csv', with "
+        "bandwidth = ..."
     )
     with pytest.raises(
         ScenarioError, match=r"^s.toml: plant.order: missing; it is the number of integrators n, 1 <= n <= 32$"

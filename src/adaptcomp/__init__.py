@@ -18,6 +18,7 @@ from .control import LinearizingControl, gains_from_poles
 from .errors import DerivationError, DivergenceError, FormulaError, InputError, NotApplicable
 from .plant import Plant
 from .reference import Reference
+from .reference_model import ReferenceModel
 from .result import Result
 from .settings import SimulationSettings
 from .simulate import simulate
@@ -26,6 +27,7 @@ from .sweep import sweep
 __all__ = [
     "Plant",
     "Reference",
+    "ReferenceModel",
     "LinearizingControl",
     "gains_from_poles",
     "laws",

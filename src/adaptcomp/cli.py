@@ -98,7 +98,7 @@ def check_output_size(sc, limit_mb: float) -> int:
     total = 0
     for spec in sc.laws:
         loop = assemble(sc.plant, sc.control, spec.law, sc.reference)
-        columns = 1 + 3 * loop.n + 2 + 3 * loop.r + (loop.n_y - loop.n) + 1
+        columns = 1 + 3 * loop.n + 2 + 3 * loop.r + loop.n_z + 1
         total += sim.samples * columns * (CSV_BYTES + NPZ_BYTES)
     if total > limit_mb * 2**20:
         fit = max(sim.record_every + 1, math.ceil(sim.record_every * total / (limit_mb * 2**20)))
@@ -126,10 +126,16 @@ def cmd_check(args) -> int:
         f"plant: order n = {pl.n}, r = {pl.r} basis functions phi = [{', '.join(pl.basis)}], "
         f"theta = {pl.theta.tolist()}, x0 = {sc.x0}" + (f", forces = {pl.forces}" if pl.forces else "")
     )
-    print(
-        f"reference: x1d = {sc.reference.formula}; derivatives: "
-        + ", ".join(sp.sstr(d) for d in sc.reference.derivatives(pl.n)[1:])
-    )
+    ref = sc.reference
+    if hasattr(ref, "coefficients"):  # a reference model
+        a = ref.coefficients(pl.n)
+        poly = " + ".join([f"s^{pl.n}"] + [f"{a[i]:.6g} s^{i}" if i else f"{a[0]:.6g}" for i in reversed(range(pl.n))])
+        print(f"reference model: {ref.formula}; x1d = {a[0]:.6g} r / ({poly}), poles "
+              f"{np.array2string(np.roots(np.r_[1.0, a[::-1]]), precision=4)}")  # fmt: skip
+    else:
+        print(
+            f"reference: x1d = {ref.formula}; derivatives: " + ", ".join(sp.sstr(d) for d in ref.derivatives(pl.n)[1:])
+        )
     print(f"control: k = {ct.k.tolist()}")
     print("  A =", np.array2string(ct.A, precision=6).replace("\n", "\n      "))
     print("  eigenvalues of A:", np.array2string(ct.eigenvalues, precision=6))
@@ -139,7 +145,7 @@ def cmd_check(args) -> int:
     for spec, loop in zip(sc.laws, loops):
         eq = loop.equations
         print(f"law {spec.label!r} ({spec.law!r}):")
-        print(f"  internal states: {', '.join(loop.state_names[pl.n :]) or '(none)'}")
+        print(f"  internal states: {', '.join(loop.state_names[pl.n : pl.n + loop.n_z]) or '(none)'}")
         for name, val in eq.derived.items():
             print(f"  {name} = {val if isinstance(val, str) else sp.sstr(val)}")
         if eq.V is not None:

@@ -73,6 +73,10 @@ class _Printer(PythonCodePrinter):
         at0 = self._print(expr.args[1]) if len(expr.args) > 1 else "0.5"
         return f"(1.0 if {a} > 0.0 else (0.0 if {a} < 0.0 else {at0}))"
 
+    def _print_Sampled(self, expr):
+        t, off, m, hold = expr.args
+        return f"sampled({self._print(t)}, p, {int(off)}, {int(m)}, {int(hold)})"
+
     def _print_Abs(self, expr):
         return f"abs({self._print(expr.args[0])})"
 

@@ -201,7 +201,8 @@ def source_of(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | N
         raise DerivationError(
             f"the closed loop of law {loop.law_name!r} holds {what.group(1) if what else 'a function'}, which "
             "cannot be compiled (an impulse from differentiating a jump or a kink?); make every formula "
-            "differentiable as often as the loop needs"
+            "differentiable as often as the loop needs",
+            field="law",
         ) from None
     _SOURCES[key] = (loop, src)
     return src

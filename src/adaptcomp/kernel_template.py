@@ -99,6 +99,26 @@ def check_outputs(o, skip):
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
+def sampled(t, p, off, m, hold):
+    """r(t) from m samples in p: times p[off:off+m], values p[off+m:off+2m]; linear or held, constant outside."""
+    if t <= p[off]:
+        return p[off + m]
+    if t >= p[off + m - 1]:
+        return p[off + 2 * m - 1]
+    lo, hi = 0, m - 1
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if p[off + mid] <= t:
+            lo = mid
+        else:
+            hi = mid
+    if hold:
+        return p[off + m + lo]
+    t0, t1 = p[off + lo], p[off + hi]
+    return p[off + m + lo] + (p[off + m + hi] - p[off + m + lo]) * (t - t0) / (t1 - t0)
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
 def run(t0, dt, nsteps, i0, i1, rec_every, bound, skip, y, p, T, Y, O, rec):
     """Steps i0..i1-1 of a run of nsteps from y (updated in place); rec samples are recorded so far.
 

@@ -27,6 +27,7 @@ from .expr import TIME
 from .laws.base import Law, LawContext, LawEquations, applicable, state_symbols
 from .plant import Plant
 from .reference import Reference
+from .reference_model import RefEquations, ReferenceModel, Sampled
 
 
 @dataclass
@@ -63,6 +64,7 @@ class ClosedLoop:
     equations: LawEquations
     structure: tuple
     has_V: bool
+    n_w: int = 0  # states of a reference model, after the law's: y = [x, z, w]
     info: dict[str, Any] = field(default_factory=dict)
     kernels: dict[Any, Any] = field(default_factory=dict)
 
@@ -73,8 +75,8 @@ class ClosedLoop:
 
     @property
     def n_y(self) -> int:
-        """The length of the integrated state y = [x, z]."""
-        return self.n + self.n_z
+        """The length of the integrated state y = [x, z, w] (w: a reference model's states)."""
+        return self.n + self.n_z + self.n_w
 
     def offsets(self) -> dict[str, tuple[int, int]]:
         """Block name -> (offset, size) in the flat parameter vector."""
@@ -102,7 +104,7 @@ class ClosedLoop:
 
 def numeric_parameters(plant: Plant, control: LinearizingControl, law: Law, reference: Reference) -> dict:
     """Every number of the loop by block name; the law's are prefixed ``law_``."""
-    vals: dict[str, np.ndarray] = {**plant.parameters(), **control.parameters(), **reference.parameters()}
+    vals: dict[str, np.ndarray] = {**plant.parameters(), **control.parameters(), **reference.parameters(plant.n)}
     for name, v in law.parameters(plant).items():
         vals[f"law_{name}"] = np.atleast_1d(np.asarray(v, dtype=float))
     return vals
@@ -127,7 +129,7 @@ def check_parts(plant, control, law, reference) -> None:
         (plant, Plant, "plant must be an adaptcomp.Plant"),
         (control, LinearizingControl, "control must be an adaptcomp.LinearizingControl"),
         (law, Law, "law must be an adaptcomp law (adaptcomp.laws.*)"),
-        (reference, Reference, "reference must be an adaptcomp.Reference"),
+        (reference, (Reference, ReferenceModel), "reference must be an adaptcomp.Reference or ReferenceModel"),
     ):
         if not isinstance(value, kind):
             raise InputError(f"{name}, got {type(value).__name__}", field=name.split()[0])
@@ -215,18 +217,29 @@ def _build(plant, control, law, reference, key, values) -> ClosedLoop:
             f"{len(eqs.z0)} initial values, but it declared {n_z} states and the basis has {r} functions"
         )
 
-    ref = [d.subs(ref_consts) for d in reference.derivatives(n)]
-    ref_assignments = [(xd[i], ref[i]) for i in range(n)] + [(x1d_n, ref[n])]
-    assignments: list[tuple[sp.Symbol, sp.Expr]] = []
+    if isinstance(reference, ReferenceModel):
+
+        def block(name, shape):
+            blocks.append(_block(name, shape))
+            return blocks[-1]
+
+        req = reference.loop_equations(n, xd, x1d_n, ref_consts, block)
+        ref = [req.ref_assignments[0][1]]
+    else:
+        ref = [d.subs(ref_consts) for d in reference.derivatives(n)]
+        req = RefEquations(ref_assignments=[(xd[i], ref[i]) for i in range(n)] + [(x1d_n, ref[n])])
+    ref_assignments = _resolve_samples(req.ref_assignments, blocks)
+    assignments: list[tuple[sp.Symbol, sp.Expr]] = list(req.assignments)
     assignments += [(e[i], x[i] - xd[i]) for i in range(n)]
     assignments.append((s, sum(P[n - 1, j] * e[j] for j in range(n))))
     assignments += [(phi[i], phi_expr[i]) for i in range(r)]
-    init_assignments = list(assignments)
+    # at t0 a reference model starts from its initial state, before e is formed
+    init_assignments = list(zip(req.states, req.initial)) + list(assignments)
     assignments += [(theta_hat[i], sp.sympify(eqs.theta_hat[i])) for i in range(r)]
     k = k_b.symbols
     assignments.append((u, x1d_n - sum(k[i] * e[i] for i in range(n)) + sum(theta_hat[i] * phi[i] for i in range(r))))
     dx = [x[i + 1] for i in range(n - 1)] + [plant.acceleration(u, theta_b.symbols, phi, plant_consts)]
-    derivatives = dx + [sp.sympify(d) for d in eqs.dz]
+    derivatives = dx + [sp.sympify(d) for d in eqs.dz] + list(req.derivatives)
 
     # the initial state may not use theta_hat, u or the law's own state
     allowed0 = set(x) | set(xd) | {x1d_n, t, s} | set(e) | set(phi) | {sym for b in blocks for sym in b.symbols}
@@ -241,11 +254,28 @@ def _build(plant, control, law, reference, key, values) -> ClosedLoop:
         [f"xd{i + 1}" for i in range(n)] + [f"e{i + 1}" for i in range(n)] + ["s"]
         + [f"phi{i + 1}" for i in range(r)] + [f"theta_hat{i + 1}" for i in range(r)] + ["u", "V"]
     )  # fmt: skip
-    state_names = [f"x{i + 1}" for i in range(n)] + [sym.name[2:] for sym in z]
+    state_names = [f"x{i + 1}" for i in range(n)] + [sym.name[2:] for sym in z] + list(req.state_names)
     info = {"A_eigenvalues": control.eigenvalues, "V": V, "Vdot": eqs.Vdot, "reference_derivatives": ref}
     return ClosedLoop(
         n=n, r=r, n_z=n_z, law_name=law.name, state_names=state_names, output_names=output_names,
-        blocks=blocks, states=list(x) + z, ref_assignments=ref_assignments, assignments=assignments,
-        derivatives=derivatives, outputs=outputs, init_assignments=init_assignments,
-        z0=[sp.sympify(v) for v in eqs.z0], equations=eqs, structure=key, has_V=V is not None, info=info,
+        blocks=blocks, states=list(x) + z + list(req.states), ref_assignments=ref_assignments,
+        assignments=assignments, derivatives=derivatives, outputs=outputs, init_assignments=init_assignments,
+        z0=[sp.sympify(v) for v in eqs.z0] + list(req.initial), equations=eqs, structure=key, has_V=V is not None,
+        n_w=len(req.states), info=info,
     )  # fmt: skip
+
+
+def _resolve_samples(items: list[tuple[sp.Symbol, sp.Expr]], blocks: list[ParamBlock]) -> list:
+    """Sampled(t, <offset symbol>, m, hold) with the offset of its block in the parameter vector."""
+    offsets, i = {}, 0
+    for b in blocks:
+        offsets[f"{b.symbols[0].name}__offset"] = i
+        i += len(b.symbols)
+
+    def fix(expr):
+        return expr.replace(
+            lambda e: isinstance(e, Sampled) and isinstance(e.args[1], sp.Symbol),
+            lambda e: Sampled(e.args[0], sp.Integer(offsets[e.args[1].name]), e.args[2], e.args[3]),
+        )
+
+    return [(sym, fix(sp.sympify(expr))) for sym, expr in items]

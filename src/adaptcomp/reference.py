@@ -85,8 +85,9 @@ class Reference:
                 raise InputError(
                     f"reference x1d(t) = {check.show(self.formula)} has no derivative of order {k} where it jumps or "
                     f"has a kink ({name} holds an impulse), but the loop of a plant of order {n} needs x1d and "
-                    f"{n} derivatives; smooth it (a square wave A*sign(sin(w*t)) as A*tanh(20*sin(w*t)), a "
-                    "ramp-and-hold min(t, 1) as a smooth polynomial or a filtered step)",
+                    f"{n} derivatives: give it as the command of a reference model instead ([reference] "
+                    f"command = {check.show(self.formula)}, bandwidth = 10; the filter makes x^d and its "
+                    "derivatives), or smooth it (A*sign(sin(w*t)) as A*tanh(20*sin(w*t)))",
                     field="x1d",
                 )
         for name, expr in zip(names, derivatives):
@@ -114,8 +115,8 @@ class Reference:
         """What changes the compiled code: the formula and the names of its constants."""
         return ("reference", self.formula, tuple(sorted(self.constant_symbols)))
 
-    def parameters(self) -> dict[str, np.ndarray]:
-        """The constants' values (``ref_c_NAME``)."""
+    def parameters(self, n: int | None = None) -> dict[str, np.ndarray]:
+        """The constants' values (``ref_c_NAME``); ``n`` (the plant's order) is not needed here."""
         return {f"ref_c_{k}": np.array([float(v)]) for k, v in self.constants.items()}
 
     def __repr__(self) -> str:

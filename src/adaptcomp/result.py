@@ -84,10 +84,11 @@ class Result:
         def block(first: str, size: int) -> np.ndarray:
             return O[:, col[first] : col[first] + size]
 
-        return cls(time=run.T, x=run.Y[:, :n], z=run.Y[:, n:], xd=block("xd1", n), e=block("e1", n),
+        m = loop.n_z
+        return cls(time=run.T, x=run.Y[:, :n], z=run.Y[:, n : n + m], xd=block("xd1", n), e=block("e1", n),
                    s=O[:, col["s"]], phi=block("phi1", r), theta_hat=block("theta_hat1", r), u=O[:, col["u"]],
                    V=O[:, col["V"]] if loop.has_V else None, theta=plant.theta.copy(), law=law.name, label=label,
-                   z_names=loop.state_names[n:], info=info)  # fmt: skip
+                   z_names=loop.state_names[n : n + m], info=info)  # fmt: skip
 
     @property
     def theta_tilde(self) -> np.ndarray:

@@ -49,6 +49,7 @@ from .loop import assemble
 from .metrics import OPTIONS, resolve_options
 from .plant import Plant
 from .reference import Reference
+from .reference_model import ReferenceModel
 from .result import Result
 from .settings import SimulationSettings
 from .simulate import initial_state, simulate
@@ -72,7 +73,8 @@ def _described(section: str, key: str) -> str:
     """What a key holds, from the numpydoc Parameters of the class its section builds."""
     if (section, key) == ("plant", "x0"):
         return "the initial state, a list of n numbers"
-    cls = {"plant": Plant, "reference": Reference, "control": LinearizingControl,
+    cls = {"plant": Plant, "reference": ReferenceModel if key in MODEL_KEYS + ("bandwidth", "interpolation")
+           else Reference, "control": LinearizingControl,
            "simulation": SimulationSettings}.get(section)  # fmt: skip
     m = re.search(rf"^{re.escape(key)} : .*\n((?:[ ]{{4}}.*\n?)+)", inspect.getdoc(cls) or "", re.M) if cls else None
     if not m:
@@ -85,7 +87,8 @@ def _described(section: str, key: str) -> str:
 # section -> key -> required; each section's values are checked by the constructor it goes to
 SECTIONS: dict[str, dict[str, bool]] = {
     "plant": _keys_of(Plant, {"x0": True}),
-    "reference": _keys_of(Reference),
+    # a formula x1d, or the command of a reference model: required keys are checked by _reference
+    "reference": {k: False for k in {**_keys_of(Reference), **_keys_of(ReferenceModel)}},
     "control": _keys_of(LinearizingControl),
     "simulation": {f.name: f.default is dataclasses.MISSING for f in SimulationSettings.fields()},
     "metrics": {k: False for k in OPTIONS},
@@ -145,7 +148,7 @@ class Scenario:
     description: str
     plant: Plant
     x0: list[float]
-    reference: Reference
+    reference: Reference | ReferenceModel
     control: LinearizingControl
     simulation: SimulationSettings
     laws: list[LawSpec]
@@ -241,6 +244,35 @@ def read_text(path: Path, error) -> str:
         raise error(file, "", f"is not UTF-8 text (byte {exc.start}); save it as UTF-8") from None
 
 
+MODEL_KEYS = ("command", "samples", "file")
+
+
+def _reference(file: str, table: dict):
+    """[reference]: a formula ``x1d``, or a reference model given ``command``, ``samples`` or ``file``."""
+    model = [k for k in MODEL_KEYS if k in table]
+    if not model:
+        if "x1d" not in table:
+            raise InputError(
+                "missing; give x1d = 'formula' (a smooth reference, e.g. \"cos(t)\"), or the command of a reference "
+                "model: command = 'formula', samples = [[t, r], ...] or file = 'r.csv', with bandwidth = ...",
+                field="x1d",
+            )
+        extra = [k for k in table if k not in _keys_of(Reference)]
+        if extra:
+            raise InputError(f"{extra[0]} belongs to a reference model; give command, samples or file with it",
+                             field=extra[0])  # fmt: skip
+        return Reference(**table)
+    if "x1d" in table:
+        raise InputError(f"give x1d or {model[0]}, not both: x1d is a smooth x1d(t), {model[0]} the command of "
+                         "a reference model", field="x1d")  # fmt: skip
+    kw = dict(table)
+    if "file" in kw and isinstance(kw["file"], str):
+        kw["file"] = str(Path(file).parent / kw["file"])  # relative to the scenario file
+    if "poles" in kw:
+        kw["poles"] = _poles(kw["poles"])
+    return ReferenceModel(**kw)
+
+
 def _poles(values) -> list:
     """Poles as TOML writes them: numbers, and complex ones as [re, im] pairs."""
     if not isinstance(values, list):
@@ -284,7 +316,7 @@ def loads(text: str, *, file: str = "<scenario>") -> Scenario:
     pl = dict(data["plant"])
     x0 = pl.pop("x0")
     plant = _build(file, "plant.", lambda: Plant(**pl))
-    reference = _build(file, "reference.", lambda: Reference(**data["reference"]))
+    reference = _build(file, "reference.", lambda: _reference(file, data["reference"]))
     ct = dict(data["control"])
     if "poles" in ct:
         ct["poles"] = _poles(ct["poles"])
@@ -338,7 +370,7 @@ def loads(text: str, *, file: str = "<scenario>") -> Scenario:
         law = _build(file, f"{prefix}.", lambda cls=cls, settings=settings: cls(**settings))
         loop = _build(file, f"{prefix}.", lambda law=law: assemble(plant, control, law, reference))  # derivations
         _build(file, f"{prefix}.", lambda law=law: law.check_initial(plant, x0))
-        _build(file, prefix, lambda loop=loop: source_of(loop, sim.method))  # nothing the printer cannot print
+        _build(file, f"{prefix}.", lambda loop=loop: source_of(loop, sim.method))  # nothing the printer cannot print
         _build(file, "simulation.", lambda loop=loop: sim.check_memory(1 + loop.n_y + len(loop.outputs)))
         specs.append(LawSpec(label=label, law=law, settings=settings))
 
