@@ -218,3 +218,35 @@ def test_a_missing_key_says_what_it_holds():
         ScenarioError, match=r"^s.toml: plant.order: missing; it is the number of integrators n, 1 <= n <= 32$"
     ):
         loads(BASE.replace("order = 2", ""), file="s.toml")
+
+
+def test_shipped_scenarios_by_name_list_and_init(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(["list"]) == 0
+    listed = capsys.readouterr().out
+    for name in ("yoo-yang-2005", "coulomb-servo", "coulomb-regulation"):
+        assert name in listed
+    assert main(["check", "coulomb-servo"]) == 0
+    assert "scenario coulomb-servo" in capsys.readouterr().out
+    assert main(["check", "no-such-study"]) == 2
+    assert "nor a shipped scenario (the shipped ones are: coulomb-regulation" in capsys.readouterr().err
+    # init: a commented template that is valid as written, never over an existing file
+    assert main(["init", "mine"]) == 0
+    text = (tmp_path / "mine.toml").read_text()
+    assert text.count("#") > 30 and 'name = "mine"' in text
+    sc = load(tmp_path / "mine.toml")
+    assert [s.label for s in sc.laws] == ["uncompensated", "Huang", "proposed"]
+    assert main(["init", "mine"]) == 2 and "exists" in capsys.readouterr().err
+    assert main(["init", "copy", "--from", "coulomb-servo"]) == 0
+    assert load(tmp_path / "copy.toml").name == "copy"
+    # every commented-out key of the template is a real key: uncommented, the scenario is still valid
+    import re
+
+    lines = []
+    for line in text.splitlines():
+        m = re.match(r"^# ([a-z_0-9]+ = .*?)(\s+#.*)?$", line)
+        optional = ("constants", "forces", "Q", "method", "record_every", "bound", "t0", "memory_limit_mb", "tol",
+                    "theta_tol", "theta_hat0")  # fmt: skip
+        lines.append(m.group(1) if m and m.group(1).split()[0] in optional else line)
+    (tmp_path / "all.toml").write_text("\n".join(lines))
+    assert load(tmp_path / "all.toml").plant.forces == ["0.05*x1**3"]

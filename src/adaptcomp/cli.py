@@ -5,6 +5,8 @@
     adaptcomp compare FILE [--out DIR] rank every law of a scenario on one table
     adaptcomp sweep SPEC --out DIR     Monte-Carlo studies and parameter sweeps (resumable, Dask)
     adaptcomp reproduce [--out DIR]    the paper's case study, figures and report
+    adaptcomp list                     the shipped scenarios (every FILE may be one of their names)
+    adaptcomp init NAME [--from S]     write a commented scenario to start from
     adaptcomp cache info|clear         the cache of compiled kernels
 
 Exit codes: 0 success, 2 bad input (a message, no traceback), 1 a failed simulation.
@@ -62,10 +64,10 @@ def _failures(results) -> int:
 def cmd_run(args) -> int:
     """adaptcomp run: every law of a scenario, its files, figures and metrics."""
     from . import plots
-    from .scenario import load
+    from .scenario import find, load
     from .tables import metric_rows, write_csv
 
-    sc = load(args.file)  # everything validated before anything is written
+    sc = load(find(args.file))  # everything validated before anything is written
     check_output_size(sc, args.max_output_mb)
     out = _output(Path(args.out) if args.out else Path("out") / safe_name(sc.name))
     results = []
@@ -116,9 +118,9 @@ def cmd_check(args) -> int:
     import numpy as np
     import sympy as sp
 
-    from .scenario import load
+    from .scenario import find, load
 
-    sc = load(args.file)
+    sc = load(find(args.file))
     loops = sc.loops()
     pl, ct = sc.plant, sc.control
     print(f"scenario {sc.name} ({sc.file}): valid")
@@ -177,11 +179,11 @@ def cmd_compare(args) -> int:
     from .compare import HEAD as COMPARE_HEAD
     from .compare import table as compare_table
     from .compare import write as compare_write
-    from .scenario import load
+    from .scenario import find, load
 
     if args.by not in COMPARE_COLUMNS:
         raise InputError(f"--by must be one of {', '.join(COMPARE_COLUMNS)}, got {show(args.by)}", field="--by")
-    sc = load(args.file)
+    sc = load(find(args.file))
     check_output_size(sc, args.max_output_mb)
     out = _output(Path(args.out) if args.out else Path("out") / f"{safe_name(sc.name)}-compare")
     results = [sc.run(spec, progress=True) for spec in sc.laws]
@@ -253,6 +255,38 @@ def _output(path) -> Path:
     return prepare_out(path)
 
 
+def cmd_list(args) -> int:
+    """adaptcomp list: the shipped scenarios, by name, with what each studies."""
+    from .scenario import shipped
+
+    for name, description in shipped().items():
+        print(f"{name:22s} {description}")
+    print("\nrun one by name (`adaptcomp run NAME`), or copy it: `adaptcomp init my-study --from NAME`")
+    return EXIT_OK
+
+
+def cmd_init(args) -> int:
+    """adaptcomp init NAME: write a commented scenario to start from (never over an existing file)."""
+    from .scenario import find, template
+
+    path = Path(args.name if args.name.endswith(".toml") else f"{args.name}.toml")
+    if path.exists():
+        raise InputError(f"{path} exists; choose another name or remove it first", field="NAME")
+    if args.source:
+        source = find(args.source)
+        text = source.read_text().replace(f'name = "{source.stem}"', f'name = "{path.stem}"')
+    else:
+        text = template(path.stem)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(path, "x") as fh:
+            fh.write(text)
+    except OSError as exc:
+        raise InputError(f"cannot write {path}: {exc.strerror or exc}", field="NAME") from None
+    print(f"wrote {path}; check it with `adaptcomp check {path}`, run it with `adaptcomp run {path}`")
+    return EXIT_OK
+
+
 def cmd_cache(args) -> int:
     """adaptcomp cache info|clear: where the compiled kernels are, how many and how large; or remove them."""
     from .engine import cache_dir
@@ -287,7 +321,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Simulate every law of a scenario file; write each run (npz and CSV), the "
         "figures and metrics.csv, and print a table of metrics.",
     )
-    r.add_argument("file", metavar="FILE", help="a scenario TOML file")
+    r.add_argument("file", metavar="FILE", help="a scenario TOML file, or the name of a shipped one")
     r.add_argument("--out", metavar="DIR", help="output folder (default: out/<scenario name>)")
     r.add_argument("--max-output-mb", metavar="MB", type=float, default=2048.0,
                    help="refuse a study whose files would exceed this size (default: 2048 MB)")  # fmt: skip
@@ -298,7 +332,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Validate a scenario file without simulating, and print the design: A's "
         "eigenvalues, P, and each law's derived quantities (Huang's g_i, V).",
     )
-    c.add_argument("file", metavar="FILE", help="a scenario TOML file")
+    c.add_argument("file", metavar="FILE", help="a scenario TOML file, or the name of a shipped one")
     c.set_defaults(func=cmd_check)
     m = sub.add_parser(
         "compare",
@@ -309,7 +343,7 @@ def build_parser() -> argparse.ArgumentParser:
         "write it as comparison.csv and comparison.md, and draw every law's position and "
         "parameter errors on one figure each.",
     )
-    m.add_argument("file", metavar="FILE", help="a scenario TOML file")
+    m.add_argument("file", metavar="FILE", help="a scenario TOML file, or the name of a shipped one")
     m.add_argument("--out", metavar="DIR", help="output folder (default: out/<scenario name>-compare)")
     m.add_argument("--by", default="iae_e1", help="the column to rank by (default: iae_e1)")
     m.add_argument("--max-output-mb", metavar="MB", type=float, default=2048.0,
@@ -337,6 +371,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     q.add_argument("--out", metavar="DIR", default="out", help="output folder (default: out)")
     q.set_defaults(func=cmd_reproduce)
+    ls = sub.add_parser("list", help="the shipped scenarios", description="List the scenarios shipped with "
+                        "adaptcomp; every command takes their names in place of a file.")  # fmt: skip
+    ls.set_defaults(func=cmd_list)
+    it = sub.add_parser("init", help="write a commented scenario to start from",
+                        description="Write NAME.toml: a commented scenario with every key explained (or a copy of "
+                        "a shipped one with --from), to edit and run.")  # fmt: skip
+    it.add_argument("name", metavar="NAME", help="the file to write (.toml is added)")
+    it.add_argument("--from", dest="source", metavar="SCENARIO", help="copy this shipped scenario (or file)")
+    it.set_defaults(func=cmd_init)
     k = sub.add_parser(
         "cache",
         help="show or clear the cache of compiled kernels",
@@ -365,6 +408,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted; the files written so far are complete", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # `adaptcomp list | head`: the reader left; not an error
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_OK
     except MemoryError:
         return _say("out of memory; lower [simulation] memory_limit_mb or record fewer samples", EXIT_FAILED)
     except OSError as exc:

@@ -389,6 +389,41 @@ def loads(text: str, *, file: str = "<scenario>") -> Scenario:
     )
 
 
+def shipped() -> dict[str, str]:
+    """The scenarios shipped with adaptcomp: name -> description."""
+    base = Path(str(resources.files("adaptcomp") / "scenarios"))
+    out = {}
+    for path in sorted(base.glob("*.toml")):
+        data = tomllib.loads(path.read_text())
+        out[path.stem] = data.get("description", "")
+    return out
+
+
+def find(arg: str | Path) -> Path:
+    """A scenario file's path, or the path of the shipped scenario of that name.
+
+    Raises
+    ------
+    ScenarioError
+        When ``arg`` is neither a file nor the name of a shipped scenario.
+    """
+    path = Path(arg)
+    if path.exists() or path.suffix == ".toml" or "/" in str(arg):
+        return path
+    try:
+        return packaged(str(arg))
+    except InputError:
+        names = ", ".join(shipped())
+        raise ScenarioError(str(arg), "", f"no such file, nor a shipped scenario (the shipped ones are: {names}; "
+                            "`adaptcomp list` describes them)") from None  # fmt: skip
+
+
+def template(name: str) -> str:
+    """The commented template scenario that `adaptcomp init NAME` writes."""
+    text = (resources.files("adaptcomp") / "templates" / "scenario.toml").read_text()
+    return text.replace("{name}", name).replace("{{", "{").replace("}}", "}")
+
+
 def packaged(name: str) -> Path:
     """The path of a scenario shipped with adaptcomp, e.g. ``packaged("yoo-yang-2005")``."""
     base = resources.files("adaptcomp") / "scenarios"
