@@ -132,3 +132,19 @@ def test_the_caret_stands_under_the_position_it_names():
     assert lines[1] == "      x1 + y" and lines[2] == "           ^"
     assert err.value.position == 7 and err.value.formula == "  x1 + y"
     assert lines[3].startswith("allowed names: x1, x2, pi; allowed functions: abs, acos, asin")
+
+
+def test_sgn_is_sign_and_an_unknown_name_gets_a_hint():
+    from adaptcomp.errors import FormulaError
+    from adaptcomp.expr import parse, state_symbols
+
+    X = {f"x{i + 1}": s for i, s in enumerate(state_symbols(2))}
+    assert parse("sgn(x2)", X) == parse("sign(x2)", X)
+    with pytest.raises(FormulaError, match=r"'signum' is an unknown function; did you mean 'sign'\?"):
+        parse("signum(x2)", X)
+    import sympy as sp
+
+    with pytest.raises(FormulaError, match=r"unknown name 'omga'; did you mean 'omega'\?"):
+        parse("omga*x1", {**X, "omega": sp.Symbol("c_omega")})
+    with pytest.raises(FormulaError, match=r"'erf' is an unknown function at"):  # nothing close: no hint
+        parse("erf(x1)", X)

@@ -103,8 +103,8 @@ REGULATION = {
     "Yazdizadeh-Khorasani": "converges",
     "Liao-Chien": "stalls",
     "Huang": "converges",
-    "gradient": "wanders",
-    "proposed (sg)": "wanders",
+    "gradient": "converging",  # still returning at 20 s, its error shrinking in every sixteenth of the run
+    "proposed (sg)": "converging",
 }
 
 
@@ -364,3 +364,12 @@ def test_the_conditions_on_g_accept_and_refuse_at_their_boundaries(cls, kw, mess
     with pytest.raises(InputError) as err:
         law.check_plant(servo.plant)
     assert err.value.field == "g" and str(err.value) == message
+
+
+def test_a_shrinking_error_is_called_converging(case):
+    """The case study's sg law at 10 s: not within 5 % yet, but its error falls in every sixteenth."""
+    res = ac.simulate(case["plant"], case["control"], ac.laws.SpeedGradient(), case["reference"], x0=case["x0"],
+                      t_end=10.0)  # fmt: skip
+    kind, nums = behaviour(res)
+    peaks = nums["error_peaks_in_window"]
+    assert kind == "converging" and all(b < a for a, b in zip(peaks, peaks[1:])) and peaks[-1] < 0.9 * peaks[0]

@@ -339,7 +339,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="run every law of a scenario and rank them",
         description="Run every law of a scenario file and print one ranked table (tracking IAE, "
         "steady-state |e1|, parameter convergence time, final parameter error, control effort, "
-        "largest V increase) with the behaviour of each estimate (converges, stalls, wanders); "
+        "largest V increase) with the behaviour of each estimate (converges, converging, stalls, wanders); "
         "write it as comparison.csv and comparison.md, and draw every law's position and "
         "parameter errors on one figure each.",
     )

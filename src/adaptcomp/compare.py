@@ -4,9 +4,12 @@ The behaviour of an estimate is read from the last quarter of the run, [0.75 T, 
 
 * **converges**: every |theta_tilde_i| stays below ``conv_tol`` x |theta_i| there
   (5 % by default; ``conv_tol`` x 1 where theta_i = 0);
-* **stalls**: it does not converge, and every estimate that is off moves (max - min)
-  by less than 10 % of its remaining error there: it has all but stopped away from theta;
-* **wanders**: neither: it is still moving without settling.
+* **converging**: it does not converge yet, but its error shrinks: over each of the four
+  sixteenths of the run that make up the window, the largest |theta_tilde| / |theta| (norms)
+  is below that of the one before, and the last is at least 10 % below the first;
+* **stalls**: neither, and every estimate that is off moves (max - min) by less than 10 %
+  of its remaining error there: it has all but stopped away from theta;
+* **wanders**: none of these: it is still moving without settling.
 """
 
 from __future__ import annotations
@@ -32,7 +35,7 @@ LOWER_IS_BETTER = set(COLUMNS)
 
 
 def behaviour(res: Result, *, conv_tol: float = 0.05, stall_frac: float = 0.10) -> tuple[str, dict]:
-    """'converges', 'stalls' or 'wanders', and the numbers that decide it."""
+    """'converges', 'converging', 'stalls' or 'wanders', and the numbers that decide it."""
     T0, T1 = res.time[0], res.time[-1]
     w = res.time >= T0 + 0.75 * (T1 - T0) - 1e-12
     scale = np.where(np.abs(res.theta) > 0, np.abs(res.theta), 1.0)
@@ -53,6 +56,11 @@ def behaviour(res: Result, *, conv_tol: float = 0.05, stall_frac: float = 0.10) 
         return "diverged", nums
     if np.all(worst < conv_tol):
         return "converges", nums
+    norm = np.linalg.norm(res.theta_tilde[w], axis=1) / max(float(np.linalg.norm(res.theta)), 1e-300)
+    peaks = [float(part.max()) for part in np.array_split(norm, 4) if part.size]
+    nums["error_peaks_in_window"] = peaks
+    if len(peaks) == 4 and all(b < a for a, b in zip(peaks, peaks[1:])) and peaks[-1] <= (1 - stall_frac) * peaks[0]:
+        return "converging", nums
     off = worst >= conv_tol
     if np.all(moved[off] < stall_frac * final[off]):
         return "stalls", nums

@@ -11,6 +11,7 @@ node by node.  No ``eval`` and no ``sympify`` ever sees user text.
 from __future__ import annotations
 
 import ast
+import difflib
 import re
 from collections.abc import Mapping
 
@@ -27,6 +28,7 @@ MAX_MAGNITUDE = 1e300  # the largest number a formula may hold (beyond it, doubl
 # name -> (sympy constructor, allowed numbers of arguments; None = two or more)
 FUNCTIONS: dict[str, tuple] = {
     "sign": (sp.sign, (1,)),
+    "sgn": (sp.sign, (1,)),  # the paper's name
     "abs": (sp.Abs, (1,)),
     "sqrt": (sp.sqrt, (1,)),
     "exp": (sp.exp, (1,)),
@@ -150,7 +152,8 @@ def parse(text: str, symbols: Mapping[str, sp.Symbol], *, what: str = "formula")
                 return CONSTANTS[node.id]
             if node.id in FUNCTIONS:
                 raise _fail(what, text, pos, f"the function {node.id!r} needs arguments in parentheses", allowed)
-            raise _fail(what, text, pos, f"unknown name {node.id!r}", allowed)
+            raise _fail(what, text, pos, f"unknown name {node.id!r}{_did_you_mean(node.id, {**symbols, **CONSTANTS})}",
+                        allowed)  # fmt: skip
         if isinstance(node, ast.UnaryOp):
             if isinstance(node.op, ast.USub):
                 return -build(node.operand)
@@ -188,7 +191,7 @@ def parse(text: str, symbols: Mapping[str, sp.Symbol], *, what: str = "formula")
             name = node.func.id
             if name not in FUNCTIONS:
                 kind = "a variable, not a function" if name in symbols else "an unknown function"
-                raise _fail(what, text, pos, f"{name!r} is {kind}", allowed)
+                raise _fail(what, text, pos, f"{name!r} is {kind}{_did_you_mean(name, FUNCTIONS)}", allowed)
             if node.keywords:
                 raise _fail(what, text, pos, f"{name}() takes no keyword arguments", allowed)
             func, arity = FUNCTIONS[name]
@@ -219,6 +222,12 @@ def parse(text: str, symbols: Mapping[str, sp.Symbol], *, what: str = "formula")
             formula=text,
         )
     return expr
+
+
+def _did_you_mean(name: str, known) -> str:
+    """'; did you mean 'sign'?' for a close known name, else ''."""
+    close = difflib.get_close_matches(name, list(known), n=1, cutoff=0.6)
+    return f"; did you mean {close[0]!r}?" if close else ""
 
 
 def _check_depth(root: ast.AST, fail) -> None:
