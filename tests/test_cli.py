@@ -250,3 +250,17 @@ def test_shipped_scenarios_by_name_list_and_init(tmp_path, capsys, monkeypatch):
         lines.append(m.group(1) if m and m.group(1).split()[0] in optional else line)
     (tmp_path / "all.toml").write_text("\n".join(lines))
     assert load(tmp_path / "all.toml").plant.forces == ["0.05*x1**3"]
+
+
+def test_check_prints_the_names_the_user_wrote(tmp_path, capsys):
+    path = tmp_path / "vs.toml"
+    path.write_text(
+        '[plant]\norder = 2\nbasis = ["exp(-(x2/vs)**2)*sign(x2)", "x2"]\ntheta = [0.3, 0.1]\n'
+        'constants = {vs = 0.1}\nx0 = [0.5, 0.0]\n[reference]\nx1d = "A*sin(w*t)"\nconstants = {A = 1.0, w = 2.0}\n'
+        '[control]\ngains = [10.0, 5.0]\n[simulation]\nt_end = 1.0\n[[laws]]\nlaw = "huang"\n'
+    )
+    assert main(["check", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "derivatives: A*w*cos(t*w), -A*w**2*sin(t*w)" in out
+    assert "g1(x) = sqrt(pi)*Abs(vs)*erf(x2/Abs(vs))*sign(x2)/2" in out
+    assert "c_A" not in out and "p_plant_c" not in out

@@ -136,7 +136,8 @@ def cmd_check(args) -> int:
               f"{np.array2string(np.roots(np.r_[1.0, a[::-1]]), precision=4)}")  # fmt: skip
     else:
         print(
-            f"reference: x1d = {ref.formula}; derivatives: " + ", ".join(sp.sstr(d) for d in ref.derivatives(pl.n)[1:])
+            f"reference: x1d = {ref.formula}; derivatives: "
+            + ", ".join(sp.sstr(user_names(d)) for d in ref.derivatives(pl.n)[1:])
         )
     print(f"control: k = {ct.k.tolist()}")
     print("  A =", np.array2string(ct.A, precision=6).replace("\n", "\n      "))
@@ -149,12 +150,40 @@ def cmd_check(args) -> int:
         print(f"law {spec.label!r} ({spec.law!r}):")
         print(f"  internal states: {', '.join(loop.state_names[pl.n : pl.n + loop.n_z]) or '(none)'}")
         for name, val in eq.derived.items():
-            print(f"  {name} = {val if isinstance(val, str) else sp.sstr(val)}")
+            print(f"  {name} = {val if isinstance(val, str) else sp.sstr(user_names(val))}")
         if eq.V is not None:
             print(f"  V = {eq.V_text};  V' = {eq.Vdot}")
         else:
             print("  V: none (no Lyapunov function to check)")
     return EXIT_OK
+
+
+_INTERNAL = re.compile(r"^(?:p_plant_c_(.+)_0|p_ref_c_(.+)_0|p_law_c_(.+)_0|c_(.+))$")
+
+
+def user_names(expr):
+    """An expression with the names the user wrote: A, w, vs for c_A, p_plant_c_vs_0, ...
+
+    Parameters
+    ----------
+    expr : sympy.Expr
+        An expression of the loop or of a part (constants appear under internal names).
+
+    Returns
+    -------
+    sympy.Expr
+        The same expression, the constants renamed.
+    """
+    import sympy as sp
+
+    if not isinstance(expr, sp.Basic):
+        return expr
+    rename = {}
+    for sym in expr.free_symbols:
+        m = _INTERNAL.match(sym.name)
+        if m:
+            rename[sym] = sp.Symbol(next(g for g in m.groups() if g), real=True)
+    return expr.xreplace(rename)
 
 
 def cmd_reproduce(args) -> int:
