@@ -192,3 +192,18 @@ def test_the_relative_V_rise_is_over_V0_and_undefined_when_V0_is_zero():
     assert m["V_max_increase"] == pytest.approx(0.2) and m["V_max_increase_rel"] == pytest.approx(0.4)
     m = synthetic(t, np.zeros(5), V=np.array([0.0, 0.0, 0.3, 0.1, 0.0])).metrics()
     assert m["V_max_increase"] == pytest.approx(0.3) and math.isnan(m["V_max_increase_rel"])
+
+
+def test_the_relative_convergence_time_is_the_time_after_which_the_relative_error_stays_below_tol(case):
+    import adaptcomp as ac
+
+    res = ac.simulate(case["plant"], case["control"], ac.laws.SpeedGradient(), case["reference"], x0=case["x0"],
+                      t_end=30.0)  # fmt: skip
+    m = res.metrics(theta_rtol=0.1)
+    for i, theta in enumerate(case["plant"].theta):
+        rel = np.abs(res.theta_tilde[:, i]) / abs(theta)
+        t = m[f"theta_conv_time_rel{i + 1}"]
+        k = int(np.searchsorted(res.time, t))
+        assert np.all(rel[k:] < 0.1) and rel[k - 1] >= 0.1  # below for good from t on, not just before
+    assert m["theta_conv_time_rel"] == max(m[f"theta_conv_time_rel{i}"] for i in (1, 2, 3)) < 30
+    assert m["theta_conv_time"] > m["theta_conv_time_rel"]  # 0.01 absolute is stricter than 10 % here

@@ -48,6 +48,7 @@ TABLE = [
     "settling_time_e1",
     "theta_tilde_final_norm",
     "theta_conv_time",
+    "theta_conv_time_rel",
     "control_effort",
     "V_max_increase",
 ]

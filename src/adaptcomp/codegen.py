@@ -274,7 +274,10 @@ def metrics_source(loop: ClosedLoop) -> tuple[str, int]:
         s = f"o[{col[out]}]"
         if inst.spec.minus:
             off, _ = offsets[inst.spec.minus]
-            s += f" - p[{off + inst.index - 1}]"
+            q = f"p[{off + inst.index - 1}]"
+            s += f" - {q}"
+            if inst.spec.relative:
+                s = f"({s}) / (abs({q}) if {q} != 0.0 else 1.0)"
         for target, body in ((start, inst.accumulate.start_code(inst.slot)),
                              (step, inst.accumulate.step_code(inst.slot))):  # fmt: skip
             if body:

@@ -45,6 +45,9 @@ OPTIONS: dict[str, Option] = {
     "after": Option(None, "the time from which errors count as steady state (default: the middle of the run)"),
     "tol": Option(0.01, "a number > 0, the tolerance of the settling time of e1", positive=True),
     "theta_tol": Option(0.01, "a number > 0, the tolerance of parameter convergence", positive=True),
+    "theta_rtol": Option(
+        0.05, "a number > 0, the relative tolerance of parameter convergence (of |theta_i|)", positive=True
+    ),  # fmt: skip
 }
 
 
@@ -87,6 +90,7 @@ class Signal:
     count: str = "1"
     minus: str | None = None  # a parameter block, e.g. theta for theta_tilde = theta_hat - theta
     needs_V: bool = False
+    relative: bool = False  # divided by |the minus parameter| (by 1 where it is 0)
 
 
 SIGNALS: dict[str, Signal] = {
@@ -94,6 +98,7 @@ SIGNALS: dict[str, Signal] = {
     "u": Signal("u"),
     "V": Signal("V", needs_V=True),
     "theta_tilde{i}": Signal("theta_hat{i}", count="r", minus="theta"),
+    "theta_rel{i}": Signal("theta_hat{i}", count="r", minus="theta", relative=True),
 }
 
 
@@ -281,6 +286,9 @@ METRICS: list[Metric | Derived] = [
     Metric("theta_conv_time{i}", "theta_tilde{i}", StaysBelow("theta_tol"),
            "the time after which |theta_tilde_i| < theta_tol for good (inf: never)"),
     Derived("theta_conv_time", "theta_conv_time{i}", _max, "the largest theta_conv_time_i"),
+    Metric("theta_conv_time_rel{i}", "theta_rel{i}", StaysBelow("theta_rtol"),
+           "the time after which |theta_tilde_i| < theta_rtol |theta_i| for good (inf: never)"),
+    Derived("theta_conv_time_rel", "theta_conv_time_rel{i}", _max, "the largest theta_conv_time_rel_i"),
     Metric("control_effort", "u", Integral(square=True), "integral of u^2 dt"),
     Metric("max_abs_u", "u", MaxAbs(), "max |u| over the run (the actuator's peak)"),
     Metric("V_max_increase", "V", LargestRise(), "the largest rise of the law's V (NaN without a V)"),
@@ -377,7 +385,12 @@ def compute(res, **options) -> dict[str, float]:
         if inst.spec.needs_V and res.V is None:
             values[inst.name] = math.nan
             continue
-        values[inst.name] = inst.accumulate.series(t, np.asarray(cols[inst.signal], dtype=float), opts)
+        if inst.spec.relative:
+            scale = abs(float(res.theta[inst.index - 1])) or 1.0
+            s = np.asarray(cols[f"theta_tilde{inst.index}"], dtype=float) / scale
+        else:
+            s = np.asarray(cols[inst.signal], dtype=float)
+        values[inst.name] = inst.accumulate.series(t, s, opts)
     for name, inputs, combine, _public in lay.derived:
         values[name] = float(combine(*[np.array([values[i]]) for i in inputs])[0])
     out = {k: values[k] for k in lay.names}

@@ -112,7 +112,8 @@ class Result:
             The metric options of :data:`adaptcomp.metrics.OPTIONS`: ``after`` (the
             start of the "steady state" of ``max_abs_e{i}_after``; default: the middle of
             the run), ``tol`` (the tolerance on |e1| of ``settling_time_e1``, 0.01) and
-            ``theta_tol`` (the tolerance on |theta_tilde_i| of ``theta_conv_time{i}``, 0.01).
+            ``theta_tol`` (the tolerance on |theta_tilde_i| of ``theta_conv_time{i}``, 0.01) and
+            ``theta_rtol`` (the relative tolerance of ``theta_conv_time_rel{i}``, 0.05).
 
         Returns
         -------
@@ -122,7 +123,9 @@ class Result:
             |e1| < tol for good; inf if never), ``theta_tilde_final{i}`` and
             ``theta_tilde_final_norm``, ``theta_conv_time{i}`` (time after which
             |theta_tilde_i| < theta_tol for good; inf if never) and their
-            maximum ``theta_conv_time``, ``control_effort`` (integral of u^2),
+            maximum ``theta_conv_time``, ``theta_conv_time_rel{i}`` and
+            ``theta_conv_time_rel`` (the same for |theta_tilde_i| < theta_rtol |theta_i|),
+            ``control_effort`` (integral of u^2),
             ``max_abs_u``, ``V_max_increase`` (max over t2 >= t1 of V(t2) - V(t1);
             NaN without a V) and ``V_max_increase_rel`` (the same over V(0)); and
             the options used.
