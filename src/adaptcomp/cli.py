@@ -80,8 +80,10 @@ def cmd_run(args) -> int:
     for res in results:
         res.save(out / f"{safe_name(res.label)}.npz")
         res.save(out / f"{safe_name(res.label)}.csv")
-        plots.parameter_figure(res, out / f"params_{safe_name(res.label)}", title=f"parameter errors: {res.label}")
-    plots.overview(results, out / "errors", title=sc.name)
+        plots.save(
+            plots.parameter_figure(res, title=f"parameter errors: {res.label}"), out / f"params_{safe_name(res.label)}"
+        )
+    plots.save(plots.overview(results, title=sc.name), out / "errors")
     rows = metric_rows(results, sc.metrics)
     write_csv(out / "metrics.csv", rows)
     print_table(rows, TABLE)

@@ -1,4 +1,9 @@
-"""Figures drawn with matplotlib (off-screen), each saved as PNG and SVG."""
+"""Figures drawn with matplotlib: each function returns a Figure; :func:`save` writes PNG and SVG.
+
+The figures are made with matplotlib's object interface (``matplotlib.figure.Figure``), not
+pyplot: importing adaptcomp never changes the user's backend, a notebook shows the returned
+figure, and nothing is left open in pyplot's registry.
+"""
 
 from __future__ import annotations
 
@@ -6,19 +11,31 @@ import re
 from collections.abc import Sequence
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from ._io import replacing  # noqa: E402
-from .result import Result  # noqa: E402
+from ._io import replacing
+from .result import Result
 
 STYLES = ["-", "--", "-.", ":"]
 
 
-def _save(fig, stem: Path) -> list[Path]:
+def save(fig: Figure, stem: str | Path) -> list[Path]:
+    """Write a figure as ``STEM.png`` (120 dpi) and ``STEM.svg``, each atomically; their paths.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+    stem : str or Path
+        The path without its suffix.
+
+    Returns
+    -------
+    list of Path
+        The PNG and the SVG.
+    """
+    stem = Path(stem)
     stem.parent.mkdir(parents=True, exist_ok=True)
     paths = []
     for ext in ("png", "svg"):
@@ -26,8 +43,12 @@ def _save(fig, stem: Path) -> list[Path]:
         with replacing(p) as tmp:
             fig.savefig(tmp, format=ext, dpi=120 if ext == "png" else None, bbox_inches="tight")
         paths.append(p)
-    plt.close(fig)
     return paths
+
+
+def _subplots(*args, figsize, **kw):
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(*args, **kw)
 
 
 def _window(res: Result, span):
@@ -47,40 +68,41 @@ def _finish(ax, *, ylabel: str, title: str, span) -> None:
     ax.legend()
 
 
-def error_figure(results: Sequence[Result], i: int, stem: Path, *, title: str, ylabel: str, span=None) -> list[Path]:
-    """The tracking error e_i of several runs on one axis."""
-    fig, ax = plt.subplots(figsize=(7, 4))
+def error_figure(results: Sequence[Result], i: int, *, title: str = "", ylabel: str | None = None,
+                 span=None) -> Figure:  # fmt: skip
+    """The tracking error e_i (0-based i) of several runs on one axis."""
+    ylabel = ylabel or f"e{i + 1} = x{i + 1} - x{i + 1}d"
+    fig, ax = _subplots(figsize=(7, 4))
     for j, res in enumerate(results):
         w = _window(res, span)
         ax.plot(res.time[w], res.e[w, i], STYLES[j % len(STYLES)], lw=1.4, label=res.label)
     _finish(ax, ylabel=ylabel, title=title, span=span)
-    return _save(fig, stem)
+    return fig
 
 
 def parameter_figure(
     res: Result,
-    stem: Path,
     *,
-    title: str,
+    title: str = "",
     names: Sequence[str] | None = None,
     span=None,
-    ylabel: str = "parameter error theta_hat - theta (units in the legend)",
-) -> list[Path]:
+    ylabel: str = "parameter error theta_hat - theta",
+) -> Figure:
     """The parameter errors theta_hat_i - theta_i of one run on one axis."""
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, ax = _subplots(figsize=(7, 4))
     w = _window(res, span)
     tt = res.theta_tilde
     for i in range(tt.shape[1]):
         name = names[i] if names else f"theta_tilde{i + 1}"
         ax.plot(res.time[w], tt[w, i], STYLES[i % len(STYLES)], lw=1.4, label=name)
     _finish(ax, ylabel=ylabel, title=title, span=span)
-    return _save(fig, stem)
+    return fig
 
 
-def overview(results: Sequence[Result], stem: Path, *, title: str = "") -> list[Path]:
+def overview(results: Sequence[Result], *, title: str = "") -> Figure:
     """All runs of a scenario: every tracking error, and every parameter error norm."""
     n = results[0].n
-    fig, axes = plt.subplots(n + 1, 1, figsize=(8, 2.6 * (n + 1)), sharex=True)
+    fig, axes = _subplots(n + 1, 1, figsize=(8, 2.6 * (n + 1)), sharex=True)
     for j, res in enumerate(results):
         st = STYLES[j % len(STYLES)]
         for i in range(n):
@@ -97,7 +119,7 @@ def overview(results: Sequence[Result], stem: Path, *, title: str = "") -> list[
     axes[0].legend()
     if title:
         axes[0].set_title(title)
-    return _save(fig, stem)
+    return fig
 
 
 def sweep_figures(
@@ -112,7 +134,7 @@ def sweep_figures(
     for ax_name in axes:
         ncol = min(3, len(shown))
         nrow = int(np.ceil(len(shown) / ncol))
-        fig, axs = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.2 * nrow), squeeze=False)
+        fig, axs = _subplots(nrow, ncol, figsize=(4.2 * ncol, 3.2 * nrow), squeeze=False)
         for k, metric in enumerate(shown):
             a = axs[k // ncol, k % ncol]
             for law in laws:
@@ -140,11 +162,11 @@ def sweep_figures(
             axs[k // ncol, k % ncol].axis("off")
         fig.suptitle(f"{title}: metrics against {ax_name}" if title else f"metrics against {ax_name}")
         fig.tight_layout()
-        files += _save(fig, out / f"sweep_{_stem(ax_name)}")
+        files += save(fig, out / f"sweep_{_stem(ax_name)}")
     if len(grid_axes) == 2 and shown:
         gx, gy = grid_axes
         metric = shown[0]
-        fig, axs = plt.subplots(1, len(laws), figsize=(4.6 * len(laws), 3.8), squeeze=False)
+        fig, axs = _subplots(1, len(laws), figsize=(4.6 * len(laws), 3.8), squeeze=False)
         for j, law in enumerate(laws):
             sub = table[table["law"] == law]
             xs, ys = np.unique(sub[gx].to_numpy(float)), np.unique(sub[gy].to_numpy(float))
@@ -164,14 +186,14 @@ def sweep_figures(
             a.set_title(f"{law}: mean {metric}", fontsize=9)
             fig.colorbar(im, ax=a)
         fig.tight_layout()
-        files += _save(fig, out / f"sweep_heatmap_{_stem(metric)}")
+        files += save(fig, out / f"sweep_heatmap_{_stem(metric)}")
     return files
 
 
 def compare_figures(results: Sequence[Result], out: Path, title: str) -> list[Path]:
     """Every law's position error on one axis, and every law's parameter errors (one axis each)."""
     files = []
-    fig, ax = plt.subplots(figsize=(8, 4.5))
+    fig, ax = _subplots(figsize=(8, 4.5))
     for j, r in enumerate(results):
         ax.plot(r.time, r.e[:, 0], STYLES[j % 4], lw=1.2, label=r.label)
     ax.set_xlabel("time t [s]")
@@ -179,9 +201,9 @@ def compare_figures(results: Sequence[Result], out: Path, title: str) -> list[Pa
     ax.set_title(f"{title}: position error of every law")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, ncol=2)
-    files += _save(fig, out / "compare_position_error")
+    files += save(fig, out / "compare_position_error")
     r_ = results[0].r
-    fig, axes = plt.subplots(r_, 1, figsize=(8, 3.2 * r_), sharex=True, squeeze=False)
+    fig, axes = _subplots(r_, 1, figsize=(8, 3.2 * r_), sharex=True, squeeze=False)
     for i in range(r_):
         a = axes[i, 0]
         for j, r in enumerate(results):
@@ -192,8 +214,36 @@ def compare_figures(results: Sequence[Result], out: Path, title: str) -> list[Pa
     axes[0, 0].set_title(f"{title}: parameter error of every law")
     axes[0, 0].legend(fontsize=8, ncol=2)
     axes[-1, 0].set_xlabel("time t [s]")
-    files += _save(fig, out / "compare_parameter_error")
+    files += save(fig, out / "compare_parameter_error")
     return files
+
+
+def result_figure(res: Result) -> Figure:
+    """One run: x1 and x1d, every tracking error, the estimates against theta, and u (and V)."""
+    n, r = res.n, res.r
+    rows = 2 + n + (res.V is not None)
+    fig, axes = _subplots(rows, 1, figsize=(8, 2.0 * rows), sharex=True)
+    axes[0].plot(res.time, res.x[:, 0], lw=1.3, label="x1")
+    axes[0].plot(res.time, res.xd[:, 0], "--", lw=1.1, label="x1d")
+    axes[0].set_ylabel("position")
+    for i in range(n):
+        axes[1 + i].plot(res.time, res.e[:, i], lw=1.2)
+        axes[1 + i].set_ylabel(f"e{i + 1}")
+    a = axes[1 + n]
+    for i in range(r):
+        line = a.plot(res.time, res.theta_hat[:, i], STYLES[i % len(STYLES)], lw=1.2, label=f"theta_hat{i + 1}")[0]
+        a.axhline(res.theta[i], color=line.get_color(), lw=0.7, alpha=0.6)
+    a.set_ylabel("estimates (lines: theta)")
+    if res.V is not None:
+        axes[-1].semilogy(res.time, np.maximum(res.V, 1e-300), lw=1.2)
+        axes[-1].set_ylabel("V")
+    for a in axes:
+        a.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    axes[1 + n].legend(fontsize=8, ncol=min(r, 4))
+    axes[-1].set_xlabel("time t [s]")
+    axes[0].set_title(f"{res.label} ({res.law}): {res.status}")
+    return fig
 
 
 def _stem(name: str) -> str:

@@ -35,6 +35,7 @@ PARAM_SS = 2.0  # "after about 2 seconds"
 LATE = (8.0, 10.0)  # the last 2 s of the paper's span
 ROLES = {"none": "uncompensated", "huang": "Huang", "sg": "proposed"}
 PARAM_NAMES = ["theta_tilde1, Coulomb [N]", "theta_tilde2, spring [N/m]", "theta_tilde3, damping [N s/m]"]
+PARAM_LABEL = "parameter error theta_hat - theta (units in the legend)"
 REL_TOL = 0.10  # "identified" / "very small": within 10 % of |theta_i|
 
 
@@ -266,39 +267,18 @@ def reproduce(out: str | Path, *, scenario: str | Path | None = None, quiet: boo
     (out / "runs").mkdir(exist_ok=True)
     files: list[Path] = []
     trio = [runs["uncompensated"], runs["Huang"], runs["proposed"]]
-    files += plots.error_figure(
-        trio,
-        0,
-        out / "fig1_position_error",
-        span=SPAN,
-        title="Fig. 1: position tracking error",
-        ylabel="position error e1 = x1 - x1d [m]",
-    )
-    files += plots.error_figure(
-        trio,
-        1,
-        out / "fig2_velocity_error",
-        span=SPAN,
-        title="Fig. 2: velocity tracking error",
-        ylabel="velocity error e2 = x2 - x2d [m/s]",
-    )
-    files += plots.parameter_figure(
-        runs["Huang"],
-        out / "fig3_params_huang",
-        names=PARAM_NAMES,
-        span=SPAN,
-        title="Fig. 3: parameter estimation errors, Huang's method",
-    )
-    files += plots.parameter_figure(
-        runs["proposed"],
-        out / "fig4_params_proposed",
-        names=PARAM_NAMES,
-        span=SPAN,
-        title="Fig. 4: parameter estimation errors, proposed method",
-    )
-    files += plots.overview(
-        list(runs30.values()), out / "extended_30s", title="The same runs over 30 s (beyond the paper's span)"
-    )
+    fig1 = plots.error_figure(trio, 0, span=SPAN, title="Fig. 1: position tracking error",
+                              ylabel="position error e1 = x1 - x1d [m]")  # fmt: skip
+    fig2 = plots.error_figure(trio, 1, span=SPAN, title="Fig. 2: velocity tracking error",
+                              ylabel="velocity error e2 = x2 - x2d [m/s]")  # fmt: skip
+    fig3 = plots.parameter_figure(runs["Huang"], names=PARAM_NAMES, span=SPAN, ylabel=PARAM_LABEL,
+                                  title="Fig. 3: parameter estimation errors, Huang's method")  # fmt: skip
+    fig4 = plots.parameter_figure(runs["proposed"], names=PARAM_NAMES, span=SPAN, ylabel=PARAM_LABEL,
+                                  title="Fig. 4: parameter estimation errors, proposed method")  # fmt: skip
+    fig5 = plots.overview(list(runs30.values()), title="The same runs over 30 s (beyond the paper's span)")
+    for fig, stem in ((fig1, "fig1_position_error"), (fig2, "fig2_velocity_error"), (fig3, "fig3_params_huang"),
+                      (fig4, "fig4_params_proposed"), (fig5, "extended_30s")):  # fmt: skip
+        files += plots.save(fig, out / stem)
     for r in trio:
         r.save(out / "runs" / f"{r.label}.npz")  # CSV too with `adaptcomp run`; kept out of the demo's time
     metric_opts = resolve_options(*SPAN, **{"after": 1.5, **sc.metrics})

@@ -257,10 +257,24 @@ class Result:
             **arrays,
         )
 
+    def plot(self):
+        """A figure of the run: x1 and x1d, the tracking errors, the estimates against theta, and V.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The figure (a notebook shows it; ``adaptcomp.plots.save(fig, stem)`` writes it).
+        """
+        from .plots import result_figure
+
+        return result_figure(self)
+
     def __repr__(self) -> str:
+        e1 = abs(float(self.e[-1, 0])) if self.e.size else float("nan")
+        tt = float(np.linalg.norm(self.theta_tilde[-1])) if self.theta_hat.size else float("nan")
         return (
-            f"Result(law={self.law!r}, label={self.label!r}, status={self.status!r}, "
-            f"steps={self.time.size}, t=[{self.time[0]:g}, {self.time[-1]:g}])"
+            f"Result({self.label!r}, law={self.law!r}, {self.status}, {self.time.size} samples over "
+            f"t = [{self.time[0]:g}, {self.time[-1]:g}]: final |e1| = {e1:.3g}, |theta_tilde| = {tt:.3g})"
         )
 
 
