@@ -11,13 +11,18 @@ $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 
+# the demo needs the library only; the tests add their extras (pytest, Dask, notebooks, ruff)
+$(VENV)/.installed-core: pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e .
+	touch $@
+
 $(VENV)/.installed: pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e '.[test]'
-	touch $@
+	touch $@ $(VENV)/.installed-core
 
 install: $(VENV)/.installed
 
-demo: install
+demo: $(VENV)/.installed-core
 	$(BIN)/adaptcomp reproduce --out out/
 
 lint: install

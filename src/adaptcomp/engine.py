@@ -8,7 +8,8 @@ structure imports that file and loads the machine code without compiling;
 changing any number only changes the parameter vector.
 
 The cache directory is ``$ADAPTCOMP_CACHE_DIR`` if set, else
-``~/.cache/adaptcomp/kernels``.  The generated code computes common subexpressions
+``kernels`` in the platform's cache folder (platformdirs; ``~/.cache/adaptcomp/kernels``
+on Linux).  The generated code computes common subexpressions
 once (:class:`~adaptcomp.codegen.CodegenOptions`, measured faster by
 ``benchmarks/bench_cse.py``); ``ADAPTCOMP_CSE=0`` turns that off.
 """
@@ -51,7 +52,12 @@ def cache_dir() -> Path:
     ``ADAPTCOMP_CACHE_DIR``, saying why), so nobody else can plant code in it.
     """
     env = os.environ.get("ADAPTCOMP_CACHE_DIR")
-    path = Path(env) if env else Path.home() / ".cache" / "adaptcomp" / "kernels"
+    if env:
+        path = Path(env)
+    else:
+        import platformdirs  # the platform's cache folder: ~/.cache on Linux, ~/Library/Caches on macOS, ...
+
+        path = Path(platformdirs.user_cache_dir("adaptcomp")) / "kernels"
     field = "ADAPTCOMP_CACHE_DIR"
     try:
         path.mkdir(parents=True, exist_ok=True, mode=0o700)

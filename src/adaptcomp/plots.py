@@ -7,6 +7,7 @@ figure, and nothing is left open in pyplot's registry.
 
 from __future__ import annotations
 
+import io
 import re
 from collections.abc import Sequence
 from pathlib import Path
@@ -46,8 +47,17 @@ def save(fig: Figure, stem: str | Path) -> list[Path]:
     return paths
 
 
+class _Shown(Figure):
+    """A Figure that a notebook shows by itself (it is not in pyplot, so no backend displays it)."""
+
+    def _repr_png_(self) -> bytes:
+        buf = io.BytesIO()
+        self.savefig(buf, format="png", dpi=100, bbox_inches="tight")
+        return buf.getvalue()
+
+
 def _subplots(*args, figsize, **kw):
-    fig = Figure(figsize=figsize)
+    fig = _Shown(figsize=figsize)
     return fig, fig.subplots(*args, **kw)
 
 
