@@ -113,7 +113,8 @@ class LinearizingControl:
     Parameters
     ----------
     gains : sequence of float, optional
-        k = [k1, ..., kn]; the last row of A is [-k1, ..., -kn].
+        k = [k1, ..., kn]; the last row of A is [-k1, ..., -kn]. A (1, n) array (the K of
+        python-control's ``place`` or ``lqr`` for the chain of integrators) is taken as k.
     poles : sequence of complex, optional
         The desired eigenvalues of A instead of the gains.
     Q : array_like, optional
@@ -136,6 +137,8 @@ class LinearizingControl:
             )
         self._given = "gains" if gains is not None else "poles"
         if gains is not None:
+            if isinstance(gains, np.ndarray) and gains.ndim == 2 and 1 in gains.shape:
+                gains = gains.ravel()  # K of python-control's place/lqr: shape (1, n)
             self.k = check.vector("gains", gains)
         else:
             self.k = gains_from_poles(poles)

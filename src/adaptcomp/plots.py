@@ -11,12 +11,15 @@ import io
 import re
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from matplotlib.figure import Figure
 
 from ._io import replacing
-from .result import Result
+
+if TYPE_CHECKING:  # a Result draws itself with result_figure: no import cycle
+    from .result import Result
 
 STYLES = ["-", "--", "-.", ":"]
 

@@ -257,6 +257,18 @@ class Result:
             **arrays,
         )
 
+    def to_timeresponse(self):
+        """The run as ``control.TimeResponseData`` (python-control; see :mod:`adaptcomp.interop`).
+
+        Returns
+        -------
+        control.TimeResponseData
+            Outputs x, e, theta_hat (and V); input u; states x and z.
+        """
+        from .interop import to_timeresponse
+
+        return to_timeresponse(self)
+
     def plot(self):
         """A figure of the run: x1 and x1d, the tracking errors, the estimates against theta, and V.
 

@@ -1,0 +1,72 @@
+"""python-control interop: TimeResponseData, gains from place/lqr, and the exported systems against simulate."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import adaptcomp as ac
+from adaptcomp import interop
+
+ct = pytest.importorskip("control", reason="python-control is in the test extras")
+
+# a smooth case (no sign functions), so that an adaptive solver with tight tolerances is accurate
+PLANT = ac.Plant(2, ["x1", "x2", "sin(x1)"], [0.4, 0.2, 0.5])
+K = ac.LinearizingControl(gains=[10.0, 5.0])
+REF = ac.Reference("cos(t)")
+X0 = [0.5, 0.0]
+T = np.linspace(0.0, 5.0, 5001)
+
+
+@pytest.mark.parametrize("law", [ac.laws.SpeedGradient(gamma=20.0), ac.laws.Huang(q="1 + x1**2")],
+                         ids=["sg", "huang"])  # fmt: skip
+def test_the_exported_closed_loop_solved_by_python_control_agrees_with_simulate(law):
+    res = ac.simulate(PLANT, K, law, REF, x0=X0, t_end=5.0, dt=1e-3)
+    sys, y0 = interop.closed_loop_system(PLANT, K, law, REF, X0)
+    assert np.allclose(y0, np.concatenate([res.x[0], res.z[0]]), atol=1e-15)
+    resp = ct.input_output_response(sys, T, 0, y0, solve_ivp_kwargs={"rtol": 1e-11, "atol": 1e-12})
+    states = resp.states
+    assert np.max(np.abs(states[: PLANT.n].T - res.x)) < 1e-6
+    assert np.max(np.abs(states[PLANT.n :].T - res.z)) < 1e-6
+    labels = list(resp.output_labels)
+    u = resp.outputs[labels.index("u")]
+    assert np.max(np.abs(u - res.u)) < 1e-5
+
+
+def test_plant_and_controller_interconnected_by_the_user_are_the_closed_loop():
+    law = ac.laws.SpeedGradient(gamma=20.0)
+    res = ac.simulate(PLANT, K, law, REF, x0=X0, t_end=5.0, dt=1e-3)
+    plant, ctrl = interop.plant_system(PLANT), interop.controller_system(PLANT, K, law)
+    assert list(ctrl.input_labels) == ["x1", "x2", "xd1", "xd2", "x1d_n"] and ctrl.output_labels[0] == "u"
+    loop = ct.interconnect([plant, ctrl], inplist=["xd1", "xd2", "x1d_n"], outlist=["x1", "x2", "u"])
+    U = np.vstack([np.cos(T), -np.sin(T), -np.cos(T)])  # x^d and x1d'' of cos(t), as the user's signals
+    z0 = ctrl.initial_state(X0, [1.0, 0.0, -1.0])
+    assert np.allclose(z0, res.z[0])
+    tight = {"rtol": 1e-10, "atol": 1e-12}
+    resp = ct.input_output_response(loop, T, U, np.concatenate([X0, z0]), solve_ivp_kwargs=tight)
+    assert np.max(np.abs(resp.outputs[:2].T - res.x)) < 1e-5
+
+
+def test_a_result_as_time_response_data(case):
+    res = ac.simulate(case["plant"], case["control"], ac.laws.SpeedGradient(), case["reference"], x0=case["x0"],
+                      t_end=1.0)  # fmt: skip
+    tr = res.to_timeresponse()
+    assert isinstance(tr, ct.TimeResponseData)
+    assert np.array_equal(tr.time, res.time)
+    labels = list(tr.output_labels)
+    assert labels == ["x1", "x2", "e1", "e2", "theta_hat1", "theta_hat2", "theta_hat3", "V"]
+    assert np.array_equal(tr.outputs[labels.index("theta_hat2")], res.theta_hat[:, 1])
+    assert np.array_equal(tr.inputs[0], res.u) and tr.states.shape == (2 + 3, res.time.size)
+    df = tr.to_pandas()
+    assert list(df.columns[:3]) == ["time", "u", "x1"] and len(df) == res.time.size
+
+
+def test_gains_from_place_and_lqr_are_accepted():
+    A = np.array([[0.0, 1.0], [0.0, 0.0]])
+    B = np.array([[0.0], [1.0]])
+    K_place = ct.place(A, B, [-2.0, -3.0])
+    assert K_place.shape == (1, 2)
+    k = ac.LinearizingControl(gains=K_place)
+    assert np.allclose(k.k, [6.0, 5.0]) and np.allclose(np.sort(k.eigenvalues.real), [-3.0, -2.0])
+    K_lqr, _, _ = ct.lqr(A, B, np.eye(2), np.eye(1))
+    assert ac.LinearizingControl(gains=K_lqr).k.shape == (2,)
