@@ -158,6 +158,7 @@ class LinearizingControl:
         self.B = np.zeros((self.n, 1))
         self.B[-1, 0] = 1.0
         self.Q = np.eye(self.n) if Q is None else check.spd("Q", check.square("Q", Q, self.n))
+        self.Q_given = Q is not None
         self._P = _lyapunov(A, self.Q, self._given, self.k)
 
     def P(self, n: int | None = None) -> np.ndarray:

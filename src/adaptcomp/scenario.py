@@ -173,6 +173,57 @@ class Scenario:
             **sim.asdict(),
         )
 
+    @classmethod
+    def build(cls, plant: Plant, control: LinearizingControl, laws, reference, x0, *, t_end: float | None = None,
+              simulation: SimulationSettings | dict | None = None, metrics: dict | None = None,
+              name: str = "study", description: str = "") -> Scenario:  # fmt: skip
+        """A scenario from objects, validated exactly as a scenario file is.
+
+        Parameters
+        ----------
+        plant, control, reference
+            The parts (``reference`` a :class:`Reference` or a :class:`ReferenceModel`).
+        laws : mapping of label to law, or sequence of laws
+            The laws to compare (labelled by their names when given as a list).
+        x0 : sequence of float
+            The initial state.
+        t_end : float, optional
+            The final time (or give ``simulation``).
+        simulation : SimulationSettings or dict, optional
+            The simulation settings (``[simulation]``).
+        metrics : dict, optional
+            The metric options (``[metrics]``).
+        name, description : str
+            The scenario's name and description.
+
+        Returns
+        -------
+        Scenario
+            The study; ``to_toml()`` writes it as a scenario file, and ``adaptcomp.sweep`` sweeps it.
+        """
+        if simulation is None:
+            if t_end is None:
+                raise InputError("give t_end or simulation", field="t_end")
+            simulation = SimulationSettings(t_end=t_end)
+        elif isinstance(simulation, dict):
+            simulation = SimulationSettings(**simulation)
+        specs = laws.items() if isinstance(laws, dict) else [(law.name, law) for law in laws]
+        draft = cls(file="<scenario>", name=name, description=description, plant=plant, x0=list(x0),
+                    reference=reference, control=control, simulation=simulation,
+                    laws=[LawSpec(label=str(label), law=law, settings=law.get_params()) for label, law in specs],
+                    metrics=dict(metrics or {}))  # fmt: skip
+        return loads(draft.to_toml(), file=f"<scenario {name}>")
+
+    def to_toml(self) -> str:
+        """The scenario as the text of a scenario file (``loads`` of it gives the same study)."""
+        return to_toml(self)
+
+    def save(self, path: str | Path) -> Path:
+        """Write the scenario as a TOML file (atomically)."""
+        from ._io import write_text
+
+        return write_text(path, self.to_toml())
+
     def run_all(self) -> list[Result]:
         """Every law's run."""
         return [self.run(spec) for spec in self.laws]
@@ -180,6 +231,50 @@ class Scenario:
     def loops(self):
         """The assembled closed loop of each law (derivations done, nothing simulated)."""
         return [assemble(self.plant, self.control, spec.law, self.reference) for spec in self.laws]
+
+
+def _part_tables(sc: Scenario) -> dict[str, dict]:
+    """The sections of a scenario file, from its objects."""
+    pl, ct, ref = sc.plant, sc.control, sc.reference
+    plant = {"order": pl.n, "basis": list(pl.basis), "theta": pl.theta.tolist(), "x0": list(sc.x0),
+             "constants": dict(pl.constants) or None, "forces": pl.forces}  # fmt: skip
+    if isinstance(ref, ReferenceModel):
+        reference = {"command": ref.command,
+                     "samples": None if ref.samples is None else ref.samples.tolist(),
+                     "interpolation": ref.interpolation if ref.samples is not None else None,
+                     "bandwidth": ref.bandwidth, "poles": _pole_pairs(ref.poles),
+                     "constants": dict(ref.constants) or None,
+                     "xd0": None if ref.xd0 is None else ref.xd0.tolist()}  # fmt: skip
+    else:
+        reference = {"x1d": ref.formula, "constants": dict(ref.constants) or None}
+    control = {"gains": ct.k.tolist()} if ct.gains is not None else {"poles": _pole_pairs(ct.poles)}
+    if ct.Q_given:
+        control["Q"] = ct.Q.tolist()
+    return {"plant": plant, "reference": reference, "control": control, "simulation": sc.simulation.asdict(),
+            "metrics": dict(sc.metrics) or None}  # fmt: skip
+
+
+def _pole_pairs(poles):
+    if poles is None:
+        return None
+    return [[float(complex(p).real), float(complex(p).imag)] if complex(p).imag else float(complex(p).real)
+            for p in poles]  # fmt: skip
+
+
+def to_toml(sc: Scenario) -> str:
+    """A scenario as the text of a scenario file."""
+    from . import _toml
+
+    lines = [f"name = {_toml.value(sc.name)}"]
+    if sc.description:
+        lines.append(f"description = {_toml.value(sc.description)}")
+    text = "\n".join(lines) + "\n"
+    for section, items in _part_tables(sc).items():
+        if items is not None:
+            text += "\n" + _toml.table(f"[{section}]", items)
+    for spec in sc.laws:
+        text += "\n" + _toml.table("[[laws]]", {"law": spec.law.name, "label": spec.label, **spec.law.get_params()})
+    return text
 
 
 def _wrap(file: str, prefix: str, exc: InputError) -> ScenarioError:

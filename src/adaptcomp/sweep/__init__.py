@@ -155,10 +155,9 @@ def _trace_columns(plan: Plan, law_pos: int) -> list[str]:
 
 def _base(base) -> tuple[Scenario, str]:
     if isinstance(base, Scenario):
-        if Path(base.file).exists():
+        if Path(base.file).is_file():
             return base, Path(base.file).read_text()
-        raise InputError("a Scenario built in memory cannot be swept; save it as a TOML file and pass its path",
-                         field="base")  # fmt: skip
+        return base, base.to_toml()  # a Scenario built in memory: its TOML is what workers and stores keep
     path = Path(base)
     if not path.exists() and not str(base).endswith(".toml"):
         path = packaged(str(base))
