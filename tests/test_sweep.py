@@ -8,6 +8,7 @@ import subprocess
 import sys
 import textwrap
 import time
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -17,7 +18,7 @@ import adaptcomp as ac
 from adaptcomp.errors import InputError
 from adaptcomp.metrics import metric_names
 from adaptcomp.scenario import load, packaged
-from adaptcomp.sweep import Progress, load_spec, sweep
+from adaptcomp.sweep import Progress, SweepError, load_spec, sweep
 
 METRICS = metric_names(2, 3)  # every declared metric of the case study
 MC = {
@@ -27,11 +28,15 @@ MC = {
 }
 
 
-def test_a_sweep_of_200_runs_equals_200_simulate_calls():
+def test_a_sweep_of_150_runs_equals_150_simulate_calls():
+    """100 points; the proposed law runs all, Huang the 50 that differ in the axes that concern it."""
     axes = {**MC, "laws.proposed.gamma": [30.0, 120.0], "control.gains[1]": [4.0, 6.0]}
     df = sweep("yoo-yang-2005", axes, laws=["Huang", "proposed"], runs=25, metrics=METRICS, chunk_size=17)
-    assert len(df) == 200 and (df["status"] == "ok").all()
-    assert df["run"].tolist() == list(range(200))
+    assert len(df) == 150 and (df["status"] == "ok").all()
+    assert df["run"].is_monotonic_increasing and df["run"].is_unique
+    huang = df[df["law"] == "Huang"]
+    assert len(huang) == 50 and huang["laws.proposed.gamma"].isna().all()  # another law's setting: not its own
+    assert not huang.duplicated(subset=["plant.theta[0]", "plant.theta[1]", "plant.x0[0]", "control.gains[1]"]).any()
     sc = load(packaged("yoo-yang-2005"))
     for _, row in df.iterrows():
         law = (
@@ -457,3 +462,45 @@ def test_seed_zero_is_a_seed_and_an_api_axis_error_names_the_axis():
     with pytest.raises(InputError) as err:
         sweep("yoo-yang-2005", {"plant.mass": [1.0]}, laws=["proposed"])
     assert str(err.value).startswith("sweep: axis 'plant.mass': not a path that can vary; allowed: plant.theta[i]")
+
+
+def test_heat_maps_share_one_colour_scale_and_show_medians(monkeypatch, tmp_path):
+    from adaptcomp import plots
+
+    figs = []
+    monkeypatch.setattr(plots, "save", lambda fig, stem: figs.append((Path(stem).name, fig)) or [])
+    axes = {"control.gains[0]": [6.0, 10.0], "control.gains[1]": [4.0, 5.0, 6.0]}
+    df = sweep("yoo-yang-2005", axes, laws=["Huang", "proposed"], metrics=["iae_e1"])
+    plots.sweep_figures(df, list(axes), ["iae_e1"], tmp_path, grid_axes=list(axes))
+    heat = dict(figs)["sweep_heatmap_iae_e1"]
+    images = [a.images[0] for a in heat.axes if a.images]
+    assert len(images) == 2 and images[0].get_clim() == images[1].get_clim()
+    lo, hi = images[0].get_clim()
+    assert lo == pytest.approx(df["iae_e1"].min()) and hi == pytest.approx(df["iae_e1"].max())
+    assert all("median iae_e1" in a.get_title() for a in heat.axes if a.images)
+
+
+def test_a_diverged_run_has_no_metrics_that_look_valid(case):
+    res = ac.simulate(case["plant"], case["control"], ac.laws.SpeedGradient(gamma=1e7), case["reference"],
+                      x0=case["x0"], t_end=2.0, on_divergence="return")  # fmt: skip
+    assert res.status == "diverged"
+    m = res.metrics()
+    assert np.isnan(m["iae_e1"]) and np.isnan(m["settling_time_e1"]) and np.isnan(m["theta_conv_time"])
+    assert np.isfinite(res.metrics(partial=True)["iae_e1"])  # the recorded part, when asked for
+
+
+def test_latin_hypercube_and_sobol_sampling_fill_the_space_evenly():
+    axes = {"plant.theta[0]": {"distribution": "uniform", "low": 0.2, "high": 0.4},
+            "plant.theta[1]": {"distribution": "log-uniform", "low": 0.01, "high": 1.0}}  # fmt: skip
+    df = sweep("yoo-yang-2005", axes, laws=["proposed"], runs=10, seed=3, metrics=["iae_e1"], sampling="lhs")
+    u0 = (df["plant.theta[0]"].to_numpy() - 0.2) / 0.2
+    u1 = (np.log(df["plant.theta[1]"].to_numpy()) - np.log(0.01)) / (np.log(1.0) - np.log(0.01))
+    for u in (u0, u1):  # one sample in each tenth of each axis: a Latin hypercube
+        assert sorted(np.floor(u * 10).astype(int)) == list(range(10))
+    sob = sweep("yoo-yang-2005", axes, laws=["proposed"], runs=8, seed=3, metrics=["iae_e1"], sampling="sobol")
+    assert sob["plant.theta[0]"].between(0.2, 0.4).all() and sob["plant.theta[0]"].nunique() == 8
+    with pytest.raises(SweepError, match="sampling: must be one of random, lhs, sobol"):
+        sweep("yoo-yang-2005", axes, runs=4, sampling="grid")
+    seeded = {"plant.theta[0]": {"distribution": "uniform", "low": 0.2, "high": 0.4, "seed": 1}}
+    with pytest.raises(SweepError, match="remove the axis' own seed"):
+        sweep("yoo-yang-2005", seeded, runs=4, sampling="lhs")

@@ -238,7 +238,7 @@ def cmd_sweep(args) -> int:
     out = _output(args.out)
     n_jobs = args.jobs
     print(
-        f"sweep {spec['file']}: {plan.n_points} points x {len(plan.laws)} laws = {plan.n_runs} runs "
+        f"sweep {spec['file']}: {plan.n_points} points, {len(plan.laws)} laws: {plan.n_runs} runs "
         f"in {len(plan.chunks())} chunks -> {out}/",
         file=sys.stderr,
     )
@@ -256,6 +256,7 @@ def cmd_sweep(args) -> int:
         n_jobs=n_jobs,
         progress=True,
         trace_every=data.get("trace_every", 0),
+        sampling=data.get("sampling", "random"),
     )
     seconds = time.perf_counter() - tic
     axes = [a.path for a in plan.axes]

@@ -374,10 +374,17 @@ def finish(lay: Layout, raw: np.ndarray, opts: dict[str, float]) -> dict[str, np
     return {k: v for k, v in values.items() if k in public}
 
 
-def compute(res, **options) -> dict[str, float]:
-    """The metrics of :meth:`adaptcomp.Result.metrics` over a recorded run; see there."""
+def compute(res, *, partial: bool = False, **options) -> dict[str, float]:
+    """The metrics of :meth:`adaptcomp.Result.metrics` over a recorded run; see there.
+
+    A run that did not end "ok" gets NaN for every metric (numbers of a cut-off run look valid
+    and are not), unless ``partial``: then they are those of the part that was recorded.
+    """
     t = res.time
     opts = resolve_options(float(t[0]), float(t[-1]), **options)
+    if res.status != "ok" and not partial:
+        names = layout(res.n, res.r, res.V is not None).names
+        return {**dict.fromkeys(names, math.nan), **opts}
     lay = layout(res.n, res.r, res.V is not None)
     cols = res.columns()
     values: dict[str, float] = {}

@@ -138,8 +138,9 @@ def overview(results: Sequence[Result], *, title: str = "") -> Figure:
 def sweep_figures(
     table, axes: Sequence[str], metrics: Sequence[str], out: Path, *, grid_axes: Sequence[str] = (), title: str = ""
 ) -> list[Path]:
-    """Each kept metric against each axis (one figure per axis), and a heat map per law of the
-    first metric when exactly two axes are grids (its mean over the random samples)."""
+    """Each kept metric against each axis (one figure per axis; on a grid axis the median over the
+    random samples), and, when exactly two axes are grids, a heat map per law of the first metric's
+    median, all on one colour scale. A law that an axis does not concern is left out of its figure."""
     files: list[Path] = []
     ok = table[table["status"] == "ok"]
     laws = list(dict.fromkeys(table["law"]))
@@ -154,16 +155,13 @@ def sweep_figures(
                 sub = ok[ok["law"] == law]
                 y = sub[metric].to_numpy(dtype=float)
                 x = sub[ax_name].to_numpy(dtype=float)
+                if not np.isfinite(x).any():
+                    continue  # another law's setting
                 fin = np.isfinite(y)
                 if ax_name in grid_axes and len(x):
-                    xs = np.unique(x)
-                    mean = [
-                        np.nanmean(np.where(np.isfinite(y[x == v]), y[x == v], np.nan))
-                        if np.any(fin[x == v])
-                        else np.nan
-                        for v in xs
-                    ]
-                    a.plot(xs, mean, "o-", lw=1.2, ms=4, label=law)
+                    xs = np.unique(x[np.isfinite(x)])
+                    median = [np.median(y[(x == v) & fin]) if np.any(fin[x == v]) else np.nan for v in xs]
+                    a.plot(xs, median, "o-", lw=1.2, ms=4, label=law)
                 else:
                     a.plot(x[fin], y[fin], ".", ms=3, alpha=0.6, label=law)
             a.set_xlabel(ax_name)
@@ -179,9 +177,11 @@ def sweep_figures(
     if len(grid_axes) == 2 and shown:
         gx, gy = grid_axes
         metric = shown[0]
-        fig, axs = _subplots(1, len(laws), figsize=(4.6 * len(laws), 3.8), squeeze=False)
-        for j, law in enumerate(laws):
+        maps = {}
+        for law in laws:
             sub = table[table["law"] == law]
+            if sub[gx].isna().all() or sub[gy].isna().all():
+                continue  # an axis of another law: no map for this one
             xs, ys = np.unique(sub[gx].to_numpy(float)), np.unique(sub[gy].to_numpy(float))
             Z = np.full((ys.size, xs.size), np.nan)
             for i, yv in enumerate(ys):
@@ -189,14 +189,19 @@ def sweep_figures(
                     cell = sub[(sub[gx] == xv) & (sub[gy] == yv) & (sub["status"] == "ok")][metric].to_numpy(float)
                     cell = cell[np.isfinite(cell)]
                     if cell.size:
-                        Z[i, k] = cell.mean()
+                        Z[i, k] = np.median(cell)
+            maps[law] = (xs, ys, Z)
+        finite = [Z[np.isfinite(Z)] for _, _, Z in maps.values() if np.isfinite(Z).any()]
+        lo, hi = (min(v.min() for v in finite), max(v.max() for v in finite)) if finite else (None, None)
+        fig, axs = _subplots(1, max(len(maps), 1), figsize=(4.6 * max(len(maps), 1), 3.8), squeeze=False)
+        for j, (law, (xs, ys, Z)) in enumerate(maps.items()):
             a = axs[0, j]
-            im = a.imshow(Z, origin="lower", aspect="auto", cmap="viridis")
+            im = a.imshow(Z, origin="lower", aspect="auto", cmap="viridis", vmin=lo, vmax=hi)  # one scale for all
             a.set_xticks(range(xs.size), [f"{v:g}" for v in xs], rotation=45, fontsize=7)
             a.set_yticks(range(ys.size), [f"{v:g}" for v in ys], fontsize=7)
             a.set_xlabel(gx)
             a.set_ylabel(gy)
-            a.set_title(f"{law}: mean {metric}", fontsize=9)
+            a.set_title(f"{law}: median {metric}", fontsize=9)
             fig.colorbar(im, ax=a)
         fig.tight_layout()
         files += save(fig, out / f"sweep_heatmap_{_stem(metric)}")

@@ -103,11 +103,14 @@ class Result:
     def r(self) -> int:
         return self.theta.size
 
-    def metrics(self, **options) -> dict:
+    def metrics(self, *, partial: bool = False, **options) -> dict:
         """Figures of merit, as :data:`adaptcomp.metrics.METRICS` declares them.
 
         Parameters
         ----------
+        partial : bool
+            For a run that diverged: the metrics of the part that was recorded (by default
+            every metric of such a run is NaN, so that no table shows numbers that look valid).
         **options
             The metric options of :data:`adaptcomp.metrics.OPTIONS`: ``after`` (the
             start of the "steady state" of ``max_abs_e{i}_after``; default: the middle of
@@ -130,7 +133,7 @@ class Result:
             NaN without a V) and ``V_max_increase_rel`` (the same over V(0)); and
             the options used.
         """
-        return _metrics.compute(self, **options)
+        return _metrics.compute(self, partial=partial, **options)
 
     def window(self, t0: float, t1: float) -> Result:
         """The samples with t0 <= t <= t1 (a 30 s run's first 10 s equal a 10 s run).

@@ -45,7 +45,7 @@ __all__ = ["sweep", "load_spec", "Progress", "SweepError", "Plan", "make_plan"]
 def sweep(base: Scenario | str | Path, axes: Mapping[str, Any], *, laws: Sequence[str] | None = None,
           runs: int | None = None, seed: int = 0, metrics: Sequence[str] | None = None, n_jobs: int | None = None,
           chunk_size: int | None = None, out: str | Path | None = None, scheduler: str | None = None,
-          progress: bool | None = None, trace_every: int = 0):  # fmt: skip
+          progress: bool | None = None, trace_every: int = 0, sampling: str = "random"):  # fmt: skip
     """Run a sweep and return its table (a pandas DataFrame, one row per run).
 
     Parameters
@@ -78,6 +78,10 @@ def sweep(base: Scenario | str | Path, axes: Mapping[str, Any], *, laws: Sequenc
         Keep [state, signals] every m-th step of every run (0: metrics only): in memory as
         ``table.attrs["trace"][law label] = {"run", "data", "columns"}``, in a store as one
         ``chunks/*.trace.npz`` per chunk (run, trace, columns).
+    sampling : {"random", "lhs", "sobol"}
+        How the distribution axes are sampled: independent random draws (each axis from its own
+        stream), or together from a Latin hypercube or a scrambled Sobol sequence (``scipy.stats.qmc``),
+        which fill the space more evenly for the same number of runs.
 
     Returns
     -------
@@ -87,7 +91,7 @@ def sweep(base: Scenario | str | Path, axes: Mapping[str, Any], *, laws: Sequenc
     """
     sc, text = _base(base)
     plan = make_plan(sc, text, axes, laws=laws, runs=runs, seed=seed, metrics=metrics, chunk_size=chunk_size,
-                     trace_every=trace_every)  # fmt: skip
+                     trace_every=trace_every, sampling=sampling)  # fmt: skip
     payload = payload_of(plan, axes)
     if n_jobs is not None:
         import numba
@@ -101,7 +105,7 @@ def sweep(base: Scenario | str | Path, axes: Mapping[str, Any], *, laws: Sequenc
     todo = [c for c in plan.chunks() if c not in have]
     frames: dict[tuple[int, int], Any] = {}
     traces: dict[tuple[int, int], Any] = {}
-    prog = Progress(plan.n_runs, sum(len(plan.chunk_rows(c)) for _, c in have),
+    prog = Progress(plan.n_runs, sum(len(plan.chunk_rows(c, li)) for li, c in have),
                     enabled=progress if progress is not None else out is not None)  # fmt: skip
     throttle = float(os.environ.get("ADAPTCOMP_SWEEP_THROTTLE", "0") or 0)  # a testing aid: seconds per chunk
 

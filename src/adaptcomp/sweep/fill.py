@@ -122,7 +122,7 @@ def chunk_frame(plan: Plan, law_pos: int, chunk: int, template: Template | None 
 
     sc = plan.scenario
     tpl = template or Template(plan, law_pos)
-    rows = plan.chunk_rows(chunk)
+    rows = plan.chunk_rows(chunk, law_pos)
     X0, params, rejected = tpl.fill(rows)
     todo = np.flatnonzero(rejected == None)  # noqa: E711  (object array)
     sim = sc.simulation
@@ -149,7 +149,9 @@ def chunk_frame(plan: Plan, law_pos: int, chunk: int, template: Template | None 
             trace = np.full((N,) + out.trace.shape[1:], math.nan)
             trace[todo] = out.trace
     L = len(plan.laws)
+    foreign = plan.foreign(law_pos)  # another law's settings: not this run's, shown as NaN
     df = pd.DataFrame({"run": rows * L + law_pos, "point": rows, "law": tpl.spec.label, "law_name": tpl.spec.law.name,
-                       **{ax.path: plan.point_values[rows, k] for k, ax in enumerate(plan.axes)},
+                       **{ax.path: (plan.point_values[rows, k] if k not in foreign else np.full(N, math.nan))
+                          for k, ax in enumerate(plan.axes)},
                        "status": status.astype(str), **table})  # fmt: skip
     return Chunk(df, trace)

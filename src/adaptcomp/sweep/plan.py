@@ -27,7 +27,12 @@ DEFAULT_METRICS = ["iae_e1", "max_abs_e1_after", "settling_time_e1", "theta_tild
 
 @dataclass
 class Plan:
-    """What a sweep runs: ``point_values[k, a]`` is axis a's value at point k; every law runs every point."""
+    """What a sweep runs: ``point_values[k, a]`` is axis a's value at point k.
+
+    A law runs every point that differs in an axis that concerns it: an axis of another law's
+    setting (``laws.proposed.gamma``) does not multiply this law's runs, so law ``li`` runs
+    the points ``law_points(li)`` (the first point of each combination of its axes' values).
+    """
 
     scenario: Scenario
     base_text: str
@@ -39,6 +44,7 @@ class Plan:
     chunk_size: int
     trace_every: int
     point_values: np.ndarray  # (n_points, n_axes)
+    sampling: str = "random"
 
     @property
     def n_points(self) -> int:
@@ -47,25 +53,44 @@ class Plan:
 
     @property
     def n_runs(self) -> int:
-        """Points x laws."""
-        return self.n_points * len(self.laws)
+        """The runs: the points each law runs, summed over the laws."""
+        return sum(len(self.law_points(li)) for li in range(len(self.laws)))
+
+    def foreign(self, law_pos: int) -> list[int]:
+        """The positions of the axes that belong to another law than the one at ``law_pos``."""
+        mine = self.laws[law_pos]
+        return [k for k, a in enumerate(self.axes) if a.kind == "law" and a.law != mine]
+
+    def law_points(self, law_pos: int) -> np.ndarray:
+        """The points the law at ``law_pos`` runs (all of them unless another law's axes vary)."""
+        cache = self.__dict__.setdefault("_law_points", {})
+        if law_pos not in cache:
+            foreign = self.foreign(law_pos)
+            if not foreign:
+                cache[law_pos] = np.arange(self.n_points)
+            else:
+                own = np.delete(self.point_values, foreign, axis=1)
+                _, first = np.unique(own, axis=0, return_index=True)
+                cache[law_pos] = np.sort(first)
+        return cache[law_pos]
 
     def chunks(self) -> list[tuple[int, int]]:
         """(law position, chunk number) for every chunk, law by law."""
-        per = math.ceil(self.n_points / self.chunk_size)
-        return [(li, c) for li in range(len(self.laws)) for c in range(per)]
+        return [(li, c) for li in range(len(self.laws))
+                for c in range(math.ceil(len(self.law_points(li)) / self.chunk_size))]  # fmt: skip
 
-    def chunk_rows(self, chunk: int) -> np.ndarray:
-        """The points of a chunk."""
+    def chunk_rows(self, chunk: int, law_pos: int = 0) -> np.ndarray:
+        """The points of a chunk of the law at ``law_pos``."""
         lo = chunk * self.chunk_size
-        return np.arange(lo, min(lo + self.chunk_size, self.n_points))
+        return self.law_points(law_pos)[lo : lo + self.chunk_size]
 
     def digest(self) -> str:
         """A hash of everything that decides the table (a store refuses another sweep's chunks)."""
         desc = {"version": __version__, "base": self.base_text,
                 "axes": [(a.path, None if a.values is None else a.values.tolist(), a.dist) for a in self.axes],
                 "laws": self.laws, "runs": self.runs, "seed": self.seed, "metrics": self.metrics,
-                "chunk_size": self.chunk_size, "trace_every": self.trace_every}  # fmt: skip
+                "chunk_size": self.chunk_size, "trace_every": self.trace_every,
+                **({"sampling": self.sampling} if self.sampling != "random" else {})}  # fmt: skip
         return hashlib.sha256(json.dumps(desc, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -96,7 +121,8 @@ def _check_size(sc: Scenario, file: str, n_runs: int, columns: int, trace_every:
 
 def make_plan(sc: Scenario, base_text: str, axes: Mapping[str, Any], *, laws: Sequence[str] | None = None,
               runs: int | None = None, seed: int = 0, metrics: Sequence[str] | None = None,
-              chunk_size: int | None = None, trace_every: int = 0, file: str = "") -> Plan:  # fmt: skip
+              chunk_size: int | None = None, trace_every: int = 0, sampling: str = "random",
+              file: str = "") -> Plan:  # fmt: skip
     """Check a sweep's settings against its base scenario and lay out its points."""
     if not isinstance(axes, Mapping) or not axes:
         raise SweepError(file, "axes", "give at least one axis to vary, e.g. {'plant.theta[0]': [0.1, 0.3]}")
@@ -136,7 +162,12 @@ def make_plan(sc: Scenario, base_text: str, axes: Mapping[str, Any], *, laws: Se
     n_points = math.prod(len(a.values) for a in grid) * (runs if random_axes else 1)
     _check_size(sc, file, n_points * len(law_idx), len(parsed) + len(metrics) + 4, trace_every, len(law_idx))
     combos = list(itertools.product(*[a.values for a in grid])) if grid else [()]
-    samples = {id(a): sample(a, runs, seed, pos) for pos, a in enumerate(parsed) if not a.is_grid}
+    if sampling not in SAMPLINGS:
+        raise SweepError(file, "sampling", f"must be one of {', '.join(SAMPLINGS)}, got {show(sampling)}")
+    if sampling == "random":
+        samples = {id(a): sample(a, runs, seed, pos) for pos, a in enumerate(parsed) if not a.is_grid}
+    else:
+        samples = _quasi_random(random_axes, runs, seed, sampling, file)
     G, S = len(combos), (runs if random_axes else 1)
     point_values = np.empty((G * S, len(parsed)))
     for k, a in enumerate(parsed):
@@ -146,7 +177,43 @@ def make_plan(sc: Scenario, base_text: str, axes: Mapping[str, Any], *, laws: Se
         else:
             point_values[:, k] = np.tile(samples[id(a)], G)
     return Plan(scenario=sc, base_text=base_text, axes=parsed, laws=law_idx, runs=S, seed=seed, metrics=metrics,
-                chunk_size=chunk_size, trace_every=trace_every, point_values=point_values)  # fmt: skip
+                chunk_size=chunk_size, trace_every=trace_every, point_values=point_values,
+                sampling=sampling)  # fmt: skip
+
+
+SAMPLINGS = ("random", "lhs", "sobol")
+
+
+def _quasi_random(axes: list[Axis], runs: int, seed: int, how: str, file: str) -> dict[int, np.ndarray]:
+    """The samples of every distribution axis together, from a Latin hypercube or a scrambled Sobol sequence.
+
+    The points fill the unit cube [0, 1)^d evenly (d: the distribution axes) and each axis maps
+    its coordinate through its inverse CDF; the axes share the sweep's seed.
+    """
+    import warnings
+
+    from scipy.stats import norm, qmc
+
+    own = [a.path for a in axes if a.dist.get("seed") is not None]
+    if own:
+        raise SweepError(file, f"axes.{own[0]!r}", f"with sampling = {how!r} the axes are sampled together from "
+                         "the sweep's seed; remove the axis' own seed")  # fmt: skip
+    d = len(axes)
+    engine = qmc.LatinHypercube(d=d, seed=seed) if how == "lhs" else qmc.Sobol(d=d, scramble=True, seed=seed)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # Sobol prefers a power of two: the balance is nearly as good otherwise
+        U = engine.random(runs)
+    out = {}
+    for k, a in enumerate(axes):
+        u, dist = U[:, k], a.dist
+        if dist["distribution"] == "uniform":
+            out[id(a)] = dist["low"] + (dist["high"] - dist["low"]) * u
+        elif dist["distribution"] == "normal":
+            out[id(a)] = dist["mean"] + dist["std"] * norm.ppf(np.clip(u, 1e-12, 1 - 1e-12))
+        else:
+            lo, hi = math.log(dist["low"]), math.log(dist["high"])
+            out[id(a)] = np.exp(lo + (hi - lo) * u)
+    return out
 
 
 def payload_of(plan: Plan, axes: Mapping[str, Any]) -> dict:
@@ -154,11 +221,13 @@ def payload_of(plan: Plan, axes: Mapping[str, Any]) -> dict:
     return {"digest": plan.digest(), "base_text": plan.base_text, "base_file": plan.scenario.file,
             "axes": {k: (list(v) if isinstance(v, (list, tuple, np.ndarray)) else dict(v)) for k, v in axes.items()},
             "laws": [plan.scenario.laws[i].label for i in plan.laws], "runs": plan.runs, "seed": plan.seed,
-            "metrics": plan.metrics, "chunk_size": plan.chunk_size, "trace_every": plan.trace_every}  # fmt: skip
+            "metrics": plan.metrics, "chunk_size": plan.chunk_size, "trace_every": plan.trace_every,
+            "sampling": plan.sampling}  # fmt: skip
 
 
 def plan_from_payload(p: dict) -> Plan:
     """The plan of a payload (on a worker)."""
     sc = loads(p["base_text"], file=p["base_file"])
     return make_plan(sc, p["base_text"], p["axes"], laws=p["laws"], runs=p["runs"], seed=p["seed"],
-                     metrics=p["metrics"], chunk_size=p["chunk_size"], trace_every=p["trace_every"])  # fmt: skip
+                     metrics=p["metrics"], chunk_size=p["chunk_size"], trace_every=p["trace_every"],
+                     sampling=p.get("sampling", "random"))  # fmt: skip

@@ -11,7 +11,7 @@ from .plan import make_plan
 
 __all__ = ["SPEC_KEYS", "load_spec"]
 
-SPEC_KEYS = {"base", "laws", "runs", "seed", "metrics", "chunk_size", "trace_every", "axes", "figures"}
+SPEC_KEYS = {"base", "laws", "runs", "seed", "metrics", "chunk_size", "trace_every", "axes", "figures", "sampling"}
 
 
 def load_spec(path: str | Path) -> dict:
@@ -53,5 +53,6 @@ def load_spec(path: str | Path) -> dict:
         raise SweepError(file, "base", str(exc)) from None
     plan = make_plan(sc, base.read_text(), data["axes"], laws=data.get("laws"), runs=data.get("runs"),
                      seed=data.get("seed", 0), metrics=data.get("metrics"), chunk_size=data.get("chunk_size"),
-                     trace_every=data.get("trace_every", 0), file=file)  # fmt: skip
+                     trace_every=data.get("trace_every", 0), sampling=data.get("sampling", "random"),
+                     file=file)  # fmt: skip
     return {"file": file, "base": base, "data": data, "plan": plan}

@@ -68,7 +68,7 @@ class Store:
         for li, c in self.plan.chunks():
             p = self.path(li, c)
             if p.exists():
-                want = len(self.plan.chunk_rows(c))
+                want = len(self.plan.chunk_rows(c, li))
                 try:
                     if pq.ParquetFile(p).metadata.num_rows == want:
                         have.add((li, c))
