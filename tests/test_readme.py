@@ -38,7 +38,7 @@ def test_sweep_example_is_valid_and_matches_the_shipped_file(tmp_path):
     f = tmp_path / "sweep.toml"
     f.write_text(text)
     plan = load_spec(f)["plan"]
-    assert plan.n_runs == 5 * 50 * 2
+    assert plan.n_runs == 5 * 50 + 50  # the proposed law at 5 gains x 50 samples; Huang at the 50 samples
     shipped = (README.parent / "examples" / "sweeps" / "gamma-theta.toml").read_text()
     body = lambda t: [re.sub(r"\s+#.*$", "", l) for l in t.splitlines() if l.strip() and not l.startswith("#")]
     assert body(text) == body(shipped)
