@@ -264,3 +264,30 @@ def test_check_prints_the_names_the_user_wrote(tmp_path, capsys):
     assert "derivatives: A*w*cos(t*w), -A*w**2*sin(t*w)" in out
     assert "g1(x) = sqrt(pi)*Abs(vs)*erf(x2/Abs(vs))*sign(x2)/2" in out
     assert "c_A" not in out and "p_plant_c" not in out
+
+
+def test_run_outputs_carry_their_provenance_and_the_user_chooses_them(tmp_path, capsys):
+    import json
+
+    import pandas as pd
+
+    out = tmp_path / "out"
+    assert main(["run", "coulomb-servo", "--out", str(out), "--formats", "csv,parquet", "--record-every", "10",
+                 "--no-figures"]) == 0  # fmt: skip
+    names = sorted(p.name for p in out.iterdir())
+    assert "scenario.toml" in names and "metrics.csv" in names
+    assert not [n for n in names if n.endswith((".png", ".svg", ".npz"))]
+    df = pd.read_csv(out / "Huang.csv")  # a plain table: one header row, no comment line
+    assert list(df.columns[:5]) == ["t", "x1", "x2", "xd1", "xd2"] and len(df) == 1001
+    meta = json.loads((out / "Huang.json").read_text())
+    info = meta["info"]
+    assert info["record_every"] == 10 and info["versions"]["adaptcomp"] == ac.__version__ and info["kernel"]
+    # the scenario in the provenance gives the same run again
+    again = loads(info["scenario"])
+    res = again.run(next(s for s in again.laws if s.label == "Huang"))
+    back = ac.Result.load(out / "Huang.parquet")
+    assert np.array_equal(res.x, back.x) and np.array_equal(res.theta_hat, back.theta_hat)
+    assert loads((out / "scenario.toml").read_text()).simulation.record_every == 10
+    assert main(["run", "coulomb-servo", "--out", str(tmp_path / "x"), "--formats", "mat"]) == 2
+    assert "--formats must list some of npz, csv, parquet" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()

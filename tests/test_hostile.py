@@ -275,7 +275,9 @@ def saved(tmp_path_factory):
     res.save(folder / "good.csv")
     with np.load(folder / "good.npz") as f:
         arrays = {k: f[k] for k in f.files}
-    return arrays, (folder / "good.csv").read_text()
+    # the CSV cases start from the older one-file form: a first line '# {metadata}', then the table
+    legacy = "# " + (folder / "good.json").read_text().strip() + "\n" + (folder / "good.csv").read_text()
+    return arrays, legacy
 
 
 @pytest.mark.parametrize("name", list(RESULTS))

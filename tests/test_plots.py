@@ -50,3 +50,13 @@ def test_a_result_shows_a_short_summary(case):
     text = repr(res)
     assert text.startswith("Result('proposed', law='sg', ok, 1001 samples over t = [0, 1]: final |e1| = ")
     assert len(text) < 160 and f"{abs(res.e[-1, 0]):.3g}" in text
+
+
+def test_a_long_line_is_thinned_to_the_same_envelope():
+    t = np.linspace(0.0, 100.0, 1_000_001)
+    y = np.sin(t) + 0.1 * np.sign(np.sin(1000 * t))  # chattering: a stride would miss the extremes
+    tt, yy = plots.thin(t, y)
+    assert tt.size <= plots.MAX_POINTS + 2 and tt[0] == 0.0 and tt[-1] == 100.0 and np.all(np.diff(tt) > 0)
+    assert yy.max() == y.max() and yy.min() == y.min()
+    short = np.arange(10.0)
+    assert plots.thin(short, short)[0] is short  # a short line is drawn as it is

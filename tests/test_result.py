@@ -39,20 +39,26 @@ def test_to_pandas_columns(res):
     assert len(df) == 2001 and df["e1"].iloc[-1] == res.e[-1, 0]
 
 
-@pytest.mark.parametrize("suffix", [".npz", ".csv"])
+@pytest.mark.parametrize("suffix", [".npz", ".csv", ".parquet"])
 def test_save_load_roundtrip(res, tmp_path, suffix):
     path = res.save(tmp_path / f"run{suffix}")
     back = ac.Result.load(path)
     for name in ("time", "x", "xd", "e", "u", "theta_hat", "V", "z", "phi", "s", "theta"):
         assert np.array_equal(getattr(back, name), getattr(res, name)), name
     assert back.law == "sg" and back.metrics() == res.metrics()
-    if suffix == ".csv":
-        first = path.read_text().splitlines()[0]
-        assert first.startswith('# {"format": "adaptcomp.Result/1"')
+    if suffix == ".csv":  # a plain table that pandas reads as it is; the metadata beside it
+        import json
+
+        import pandas as pd
+
+        df = pd.read_csv(path)
+        assert list(df.columns[:3]) == ["t", "x1", "x2"] and len(df) == res.time.size
+        assert np.max(np.abs(df["u"].to_numpy() - res.u)) < 1e-12  # exact with float_precision="round_trip"
+        assert json.loads(path.with_suffix(".json").read_text())["format"] == "adaptcomp.Result/1"
 
 
 def test_save_rejects_unknown_suffix(res, tmp_path):
-    with pytest.raises(InputError, match="use a .npz or .csv path"):
+    with pytest.raises(InputError, match="use a .npz, .csv or .parquet path"):
         res.save(tmp_path / "run.mat")
 
 

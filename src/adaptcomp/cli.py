@@ -22,7 +22,7 @@ import sys
 import time
 from pathlib import Path
 
-from ._io import prepare_out
+from ._io import prepare_out, write_text
 from ._validate import show
 from ._version import __version__
 from .errors import ContractError, DivergenceError, InputError, OutputError
@@ -68,9 +68,18 @@ def cmd_run(args) -> int:
     from .scenario import find, load
     from .tables import metric_rows, write_csv
 
-    sc = load(find(args.file))  # everything validated before anything is written
-    check_output_size(sc, args.max_output_mb)
+    formats = _formats(args.formats)
+    path = find(args.file)
+    sc = load(path)  # everything validated before anything is written
+    if args.record_every is not None:
+        try:
+            sc = sc.with_simulation(sc.simulation.replace(record_every=args.record_every))
+        except InputError as exc:
+            raise InputError(f"--record-every: {exc}", field="--record-every") from None
+    check_output_size(sc, args.max_output_mb, formats)
     out = _output(Path(args.out) if args.out else Path("out") / safe_name(sc.name))
+    # provenance: the study as given, beside its results
+    write_text(out / "scenario.toml", path.read_text() if args.record_every is None else sc.to_toml())
     results = []
     for spec in sc.laws:
         tic = time.perf_counter()
@@ -78,33 +87,49 @@ def cmd_run(args) -> int:
         print(f"  {spec.label}: {res.status} ({time.perf_counter() - tic:.2f} s)", file=sys.stderr)
         results.append(res)
     for res in results:
-        res.save(out / f"{safe_name(res.label)}.npz")
-        res.save(out / f"{safe_name(res.label)}.csv")
-        plots.save(
-            plots.parameter_figure(res, title=f"parameter errors: {res.label}"), out / f"params_{safe_name(res.label)}"
-        )
-    plots.save(plots.overview(results, title=sc.name), out / "errors")
+        for ext in formats:
+            res.save(out / f"{safe_name(res.label)}.{ext}")
+        if not args.no_figures:
+            fig = plots.parameter_figure(res, title=f"parameter errors: {res.label}")
+            plots.save(fig, out / f"params_{safe_name(res.label)}")
+    if not args.no_figures:
+        plots.save(plots.overview(results, title=sc.name), out / "errors")
     rows = metric_rows(results, sc.metrics)
     write_csv(out / "metrics.csv", rows)
     print_table(rows, TABLE)
-    print(f"wrote {len(results)} runs, figures and metrics.csv to {out}/")
+    what = ", ".join(formats) + ("" if args.no_figures else ", figures")
+    print(f"wrote {len(results)} runs ({what}), metrics.csv and scenario.toml to {out}/")
     return _failures(results)
+
+
+FORMATS = ("npz", "csv", "parquet")
+
+
+def _formats(text: str) -> list[str]:
+    """The result formats of --formats, e.g. "npz,csv"; refused before anything runs."""
+    got = [f.strip().lower().lstrip(".") for f in str(text).split(",") if f.strip()]
+    bad = [f for f in got if f not in FORMATS]
+    if bad or not got:
+        raise InputError(f"--formats must list some of {', '.join(FORMATS)} (comma-separated), got {show(text)}",
+                         field="--formats")  # fmt: skip
+    return list(dict.fromkeys(got))
 
 
 # bytes per recorded number: a CSV cell (the shortest exact repr and a comma) and the npz copy
 CSV_BYTES, NPZ_BYTES = 22, 8
 
 
-def check_output_size(sc, limit_mb: float) -> int:
+def check_output_size(sc, limit_mb: float, formats=("npz", "csv")) -> int:
     """The estimated size of the files `adaptcomp run` writes; refused beyond ``limit_mb`` before anything runs."""
     from .loop import assemble
 
     sim = sc.simulation
+    per_number = sum({"csv": CSV_BYTES, "npz": NPZ_BYTES, "parquet": NPZ_BYTES}[f] for f in formats)
     total = 0
     for spec in sc.laws:
         loop = assemble(sc.plant, sc.control, spec.law, sc.reference)
         columns = 1 + 3 * loop.n + 2 + 3 * loop.r + loop.n_z + 1
-        total += sim.samples * columns * (CSV_BYTES + NPZ_BYTES)
+        total += sim.samples * columns * per_number
     if total > limit_mb * 2**20:
         fit = max(sim.record_every + 1, math.ceil(sim.record_every * total / (limit_mb * 2**20)))
         raise InputError(
@@ -358,6 +383,11 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", metavar="DIR", help="output folder (default: out/<scenario name>)")
     r.add_argument("--max-output-mb", metavar="MB", type=float, default=2048.0,
                    help="refuse a study whose files would exceed this size (default: 2048 MB)")  # fmt: skip
+    r.add_argument("--formats", default="npz,csv", metavar="LIST",
+                   help="the formats of each run, from npz, csv (plain, with a .json of metadata), parquet "
+                   "(default: npz,csv)")  # fmt: skip
+    r.add_argument("--record-every", type=int, metavar="M", help="record every M-th step (overrides the scenario)")
+    r.add_argument("--no-figures", action="store_true", help="write no figures")
     r.set_defaults(func=cmd_run)
     c = sub.add_parser(
         "check",

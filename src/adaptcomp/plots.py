@@ -59,6 +59,46 @@ class _Shown(Figure):
         return buf.getvalue()
 
 
+MAX_POINTS = 4000  # per line: beyond, a line keeps the min and the max of each of 2,000 buckets
+
+
+def thin(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS) -> tuple[np.ndarray, np.ndarray]:
+    """A long line cut to about ``max_points`` points that draw the same: each bucket's min and max, in order.
+
+    Parameters
+    ----------
+    t, y : numpy.ndarray
+        The samples.
+    max_points : int
+        The most points to keep.
+
+    Returns
+    -------
+    (numpy.ndarray, numpy.ndarray)
+        The kept samples (the first and the last always among them).
+    """
+    n = t.size
+    if n <= max_points:
+        return t, y
+    buckets = max_points // 2
+    b = -(-n // buckets)
+    pad = buckets * b - n
+    yy = np.concatenate([y, np.full(pad, y[-1])]).reshape(buckets, b)
+    base = np.arange(buckets) * b
+    with np.errstate(invalid="ignore"):
+        lo, hi = (
+            np.nanargmin(np.where(np.isnan(yy), np.inf, yy), axis=1),
+            np.nanargmax(np.where(np.isnan(yy), -np.inf, yy), axis=1),
+        )
+    idx = np.unique(np.concatenate([[0, n - 1], np.minimum(base + lo, n - 1), np.minimum(base + hi, n - 1)]))
+    return t[idx], y[idx]
+
+
+def _plot(ax, t, y, *args, semilogy: bool = False, **kw):
+    tt, yy = thin(np.asarray(t), np.asarray(y))
+    return (ax.semilogy if semilogy else ax.plot)(tt, yy, *args, **kw)
+
+
 def _subplots(*args, figsize, **kw):
     fig = _Shown(figsize=figsize)
     return fig, fig.subplots(*args, **kw)
@@ -88,7 +128,7 @@ def error_figure(results: Sequence[Result], i: int, *, title: str = "", ylabel: 
     fig, ax = _subplots(figsize=(7, 4))
     for j, res in enumerate(results):
         w = _window(res, span)
-        ax.plot(res.time[w], res.e[w, i], STYLES[j % len(STYLES)], lw=1.4, label=res.label)
+        _plot(ax, res.time[w], res.e[w, i], STYLES[j % len(STYLES)], lw=1.4, label=res.label)
     _finish(ax, ylabel=ylabel, title=title, span=span)
     return fig
 
@@ -107,7 +147,7 @@ def parameter_figure(
     tt = res.theta_tilde
     for i in range(tt.shape[1]):
         name = names[i] if names else f"theta_tilde{i + 1}"
-        ax.plot(res.time[w], tt[w, i], STYLES[i % len(STYLES)], lw=1.4, label=name)
+        _plot(ax, res.time[w], tt[w, i], STYLES[i % len(STYLES)], lw=1.4, label=name)
     _finish(ax, ylabel=ylabel, title=title, span=span)
     return fig
 
@@ -119,10 +159,9 @@ def overview(results: Sequence[Result], *, title: str = "") -> Figure:
     for j, res in enumerate(results):
         st = STYLES[j % len(STYLES)]
         for i in range(n):
-            axes[i].plot(res.time, res.e[:, i], st, lw=1.2, label=res.label)
-        axes[n].semilogy(
-            res.time, np.maximum(np.linalg.norm(res.theta_tilde, axis=1), 1e-16), st, lw=1.2, label=res.label
-        )
+            _plot(axes[i], res.time, res.e[:, i], st, lw=1.2, label=res.label)
+        norm = np.maximum(np.linalg.norm(res.theta_tilde, axis=1), 1e-16)
+        _plot(axes[n], res.time, norm, st, semilogy=True, lw=1.2, label=res.label)
     for i in range(n):
         axes[i].set_ylabel(f"e{i + 1} = x{i + 1} - x{i + 1}d")
         axes[i].grid(alpha=0.3)
@@ -213,7 +252,7 @@ def compare_figures(results: Sequence[Result], out: Path, title: str) -> list[Pa
     files = []
     fig, ax = _subplots(figsize=(8, 4.5))
     for j, r in enumerate(results):
-        ax.plot(r.time, r.e[:, 0], STYLES[j % 4], lw=1.2, label=r.label)
+        _plot(ax, r.time, r.e[:, 0], STYLES[j % 4], lw=1.2, label=r.label)
     ax.set_xlabel("time t [s]")
     ax.set_ylabel("position error e1 = x1 - x1d")
     ax.set_title(f"{title}: position error of every law")
@@ -225,7 +264,7 @@ def compare_figures(results: Sequence[Result], out: Path, title: str) -> list[Pa
     for i in range(r_):
         a = axes[i, 0]
         for j, r in enumerate(results):
-            a.plot(r.time, r.theta_tilde[:, i], STYLES[j % 4], lw=1.2, label=r.label)
+            _plot(a, r.time, r.theta_tilde[:, i], STYLES[j % 4], lw=1.2, label=r.label)
         a.set_ylabel(f"theta_tilde{i + 1} = theta_hat{i + 1} - theta{i + 1}")
         a.axhline(0, color="0.6", lw=0.6)
         a.grid(alpha=0.3)
@@ -241,19 +280,19 @@ def result_figure(res: Result) -> Figure:
     n, r = res.n, res.r
     rows = 2 + n + (res.V is not None)
     fig, axes = _subplots(rows, 1, figsize=(8, 2.0 * rows), sharex=True)
-    axes[0].plot(res.time, res.x[:, 0], lw=1.3, label="x1")
-    axes[0].plot(res.time, res.xd[:, 0], "--", lw=1.1, label="x1d")
+    _plot(axes[0], res.time, res.x[:, 0], lw=1.3, label="x1")
+    _plot(axes[0], res.time, res.xd[:, 0], "--", lw=1.1, label="x1d")
     axes[0].set_ylabel("position")
     for i in range(n):
-        axes[1 + i].plot(res.time, res.e[:, i], lw=1.2)
+        _plot(axes[1 + i], res.time, res.e[:, i], lw=1.2)
         axes[1 + i].set_ylabel(f"e{i + 1}")
     a = axes[1 + n]
     for i in range(r):
-        line = a.plot(res.time, res.theta_hat[:, i], STYLES[i % len(STYLES)], lw=1.2, label=f"theta_hat{i + 1}")[0]
+        line = _plot(a, res.time, res.theta_hat[:, i], STYLES[i % len(STYLES)], lw=1.2, label=f"theta_hat{i + 1}")[0]
         a.axhline(res.theta[i], color=line.get_color(), lw=0.7, alpha=0.6)
     a.set_ylabel("estimates (lines: theta)")
     if res.V is not None:
-        axes[-1].semilogy(res.time, np.maximum(res.V, 1e-300), lw=1.2)
+        _plot(axes[-1], res.time, np.maximum(res.V, 1e-300), semilogy=True, lw=1.2)
         axes[-1].set_ylabel("V")
     for a in axes:
         a.grid(alpha=0.3)

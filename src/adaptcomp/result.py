@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from . import metrics as _metrics
-from ._io import replacing
+from ._io import replacing, write_text
 from .errors import InputError
 
 if TYPE_CHECKING:
@@ -195,23 +195,44 @@ class Result:
         }
 
     def save(self, path: str | Path) -> Path:
-        """Write the run to ``.npz`` (all arrays and metadata) or ``.csv`` (a table whose
-        first line is a ``#`` comment holding the metadata as JSON).
+        """Write the run to ``.npz`` (all arrays and the metadata), ``.csv`` or ``.parquet``.
 
-        The file is written whole or not at all (a temporary file renamed over ``path``).
+        A CSV is a plain table (one header row; ``pd.read_csv`` and spreadsheets read it as it
+        is) with the metadata beside it in ``NAME.json``; a Parquet file keeps the metadata in
+        its schema. The metadata holds the provenance (``info``: the scenario, the versions, the
+        kernel). Every file is written whole or not at all (a temporary file renamed over it).
         """
         path = Path(path)
+        meta = json.dumps(self._meta())
         if path.suffix == ".npz":
             arrays = {k: getattr(self, k) for k in _ARRAYS if getattr(self, k) is not None}
             with replacing(path) as tmp:
-                np.savez_compressed(tmp, meta=np.array(json.dumps(self._meta())), **arrays)
+                np.savez_compressed(tmp, meta=np.array(meta), **arrays)
         elif path.suffix == ".csv":
-            with replacing(path) as tmp, open(tmp, "w", newline="") as fh:
-                fh.write("# " + json.dumps(self._meta()) + "\n")
-                self.to_pandas().to_csv(fh, index=False)  # shortest round-trip repr: exact
+            import pyarrow as pa
+            import pyarrow.csv as pcsv
+
+            # Arrow's writer prints each double in its shortest round-trip form (exact), 6x faster than pandas
+            cols = self.columns()
+            table = pa.Table.from_pydict(cols)
+            with replacing(path) as tmp:
+                with open(tmp, "wb") as fh:
+                    fh.write((",".join(cols) + "\n").encode())  # a plain header: the names need no quotes
+                    pcsv.write_csv(table, fh, write_options=pcsv.WriteOptions(include_header=False,
+                                                                               quoting_style="none"))  # fmt: skip
+            write_text(path.with_suffix(".json"), meta + "\n")
+        elif path.suffix == ".parquet":
+            import pyarrow as pa
+            import pyarrow.parquet as pq
+
+            table = pa.Table.from_pandas(self.to_pandas(), preserve_index=False)
+            table = table.replace_schema_metadata({**(table.schema.metadata or {}), b"adaptcomp": meta.encode()})
+            with replacing(path) as tmp:
+                pq.write_table(table, tmp)
         else:
             raise InputError(
-                f"cannot save a result as {path.suffix or 'a file without suffix'!r}; use a .npz or .csv path",
+                f"cannot save a result as {path.suffix or 'a file without suffix'!r}; use a .npz, .csv or .parquet "
+                "path",
                 field="path",
             )
         return path
@@ -228,9 +249,10 @@ class Result:
             Pickled data is never loaded.
         """
         path = Path(path)
-        if path.suffix not in (".npz", ".csv"):
+        if path.suffix not in (".npz", ".csv", ".parquet"):
             raise InputError(
-                f"cannot load a result from {path.suffix or 'a file without suffix'!r}; use a .npz or .csv path",
+                f"cannot load a result from {path.suffix or 'a file without suffix'!r}; use a .npz, .csv or .parquet "
+                "path",
                 field="path",
             )
 
@@ -242,6 +264,8 @@ class Result:
         try:
             if path.suffix == ".npz":
                 meta, arrays = _read_npz(path, bad)
+            elif path.suffix == ".parquet":
+                meta, arrays = _read_parquet(path, bad)
             else:
                 meta, arrays = _read_csv(path, bad)
         except InputError:
@@ -348,18 +372,41 @@ def _read_npz(path: Path, bad) -> tuple[dict, dict]:
     return meta, arrays
 
 
+def _read_parquet(path: Path, bad) -> tuple[dict, dict]:
+    import pyarrow.parquet as pq
+
+    try:
+        table = pq.read_table(path)
+    except Exception as exc:  # noqa: BLE001 - pyarrow's errors for a damaged file are many
+        raise bad(f"it is not a Parquet file ({type(exc).__name__})") from None
+    raw = (table.schema.metadata or {}).get(b"adaptcomp")
+    if raw is None:
+        raise bad("its schema holds no adaptcomp metadata")
+    meta = _meta_of(raw.decode("utf-8", "replace"), bad)
+    return meta, _from_table(table.to_pandas(), meta, bad)
+
+
 def _read_csv(path: Path, bad) -> tuple[dict, dict]:
+    """A plain CSV with its metadata in NAME.json beside it, or (older files) on a first '# {...}' line."""
     import pandas as pd
 
+    sidecar = path.with_suffix(".json")
     with open(path, encoding="utf-8") as fh:
         first = fh.readline()
-    if not first.startswith("# "):
-        raise bad("its first line is not the '# {...}' metadata line")
-    meta = _meta_of(first[2:], bad)
+    if sidecar.is_file():
+        meta, skip = _meta_of(sidecar.read_text(encoding="utf-8"), bad), 0
+    elif first.startswith("# "):
+        meta, skip = _meta_of(first[2:], bad), 1
+    else:
+        raise bad(f"its metadata is missing: neither {sidecar.name} beside it nor a first '# {{...}}' metadata line")
     try:
-        df = pd.read_csv(path, skiprows=1, float_precision="round_trip")
+        df = pd.read_csv(path, skiprows=skip, float_precision="round_trip")
     except (ValueError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
         raise bad(f"its table cannot be read: {str(exc)[:120]}") from None
+    return meta, _from_table(df, meta, bad)
+
+
+def _from_table(df, meta: dict, bad) -> dict:
     need = ["t", *(c for name, pat in _SPLIT.items() for c in _names_of(pat, meta, name)), "s", "u"]
     need += [f"z_{nm}" for nm in meta["z_names"]] + (["V"] if meta["has_V"] else [])
     missing = [c for c in need if c not in df.columns]
@@ -370,7 +417,7 @@ def _read_csv(path: Path, bad) -> tuple[dict, dict]:
     for c in need:
         if df[c].dtype.kind not in "fi":
             raise bad(f"its column {c} holds something other than numbers")
-    return meta, _from_columns(df, meta)
+    return _from_columns(df, meta)
 
 
 def _names_of(pattern: str, meta: dict, name: str) -> list[str]:

@@ -161,7 +161,7 @@ class Scenario:
         ``progress`` is that of :func:`adaptcomp.simulate`; ``overrides`` change simulation settings.
         """
         sim = self.simulation.replace(**overrides) if overrides else self.simulation
-        return simulate(
+        res = simulate(
             self.plant,
             self.control,
             spec.law,
@@ -172,6 +172,14 @@ class Scenario:
             progress=progress,
             **sim.asdict(),
         )
+        # provenance: the whole study as a scenario file (loads(...) of it gives this run again)
+        res.info["scenario"] = self.to_toml() if not overrides else self.with_simulation(sim).to_toml()
+        res.info["scenario_file"] = self.file
+        return res
+
+    def with_simulation(self, simulation: SimulationSettings) -> Scenario:
+        """The same study with other simulation settings."""
+        return dataclasses.replace(self, simulation=simulation)
 
     @classmethod
     def build(cls, plant: Plant, control: LinearizingControl, laws, reference, x0, *, t_end: float | None = None,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import functools
 import sys
 import time as _time
 from collections.abc import Sequence
@@ -21,7 +22,21 @@ from .result import Result
 from .settings import SimulationSettings, steps_of
 from .status import Status
 
-__all__ = ["simulate", "steps_of", "initial_state"]
+__all__ = ["simulate", "steps_of", "initial_state", "versions"]
+
+
+@functools.cache
+def versions() -> dict[str, str]:
+    """The versions a result was computed with: adaptcomp, Python and the libraries the numbers depend on."""
+    import platform
+    from importlib.metadata import version
+
+    from ._version import __version__
+
+    out = {"adaptcomp": __version__, "python": platform.python_version()}
+    for lib in ("numpy", "numba", "sympy", "scipy"):
+        out[lib] = version(lib)
+    return out
 
 
 def initial_state(x0, n: int, bound: float) -> np.ndarray:
@@ -143,7 +158,10 @@ def simulate(plant: Plant, control: LinearizingControl, law: Law, reference: Ref
                          "settings and the basis at x0", field="x0")  # fmt: skip
     res = Result.from_run(loop, law, plant, run, label=label or law.name, dt=sim.dt, method=sim.method,
                           nsteps=sim.nsteps, record_every=sim.record_every, seconds=seconds, kernel=k.digest,
-                          kernel_load_seconds=k.load_seconds, first_call_seconds=k.first_call_seconds)  # fmt: skip
+                          kernel_load_seconds=k.load_seconds, first_call_seconds=k.first_call_seconds,
+                          settings=sim.asdict(), x0=x0.tolist(), versions=versions(),
+                          parts={"plant": repr(plant), "control": repr(control), "law": repr(law),
+                                 "reference": repr(reference)})  # fmt: skip
     if run.status is not Status.OK:
         t_fail = sim.t0 + run.steps_done * sim.dt
         sig = loop.state_names[run.index] if run.status.is_state else loop.output_names[run.index]
