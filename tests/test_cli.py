@@ -245,8 +245,8 @@ def test_shipped_scenarios_by_name_list_and_init(tmp_path, capsys, monkeypatch):
     lines = []
     for line in text.splitlines():
         m = re.match(r"^# ([a-z_0-9]+ = .*?)(\s+#.*)?$", line)
-        optional = ("constants", "forces", "Q", "method", "record_every", "bound", "t0", "memory_limit_mb", "tol",
-                    "theta_tol", "theta_hat0")  # fmt: skip
+        optional = ("constants", "forces", "names", "Q", "method", "record_every", "bound", "t0", "memory_limit_mb",
+                    "tol", "theta_tol", "theta_hat0")  # fmt: skip
         lines.append(m.group(1) if m and m.group(1).split()[0] in optional else line)
     (tmp_path / "all.toml").write_text("\n".join(lines))
     assert load(tmp_path / "all.toml").plant.forces == ["0.05*x1**3"]

@@ -36,7 +36,7 @@ def test_plot_functions_return_figures_and_save_writes_both_formats(case, tmp_pa
     assert np.array_equal(line.get_xdata(), res.time) and np.array_equal(line.get_ydata(), res.x[:, 0])
     estimates = fig.axes[1 + res.n].get_lines()
     assert [ln.get_label() for ln in estimates if not ln.get_label().startswith("_")] == [
-        "theta_hat1", "theta_hat2", "theta_hat3"]  # fmt: skip
+        "theta1", "theta2", "theta3"]  # fmt: skip
     for make in (lambda: plots.error_figure([res], 0), lambda: plots.parameter_figure(res),
                  lambda: plots.overview([res, res])):  # fmt: skip
         assert isinstance(make(), Figure)
@@ -60,3 +60,22 @@ def test_a_long_line_is_thinned_to_the_same_envelope():
     assert yy.max() == y.max() and yy.min() == y.min()
     short = np.arange(10.0)
     assert plots.thin(short, short)[0] is short  # a short line is drawn as it is
+
+
+def test_parameter_names_with_units_reach_the_legends_and_the_files(tmp_path):
+    from adaptcomp.scenario import loads
+
+    plant = ac.Plant(2, ["sign(x2)", "x1", "x2"], [0.3, 0.1, 0.3], names=["Coulomb [N]", "spring [N/m]", "damping"])
+    res = ac.simulate(plant, ac.LinearizingControl(gains=[10, 5]), ac.laws.Huang(), ac.Reference("cos(t)"),
+                      x0=[0.5, 0.0], t_end=1.0)  # fmt: skip
+    legend = [t.get_text() for t in plots.parameter_figure(res).axes[0].get_legend().get_texts()]
+    assert legend == ["Coulomb [N] error", "spring [N/m] error", "damping error"]
+    shown = [ln.get_label() for ln in res.plot().axes[1 + res.n].get_lines() if not ln.get_label().startswith("_")]
+    assert shown == ["Coulomb [N]", "spring [N/m]", "damping"]
+    res.save(tmp_path / "r.npz")
+    assert ac.Result.load(tmp_path / "r.npz").theta_names == ["Coulomb [N]", "spring [N/m]", "damping"]
+    text = ('[plant]\norder = 2\nbasis = ["x1"]\ntheta = [0.1]\nnames = ["spring [N/m]", "extra"]\nx0 = [0.0, 0.0]\n'
+            '[reference]\nx1d = "cos(t)"\n[control]\ngains = [10.0, 5.0]\n[simulation]\nt_end = 1.0\n'
+            '[[laws]]\nlaw = "sg"\n')  # fmt: skip
+    with __import__("pytest").raises(ac.InputError, match=r"plant.names: names has 2 texts but the basis has 1"):
+        loads(text, file="s.toml")

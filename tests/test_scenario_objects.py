@@ -47,7 +47,7 @@ def test_every_shipped_scenario_round_trips(name):
 def test_a_scenario_in_memory_is_swept():
     sc = built()
     table = ac.sweep(sc, {"laws.proposed.gamma": [50.0, 100.0]}, metrics=["iae_e1"])
-    assert len(table) == 4 and (table["status"] == "ok").all()
+    assert len(table) == 3 and (table["status"] == "ok").all()  # Huang once: the gain is the proposed law's
     mine = table[(table["law"] == "proposed") & (table["laws.proposed.gamma"] == 100.0)]["iae_e1"].iloc[0]
     alone = sc.run(sc.laws[0], t_end=4.0)
     expected = ac.simulate(PLANT, sc.control, ac.laws.SpeedGradient(gamma=100.0), sc.reference, x0=[0.5, 0.0],

@@ -41,6 +41,9 @@ class Plant:
         Further forces f_j(x) of the truth, outside the model theta^T phi(x):
         x_n' = u - theta^T phi(x) - sum_j f_j(x).  The laws do not know them, so a
         Lyapunov function of a law no longer has to decrease.
+    names : sequence of str, optional
+        A name (with its unit) for each parameter, e.g. ``["Coulomb [N]", "spring [N/m]"]``,
+        used in legends and tables (``theta1..`` by default).
 
     Examples
     --------
@@ -56,6 +59,7 @@ class Plant:
         theta: Sequence[float],
         constants: Mapping[str, float] | None = None,
         forces: Sequence[str] | None = None,
+        names: Sequence[str] | None = None,
     ):
         self.n = check.integer("order", order, minimum=1, maximum=MAX_ORDER)
         if isinstance(basis, str) or not isinstance(basis, Sequence) or len(basis) == 0:
@@ -68,8 +72,8 @@ class Plant:
         self.basis = list(basis)
         self.r = len(self.basis)
         self.x = state_symbols(self.n)
-        names = {f"x{i + 1}": s for i, s in enumerate(self.x)}
-        self.constant_symbols = constant_symbols(constants, field="constants", reserved=set(names) | {"t"})
+        states = {f"x{i + 1}" for i in range(self.n)}
+        self.constant_symbols = constant_symbols(constants, field="constants", reserved=states | {"t"})
         self.constants = dict(constants or {})
         self.phi: list[sp.Expr] = self._formulas("basis", self.basis, "basis function {i} (phi{i})")
         self.theta = check.vector(
@@ -81,6 +85,7 @@ class Plant:
             )
         self.forces = None if forces is None else list(forces)
         self.force_exprs: list[sp.Expr] = self._formulas("forces", self.forces or [], "force {i}")
+        self.names = None if names is None else _names(names, self.r)
 
     def _formulas(self, key: str, texts: list, what: str) -> list[sp.Expr]:
         symbols = {**{f"x{i + 1}": s for i, s in enumerate(self.x)}, **self.constant_symbols}
@@ -103,6 +108,11 @@ class Plant:
                 raise InputError(f"{label} may not depend on t", field=f"{key}[{i}]")
             out.append(expr)
         return out
+
+    @property
+    def parameter_names(self) -> list[str]:
+        """The parameters' names for legends and tables: ``names``, or theta1..thetar."""
+        return list(self.names) if self.names else [f"theta{i + 1}" for i in range(self.r)]
 
     # -- the protocol of a part of the loop ---------------------------------
     def structure(self) -> tuple:
@@ -130,5 +140,20 @@ class Plant:
             f"Plant(order={self.n}, basis={self.basis!r}, theta={self.theta.tolist()!r}"
             + (f", constants={self.constants!r}" if self.constants else "")
             + (f", forces={self.forces!r}" if self.forces else "")
+            + (f", names={self.names!r}" if self.names else "")
             + ")"
         )
+
+
+def _names(names, r: int) -> list[str]:
+    if isinstance(names, str) or not isinstance(names, Sequence):
+        raise InputError(
+            f"names must be a list of {r} texts, one per parameter, got {check.show(names)}", field="names"
+        )
+    for i, name in enumerate(names):
+        if not isinstance(name, str) or not name.strip() or len(name) > 60:
+            raise InputError(f"names[{i}] must be a non-empty text of at most 60 characters, got {check.show(name)}",
+                             field=f"names[{i}]")  # fmt: skip
+    if len(names) != r:
+        raise InputError(f"names has {len(names)} texts but the basis has {r} functions", field="names")
+    return list(names)

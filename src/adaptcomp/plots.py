@@ -146,7 +146,7 @@ def parameter_figure(
     w = _window(res, span)
     tt = res.theta_tilde
     for i in range(tt.shape[1]):
-        name = names[i] if names else f"theta_tilde{i + 1}"
+        name = names[i] if names else f"{res.names_of_theta()[i]} error"
         _plot(ax, res.time[w], tt[w, i], STYLES[i % len(STYLES)], lw=1.4, label=name)
     _finish(ax, ylabel=ylabel, title=title, span=span)
     return fig
@@ -265,7 +265,7 @@ def compare_figures(results: Sequence[Result], out: Path, title: str) -> list[Pa
         a = axes[i, 0]
         for j, r in enumerate(results):
             _plot(a, r.time, r.theta_tilde[:, i], STYLES[j % 4], lw=1.2, label=r.label)
-        a.set_ylabel(f"theta_tilde{i + 1} = theta_hat{i + 1} - theta{i + 1}")
+        a.set_ylabel(f"{results[0].names_of_theta()[i]}: theta_hat - theta")
         a.axhline(0, color="0.6", lw=0.6)
         a.grid(alpha=0.3)
     axes[0, 0].set_title(f"{title}: parameter error of every law")
@@ -288,7 +288,8 @@ def result_figure(res: Result) -> Figure:
         axes[1 + i].set_ylabel(f"e{i + 1}")
     a = axes[1 + n]
     for i in range(r):
-        line = _plot(a, res.time, res.theta_hat[:, i], STYLES[i % len(STYLES)], lw=1.2, label=f"theta_hat{i + 1}")[0]
+        label = res.names_of_theta()[i]
+        line = _plot(a, res.time, res.theta_hat[:, i], STYLES[i % len(STYLES)], lw=1.2, label=label)[0]
         a.axhline(res.theta[i], color=line.get_color(), lw=0.7, alpha=0.6)
     a.set_ylabel("estimates (lines: theta)")
     if res.V is not None:

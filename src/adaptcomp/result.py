@@ -52,6 +52,8 @@ class Result:
         Where a diverged run stopped.
     z_names : list of str
         The names of the law's states.
+    theta_names : list of str
+        The parameters' names (with units) for legends: the plant's ``names``, or theta1..
     info : dict
         dt, method, timing and the kernel.
     """
@@ -73,6 +75,7 @@ class Result:
     message: str = ""
     z_names: list[str] = field(default_factory=list)
     info: dict[str, Any] = field(default_factory=dict)
+    theta_names: list[str] = field(default_factory=list)
 
     @classmethod
     def from_run(cls, loop: ClosedLoop, law, plant, run: RunOutput, *, label: str, **info) -> Result:
@@ -88,7 +91,8 @@ class Result:
         return cls(time=run.T, x=run.Y[:, :n], z=run.Y[:, n : n + m], xd=block("xd1", n), e=block("e1", n),
                    s=O[:, col["s"]], phi=block("phi1", r), theta_hat=block("theta_hat1", r), u=O[:, col["u"]],
                    V=O[:, col["V"]] if loop.has_V else None, theta=plant.theta.copy(), law=law.name, label=label,
-                   z_names=loop.state_names[n : n + m], info=info)  # fmt: skip
+                   z_names=loop.state_names[n : n + m], info=info,
+                   theta_names=plant.parameter_names)  # fmt: skip
 
     @property
     def theta_tilde(self) -> np.ndarray:
@@ -102,6 +106,10 @@ class Result:
     @property
     def r(self) -> int:
         return self.theta.size
+
+    def names_of_theta(self) -> list[str]:
+        """The parameters' names for legends (theta1.. where none were given)."""
+        return list(self.theta_names) or [f"theta{i + 1}" for i in range(self.r)]
 
     def metrics(self, *, partial: bool = False, **options) -> dict:
         """Figures of merit, as :data:`adaptcomp.metrics.METRICS` declares them.
@@ -188,6 +196,7 @@ class Result:
             "message": self.message,
             "theta": self.theta.tolist(),
             "z_names": self.z_names,
+            "theta_names": self.names_of_theta(),
             "n": self.n,
             "r": self.r,
             "has_V": self.V is not None,
@@ -281,6 +290,7 @@ class Result:
             message=meta["message"],
             z_names=list(meta["z_names"]),
             info=meta.get("info", {}),
+            theta_names=[str(v) for v in meta.get("theta_names", [])][: len(meta["theta"])],
             **arrays,
         )
 

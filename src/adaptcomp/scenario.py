@@ -245,7 +245,7 @@ def _part_tables(sc: Scenario) -> dict[str, dict]:
     """The sections of a scenario file, from its objects."""
     pl, ct, ref = sc.plant, sc.control, sc.reference
     plant = {"order": pl.n, "basis": list(pl.basis), "theta": pl.theta.tolist(), "x0": list(sc.x0),
-             "constants": dict(pl.constants) or None, "forces": pl.forces}  # fmt: skip
+             "constants": dict(pl.constants) or None, "forces": pl.forces, "names": pl.names}  # fmt: skip
     if isinstance(ref, ReferenceModel):
         reference = {"command": ref.command,
                      "samples": None if ref.samples is None else ref.samples.tolist(),
