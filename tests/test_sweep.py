@@ -215,7 +215,6 @@ def test_bad_spec_file_exits_2_naming_the_key(tmp_path, capsys):
 
 
 def test_the_shipped_example_specs_are_valid():
-    from pathlib import Path
 
     root = Path(__file__).resolve().parents[1] / "examples" / "sweeps"
     for f in sorted(root.glob("*.toml")):
@@ -467,12 +466,11 @@ def test_seed_zero_is_a_seed_and_an_api_axis_error_names_the_axis():
 def test_heat_maps_share_one_colour_scale_and_show_medians(monkeypatch, tmp_path):
     from adaptcomp import plots
 
-    figs = []
-    monkeypatch.setattr(plots, "save", lambda fig, stem: figs.append((Path(stem).name, fig)) or [])
     axes = {"control.gains[0]": [6.0, 10.0], "control.gains[1]": [4.0, 5.0, 6.0]}
     df = sweep("yoo-yang-2005", axes, laws=["Huang", "proposed"], metrics=["iae_e1"])
-    plots.sweep_figures(df, list(axes), ["iae_e1"], tmp_path, grid_axes=list(axes))
-    heat = dict(figs)["sweep_heatmap_iae_e1"]
+    figs = plots.sweep_figures(df, list(axes), ["iae_e1"], grid_axes=list(axes))  # no folder: the Figures
+    assert len(figs) == 3  # one per axis, and the heat map
+    heat = figs[-1]
     images = [a.images[0] for a in heat.axes if a.images]
     assert len(images) == 2 and images[0].get_clim() == images[1].get_clim()
     lo, hi = images[0].get_clim()

@@ -175,12 +175,20 @@ def overview(results: Sequence[Result], *, title: str = "") -> Figure:
 
 
 def sweep_figures(
-    table, axes: Sequence[str], metrics: Sequence[str], out: Path, *, grid_axes: Sequence[str] = (), title: str = ""
-) -> list[Path]:
+    table,
+    axes: Sequence[str],
+    metrics: Sequence[str],
+    out: Path | None = None,
+    *,
+    grid_axes: Sequence[str] = (),
+    title: str = "",
+) -> list:
     """Each kept metric against each axis (one figure per axis; on a grid axis the median over the
     random samples), and, when exactly two axes are grids, a heat map per law of the first metric's
-    median, all on one colour scale. A law that an axis does not concern is left out of its figure."""
-    files: list[Path] = []
+    median, all on one colour scale. A law that an axis does not concern is left out of its figure.
+
+    With ``out`` the figures are saved there and their paths returned; without, the Figures."""
+    files: list = []
     ok = table[table["status"] == "ok"]
     laws = list(dict.fromkeys(table["law"]))
     shown = list(metrics)[:6]
@@ -212,7 +220,7 @@ def sweep_figures(
             axs[k // ncol, k % ncol].axis("off")
         fig.suptitle(f"{title}: metrics against {ax_name}" if title else f"metrics against {ax_name}")
         fig.tight_layout()
-        files += save(fig, out / f"sweep_{_stem(ax_name)}")
+        files += _keep(fig, out, f"sweep_{_stem(ax_name)}")
     if len(grid_axes) == 2 and shown:
         gx, gy = grid_axes
         metric = shown[0]
@@ -243,12 +251,14 @@ def sweep_figures(
             a.set_title(f"{law}: median {metric}", fontsize=9)
             fig.colorbar(im, ax=a)
         fig.tight_layout()
-        files += save(fig, out / f"sweep_heatmap_{_stem(metric)}")
+        files += _keep(fig, out, f"sweep_heatmap_{_stem(metric)}")
     return files
 
 
-def compare_figures(results: Sequence[Result], out: Path, title: str) -> list[Path]:
-    """Every law's position error on one axis, and every law's parameter errors (one axis each)."""
+def compare_figures(results: Sequence[Result], out: Path | None = None, title: str = "") -> list:
+    """Every law's position error on one axis, and every law's parameter errors (one axis each).
+
+    With ``out`` the figures are saved there and their paths returned; without, the Figures."""
     files = []
     fig, ax = _subplots(figsize=(8, 4.5))
     for j, r in enumerate(results):
@@ -258,7 +268,7 @@ def compare_figures(results: Sequence[Result], out: Path, title: str) -> list[Pa
     ax.set_title(f"{title}: position error of every law")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, ncol=2)
-    files += save(fig, out / "compare_position_error")
+    files += _keep(fig, out, "compare_position_error")
     r_ = results[0].r
     fig, axes = _subplots(r_, 1, figsize=(8, 3.2 * r_), sharex=True, squeeze=False)
     for i in range(r_):
@@ -271,8 +281,13 @@ def compare_figures(results: Sequence[Result], out: Path, title: str) -> list[Pa
     axes[0, 0].set_title(f"{title}: parameter error of every law")
     axes[0, 0].legend(fontsize=8, ncol=2)
     axes[-1, 0].set_xlabel("time t [s]")
-    files += save(fig, out / "compare_parameter_error")
+    files += _keep(fig, out, "compare_parameter_error")
     return files
+
+
+def _keep(fig: Figure, out: Path | None, stem: str) -> list:
+    """Save a figure in ``out`` (its two paths), or, with no folder, hand the figure back."""
+    return [fig] if out is None else save(fig, Path(out) / stem)
 
 
 def result_figure(res: Result) -> Figure:

@@ -52,10 +52,11 @@ class Result:
         Where a diverged run stopped.
     z_names : list of str
         The names of the law's states.
+    info : dict
+        The provenance: the scenario (as TOML, when run from one), the settings, x0, the
+        versions, the kernel, dt, method and timing.
     theta_names : list of str
         The parameters' names (with units) for legends: the plant's ``names``, or theta1..
-    info : dict
-        dt, method, timing and the kernel.
     """
 
     time: np.ndarray
