@@ -169,6 +169,13 @@ def spd(name: str, value: np.ndarray, *, semi: bool = False) -> np.ndarray:
     """Check that a square matrix is symmetric positive (semi-)definite."""
     arr = np.asarray(value, dtype=float)
     scale = max(1.0, float(np.max(np.abs(arr)))) if arr.size else 1.0
+    d = np.diag(arr)
+    if arr.ndim == 2 and not np.any(arr - np.diag(d)):  # diagonal (the common case): its eigenvalues are d
+        bad = np.any(d < -1e-14 * scale) if semi else np.any(~(d > 0))
+        if bad:
+            kind = "positive semi-definite" if semi else "positive definite"
+            raise InputError(f"{name} must be {kind}; its eigenvalues are {np.array2string(d, precision=6)}")
+        return arr.copy()
     if not np.allclose(arr, arr.T, rtol=0, atol=1e-12 * scale):
         raise InputError(f"{name} must be symmetric, got {_show(arr, 200)}")
     eig = np.linalg.eigvalsh(0.5 * (arr + arr.T))

@@ -17,6 +17,7 @@ find it there and never name it.
 from __future__ import annotations
 
 import abc
+import functools
 import inspect
 import numbers
 from dataclasses import dataclass, field
@@ -232,7 +233,7 @@ class Law(abc.ABC):
     @classmethod
     def setting_names(cls) -> list[str]:
         """The names of the law's settings: the parameters of ``__init__``."""
-        return [k for k in inspect.signature(cls.__init__).parameters if k != "self"]
+        return list(_init_parameters(cls))
 
     def get_params(self) -> dict[str, Any]:
         """The settings, as given to ``__init__`` (``type(law)(**law.get_params())`` rebuilds it)."""
@@ -244,6 +245,12 @@ class Law(abc.ABC):
 
         args = ", ".join(f"{k}={show(v)!r}" for k, v in self.get_params().items() if v is not None)
         return f"{type(self).__name__}({args})"
+
+
+@functools.cache
+def _init_parameters(cls) -> tuple[str, ...]:
+    """The parameters of a class's ``__init__`` (read once per class: simulate() asks on every call)."""
+    return tuple(k for k in inspect.signature(cls.__init__).parameters if k != "self")
 
 
 NUMBER = "#"
