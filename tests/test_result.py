@@ -213,3 +213,19 @@ def test_the_relative_convergence_time_is_the_time_after_which_the_relative_erro
         assert np.all(rel[k:] < 0.1) and rel[k - 1] >= 0.1  # below for good from t on, not just before
     assert m["theta_conv_time_rel"] == max(m[f"theta_conv_time_rel{i}"] for i in (1, 2, 3)) < 30
     assert m["theta_conv_time"] > m["theta_conv_time_rel"]  # 0.01 absolute is stricter than 10 % here
+
+
+def test_without_pyarrow_csv_still_works_and_parquet_says_which_extra(res, tmp_path, monkeypatch):
+    import sys
+
+    for name in ("pyarrow", "pyarrow.csv", "pyarrow.parquet"):
+        monkeypatch.setitem(sys.modules, name, None)  # as if it were not installed
+    path = res.save(tmp_path / "run.csv")  # pandas writes the same plain table
+    back = ac.Result.load(path)
+    assert np.array_equal(back.x, res.x) and np.array_equal(back.u, res.u)
+    with pytest.raises(InputError, match=r"needs pyarrow, an optional dependency: pip install 'adaptcomp\[arrow\]'"):
+        res.save(tmp_path / "run.parquet")
+    from adaptcomp.cli import main
+
+    assert main(["run", "coulomb-servo", "--out", str(tmp_path / "o"), "--formats", "parquet"]) == 2
+    assert not (tmp_path / "o").exists()

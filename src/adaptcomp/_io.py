@@ -86,6 +86,17 @@ def prepare_out(path: str | Path, *, field: str = "--out") -> Path:
     return path
 
 
+def require(module: str, extra: str, what: str):
+    """Import an optional dependency, or say which extra installs it (an InputError on ``what``)."""
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        raise InputError(f"{what} needs {module.split('.')[0]}, an optional dependency: "
+                         f"pip install 'adaptcomp[{extra}]'", field=what) from None  # fmt: skip
+
+
 def remove_stale(folder: Path) -> int:
     """Remove the temporary files that a killed process left in ``folder``; how many."""
     removed = 0

@@ -22,7 +22,7 @@ import sys
 import time
 from pathlib import Path
 
-from ._io import prepare_out, write_text
+from ._io import prepare_out, require, write_text
 from ._validate import show
 from ._version import __version__
 from .errors import ContractError, DivergenceError, InputError, OutputError
@@ -112,6 +112,8 @@ def _formats(text: str) -> list[str]:
     if bad or not got:
         raise InputError(f"--formats must list some of {', '.join(FORMATS)} (comma-separated), got {show(text)}",
                          field="--formats")  # fmt: skip
+    if "parquet" in got:
+        require("pyarrow.parquet", "arrow", "--formats")
     return list(dict.fromkeys(got))
 
 
@@ -259,6 +261,7 @@ def cmd_sweep(args) -> int:
     from .sweep import load_spec, sweep
 
     spec = load_spec(args.spec)  # validated before anything is written
+    require("pyarrow.parquet", "arrow", "--out")  # the resumable store holds Parquet chunks
     plan, data = spec["plan"], spec["data"]
     out = _output(args.out)
     n_jobs = args.jobs

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from . import metrics as _metrics
-from ._io import replacing, write_text
+from ._io import replacing, require, write_text
 from .errors import InputError
 
 if TYPE_CHECKING:
@@ -219,21 +219,11 @@ class Result:
             with replacing(path) as tmp:
                 np.savez_compressed(tmp, meta=np.array(meta), **arrays)
         elif path.suffix == ".csv":
-            import pyarrow as pa
-            import pyarrow.csv as pcsv
-
-            # Arrow's writer prints each double in its shortest round-trip form (exact), 6x faster than pandas
-            cols = self.columns()
-            table = pa.Table.from_pydict(cols)
-            with replacing(path) as tmp:
-                with open(tmp, "wb") as fh:
-                    fh.write((",".join(cols) + "\n").encode())  # a plain header: the names need no quotes
-                    pcsv.write_csv(table, fh, write_options=pcsv.WriteOptions(include_header=False,
-                                                                               quoting_style="none"))  # fmt: skip
+            _write_csv(path, self.columns())
             write_text(path.with_suffix(".json"), meta + "\n")
         elif path.suffix == ".parquet":
-            import pyarrow as pa
-            import pyarrow.parquet as pq
+            pa = require("pyarrow", "arrow", "path")
+            pq = require("pyarrow.parquet", "arrow", "path")
 
             table = pa.Table.from_pandas(self.to_pandas(), preserve_index=False)
             table = table.replace_schema_metadata({**(table.schema.metadata or {}), b"adaptcomp": meta.encode()})
@@ -383,8 +373,28 @@ def _read_npz(path: Path, bad) -> tuple[dict, dict]:
     return meta, arrays
 
 
+def _write_csv(path: Path, cols: dict[str, np.ndarray]) -> None:
+    """A plain CSV (one header row), every double in its shortest round-trip form (exact).
+
+    Arrow's writer does it 6x faster than pandas; without pyarrow, pandas writes the same table.
+    """
+    try:
+        import pyarrow as pa
+        import pyarrow.csv as pcsv
+    except ImportError:
+        import pandas as pd
+
+        with replacing(path) as tmp, open(tmp, "w", newline="") as fh:
+            pd.DataFrame(cols).to_csv(fh, index=False)
+        return
+    table = pa.Table.from_pydict(cols)
+    with replacing(path) as tmp, open(tmp, "wb") as fh:
+        fh.write((",".join(cols) + "\n").encode())  # a plain header: the names need no quotes
+        pcsv.write_csv(table, fh, write_options=pcsv.WriteOptions(include_header=False, quoting_style="none"))
+
+
 def _read_parquet(path: Path, bad) -> tuple[dict, dict]:
-    import pyarrow.parquet as pq
+    pq = require("pyarrow.parquet", "arrow", "path")
 
     try:
         table = pq.read_table(path)

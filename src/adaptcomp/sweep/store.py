@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import write_bytes
+from .._io import remove_stale, require, write_bytes
 from .._version import __version__
 from ..errors import InputError
 from .plan import Plan
@@ -37,6 +37,7 @@ class Store:
     """
 
     def __init__(self, out: Path, plan: Plan, payload: dict):
+        require("pyarrow.parquet", "arrow", "out")  # the store's chunks are Parquet files
         self.out = Path(out)
         self.chunks_dir = self.out / "chunks"
         self.plan = plan
@@ -50,8 +51,7 @@ class Store:
                 raise InputError(f"{self.out} holds another sweep (its base, axes or settings differ); choose another "
                                  "output folder, or delete this one to start again", field="out")  # fmt: skip
         self.chunks_dir.mkdir(parents=True, exist_ok=True)
-        for tmp in self.chunks_dir.glob(".tmp-*"):
-            tmp.unlink(missing_ok=True)
+        remove_stale(self.chunks_dir)  # the temporary files of a killed run
         if not manifest.exists():
             info = {**payload, "adaptcomp": __version__, "n_points": plan.n_points, "n_runs": plan.n_runs}
             atomic_write(manifest, json.dumps(info, indent=1).encode())
