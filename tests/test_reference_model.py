@@ -91,6 +91,7 @@ BAD = {
     "samples one column": ("samples = [1.0, 2.0]", "reference.samples", "[t, r] pairs"),
     "samples text": ('samples = [[0.0, "a"]]', "reference.samples[0][1]", "must be a number"),
     "missing file": ('file = "nowhere.csv"', "reference.file", "does not exist"),
+    "file a device": ('file = "/dev/zero"', "reference.file", "not a regular file"),
     "command and file": ('command = "1"\nfile = "r.csv"', "reference.file", "not command and file"),
     "interpolation": ('samples = [[0.0, 1.0]]\ninterpolation = "cubic"', "reference.interpolation", "linear, hold"),
     "command log(t)": ('command = "log(t)"', "reference.command", "not a finite real number at t = 0"),

@@ -30,6 +30,7 @@ from .expr import TIME, constant_symbols, parse
 
 INTERPOLATIONS = ("linear", "hold")
 MAX_SAMPLES = 1_000_000
+MAX_FILE_BYTES = 64 * 2**20
 
 
 class Sampled(sp.Function):
@@ -241,6 +242,11 @@ def _check_samples(name: str, samples) -> np.ndarray:
 def _read_samples(file) -> np.ndarray:
     path = Path(file)
     try:
+        if path.is_file() and path.stat().st_size > MAX_FILE_BYTES:
+            raise InputError(f"the command file {path} is larger than {MAX_FILE_BYTES // 2**20} MB; give at most "
+                             f"{MAX_SAMPLES} samples", field="file")  # fmt: skip
+        if path.exists() and not path.is_file():
+            raise InputError(f"the command file {path} is not a regular file", field="file")
         with open(path, newline="", encoding="utf-8") as fh:
             rows = [row for row in csv.reader(fh) if row and not row[0].lstrip().startswith("#")]
     except FileNotFoundError:
