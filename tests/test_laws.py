@@ -143,3 +143,29 @@ def test_huang_q_is_checked_at_x0():
     with pytest.raises(InputError, match=re.escape("at x0 = [0.75, 0.0] it is 0")):
         ac.simulate(plant, ac.LinearizingControl(gains=[10, 5]), law, ac.Reference("cos(t)"), x0=[0.75, 0.0],
                     t_end=0.1)  # fmt: skip
+
+
+def test_huang_q_negative_only_where_the_random_points_look_is_found():
+    """No axis or grid point sees this dip: only the random points of [-10, 10]^2 do."""
+    plant = ac.Plant(2, ["sign(x2)", "x1", "x2"], [0.3, 0.1, 0.3])
+    law = ac.laws.Huang(q="1 + x1**2 + x2**2 - 1000*exp(-4*((x1 - 3.2)**2 + (x2 + 9.7)**2))")
+    with pytest.raises(InputError, match=r"at x = \[3\.1\d*, -9\.7\d*\] it is -8\d\d") as err:
+        law.check_plant(plant)
+    assert err.value.field == "q"
+
+
+def test_huang_q_that_underflows_is_checked_exactly_and_accepted():
+    """sympy cannot decide these; doubles give 0.0 at x2 = -10 (exp(-1000)); the exact value is > 0."""
+    plant = ac.Plant(2, ["sign(x2)", "x1", "x2"], [0.3, 0.1, 0.3])
+    for q in ("exp(x2**3)*(2 + sin(x1))", "exp(x2**3)*(1.5 + cos(x1*x2))"):
+        law = ac.laws.Huang(q=q)
+        law.check_plant(plant)
+        law.check_initial(plant, np.array([0.3, -40.0]))  # q(x0) = e^-64000 (2 + sin 0.3): tiny, not zero
+
+
+def test_huang_q_at_x0_uses_its_constants():
+    plant = ac.Plant(2, ["sign(x2)", "x1", "x2"], [0.3, 0.1, 0.3])
+    law = ac.laws.Huang(q="a*(x1 - 0.75)**2", constants={"a": 2.0})
+    with pytest.raises(InputError, match=re.escape("at x0 = [0.75, 0.0] it is 0")):
+        law.check_initial(plant, np.array([0.75, 0.0]))
+    law.check_initial(plant, np.array([0.5, 0.0]))  # 2 * 0.0625 > 0
