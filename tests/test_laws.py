@@ -169,3 +169,20 @@ def test_huang_q_at_x0_uses_its_constants():
     with pytest.raises(InputError, match=re.escape("at x0 = [0.75, 0.0] it is 0")):
         law.check_initial(plant, np.array([0.75, 0.0]))
     law.check_initial(plant, np.array([0.5, 0.0]))  # 2 * 0.0625 > 0
+
+
+def test_huang_on_a_third_order_plant_uses_the_drift_of_every_state():
+    """g1 = x1 x3^2 / 2 depends on x1, so z' needs dg/dx1 * x2 (the chain x1' = x2): V does not rise."""
+    plant = ac.Plant(3, ["x1*x3", "x2"], [0.4, 0.2])
+    res = ac.simulate(plant, ac.LinearizingControl(poles=[-2, -3, -4]), ac.laws.Huang(), ac.Reference("sin(t)"),
+                      x0=[0.3, 0.0, 0.0], t_end=10.0)  # fmt: skip
+    assert res.status == "ok"
+    assert res.metrics()["V_max_increase"] < 1e-9  # smooth: only the integration error is left
+
+
+def test_the_speed_gradient_law_without_its_proportional_term_is_the_gradient_law(case):
+    """Gamma_P = 0 (positive semi-definite, allowed) leaves theta_hat = theta_hat0 - Gamma int phi s."""
+    args = dict(plant=case["plant"], control=case["control"], reference=case["reference"], x0=case["x0"], t_end=5.0)
+    sg = ac.simulate(law=ac.laws.SpeedGradient(gamma=40.0, gamma_p=0.0), **args)
+    gr = ac.simulate(law=ac.laws.Gradient(gamma=40.0), **args)
+    assert np.max(np.abs(sg.theta_hat - gr.theta_hat)) < 1e-9 and np.max(np.abs(sg.x - gr.x)) < 1e-9
