@@ -12,6 +12,23 @@ from .errors import FormulaError, InputError
 from .expr import TIME, constant_symbols, parse
 
 
+def first_nonfinite(expr: sp.Expr, times: np.ndarray) -> float | None:
+    """The first of ``times`` where a formula in t is not a finite real number, or None.
+
+    A formula that numpy cannot evaluate at all (a function it lacks) gives None: the run will tell.
+    """
+    f = sp.lambdify(TIME, expr, modules="numpy")
+    with np.errstate(all="ignore"):
+        try:
+            v = np.broadcast_to(np.asarray(f(times), dtype=complex), times.shape)
+        except (ValueError, TypeError, ZeroDivisionError, OverflowError):
+            return float(times[0])
+        except Exception:  # noqa: BLE001 - a function numpy lacks: not checked here
+            return None
+    bad = np.flatnonzero(~np.isfinite(v) | (v.imag != 0))
+    return float(times[bad[0]]) if bad.size else None
+
+
 class Reference:
     """A desired position x1d(t) given as a formula in t.
 
@@ -93,17 +110,8 @@ class Reference:
         for name, expr in zip(names, derivatives):
             # the impulses of sign() and abs() in a derivative are zero away from their jumps
             expr = expr.subs(values).replace(lambda e: isinstance(e, sp.DiracDelta), lambda e: sp.Integer(0))
-            f = sp.lambdify(TIME, expr, modules="numpy")
-            with np.errstate(all="ignore"):
-                try:
-                    v = np.broadcast_to(np.asarray(f(times), dtype=complex), times.shape)
-                except (ValueError, TypeError, ZeroDivisionError, OverflowError):
-                    v = np.full(times.shape, np.nan, dtype=complex)
-                except Exception:  # noqa: BLE001 - a function numpy lacks: not checked here, the run will tell
-                    continue
-            bad = ~np.isfinite(v) | (np.abs(v.imag) > 0)
-            if bad.any():
-                t = float(times[np.flatnonzero(bad)[0]])
+            t = first_nonfinite(expr, times)
+            if t is not None:
                 raise InputError(
                     f"reference x1d(t) = {check.show(self.formula)}: {name} is not a finite real number at t = {t:.6g}"
                     f" (checked on [{t0:g}, {t_end:g}], the span of the run); choose a reference defined there",

@@ -27,6 +27,7 @@ import sympy as sp
 from . import _validate as check
 from .errors import FormulaError, InputError
 from .expr import TIME, constant_symbols, parse
+from .reference import first_nonfinite
 
 INTERPOLATIONS = ("linear", "hold")
 MAX_SAMPLES = 1_000_000
@@ -157,16 +158,8 @@ class ReferenceModel:
         if self.expr is None:
             return
         values = {c: float(self.constants[name]) for name, c in self.constant_symbols.items()}
-        f = sp.lambdify(TIME, self.expr.subs(values), modules="numpy")
-        times = np.linspace(t0, t_end, samples)
-        with np.errstate(all="ignore"):
-            try:
-                v = np.broadcast_to(np.asarray(f(times), dtype=complex), times.shape)
-            except Exception:  # noqa: BLE001 - a function numpy lacks: the run will tell
-                return
-        bad = ~np.isfinite(v) | (v.imag != 0)
-        if bad.any():
-            t = float(times[np.flatnonzero(bad)[0]])
+        t = first_nonfinite(self.expr.subs(values), np.linspace(t0, t_end, samples))
+        if t is not None:
             raise InputError(
                 f"command r(t) = {check.show(self.command)} is not a finite real number at t = {t:.6g} "
                 f"(checked on [{t0:g}, {t_end:g}])",
