@@ -153,12 +153,13 @@ def test_forces_are_in_the_truth_and_not_in_the_model(case):
         ac.Plant(order=2, basis=["x1", "x2"], theta=[0.1, 0.3]), control, law, ref, x0=[0.5, 0.0], t_end=2, dt=1e-3
     )
     assert np.max(np.abs(res.x - ideal.x)) > 1e-3
+    # a force of the truth may depend on t (a disturbance); a basis function of the model may not
+    sc = loads(packaged("yoo-yang-2005").read_text().replace("x0 = [0.5, 0.0]", 'x0 = [0.5, 0.0]\nforces = ["x1 + t"]'),
+               file="f.toml")  # fmt: skip
+    assert sc.plant.forces == ["x1 + t"] and not sc.plant.is_ideal
     with pytest.raises(InputError) as err:
-        loads(
-            packaged("yoo-yang-2005").read_text().replace("x0 = [0.5, 0.0]", 'x0 = [0.5, 0.0]\nforces = ["x1 + t"]'),
-            file="f.toml",
-        )
-    assert "f.toml: plant.forces[0]: force 1 'x1 + t' uses the time t" in str(err.value)
+        ac.Plant(order=2, basis=["x1 + t"], theta=[1.0])
+    assert "basis function 1 (phi1) 'x1 + t' uses the time t" in str(err.value)
 
 
 def test_complex_poles_must_be_conjugate_to_a_tolerance_relative_to_the_coefficients():

@@ -12,20 +12,31 @@ any order n and any basis phi(x), simulated by one compiled engine.
 True
 """
 
-from . import laws
+from . import friction, laws
 from ._version import __version__
+from .actuator import Actuator
 from .control import LinearizingControl, gains_from_poles
 from .errors import DerivationError, DivergenceError, FormulaError, InputError, NotApplicable
+from .model import Model
 from .plant import Plant
 from .reference import Reference
 from .reference_model import ReferenceModel
 from .result import Result
+from .sampled import Sampled
+from .sensors import Sensors
 from .settings import SimulationSettings
 from .simulate import simulate
+from .stiffness import StiffnessWarning
 from .sweep import sweep
 
 __all__ = [
     "Plant",
+    "Model",
+    "friction",
+    "Sampled",
+    "Sensors",
+    "Actuator",
+    "StiffnessWarning",
     "Reference",
     "ReferenceModel",
     "LinearizingControl",

@@ -55,12 +55,13 @@ def run_batch(loop: ClosedLoop, X0: np.ndarray, params: np.ndarray, *, sim: Simu
     trace = np.zeros((N, nrec, width)) if trace_every > 0 else np.zeros((N, 0, 0))
     args = (float(sim.t0), float(sim.dt), int(nsteps), float(sim.bound), skip,
             np.array(list(opts.values()), dtype=float), X0, params, raw, status, trace, int(trace_every))  # fmt: skip
+    name = "run_batch_sampled" if loop.sampled is not None else "run_batch"
     if not k.batch_loaded:  # the first call loads (or compiles) the machine code: guarded, then sealed
-        k = guarded(k, loop, lambda m: m.run_batch(*args))
+        k = guarded(k, loop, lambda m: getattr(m, name)(*args))
         k.batch_loaded = True
         seal(k)
     else:
-        k.module.run_batch(*args)
+        getattr(k.module, name)(*args)
     values = finish(lay, raw, opts)
     ok = status[:, 0] == Status.OK
     for key in values:

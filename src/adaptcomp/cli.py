@@ -129,7 +129,7 @@ def check_output_size(sc, limit_mb: float, formats=("npz", "csv")) -> int:
     per_number = sum({"csv": CSV_BYTES, "npz": NPZ_BYTES, "parquet": NPZ_BYTES}[f] for f in formats)
     total = 0
     for spec in sc.laws:
-        loop = assemble(sc.plant, sc.control, spec.law, sc.reference)
+        loop = assemble(sc.plant, sc.control, spec.law, sc.reference, sc.realism)
         columns = 1 + 3 * loop.n + 2 + 3 * loop.r + loop.n_z + 1
         total += sim.samples * columns * per_number
     if total > limit_mb * 2**20:

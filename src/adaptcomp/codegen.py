@@ -73,7 +73,7 @@ class _Printer(PythonCodePrinter):
         at0 = self._print(expr.args[1]) if len(expr.args) > 1 else "0.5"
         return f"(1.0 if {a} > 0.0 else (0.0 if {a} < 0.0 else {at0}))"
 
-    def _print_Sampled(self, expr):
+    def _print_Interpolated(self, expr):
         t, off, m, hold = expr.args
         return f"sampled({self._print(t)}, p, {int(off)}, {int(m)}, {int(hold)})"
 
@@ -191,6 +191,144 @@ def loop_source(loop: ClosedLoop, options: CodegenOptions = CodegenOptions()) ->
     return "\n".join(out) + "\n"
 
 
+# -- the sampled block ---------------------------------------------------------------------
+
+_STUBS = """
+@njit
+def measure(k, ts, y, p, ym):
+    pass
+
+
+@njit
+def ctrl(t, ym, y, p, rb, o):
+    pass
+
+
+@njit
+def law_rate(t, ym, y, u, p, rb, dz):
+    pass
+
+
+@njit
+def plant_rhs(t, y, u, p, rb, dy):
+    pass
+
+
+@njit
+def init_law(t, ym, y0, p, rb):
+    pass
+"""
+
+
+def _bind_controller(loop: ClosedLoop, y: str) -> list[str]:
+    """The controller's inputs: x from the measurement ym, the law's and the reference model's states from y.
+
+    The truth's friction states and memory are not bound: the controller cannot see them.
+    """
+    n, nz, nw = loop.n, loop.n_z, loop.n_w
+    lines = [f"    {sym.name} = ym[{i}]" for i, sym in enumerate(loop.states[:n])]
+    lines += [f"    {sym.name} = {y}[{i}]" for i, sym in enumerate(loop.states[: n + nz + nw]) if i >= n]
+    return lines
+
+
+def _measure_lines(loop: ClosedLoop) -> list[str]:
+    sp_ = loop.sampled
+    sens = sp_.sensors
+    off = loop.offsets()
+    lay = sp_.layout
+    n = loop.n
+    lines = ["", JIT, "def measure(k, ts, y, p, ym):",
+             '    """y_k: additive noise, quantization, the velocity from a difference (docs/realism.md)."""']  # fmt: skip
+    noisy = sens is not None and sens.noise is not None
+    if noisy:
+        so = off["sens_seed"][0]
+        lines += [f"    seed = int(p[{so}])", f"    run = int(p[{so + 1}])"]
+    velocity = sens.velocity if sens is not None else "measured"
+    for i in range(n):
+        if i == 1 and velocity != "measured":
+            continue
+        if noisy:
+            lines.append(f"    ym[{i}] = y[{i}] + p[{off['sens_sigma'][0] + i}] * normal(seed, run, k, {i})")
+        else:
+            lines.append(f"    ym[{i}] = y[{i}]")
+        if sens is not None and f"x{i + 1}" in sens.quantize:
+            q = f"p[{off[f'sens_q_{i + 1}'][0]}]"
+            lines.append(f"    ym[{i}] = {q} * np.rint(ym[{i}] / {q})")
+    if velocity == "difference":
+        lines.append(f"    ym[1] = (ym[0] - y[{lay['mem_y1']}]) / ts")
+    elif velocity == "filtered":
+        tau = f"p[{off['sens_tau'][0]}]"
+        lines += [f"    a = math.exp(-ts / {tau})",
+                  f"    ym[1] = a * y[{lay['mem_v']}] + (1.0 - a) * (ym[0] - y[{lay['mem_y1']}]) / ts"]  # fmt: skip
+    return lines
+
+
+def sampled_source(loop: ClosedLoop, options: CodegenOptions = CodegenOptions()) -> str:
+    """The ``sampled`` block: measure, ctrl, law_rate, plant_rhs and init_law (stubs for a continuous loop)."""
+    if loop.sampled is None:
+        return _STUBS
+    params = set(_param_symbols(loop))
+    refsyms = {sym for sym, _ in loop.ref_assignments}
+    n, nz = loop.n, loop.n_z
+    seen = params | refsyms | set(loop.states[: n + nz + loop.n_w]) | {TIME}
+    out = _measure_lines(loop)
+
+    signals = [(sym.name, e) for sym, e in loop.assignments]
+    n_out = len(loop.outputs) - n  # the measured y are written by the fixed code
+    outs = [(f"o[{i}]", o) for i, o in enumerate(loop.outputs[:n_out])]
+    _check_inputs("ctrl", signals + outs, seen)
+    out += ["", "", JIT, "def ctrl(t, ym, y, p, rb, o):"] + _unpack(loop, refs=True, states=None)
+    out += _bind_controller(loop, "y") + _assign_lines(signals + outs, options.cse)
+
+    u = sp.Symbol("u", real=True)
+    law_signals = [(sym.name, e) for sym, e in loop.assignments if sym.name not in ("u", "u_cmd")]
+    dzs = [(f"dz[{j}]", d) for j, d in enumerate(loop.derivatives[n : n + nz])]
+    _check_inputs("law_rate", law_signals + dzs, seen | {u})
+    out += ["", "", JIT, "def law_rate(t, ym, y, u, p, rb, dz):"] + _unpack(loop, refs=True, states=None)
+    out += _bind_controller(loop, "y") + _assign_lines(law_signals + dzs, options.cse)
+    if not dzs:
+        out.append("    pass")
+
+    items = [(sym.name, e) for sym, e in loop.sampled.plant_items]
+    dys = [(f"dy[{i}]", d) for i, d in enumerate(loop.sampled.plant_derivatives)]
+    dys += [(f"dy[{i}]", sp.Integer(0)) for i in range(len(dys), loop.n_y)]
+    plant_states = set(loop.states[:n]) | set(loop.states[n + nz : n + nz + loop.n_w + loop.n_f])
+    uses_refs = any(sp.sympify(e).free_symbols & refsyms for _, e in items + dys)
+    _check_inputs("plant_rhs", items + dys, params | plant_states | {TIME, u} | (refsyms if uses_refs else set()))
+    out += ["", "", JIT, "def plant_rhs(t, y, u, p, rb, dy):"]
+    if uses_refs:
+        out.append("    refs(t, p, rb)")
+    out += _unpack(loop, refs=uses_refs, states=None)
+    out += [f"    {sym.name} = y[{i}]" for i, sym in enumerate(loop.states) if sym in plant_states]
+    out += _assign_lines(items + dys, options.cse)
+
+    init_items = [(sym.name, e) for sym, e in loop.init_assignments]
+    z0s = [(f"y0[{n + j}]", z0) for j, z0 in enumerate(loop.z0[:nz])]
+    _check_inputs("init_law", init_items + z0s, params | refsyms | set(loop.states[:n]) | {TIME})
+    out += ["", "", JIT, "def init_law(t, ym, y0, p, rb):"] + _unpack(loop, refs=True, states=None)
+    out += [f"    {sym.name} = ym[{i}]" for i, sym in enumerate(loop.states[:n])]
+    out += _assign_lines(init_items + z0s, cse=False)
+    if not z0s:
+        out.append("    pass")
+    return "\n".join(out) + "\n"
+
+
+def sampled_constants(loop: ClosedLoop) -> list[str]:
+    """The constants of the sampled-data fixed code (defaults for a continuous loop)."""
+    if loop.sampled is None:
+        return ["N, NZ, IU, IXD, IE, IY = 1, 0, 0, 0, 0, 0", "MEM_Y1, MEM_V, MEM_U, MEM_UD = -1, -1, -1, -1",
+                "TS_OFF, RATE_OFF = 0, -1"]  # fmt: skip
+    lay = loop.sampled.layout
+    off = loop.offsets()
+    mem = [str(lay.get(k, -1)) for k in ("mem_y1", "mem_v", "mem_u", "mem_ud")]
+    rate = off["act_rate_max"][0] if "act_rate_max" in off else -1
+    return [
+        f"N, NZ, IU, IXD, IE, IY = {loop.n}, {loop.n_z}, {lay['u']}, {lay['xd1']}, {lay['e1']}, {lay['y1']}",
+        f"MEM_Y1, MEM_V, MEM_U, MEM_UD = {', '.join(mem)}",
+        f"TS_OFF, RATE_OFF = {off['ctl_ts'][0]}, {rate}",
+    ]
+
+
 # -- the step block ------------------------------------------------------------------------
 
 
@@ -265,8 +403,11 @@ def metrics_source(loop: ClosedLoop) -> tuple[str, int]:
     col = {name: i for i, name in enumerate(loop.output_names)}
     offsets = loop.offsets()
     after = list(OPTIONS).index("after")
-    start = ["", JIT, "def metrics_start(t, o, p, opts, raw):", f"    late = t >= opts[{after}] - 1e-12"]
-    step = ["", "", JIT, "def metrics_step(t, h, o, p, opts, raw):", f"    late = t >= opts[{after}] - 1e-12"]
+    ws, we = list(OPTIONS).index("window_start"), list(OPTIONS).index("window_end")
+    flags = [f"    late = t >= opts[{after}] - 1e-12",
+             f"    inwin = t >= opts[{ws}] - 1e-12 and t <= opts[{we}] + 1e-12"]  # fmt: skip
+    start = ["", JIT, "def metrics_start(t, o, p, opts, raw):", *flags]
+    step = ["", "", JIT, "def metrics_step(t, h, o, p, opts, raw):", *flags]
     for inst in lay.instances:
         if inst.spec.needs_V and not loop.has_V:
             continue
@@ -312,8 +453,9 @@ def module_source(loop: ClosedLoop, tableau: ButcherTableau, header: str,
     constants = "\n".join([
         f"NY = {loop.n_y}", f"NO = {len(loop.outputs)}", f"NR = {len(loop.ref_assignments)}",
         f"NS = {tableau.stages}", f"NRB = {nrb}", *[f"{s.name} = {int(s)}" for s in Status],
+        *sampled_constants(loop),
     ])  # fmt: skip
     body = fill(template(), {"constants": constants, "loop": loop_source(loop, options), "step": step,
-                             "metrics": metrics})  # fmt: skip
+                             "sampled": sampled_source(loop, options), "metrics": metrics})  # fmt: skip
     doc_end = body.index('"""', 3) + 3  # the template's own docstring is not the kernel's
     return header + "\n" + body[doc_end:].lstrip("\n")

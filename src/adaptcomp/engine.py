@@ -308,10 +308,19 @@ def integrate(k: Kernel, loop: ClosedLoop, x0: np.ndarray, p: np.ndarray, *, t0:
     first = k.first_call_seconds is None
     tic = time.perf_counter()
     rb = np.empty(len(loop.ref_assignments))
+    sampled = loop.sampled is not None
+
+    def start(m):
+        if sampled:  # the first measurement initialises the law (and the difference's memory)
+            m.init_sampled(float(t0), float(dt), x0, p, rb, np.empty(loop.n), y0)
+        else:
+            m.refs(float(t0), p, rb)
+            m.init(t0, x0, p, rb, y0)
+
     if first:
-        k = guarded(k, loop, lambda m: (m.refs(float(t0), p, rb), m.init(t0, x0, p, rb, y0)))
-    k.module.refs(float(t0), p, rb)
-    k.module.init(t0, x0, p, rb, y0)
+        k = guarded(k, loop, start)
+    start(k.module)
+    run = k.module.run_sampled if sampled else k.module.run
     nrec = recorded_samples(nsteps, record_every)
     T = np.empty(nrec)
     Y = np.empty((nrec, loop.n_y))
@@ -322,7 +331,7 @@ def integrate(k: Kernel, loop: ClosedLoop, x0: np.ndarray, p: np.ndarray, *, t0:
     i0, rec = 0, 0
     while True:
         i1 = min(nsteps, i0 + step)
-        status, done, index, rec = k.module.run(float(t0), float(dt), int(nsteps), i0, i1, int(record_every),
+        status, done, index, rec = run(float(t0), float(dt), int(nsteps), i0, i1, int(record_every),
                                                 float(bound), skip, y, p, T, Y, O, rec)  # fmt: skip
         if first:
             k.first_call_seconds, first = time.perf_counter() - tic, False

@@ -27,7 +27,7 @@ from .errors import InputError
 from .expr import TIME
 from .loop import ClosedLoop, assemble_with_values
 from .reference import Reference
-from .reference_model import Sampled, sample_values
+from .reference_model import Interpolated, sample_values
 
 __all__ = ["to_timeresponse", "plant_system", "controller_system", "closed_loop_system"]
 
@@ -78,7 +78,7 @@ class _Evaluator:
         exprs = [sp.sympify(e).xreplace(numbers).xreplace(env) for e in targets]
         sampled = {}
         for e in exprs:
-            for f in e.atoms(Sampled):
+            for f in e.atoms(Interpolated):
                 off, m, hold = (int(a) for a in f.args[1:])
                 table = np.column_stack([p[off : off + m], p[off + m : off + 2 * m]])
                 sampled[(off, m, hold)] = table
@@ -86,7 +86,7 @@ class _Evaluator:
         def sampled_fn(t, off, m, hold):
             return sample_values(sampled[(int(off), int(m), int(hold))], np.atleast_1d(t), bool(hold))[0]
 
-        self.f = sp.lambdify([TIME, *inputs], exprs, modules=[{"Sampled": sampled_fn}, "numpy"], cse=True)
+        self.f = sp.lambdify([TIME, *inputs], exprs, modules=[{"Interpolated": sampled_fn}, "numpy"], cse=True)
 
     def __call__(self, t, values) -> np.ndarray:
         return np.array(self.f(t, *values), dtype=float).reshape(-1)

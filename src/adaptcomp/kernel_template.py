@@ -8,7 +8,10 @@ fixed part, which knows no law, no metric and no integration method:
 
 * ``run``: one run, every m-th step recorded (``simulate``);
 * ``one_run``/``run_batch``: many runs in parallel, keeping only the raw slots of
-  the metrics (and optionally a decimated trace) (sweeps).
+  the metrics (and optionally a decimated trace) (sweeps);
+* ``run_sampled``, ``one_run_sampled``, ``run_batch_sampled``: the same for a
+  sampled-data loop (``docs/realism.md``), where a "step" is a sample period Ts and the
+  plant takes p[TS_OFF + 1] RK4 substeps of it with the control held.
 
 Both return a status of :class:`adaptcomp.status.Status` (its codes are the
 constants of the ``constants`` block), the number of steps done and the index of
@@ -28,6 +31,10 @@ NR = 1  # number of reference values (x^d and x1d^(n))
 NS = 1  # stages of the integration method
 NRB = 1  # reference buffers of a step (one per distinct time of a stage)
 OK, STATE_BOUND, SIGNAL_NONFINITE, INITIAL_NONFINITE = 0, 1, 2, 3
+# the sampled-data loop (docs/realism.md): order, law states, output columns, memory slots, offsets in p
+N, NZ, IU, IXD, IE, IY = 1, 0, 0, 0, 0, 0
+MEM_Y1, MEM_V, MEM_U, MEM_UD = -1, -1, -1, -1  # -1: not kept
+TS_OFF, RATE_OFF = 0, -1  # p[TS_OFF] = Ts, p[TS_OFF + 1] = substeps; p[RATE_OFF] = the rate limit
 # constants>>
 
 # <<loop
@@ -54,6 +61,36 @@ def init(t, x0, p, rb, y0):
 
 
 # loop>>
+
+# <<sampled
+
+
+@njit
+def measure(k, ts, y, p, ym):
+    """The measurement y_k of the true state in y (noise, quantization, velocity from a difference)."""
+
+
+@njit
+def ctrl(t, ym, y, p, rb, o):
+    """The controller at a sample from the measurement ym: every signal, the outputs o (u: the command)."""
+
+
+@njit
+def law_rate(t, ym, y, u, p, rb, dz):
+    """The law's state derivative at a sample, given the applied u."""
+
+
+@njit
+def plant_rhs(t, y, u, p, rb, dy):
+    """The truth's y' between samples with u held (zero for the law's states and the memory)."""
+
+
+@njit
+def init_law(t, ym, y0, p, rb):
+    """The law's initial state from the first measurement ym."""
+
+
+# sampled>>
 
 # <<step
 
@@ -210,6 +247,190 @@ def run_batch(t0, dt, nsteps, bound, skip, opts, X0, params, RAW, STATUS, TRACE,
     for j in prange(X0.shape[0]):
         code, done, index = one_run(t0, dt, nsteps, bound, skip, opts, X0[j], params[j], RAW[j], TRACE[j],
                                     trace_every)  # fmt: skip
+        STATUS[j, 0] = code
+        STATUS[j, 1] = done
+        STATUS[j, 2] = index
+
+
+# -- the sampled-data loop ----------------------------------------------------------------------
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def _mix(x):
+    """SplitMix64's finalizer: a bijective hash of a 64-bit counter."""
+    x = x + np.uint64(0x9E3779B97F4A7C15)
+    x = (x ^ (x >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    x = (x ^ (x >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return x ^ (x >> np.uint64(31))
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def normal(seed, run, k, ch):
+    """A standard normal number that is a pure function of (seed, run, sample k, channel ch)."""
+    h = _mix(np.uint64(seed))
+    h = _mix(h ^ np.uint64(run))
+    c = h ^ ((np.uint64(k) << np.uint64(8)) | np.uint64(2 * ch))
+    u1 = (float(_mix(c) >> np.uint64(11)) + 1.0) * 1.1102230246251565e-16
+    u2 = float(_mix(c ^ np.uint64(1)) >> np.uint64(11)) * 1.1102230246251565e-16
+    return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def init_sampled(t0, ts, x0, p, rb, ym, y0):
+    """y(0): the plant's and the reference's initial states, the memory, then the law's from y_0."""
+    refs(t0, p, rb)
+    init(t0, x0, p, rb, y0)
+    measure(0, ts, y0, p, ym)
+    if MEM_Y1 >= 0:
+        y0[MEM_Y1] = ym[0]
+        ym[1] = 0.0  # y2_0 = 0: no difference yet
+    init_law(t0, ym, y0, p, rb)
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def sample(t, k, ts, y, p, rb, ym, o, dz):
+    """Sample k at t: measure, control, the actuator's rate limit and delay, the law's rate.
+
+    On return o holds the recorded signals (u the applied control, e the true error, y the
+    measurement) and dz the law's rate; returns the command just computed (for the delay).
+    """
+    measure(k, ts, y, p, ym)
+    refs(t, p, rb)
+    ctrl(t, ym, y, p, rb, o)
+    unew = o[IU]
+    ua = unew
+    if MEM_UD >= 0:
+        ua = y[MEM_UD]
+    if MEM_U >= 0:
+        lim = p[RATE_OFF] * ts
+        ua = min(max(ua, y[MEM_U] - lim), y[MEM_U] + lim)
+    o[IU] = ua
+    for i in range(N):
+        o[IE + i] = y[i] - o[IXD + i]
+        o[IY + i] = ym[i]
+    law_rate(t, ym, y, ua, p, rb, dz)
+    return unew
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def advance(t, ts, h, nsub, y, p, rb, ym, ua, unew, dz, K, yt):
+    """From sample k to k + 1: the law by forward Euler, the plant by nsub RK4 steps with ua held."""
+    for j in range(NZ):
+        y[N + j] += ts * dz[j]
+    for i in range(nsub):
+        tc = t + i * h
+        plant_rhs(tc, y, ua, p, rb, K[0])
+        for j in range(NY):
+            yt[j] = y[j] + (0.5 * h) * K[0, j]
+        plant_rhs(tc + 0.5 * h, yt, ua, p, rb, K[1])
+        for j in range(NY):
+            yt[j] = y[j] + (0.5 * h) * K[1, j]
+        plant_rhs(tc + 0.5 * h, yt, ua, p, rb, K[2])
+        for j in range(NY):
+            yt[j] = y[j] + h * K[2, j]
+        plant_rhs(tc + h, yt, ua, p, rb, K[3])
+        for j in range(NY):
+            y[j] = y[j] + (h / 6.0) * (K[0, j] + 2.0 * K[1, j] + 2.0 * K[2, j] + K[3, j])
+    if MEM_Y1 >= 0:
+        y[MEM_Y1] = ym[0]
+    if MEM_V >= 0:
+        y[MEM_V] = ym[1]
+    if MEM_U >= 0:
+        y[MEM_U] = ua
+    if MEM_UD >= 0:
+        y[MEM_UD] = unew
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def run_sampled(t0, dt, nsteps, i0, i1, rec_every, bound, skip, y, p, T, Y, O, rec):
+    """:func:`run` for a sampled-data loop: dt is Ts, a step is a sample (N + 1 samples, k = 0..N)."""
+    ts = dt
+    nsub = int(p[TS_OFF + 1])
+    h = ts / nsub
+    K = np.empty((4, NY))
+    yt = np.empty(NY)
+    rb = np.empty(NR)
+    ym = np.empty(N)
+    o = np.empty(NO)
+    dz = np.empty(max(NZ, 1))
+    t = t0 + i0 * ts
+    unew = sample(t, i0, ts, y, p, rb, ym, o, dz)
+    if i0 == 0:
+        T[0] = t0
+        Y[0, :] = y
+        O[0, :] = o
+        bad = check_outputs(o, skip)
+        if bad >= 0:
+            return SIGNAL_NONFINITE, 0, bad, 1
+        rec = 1
+    for i in range(i0, i1):
+        advance(t, ts, h, nsub, y, p, rb, ym, o[IU], unew, dz, K, yt)
+        t = t0 + (i + 1) * ts
+        bad = check_state(y, bound)
+        if bad >= 0:
+            return STATE_BOUND, i + 1, bad, rec
+        unew = sample(t, i + 1, ts, y, p, rb, ym, o, dz)
+        if (i + 1) % rec_every == 0 or i + 1 == nsteps:
+            T[rec] = t
+            Y[rec, :] = y
+            O[rec, :] = o
+            bad = check_outputs(o, skip)
+            rec += 1
+            if bad >= 0:
+                return SIGNAL_NONFINITE, i + 1, bad, rec
+    return OK, i1, -1, rec
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def one_run_sampled(t0, dt, nsteps, bound, skip, opts, x0, p, raw, trace, trace_every):
+    """:func:`one_run` for a sampled-data loop; Ts and the substeps come from p (they may vary by run)."""
+    ts = p[TS_OFF]
+    nsub = int(p[TS_OFF + 1])
+    h = ts / nsub
+    ns = int(round(dt * nsteps / ts))
+    y = np.empty(NY)
+    rb = np.empty(NR)
+    ym = np.empty(N)
+    init_sampled(t0, ts, x0, p, rb, ym, y)
+    for j in range(NY):
+        if not (abs(y[j]) <= bound):
+            return INITIAL_NONFINITE, 0, j
+    K = np.empty((4, NY))
+    yt = np.empty(NY)
+    o = np.empty(NO)
+    dz = np.empty(max(NZ, 1))
+    unew = sample(t0, 0, ts, y, p, rb, ym, o, dz)
+    bad = check_outputs(o, skip)
+    if bad >= 0:
+        return SIGNAL_NONFINITE, 0, bad
+    metrics_start(t0, o, p, opts, raw)
+    rec = 0
+    if trace_every > 0:
+        _trace(trace, 0, y, o)
+        rec = 1
+    for i in range(ns):
+        t = t0 + i * ts
+        tn = t0 + (i + 1) * ts
+        advance(t, ts, h, nsub, y, p, rb, ym, o[IU], unew, dz, K, yt)
+        bad = check_state(y, bound)
+        if bad >= 0:
+            return STATE_BOUND, i + 1, bad
+        unew = sample(tn, i + 1, ts, y, p, rb, ym, o, dz)
+        bad = check_outputs(o, skip)
+        if bad >= 0:
+            return SIGNAL_NONFINITE, i + 1, bad
+        metrics_step(tn, tn - t, o, p, opts, raw)
+        if trace_every > 0 and ((i + 1) % trace_every == 0 or i + 1 == ns) and rec < trace.shape[0]:
+            _trace(trace, rec, y, o)
+            rec += 1
+    return OK, ns, -1
+
+
+@njit(cache=True, error_model="numpy", nogil=True, parallel=True)
+def run_batch_sampled(t0, dt, nsteps, bound, skip, opts, X0, params, RAW, STATUS, TRACE, trace_every):
+    for j in prange(X0.shape[0]):
+        code, done, index = one_run_sampled(t0, dt, nsteps, bound, skip, opts, X0[j], params[j], RAW[j], TRACE[j],
+                                            trace_every)  # fmt: skip
         STATUS[j, 0] = code
         STATUS[j, 1] = done
         STATUS[j, 2] = index

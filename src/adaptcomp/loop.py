@@ -21,13 +21,17 @@ from typing import Any, NamedTuple
 import numpy as np
 import sympy as sp
 
+from .actuator import Actuator
 from .control import LinearizingControl
 from .errors import ContractError, InputError, NotApplicable
 from .expr import TIME
 from .laws.base import Law, LawContext, LawEquations, applicable, state_symbols
 from .plant import Plant
+from .realism import IDEAL, Realism
 from .reference import Reference
-from .reference_model import RefEquations, ReferenceModel, Sampled
+from .reference_model import Interpolated, RefEquations, ReferenceModel
+from .sampled import Sampled
+from .sensors import Sensors
 
 
 @dataclass
@@ -64,7 +68,10 @@ class ClosedLoop:
     equations: LawEquations
     structure: tuple
     has_V: bool
-    n_w: int = 0  # states of a reference model, after the law's: y = [x, z, w]
+    n_w: int = 0  # states of a reference model, after the law's: y = [x, z, w, w_f, m]
+    n_f: int = 0  # states of the truth's friction model, after the reference model's
+    n_m: int = 0  # the sampled-data controller's memory (previous y1, filtered velocity, u), last
+    sampled: SampledParts | None = None  # the pieces of a sampled-data loop (None: continuous)
     info: dict[str, Any] = field(default_factory=dict)
     kernels: dict[Any, Any] = field(default_factory=dict)
 
@@ -75,8 +82,8 @@ class ClosedLoop:
 
     @property
     def n_y(self) -> int:
-        """The length of the integrated state y = [x, z, w] (w: a reference model's states)."""
-        return self.n + self.n_z + self.n_w
+        """The length of the state y = [x, z, w, w_f, m]: the plant, the law, a reference model, friction, memory."""
+        return self.n + self.n_z + self.n_w + self.n_f + self.n_m
 
     def offsets(self) -> dict[str, tuple[int, int]]:
         """Block name -> (offset, size) in the flat parameter vector."""
@@ -102,28 +109,58 @@ class ClosedLoop:
         return out
 
 
-def numeric_parameters(plant: Plant, control: LinearizingControl, law: Law, reference: Reference) -> dict:
-    """Every number of the loop by block name; the law's are prefixed ``law_``."""
+@dataclass
+class SampledParts:
+    """What a sampled-data kernel needs beyond the continuous loop (``docs/realism.md``).
+
+    ``plant_items``: the signals the truth's derivatives use (phi of the true x, a reference
+    model's x1d^(n)); ``plant_derivatives``: y' between samples (zero for the law's states
+    and the memory); ``layout``: the indices of the signals and memory slots the fixed
+    code of the sampled template reads.
+    """
+
+    plant_items: list[tuple[sp.Symbol, sp.Expr]]
+    plant_derivatives: list[sp.Expr]
+    controller: Sampled
+    sensors: Sensors | None
+    actuator: Actuator | None
+    layout: dict[str, int]
+
+
+def numeric_parameters(plant: Plant, control: LinearizingControl, law: Law, reference: Reference,
+                       realism: Realism = IDEAL) -> dict:  # fmt: skip
+    """Every number of the loop by block name; the law's are prefixed ``law_``.
+
+    With a model, ``theta`` is the model's nominal theta and ``plant_theta`` the truth's.
+    """
     vals: dict[str, np.ndarray] = {**plant.parameters(), **control.parameters(), **reference.parameters(plant.n)}
-    for name, v in law.parameters(plant).items():
+    if realism.model is not None:
+        truth = vals.pop("theta")
+        if plant.has_basis:
+            vals["plant_theta"] = truth
+    vals.update(realism.parameters(plant))
+    for name, v in law.parameters(realism.law_plant(plant)).items():
         vals[f"law_{name}"] = np.atleast_1d(np.asarray(v, dtype=float))
     return vals
 
 
-def structure_key(plant: Plant, control: LinearizingControl, law: Law, reference: Reference) -> tuple:
-    """What the assembled loop depends on: the structures of the four parts."""
-    return (plant.structure(), control.structure(), law.structure(), reference.structure())
+def structure_key(plant: Plant, control: LinearizingControl, law: Law, reference: Reference,
+                  realism: Realism = IDEAL) -> tuple:  # fmt: skip
+    """What the assembled loop depends on: the structures of the parts."""
+    key = (plant.structure(), control.structure(), law.structure(), reference.structure())
+    return key if realism.is_ideal else key + (realism.structure(plant.n),)
 
 
 _MEMO: dict[tuple, ClosedLoop] = {}
 
 
-def assemble(plant: Plant, control: LinearizingControl, law: Law, reference: Reference) -> ClosedLoop:
+def assemble(plant: Plant, control: LinearizingControl, law: Law, reference: Reference,
+             realism: Realism = IDEAL) -> ClosedLoop:  # fmt: skip
     """Build (or fetch from the in-process memo) the closed loop of these parts."""
-    return assemble_with_values(plant, control, law, reference)[0]
+    return assemble_with_values(plant, control, law, reference, realism)[0]
 
 
-def check_parts(plant, control, law, reference) -> None:
+def check_parts(plant, control, law, reference, realism: Realism = IDEAL) -> None:
     """Each part is of its type, the orders agree and the law applies to the plant."""
     for value, kind, name in (
         (plant, Plant, "plant must be an adaptcomp.Plant"),
@@ -134,10 +171,15 @@ def check_parts(plant, control, law, reference) -> None:
         if not isinstance(value, kind):
             raise InputError(f"{name}, got {type(value).__name__}", field=name.split()[0])
     control.check_order(plant.n)
+    if not isinstance(realism, Realism):
+        raise InputError(f"realism must be an adaptcomp.realism.Realism, got {type(realism).__name__}",
+                         field="realism")  # fmt: skip
+    realism.check(plant)
+    lawp = realism.law_plant(plant)
     try:
-        law.check_plant(plant)
+        law.check_plant(lawp)
     except NotApplicable as exc:
-        raise NotApplicable(f"{exc} Laws that apply to it: {', '.join(applicable(plant))}", field=exc.field) from None
+        raise NotApplicable(f"{exc} Laws that apply to it: {', '.join(applicable(lawp))}", field=exc.field) from None
 
 
 class Assembled(NamedTuple):
@@ -147,14 +189,14 @@ class Assembled(NamedTuple):
     values: dict[str, np.ndarray]
 
 
-def assemble_with_values(plant, control, law, reference) -> Assembled:
+def assemble_with_values(plant, control, law, reference, realism: Realism = IDEAL) -> Assembled:
     """:func:`assemble`, and the validated numbers, for :meth:`ClosedLoop.pack`."""
-    check_parts(plant, control, law, reference)
-    values = numeric_parameters(plant, control, law, reference)  # validates every number, memo or not
-    key = structure_key(plant, control, law, reference)
+    check_parts(plant, control, law, reference, realism)
+    values = numeric_parameters(plant, control, law, reference, realism)  # validates every number, memo or not
+    key = structure_key(plant, control, law, reference, realism)
     loop = _MEMO.get(key)
     if loop is None:
-        loop = _build(plant, control, law, reference, key, values)
+        loop = _build(plant, control, law, reference, key, values, realism)
         _MEMO[key] = loop
     return Assembled(loop, values)
 
@@ -168,8 +210,10 @@ def _block(name: str, shape: tuple[int, ...]) -> ParamBlock:
     return ParamBlock(name, syms, shape)
 
 
-def _build(plant, control, law, reference, key, values) -> ClosedLoop:
-    n, r = plant.n, plant.r
+def _build(plant, control, law, reference, key, values, realism: Realism = IDEAL) -> ClosedLoop:
+    n = plant.n
+    lawp = realism.law_plant(plant)  # the model the law is built from (the plant itself when truth = model)
+    r = lawp.r
     x = plant.x
     t = TIME
 
@@ -183,6 +227,12 @@ def _build(plant, control, law, reference, key, values) -> ClosedLoop:
     for name, sym in reference.constant_symbols.items():
         blocks.append(_block(f"ref_c_{name}", (1,)))
         ref_consts[sym] = blocks[-1].symbols[0]
+    model_consts = plant_consts
+    if realism.model is not None:
+        model_consts = {}
+        for name, sym in lawp.constant_symbols.items():
+            blocks.append(_block(f"model_c_{name}", (1,)))
+            model_consts[sym] = blocks[-1].symbols[0]
 
     P = sp.Matrix(n, n, P_b.symbols)
     xd = [sp.Symbol(f"xd{i + 1}", real=True) for i in range(n)]
@@ -192,7 +242,8 @@ def _build(plant, control, law, reference, key, values) -> ClosedLoop:
     phi = [sp.Symbol(f"phi{i + 1}", real=True) for i in range(r)]
     theta_hat = [sp.Symbol(f"theta_hat{i + 1}", real=True) for i in range(r)]
     u = sp.Symbol("u", real=True)
-    phi_expr = [p.subs(plant_consts) for p in plant.phi]
+    u_cmd = sp.Symbol("u_cmd", real=True)
+    phi_expr = [p.subs(model_consts) for p in lawp.phi]
 
     law_values = {k[4:]: v for k, v in values.items() if k.startswith("law_")}
     ctx = LawContext(
@@ -217,18 +268,16 @@ def _build(plant, control, law, reference, key, values) -> ClosedLoop:
             f"{len(eqs.z0)} initial values, but it declared {n_z} states and the basis has {r} functions"
         )
 
+    def block(name, shape):
+        blocks.append(_block(name, shape))
+        return blocks[-1]
+
     if isinstance(reference, ReferenceModel):
-
-        def block(name, shape):
-            blocks.append(_block(name, shape))
-            return blocks[-1]
-
         req = reference.loop_equations(n, xd, x1d_n, ref_consts, block)
         ref = [req.ref_assignments[0][1]]
     else:
         ref = [d.subs(ref_consts) for d in reference.derivatives(n)]
         req = RefEquations(ref_assignments=[(xd[i], ref[i]) for i in range(n)] + [(x1d_n, ref[n])])
-    ref_assignments = _resolve_samples(req.ref_assignments, blocks)
     assignments: list[tuple[sp.Symbol, sp.Expr]] = list(req.assignments)
     assignments += [(e[i], x[i] - xd[i]) for i in range(n)]
     assignments.append((s, sum(P[n - 1, j] * e[j] for j in range(n))))
@@ -237,9 +286,21 @@ def _build(plant, control, law, reference, key, values) -> ClosedLoop:
     init_assignments = list(zip(req.states, req.initial)) + list(assignments)
     assignments += [(theta_hat[i], sp.sympify(eqs.theta_hat[i])) for i in range(r)]
     k = k_b.symbols
-    assignments.append((u, x1d_n - sum(k[i] * e[i] for i in range(n)) + sum(theta_hat[i] * phi[i] for i in range(r))))
-    dx = [x[i + 1] for i in range(n - 1)] + [plant.acceleration(u, theta_b.symbols, phi, plant_consts)]
-    derivatives = dx + [sp.sympify(d) for d in eqs.dz] + list(req.derivatives)
+    command = x1d_n - sum(k[i] * e[i] for i in range(n)) + sum(theta_hat[i] * phi[i] for i in range(r))
+    act = realism.actuator
+    if act is not None and act.u_max is not None:
+        u_max = block("act_u_max", (1,)).symbols[0]
+        assignments += [(u_cmd, command), (u, sp.Max(sp.Min(u_cmd, u_max), -u_max))]
+    else:
+        assignments.append((u, command))
+    if realism.model is None and plant.is_ideal:  # the paper's plant, exactly as it always was
+        dxn = plant.acceleration(u, theta_b.symbols, phi, plant_consts)
+        fric = None
+    else:
+        dxn, fric = _truth(plant, realism, u, phi, phi_expr, theta_b.symbols, plant_consts, block)
+    dx = [x[i + 1] for i in range(n - 1)] + [dxn]
+    fric_states = fric.states if fric else []
+    derivatives = dx + [sp.sympify(d) for d in eqs.dz] + list(req.derivatives) + (fric.derivatives if fric else [])
 
     # the initial state may not use theta_hat, u or the law's own state
     allowed0 = set(x) | set(xd) | {x1d_n, t, s} | set(e) | set(phi) | {sym for b in blocks for sym in b.symbols}
@@ -254,19 +315,97 @@ def _build(plant, control, law, reference, key, values) -> ClosedLoop:
         [f"xd{i + 1}" for i in range(n)] + [f"e{i + 1}" for i in range(n)] + ["s"]
         + [f"phi{i + 1}" for i in range(r)] + [f"theta_hat{i + 1}" for i in range(r)] + ["u", "V"]
     )  # fmt: skip
-    state_names = [f"x{i + 1}" for i in range(n)] + [sym.name[2:] for sym in z] + list(req.state_names)
+    if act is not None and act.u_max is not None:
+        outputs.append(u_cmd)
+        output_names.append("u_cmd")
+    state_names = ([f"x{i + 1}" for i in range(n)] + [sym.name[2:] for sym in z] + list(req.state_names)
+                   + (fric.state_names if fric else []))  # fmt: skip
+    z0_all = [sp.sympify(v) for v in eqs.z0] + list(req.initial) + (fric.initial if fric else [])
+    states = list(x) + z + list(req.states) + fric_states
+    sampled = None
+    n_m = 0
+    if realism.sampled:
+        block("ctl_ts", (2,))
+        sampled, mem_names = _sampled_parts(realism, n, n_z, len(req.states), len(fric_states), r, dx, eqs, req,
+                                            fric, assignments, phi, x1d_n, output_names, block)  # fmt: skip
+        n_m = len(mem_names)
+        state_names += mem_names
+        mem = [sp.Symbol(nm, real=True) for nm in mem_names]
+        states += mem
+        z0_all += [sp.Integer(0)] * n_m
+        derivatives += [sp.Integer(0)] * n_m
+        outputs += [sp.nan] * n  # the measured y, filled by the kernel's fixed code
+        output_names += [f"y{i + 1}" for i in range(n)]
+    ref_assignments = _resolve_samples(req.ref_assignments, blocks)
     info = {"A_eigenvalues": control.eigenvalues, "V": V, "Vdot": eqs.Vdot, "reference_derivatives": ref}
     return ClosedLoop(
         n=n, r=r, n_z=n_z, law_name=law.name, state_names=state_names, output_names=output_names,
-        blocks=blocks, states=list(x) + z + list(req.states), ref_assignments=ref_assignments,
+        blocks=blocks, states=states, ref_assignments=ref_assignments,
         assignments=assignments, derivatives=derivatives, outputs=outputs, init_assignments=init_assignments,
-        z0=[sp.sympify(v) for v in eqs.z0] + list(req.initial), equations=eqs, structure=key, has_V=V is not None,
-        n_w=len(req.states), info=info,
+        z0=z0_all, equations=eqs, structure=key, has_V=V is not None,
+        n_w=len(req.states), n_f=len(fric_states), n_m=n_m, sampled=sampled, info=info,
     )  # fmt: skip
 
 
+def _truth(plant: Plant, realism: Realism, u, phi, phi_expr, theta, plant_consts, block):
+    """x_n' of the truth: b u - theta^T phi(x) - f(x, t) - F(v, w) + d(t), in the loop's symbols.
+
+    A basis function of the truth that the model also has is read from the model's phi
+    symbol (computed once); the others are formulas in x.
+    """
+    applied = u if plant.b is None else block("plant_b", (1,)).symbols[0] * u
+    if plant.has_basis:
+        # with a model, the truth's theta is a block of its own; else theta is the truth's
+        coeff = block("plant_theta", (plant.r,)).symbols if realism.model is not None else theta
+        same = {sp.srepr(e): phi[i] for i, e in enumerate(phi_expr)}
+        for j, f in enumerate(plant.phi):
+            f = f.subs(plant_consts)
+            applied -= coeff[j] * same.get(sp.srepr(f), f)
+    for f in plant.force_exprs:
+        applied -= f.subs(plant_consts)
+    if plant.disturbance_expr is not None:
+        applied += plant.disturbance_expr.subs(plant_consts)
+    if plant.friction is None:
+        return applied, None
+    fb = block("friction", (len(plant.friction.fields),)).symbols
+    fric = plant.friction.equations(plant.velocity, plant.friction.symbols(fb), applied)
+    return applied - fric.force, fric
+
+
+def _sampled_parts(realism, n, n_z, n_w, n_f, r, dx, eqs, req, fric, assignments, phi, x1d_n, output_names, block):
+    """The truth's derivatives between samples and the memory of a sampled-data controller."""
+    sens = realism.sensors
+    if sens is not None:
+        for name in sens.parameters(n):
+            if name != "sens_seed":
+                block(name, (n,) if name == "sens_sigma" else (1,))
+        block("sens_seed", (2,))
+    if realism.actuator is not None and realism.actuator.rate_max is not None:
+        block("act_rate_max", (1,))
+    plant_items = [(sym, ex) for sym, ex in assignments if sym in set(phi) | {x1d_n}]
+    zero = [sp.Integer(0)] * n_z
+    derivs = list(dx) + zero + list(req.derivatives) + (fric.derivatives if fric else [])
+    mem_names = []
+    velocity = sens.velocity if sens is not None else "measured"
+    if velocity != "measured":
+        mem_names.append("mem_y1")
+    if velocity == "filtered":
+        mem_names.append("mem_v")
+    if realism.actuator is not None and realism.actuator.rate_max is not None:
+        mem_names.append("mem_u")
+    if realism.controller.delay:
+        mem_names.append("mem_ud")
+    n_y = n + n_z + n_w + n_f
+    col = {nm: i for i, nm in enumerate(output_names)}
+    lay = {"u": col["u"], "xd1": col["xd1"], "e1": col["e1"], "y1": len(output_names),
+           **{nm: n_y + i for i, nm in enumerate(mem_names)}}  # fmt: skip
+    parts = SampledParts(plant_items=plant_items, plant_derivatives=derivs, controller=realism.controller,
+                         sensors=sens, actuator=realism.actuator, layout=lay)  # fmt: skip
+    return parts, mem_names
+
+
 def _resolve_samples(items: list[tuple[sp.Symbol, sp.Expr]], blocks: list[ParamBlock]) -> list:
-    """Sampled(t, <offset symbol>, m, hold) with the offset of its block in the parameter vector."""
+    """Interpolated(t, <offset symbol>, m, hold) with the offset of its block in the parameter vector."""
     offsets, i = {}, 0
     for b in blocks:
         offsets[f"{b.symbols[0].name}__offset"] = i
@@ -274,8 +413,8 @@ def _resolve_samples(items: list[tuple[sp.Symbol, sp.Expr]], blocks: list[ParamB
 
     def fix(expr):
         return expr.replace(
-            lambda e: isinstance(e, Sampled) and isinstance(e.args[1], sp.Symbol),
-            lambda e: Sampled(e.args[0], sp.Integer(offsets[e.args[1].name]), e.args[2], e.args[3]),
+            lambda e: isinstance(e, Interpolated) and isinstance(e.args[1], sp.Symbol),
+            lambda e: Interpolated(e.args[0], sp.Integer(offsets[e.args[1].name]), e.args[2], e.args[3]),
         )
 
     return [(sym, fix(sp.sympify(expr))) for sym, expr in items]

@@ -48,6 +48,8 @@ OPTIONS: dict[str, Option] = {
     "theta_rtol": Option(
         0.05, "a number > 0, the relative tolerance of parameter convergence (of |theta_i|)", positive=True
     ),  # fmt: skip
+    "window_start": Option(None, "the start of the window of the *_window, rms and slope metrics (default: after)"),
+    "window_end": Option(None, "the end of that window, both ends included (default: t_end)"),
 }
 
 
@@ -64,7 +66,8 @@ def resolve_options(t0: float, t_end: float, *, strict: bool = False, **given: A
     for key, opt in OPTIONS.items():
         value = given.get(key)
         if value is None:
-            value = opt.default if opt.default is not None else t0 + 0.5 * (t_end - t0)
+            defaults = {"window_start": out.get("after"), "window_end": t_end}
+            value = opt.default if opt.default is not None else defaults.get(key, t0 + 0.5 * (t_end - t0))
         out[key] = check.real(key, value, positive=opt.positive)
     if strict and not t0 <= out["after"] < t_end:
         raise check.InputError(
@@ -72,6 +75,9 @@ def resolve_options(t0: float, t_end: float, *, strict: bool = False, **given: A
             "max_abs_e*_after starts inside the run",
             field="after",
         )
+    if strict and not out["window_start"] <= out["window_end"]:
+        raise check.InputError(f"window_start = {out['window_start']!r} is after window_end = {out['window_end']!r}",
+                               field="window_start")  # fmt: skip
     return out
 
 
@@ -99,7 +105,13 @@ SIGNALS: dict[str, Signal] = {
     "V": Signal("V", needs_V=True),
     "theta_tilde{i}": Signal("theta_hat{i}", count="r", minus="theta"),
     "theta_rel{i}": Signal("theta_hat{i}", count="r", minus="theta", relative=True),
+    "theta_hat{i}": Signal("theta_hat{i}", count="r"),
 }
+
+
+def in_window(t: np.ndarray, opts: dict[str, float]) -> np.ndarray:
+    """The samples in [window_start, window_end], both ends included (to 1e-12)."""
+    return (t >= opts["window_start"] - 1e-12) & (t <= opts["window_end"] + 1e-12)
 
 
 # -- accumulators --------------------------------------------------------------------------
@@ -153,20 +165,26 @@ class Integral(Accumulator):
 
 @dataclass(frozen=True)
 class MaxAbs(Accumulator):
-    """The largest |s|, over the whole run or (``after=True``) over t >= after; NaN if no sample is."""
+    """The largest |s|, over the whole run, over t >= after (``after=True``) or over the window
+    (``window=True``); NaN if no sample is."""
 
     after: bool = False
+    window: bool = False
 
     def series(self, t, s, opts):
         w = t >= opts["after"] - 1e-12 if self.after else np.ones(t.size, dtype=bool)
+        if self.window:
+            w = in_window(t, opts)
         return float(np.max(np.abs(s[w]))) if w.any() else math.nan
 
+    def _cond(self) -> str | None:
+        return "inwin" if self.window else ("late" if self.after else None)
+
     def start_code(self, k):
-        cond = "late" if self.after else "True"
-        return [f"raw[{k}] = abs(s) if {cond} else -1.0"]
+        return [f"raw[{k}] = abs(s) if {self._cond() or 'True'} else -1.0"]
 
     def step_code(self, k):
-        cond = "late and " if self.after else ""
+        cond = f"{self._cond()} and " if self._cond() else ""
         return [f"if {cond}abs(s) > raw[{k}]:", f"    raw[{k}] = abs(s)"]
 
     def finish(self, raw, opts):
@@ -191,6 +209,66 @@ class StaysBelow(Accumulator):
     def step_code(self, k):
         return [f"if not (abs(s) < {self._tol()}):", f"    raw[{k}] = math.inf",
                 f"elif raw[{k}] == math.inf:", f"    raw[{k}] = t"]  # fmt: skip
+
+
+@dataclass(frozen=True)
+class RMS(Accumulator):
+    """The root mean square of s over the samples in the window (NaN if none is)."""
+
+    slots: ClassVar[int] = 2  # the sum of squares, the count
+
+    def series(self, t, s, opts):
+        w = in_window(t, opts)
+        return float(np.sqrt(np.mean(s[w] ** 2))) if w.any() else math.nan
+
+    def start_code(self, k):
+        return [f"raw[{k}] = s * s if inwin else 0.0", f"raw[{k + 1}] = 1.0 if inwin else 0.0"]
+
+    def step_code(self, k):
+        return ["if inwin:", f"    raw[{k}] += s * s", f"    raw[{k + 1}] += 1.0"]
+
+    def finish(self, raw, opts):
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(raw[:, 1] > 0, np.sqrt(raw[:, 0] / np.where(raw[:, 1] > 0, raw[:, 1], 1.0)), math.nan)
+
+
+@dataclass(frozen=True)
+class Slope(Accumulator):
+    """The least-squares slope of s over the samples in the window (a drift rate; NaN with < 2 samples).
+
+    Times are taken from window_start, so that the sums do not lose the slope to rounding.
+    """
+
+    slots: ClassVar[int] = 5  # n, sum tau, sum s, sum tau^2, sum tau s
+
+    def series(self, t, s, opts):
+        w = in_window(t, opts)
+        return _slope(t[w] - opts["window_start"], s[w])
+
+    def _add(self, k):
+        ws = f"opts[{list(OPTIONS).index('window_start')}]"
+        return [f"tau = t - {ws}", f"raw[{k}] += 1.0", f"raw[{k + 1}] += tau", f"raw[{k + 2}] += s",
+                f"raw[{k + 3}] += tau * tau", f"raw[{k + 4}] += tau * s"]  # fmt: skip
+
+    def start_code(self, k):
+        return [f"raw[{k + j}] = 0.0" for j in range(5)] + ["if inwin:"] + [f"    {x}" for x in self._add(k)]
+
+    def step_code(self, k):
+        return ["if inwin:"] + [f"    {x}" for x in self._add(k)]
+
+    def finish(self, raw, opts):
+        n, st, ss, stt, sts = (raw[:, j] for j in range(5))
+        den = n * stt - st * st
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where((n >= 2) & (den > 0), (n * sts - st * ss) / np.where(den > 0, den, 1.0), math.nan)
+
+
+def _slope(tau: np.ndarray, s: np.ndarray) -> float:
+    if tau.size < 2:
+        return math.nan
+    n, st, ss, stt, sts = tau.size, tau.sum(), s.sum(), (tau * tau).sum(), (tau * s).sum()
+    den = n * stt - st * st
+    return float((n * sts - st * ss) / den) if den > 0 else math.nan
 
 
 @dataclass(frozen=True)
@@ -291,6 +369,12 @@ METRICS: list[Metric | Derived] = [
     Derived("theta_conv_time_rel", "theta_conv_time_rel{i}", _max, "the largest theta_conv_time_rel_i"),
     Metric("control_effort", "u", Integral(square=True), "integral of u^2 dt"),
     Metric("max_abs_u", "u", MaxAbs(), "max |u| over the run (the actuator's peak)"),
+    Metric("max_abs_u_window", "u", MaxAbs(window=True), "max |u| over the window (chattering)"),
+    Metric("max_abs_e{i}_window", "e{i}", MaxAbs(window=True), "max |e_i| over the window"),
+    Metric("rms_e{i}", "e{i}", RMS(), "the RMS of e_i over the samples in the window"),
+    Metric("max_abs_theta_hat{i}", "theta_hat{i}", MaxAbs(), "max |theta_hat_i| over the run"),
+    Metric("theta_hat_slope{i}", "theta_hat{i}", Slope(), "the least-squares slope of theta_hat_i over the window "
+           "(drift, per second)"),
     Metric("V_max_increase", "V", LargestRise(), "the largest rise of the law's V (NaN without a V)"),
     Metric("V_initial", "V", Initial(), "V(0)", public=False),
     Derived("V_max_increase_rel", "V_max_increase V_initial", _rel, "V_max_increase / V(0)"),

@@ -34,8 +34,8 @@ MAX_SAMPLES = 1_000_000
 MAX_FILE_BYTES = 64 * 2**20
 
 
-class Sampled(sp.Function):
-    """r(t) from samples held in the parameter vector: Sampled(t, offset, count, hold).
+class Interpolated(sp.Function):
+    """r(t) from samples held in the parameter vector: Interpolated(t, offset, count, hold).
 
     The code printer turns it into a call of the kernel's ``sampled`` helper; ``offset`` is
     where the m times (then the m values) start in the parameter vector.
@@ -199,7 +199,7 @@ class ReferenceModel:
             m = len(self.samples)
             samples = block("ref_samples", (2 * m,)).symbols
             offset = sp.Symbol(f"{samples[0].name}__offset", real=True)  # resolved by the printer
-            command = Sampled(TIME, offset, sp.Integer(m), sp.Integer(1 if self.interpolation == "hold" else 0))
+            command = Interpolated(TIME, offset, sp.Integer(m), sp.Integer(1 if self.interpolation == "hold" else 0))
         accel = a[0] * (r - xd[0]) - sum(a[i] * xd[i] for i in range(1, n))
         initial = list(block("ref_xd0", (n,)).symbols) if self.xd0 is not None else [r] + [sp.Integer(0)] * (n - 1)
         return RefEquations(

@@ -40,19 +40,25 @@ from pathlib import Path
 from typing import Any
 
 from . import _validate as check
+from .actuator import Actuator
 from .control import LinearizingControl
 from .engine import source_of
 from .errors import FileError, InputError
+from .friction import from_table as friction_from_table
 from .laws import REGISTRY
 from .laws.base import Law
 from .loop import assemble
 from .metrics import OPTIONS, resolve_options
+from .model import Model
 from .plant import Plant
+from .realism import IDEAL, Realism
 from .reference import Reference
 from .reference_model import ReferenceModel
 from .result import Result
+from .sampled import Sampled
+from .sensors import Sensors
 from .settings import SimulationSettings
-from .simulate import initial_state, simulate
+from .simulate import initial_state, realism_kwargs, settings_for, simulate
 
 
 class ScenarioError(FileError):
@@ -92,7 +98,12 @@ SECTIONS: dict[str, dict[str, bool]] = {
     "control": _keys_of(LinearizingControl),
     "simulation": {f.name: f.default is dataclasses.MISSING for f in SimulationSettings.fields()},
     "metrics": {k: False for k in OPTIONS},
+    "model": _keys_of(Model),
+    "controller": _keys_of(Sampled),
+    "sensors": _keys_of(Sensors),
+    "actuator": _keys_of(Actuator),
 }
+REALISM = ("model", "controller", "sensors", "actuator")  # the optional parts beyond the paper's
 TOP = {
     "name": False,
     "description": False,
@@ -101,9 +112,10 @@ TOP = {
     "control": True,
     "simulation": True,
     "metrics": False,
+    **dict.fromkeys(REALISM, False),
     "laws": True,
 }
-TABLES = {"plant", "reference", "control", "simulation", "metrics"}
+TABLES = {"plant", "reference", "control", "simulation", "metrics", *REALISM}
 
 _TYPE_NAMES = {int: "an integer", float: "a number", str: "a text", list: "a list", dict: "a table", bool: "true/false"}
 
@@ -154,6 +166,7 @@ class Scenario:
     laws: list[LawSpec]
     metrics: dict[str, float] = field(default_factory=dict)
     raw: dict[str, Any] = field(default_factory=dict)
+    realism: Realism = IDEAL
 
     def run(self, spec: LawSpec, *, progress=None, **overrides) -> Result:
         """Simulate one of the laws; never raises on divergence (the result says so).
@@ -170,12 +183,18 @@ class Scenario:
             label=spec.label,
             on_divergence="return",
             progress=progress,
+            **realism_kwargs(self.realism),
             **sim.asdict(),
         )
         # provenance: the whole study as a scenario file (loads(...) of it gives this run again)
         res.info["scenario"] = self.to_toml() if not overrides else self.with_simulation(sim).to_toml()
         res.info["scenario_file"] = self.file
         return res
+
+    @property
+    def law_plant(self) -> Plant:
+        """The plant as the laws see it: the model's basis and nominal theta, or the plant (truth = model)."""
+        return self.realism.law_plant(self.plant)
 
     def with_simulation(self, simulation: SimulationSettings) -> Scenario:
         """The same study with other simulation settings."""
@@ -184,7 +203,9 @@ class Scenario:
     @classmethod
     def build(cls, plant: Plant, control: LinearizingControl, laws, reference, x0, *, t_end: float | None = None,
               simulation: SimulationSettings | dict | None = None, metrics: dict | None = None,
-              name: str = "study", description: str = "") -> Scenario:  # fmt: skip
+              name: str = "study", description: str = "", model: Model | None = None,
+              controller: Sampled | None = None, sensors: Sensors | None = None,
+              actuator: Actuator | None = None) -> Scenario:  # fmt: skip
         """A scenario from objects, validated exactly as a scenario file is.
 
         Parameters
@@ -203,6 +224,8 @@ class Scenario:
             The metric options (``[metrics]``).
         name, description : str
             The scenario's name and description.
+        model, controller, sensors, actuator : optional
+            The parts beyond the paper's (see :func:`adaptcomp.simulate`).
 
         Returns
         -------
@@ -219,7 +242,8 @@ class Scenario:
         draft = cls(file="<scenario>", name=name, description=description, plant=plant, x0=list(x0),
                     reference=reference, control=control, simulation=simulation,
                     laws=[LawSpec(label=str(label), law=law, settings=law.get_params()) for label, law in specs],
-                    metrics=dict(metrics or {}))  # fmt: skip
+                    metrics=dict(metrics or {}),
+                    realism=Realism(model=model, controller=controller, sensors=sensors, actuator=actuator))  # fmt: skip
         return loads(draft.to_toml(), file=f"<scenario {name}>")
 
     def to_toml(self) -> str:
@@ -238,14 +262,19 @@ class Scenario:
 
     def loops(self):
         """The assembled closed loop of each law (derivations done, nothing simulated)."""
-        return [assemble(self.plant, self.control, spec.law, self.reference) for spec in self.laws]
+        return [assemble(self.plant, self.control, spec.law, self.reference, self.realism) for spec in self.laws]
 
 
 def _part_tables(sc: Scenario) -> dict[str, dict]:
     """The sections of a scenario file, from its objects."""
     pl, ct, ref = sc.plant, sc.control, sc.reference
     plant = {"order": pl.n, "basis": list(pl.basis), "theta": pl.theta.tolist(), "x0": list(sc.x0),
-             "constants": dict(pl.constants) or None, "forces": pl.forces, "names": pl.names}  # fmt: skip
+             "constants": dict(pl.constants) or None, "forces": pl.forces, "names": pl.names,
+             "b": pl.b, "disturbance": pl.disturbance}  # fmt: skip
+    if not pl.has_basis:
+        del plant["basis"], plant["theta"]
+    if pl.friction is not None:
+        plant["friction"] = pl.friction.as_dict()
     if isinstance(ref, ReferenceModel):
         reference = {"command": ref.command,
                      "samples": None if ref.samples is None else ref.samples.tolist(),
@@ -258,8 +287,11 @@ def _part_tables(sc: Scenario) -> dict[str, dict]:
     control = {"gains": ct.k.tolist()} if ct.gains is not None else {"poles": _pole_pairs(ct.poles)}
     if ct.Q_given:
         control["Q"] = ct.Q.tolist()
-    return {"plant": plant, "reference": reference, "control": control, "simulation": sc.simulation.asdict(),
-            "metrics": dict(sc.metrics) or None}  # fmt: skip
+    sim = sc.simulation.asdict()
+    if sc.realism.controller is not None:
+        sim.pop("dt")  # the sample period is controller.ts
+    return {"plant": plant, "reference": reference, "control": control, "simulation": sim,
+            "metrics": dict(sc.metrics) or None, **sc.realism.as_tables()}  # fmt: skip
 
 
 def _pole_pairs(poles):
@@ -418,14 +450,27 @@ def loads(text: str, *, file: str = "<scenario>") -> Scenario:
 
     pl = dict(data["plant"])
     x0 = pl.pop("x0")
+    if "friction" in pl:
+        if not isinstance(pl["friction"], dict):
+            raise ScenarioError(file, "plant.friction", f"must be a table [plant.friction] with model = '...', got "
+                                f"{_typename(pl['friction'])}")  # fmt: skip
+        pl["friction"] = _build(file, "plant.friction.", lambda: friction_from_table(pl["friction"]))
     plant = _build(file, "plant.", lambda: Plant(**pl))
+    parts = {}
+    for name, cls in (("model", Model), ("controller", Sampled), ("sensors", Sensors), ("actuator", Actuator)):
+        if name in data:
+            table = data[name]
+            parts[name] = _build(file, f"{name}.", lambda cls=cls, table=table: cls(**table))
+    realism = _build(file, "", lambda: Realism(**parts))
+    _build(file, "", lambda: realism.check(plant))
+    law_plant = _build(file, "", lambda: realism.law_plant(plant))
     reference = _build(file, "reference.", lambda: _reference(file, data["reference"]))
     ct = dict(data["control"])
     if "poles" in ct:
         ct["poles"] = _poles(ct["poles"])
     control = _build(file, "control.", lambda: LinearizingControl(**ct))
     _build(file, "control.", lambda: control.check_order(plant.n))
-    sim = _build(file, "simulation.", lambda: SimulationSettings(**data["simulation"]))
+    sim = _build(file, "simulation.", lambda: settings_for(realism, **data["simulation"]))
     x0 = _build(file, "plant.", lambda: initial_state(x0, plant.n, sim.bound))
     _build(file, "reference.", lambda: reference.check_span(sim.t0, sim.t_end, plant.n))
     given = data.get("metrics", {})
@@ -471,8 +516,8 @@ def loads(text: str, *, file: str = "<scenario>") -> Scenario:
             )
         labels.add(label)
         law = _build(file, f"{prefix}.", lambda cls=cls, settings=settings: cls(**settings))
-        loop = _build(file, f"{prefix}.", lambda law=law: assemble(plant, control, law, reference))  # derivations
-        _build(file, f"{prefix}.", lambda law=law: law.check_initial(plant, x0))
+        loop = _build(file, f"{prefix}.", lambda law=law: assemble(plant, control, law, reference, realism))
+        _build(file, f"{prefix}.", lambda law=law: law.check_initial(law_plant, x0))
         _build(file, f"{prefix}.", lambda loop=loop: source_of(loop, sim.method))  # nothing the printer cannot print
         _build(file, "simulation.", lambda loop=loop: sim.check_memory(1 + loop.n_y + len(loop.outputs)))
         specs.append(LawSpec(label=label, law=law, settings=settings))
@@ -489,6 +534,7 @@ def loads(text: str, *, file: str = "<scenario>") -> Scenario:
         laws=specs,
         metrics=metrics,
         raw=data,
+        realism=realism,
     )
 
 

@@ -11,14 +11,20 @@ from collections.abc import Sequence
 import numpy as np
 
 from . import _validate as check
+from . import stiffness
+from .actuator import Actuator
 from .control import LinearizingControl
 from .engine import SEGMENT, integrate, kernel
-from .errors import DivergenceError, InputError
+from .errors import DivergenceError, InputError, NotApplicable
 from .laws.base import Law
 from .loop import assemble_with_values
+from .model import Model
 from .plant import Plant
+from .realism import Realism
 from .reference import Reference
 from .result import Result
+from .sampled import Sampled
+from .sensors import Sensors
 from .settings import SimulationSettings, steps_of
 from .status import Status
 
@@ -52,6 +58,34 @@ def initial_state(x0, n: int, bound: float) -> np.ndarray:
     return x0
 
 
+def settings_for(realism: Realism, **given) -> SimulationSettings:
+    """The simulation settings of a run; with a sampled-data controller a step is a sample (dt = Ts)."""
+    if realism.controller is None:
+        return SimulationSettings(**given)
+    if given.get("method", "rk4") != "rk4":
+        raise NotApplicable(f"method = {given['method']!r}: a sampled-data loop integrates the plant by RK4 substeps "
+                            "(controller.substeps); use method = 'rk4'", field="method")  # fmt: skip
+    given["dt"] = realism.controller.ts
+    try:
+        return SimulationSettings(**given)
+    except InputError as exc:
+        if exc.field == "dt":
+            raise InputError(str(exc).replace("dt", "controller.ts"), field="controller.ts") from None
+        raise
+
+
+def realism_kwargs(realism: Realism) -> dict:
+    """The keyword arguments of :func:`simulate` for these parts."""
+    return {"model": realism.model, "controller": realism.controller, "sensors": realism.sensors,
+            "actuator": realism.actuator}  # fmt: skip
+
+
+def realism_parts(realism: Realism) -> dict[str, str]:
+    """The reprs of the parts beyond the paper's, for a result's provenance."""
+    return {name: repr(part) for name, part in (("model", realism.model), ("controller", realism.controller),
+            ("sensors", realism.sensors), ("actuator", realism.actuator)) if part is not None}  # fmt: skip
+
+
 @contextlib.contextmanager
 def _progress(progress, nsteps: int, label: str):
     """The progress callback of a run: the user's, a tqdm bar (progress=True, long runs), or None."""
@@ -69,7 +103,9 @@ def _progress(progress, nsteps: int, label: str):
 def simulate(plant: Plant, control: LinearizingControl, law: Law, reference: Reference, x0: Sequence[float],
              t_end: float, dt: float = 1e-3, *, method: str = "rk4", record_every: int = 1, bound: float = 1e6,
              t0: float = 0.0, memory_limit_mb: float = 1024.0, label: str | None = None,
-             on_divergence: str = "raise", progress=None) -> Result:  # fmt: skip
+             on_divergence: str = "raise", progress=None, model: Model | None = None,
+             controller: Sampled | None = None, sensors: Sensors | None = None,
+             actuator: Actuator | None = None) -> Result:  # fmt: skip
     """Simulate the closed loop of a plant, a linearizing control, an update law and a reference.
 
     The loop is assembled symbolically, compiled once per structure into a
@@ -112,6 +148,17 @@ def simulate(plant: Plant, control: LinearizingControl, law: Law, reference: Ref
     progress : callable or bool, optional
         Called with the number of steps done every million steps; True shows a progress
         bar on stderr for a run of more than a million steps.
+    model : Model, optional
+        What the compensator assumes (basis and nominal theta) when the plant is a truth
+        outside the model class (``docs/realism.md``); by default the plant's own basis.
+    controller : Sampled, optional
+        A sampled-data controller: ZOH at Ts, the plant in RK4 substeps, the law by forward
+        Euler once per sample; then ``dt`` is ignored, and samples are the steps of
+        ``record_every``.  By default the law runs in continuous time (the paper's).
+    sensors : Sensors, optional
+        Noise, quantization and velocity estimation (a sampled-data controller only).
+    actuator : Actuator, optional
+        Saturation (and, sampled, a rate limit); the laws see the applied u.
 
     Returns
     -------
@@ -138,12 +185,15 @@ def simulate(plant: Plant, control: LinearizingControl, law: Law, reference: Ref
         raise InputError(
             f"on_divergence must be 'raise' or 'return', got {check.show(on_divergence)}", field="on_divergence"
         )
-    sim = SimulationSettings(t_end=t_end, dt=dt, method=method, record_every=record_every, bound=bound, t0=t0,
-                             memory_limit_mb=memory_limit_mb)  # fmt: skip
-    loop, values = assemble_with_values(plant, control, law, reference)
+    realism = Realism(model=model, controller=controller, sensors=sensors, actuator=actuator)
+    sim = settings_for(realism, t_end=t_end, dt=dt, method=method, record_every=record_every, bound=bound, t0=t0,
+                       memory_limit_mb=memory_limit_mb)  # fmt: skip
+    loop, values = assemble_with_values(plant, control, law, reference, realism)
+    lawp = realism.law_plant(plant)
     x0 = initial_state(x0, plant.n, sim.bound)
-    law.check_initial(plant, x0)
+    law.check_initial(lawp, x0)
     reference.check_span(sim.t0, sim.t_end, plant.n)
+    warned = stiffness.check_before(plant, reference, realism, sim, x0)
     sim.check_memory(1 + loop.n_y + len(loop.outputs))
     p = loop.pack(values)
     k = kernel(loop, sim.method)
@@ -156,12 +206,15 @@ def simulate(plant: Plant, control: LinearizingControl, law: Law, reference: Ref
         name = loop.state_names[int(np.flatnonzero(~np.isfinite(run.y0))[0])]
         raise InputError(f"the initial state of {name} is not finite at x0 = {x0.tolist()}: check the law's "
                          "settings and the basis at x0", field="x0")  # fmt: skip
-    res = Result.from_run(loop, law, plant, run, label=label or law.name, dt=sim.dt, method=sim.method,
+    res = Result.from_run(loop, law, lawp, run, label=label or law.name, dt=sim.dt, method=sim.method,
                           nsteps=sim.nsteps, record_every=sim.record_every, seconds=seconds, kernel=k.digest,
                           kernel_load_seconds=k.load_seconds, first_call_seconds=k.first_call_seconds,
                           settings=sim.asdict(), x0=x0.tolist(), versions=versions(),
                           parts={"plant": repr(plant), "control": repr(control), "law": repr(law),
-                                 "reference": repr(reference)})  # fmt: skip
+                                 "reference": repr(reference), **realism_parts(realism)})  # fmt: skip
+    warned += stiffness.check_after(plant, loop, run)
+    if warned:
+        res.info["warnings"] = warned
     if run.status is not Status.OK:
         t_fail = sim.t0 + run.steps_done * sim.dt
         sig = loop.state_names[run.index] if run.status.is_state else loop.output_names[run.index]

@@ -43,6 +43,7 @@ class Axis:
     index: int | None = None  # vector element
     name: str = ""  # parameter block / setting name
     law: int | None = None  # the law an axis of kind "law" belongs to
+    rule: str = ""  # what the values of a realism axis must be (see RULES)
 
     @property
     def is_grid(self) -> bool:
@@ -56,9 +57,83 @@ _PATHS = [
     (re.compile(r"^reference\.constants\.([A-Za-z]\w*)$"), "ref_const"),
     (re.compile(r"^control\.(gains|poles)\[(\d+)\]$"), "control"),
     (re.compile(r"^laws(?:\[(\d+)\]|\.([^\[\]]+?))\.([A-Za-z]\w*)(?:\[(\d+)\])?$"), "law"),
+    (
+        re.compile(
+            r"^(plant\.friction\.\w+|plant\.b|model\.nominal\[\d+\]|controller\.(?:ts|substeps)|"
+            r"sensors\.(?:noise\[\d+\]|seed|run|tau|quantize\.x\d+)|actuator\.(?:u_max|rate_max))$"
+        ),
+        "realism",
+    ),
 ]
 ALLOWED = ("plant.theta[i], plant.x0[i], plant.constants.NAME, reference.constants.NAME, control.gains[i], "
-           "control.poles[i], laws.LABEL.SETTING or laws[j].SETTING (SETTING[i] for a vector setting)")  # fmt: skip
+           "control.poles[i], laws.LABEL.SETTING or laws[j].SETTING (SETTING[i] for a vector setting), "
+           "plant.friction.FIELD, plant.b, model.nominal[i], controller.ts, controller.substeps, sensors.noise[i], "
+           "sensors.seed, sensors.run, sensors.tau, sensors.quantize.xI, actuator.u_max, actuator.rate_max")  # fmt: skip
+
+# what a realism axis' values must be: "positive", "nonnegative", "real", "integer" (>= 0), "count" (>= 1)
+RULES = {"plant_b": "nonzero", "theta": "real", "ctl_ts": "positive", "sens_sigma": "nonnegative",
+         "sens_seed": "integer", "sens_tau": "positive", "act_u_max": "positive", "act_rate_max": "positive",
+         "friction": "nonnegative"}  # fmt: skip
+
+
+def _realism_target(path: str, sc: Scenario, ax: Axis, fail) -> None:
+    """A number of the friction model, the model, the controller, the sensors or the actuator."""
+    rz, pl = sc.realism, sc.plant
+    head, _, rest = path.partition(".")
+    if head == "plant" and rest.startswith("friction."):
+        fr, name = pl.friction, rest.split(".", 1)[1]
+        if fr is None:
+            raise fail("the base plant has no friction model ([plant.friction])")
+        if name not in fr.fields:
+            raise fail(f"the {fr.name} friction model has no number {name!r}; its numbers: {', '.join(fr.fields)}")
+        ax.name, ax.index = "friction", fr.fields.index(name)
+        ax.rule = "positive" if name in fr.positive else "nonnegative"
+        return
+    if path == "plant.b":
+        if pl.b is None:
+            raise fail("the base plant gives no input gain b; set plant.b in the base scenario to vary it")
+        ax.name, ax.index = "plant_b", 0
+    elif head == "model":
+        if rz.model is None:
+            raise fail("the base scenario has no [model]")
+        i = int(re.search(r"\[(\d+)\]", rest).group(1))
+        if i >= rz.model.r:
+            raise fail(f"index {i} is out of range: model.nominal has {rz.model.r} values")
+        ax.name, ax.index = "theta", i
+    elif head == "controller":
+        if rz.controller is None:
+            raise fail("the base scenario has no [controller]: it runs in continuous time")
+        ax.name, ax.index = "ctl_ts", 0 if rest == "ts" else 1
+        ax.rule = "positive" if rest == "ts" else "count"
+    elif head == "sensors":
+        sens = rz.sensors
+        if sens is None:
+            raise fail("the base scenario has no [sensors]")
+        if rest.startswith("noise"):
+            if sens.noise is None:
+                raise fail("the base sensors have no noise; give sensors.noise in the base scenario to vary it")
+            i = int(re.search(r"\[(\d+)\]", rest).group(1))
+            if i >= pl.n:
+                raise fail(f"index {i} is out of range: the plant has {pl.n} channels")
+            ax.name, ax.index = "sens_sigma", i
+        elif rest in ("seed", "run"):
+            ax.name, ax.index = "sens_seed", 0 if rest == "seed" else 1
+        elif rest == "tau":
+            if sens.tau is None:
+                raise fail("the base sensors have no filter (velocity = 'filtered', tau)")
+            ax.name, ax.index = "sens_tau", 0
+        else:
+            ch = rest.split(".", 1)[1]
+            if ch not in sens.quantize:
+                raise fail(f"the base sensors do not quantize {ch}; give sensors.quantize.{ch} in the base scenario")
+            ax.name, ax.index, ax.rule = f"sens_q_{ch[1:]}", 0, "positive"
+    else:
+        act = rz.actuator
+        what = rest
+        if act is None or getattr(act, what) is None:
+            raise fail(f"the base scenario gives no actuator.{what}; set it in the base scenario to vary it")
+        ax.name, ax.index = f"act_{what}", 0
+    ax.rule = ax.rule or RULES.get(ax.name, "real")
 
 
 def _target(path: str, sc: Scenario, fail) -> Axis:
@@ -69,12 +144,16 @@ def _target(path: str, sc: Scenario, fail) -> Axis:
     m, kind = found[0]
     ax = Axis(path=path, kind="", values=None)
     n, r = sc.plant.n, sc.plant.r
-    if kind == "plant_vec":
+    if kind == "realism":
+        ax.kind = "param"
+        _realism_target(path, sc, ax, fail)
+    elif kind == "plant_vec":
         vec, i = m.group(1), int(m.group(2))
         size = r if vec == "theta" else n
         if i >= size:
             raise fail(f"index {i} is out of range: plant.{vec} has {size} values")
-        ax.kind, ax.index, ax.name = ("param", i, "theta") if vec == "theta" else ("x0", i, "x0")
+        truth = "plant_theta" if sc.realism.model is not None else "theta"
+        ax.kind, ax.index, ax.name = ("param", i, truth) if vec == "theta" else ("x0", i, "x0")
     elif kind in ("plant_const", "ref_const"):
         part = sc.plant if kind == "plant_const" else sc.reference
         where = "plant" if kind == "plant_const" else "reference"
@@ -126,6 +205,9 @@ def parse_axis(path: str, spec: Any, sc: Scenario, *, file: str = "") -> Axis:
         ax.values = np.array(spec, dtype=float)
         if not np.all(np.isfinite(ax.values)):
             raise fail("a grid must hold finite numbers")
+        bad = rule_violation(ax, ax.values, sc)
+        if bad:
+            raise fail(bad)
     elif isinstance(spec, Mapping):
         d = dict(spec)
         name = d.pop("distribution", None)
@@ -154,6 +236,30 @@ def parse_axis(path: str, spec: Any, sc: Scenario, *, file: str = "") -> Axis:
     else:
         raise fail("must be a list of values (a grid) or a table {distribution = 'uniform', low = ..., high = ...}")
     return ax
+
+
+def rule_violation(ax: Axis, values: np.ndarray, sc: Scenario) -> str | None:
+    """Why some values of a realism axis are not allowed (None: all are)."""
+    rule = ax.rule
+    if not rule or rule == "real":
+        return None
+    ok = {"positive": values > 0, "nonnegative": values >= 0, "nonzero": values != 0,
+          "integer": (values >= 0) & (values == np.round(values)) & (values < 2**53),
+          "count": (values >= 1) & (values == np.round(values)) & (values <= 1e6)}[rule]  # fmt: skip
+    if ax.name == "ctl_ts" and ax.index == 0:
+        span = sc.simulation.t_end - sc.simulation.t0
+        with np.errstate(all="ignore"):
+            steps = np.round(span / values)
+            ok = ok & (steps >= 1) & (np.abs(steps * values - span) <= 1e-9 * max(1.0, abs(span)))
+        if not np.all(ok):
+            v = values[~ok][0]
+            return f"{v!r} is not a sample period that divides the run's span t_end - t0 = {span!r}"
+    if np.all(ok):
+        return None
+    v = values[~ok][0]
+    what = {"positive": "> 0", "nonnegative": ">= 0", "nonzero": "!= 0", "integer": "an integer >= 0",
+            "count": "an integer >= 1"}[rule]  # fmt: skip
+    return f"the values must be {what}, got {v!r}"
 
 
 def sample(ax: Axis, runs: int, seed: int, position: int) -> np.ndarray:

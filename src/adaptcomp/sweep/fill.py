@@ -29,7 +29,8 @@ class Template:
         sc = plan.scenario
         self.plan, self.law_pos = plan, law_pos
         self.spec: LawSpec = sc.laws[plan.laws[law_pos]]
-        self.loop, values = assemble_with_values(sc.plant, sc.control, self.spec.law, sc.reference)
+        self.loop, values = assemble_with_values(sc.plant, sc.control, self.spec.law, sc.reference, sc.realism)
+        self.law_plant = sc.realism.law_plant(sc.plant)
         self.params0 = self.loop.pack(values)
         self.offsets = self.loop.offsets()
         self.x0 = np.array(sc.x0, dtype=float)
@@ -91,7 +92,7 @@ class Template:
                 settings[ax.name] = float(v)
             else:
                 cur = settings.get(ax.name, getattr(self.spec.law, ax.name, None))
-                vec = (np.zeros(sc.plant.r) if cur is None else np.atleast_1d(np.array(cur, dtype=float))).copy()
+                vec = (np.zeros(self.law_plant.r) if cur is None else np.atleast_1d(np.array(cur, dtype=float))).copy()
                 if ax.index >= vec.size:
                     raise InputError(
                         f"{ax.path}: index {ax.index} is out of range ({ax.name} has {vec.size} values)", field=ax.path
@@ -99,14 +100,19 @@ class Template:
                 vec[ax.index] = float(v)
                 settings[ax.name] = vec.tolist()
         law = type(self.spec.law)(**settings)
-        law.check_plant(sc.plant)
+        law.check_plant(self.law_plant)
         if law.structure() != self.spec.law.structure():
             raise InputError(
                 f"this value changes the compiled structure of law {self.spec.label!r} "
                 "(e.g. mu crossing 1 in friedland_park); sweep it in a scenario of its own",
                 field=f"laws.{self.spec.label}",
             )
-        return {f"law_{k}": v for k, v in law.parameters(sc.plant).items()}
+        return {f"law_{k}": v for k, v in law.parameters(self.law_plant).items()}
+
+
+def loop_sampled(loop) -> bool:
+    """A sampled-data loop (a step is a sample period, which an axis may vary)."""
+    return loop.sampled is not None
 
 
 class Chunk(NamedTuple):
@@ -137,14 +143,16 @@ def chunk_frame(plan: Plan, law_pos: int, chunk: int, template: Template | None 
         for name in plan.metrics:
             table[name][todo] = out.metrics[name]
         loop = tpl.loop
+        ts_col = tpl.offsets["ctl_ts"][0] if loop_sampled(tpl.loop) else None
         for j, (code, done, idx) in zip(todo, out.status):
+            step = sim.dt if ts_col is None else float(params[j, ts_col])
             code = Status(int(code))
             if code is Status.OK:
                 status[j] = "ok"
                 continue
             sig = loop.state_names[idx] if code.is_state else loop.output_names[idx]
             status[j] = (f"rejected: {code.describe(sig)}" if code is Status.INITIAL_NONFINITE
-                         else f"diverged at t = {sim.t0 + done * sim.dt:.6g} ({sig})")  # fmt: skip
+                         else f"diverged at t = {sim.t0 + done * step:.6g} ({sig})")  # fmt: skip
         if out.trace is not None:
             trace = np.full((N,) + out.trace.shape[1:], math.nan)
             trace[todo] = out.trace

@@ -17,7 +17,7 @@ from .._version import __version__
 from ..metrics import metric_names
 from ..scenario import Scenario, loads
 from ..settings import human_bytes
-from .axes import Axis, SweepError, parse_axis, sample
+from .axes import Axis, SweepError, parse_axis, rule_violation, sample
 
 __all__ = ["Plan", "make_plan", "payload_of", "plan_from_payload", "DEFAULT_METRICS"]
 
@@ -108,7 +108,7 @@ def _check_size(sc: Scenario, file: str, n_runs: int, columns: int, trace_every:
     if trace_every:
         steps = sim.nsteps
         samples = steps // trace_every + 1 + (1 if steps % trace_every else 0)
-        width = 2 * sc.plant.n + 3 * sc.plant.r + 12  # a generous width of [state, signals]
+        width = 3 * sc.plant.n + 3 * sc.law_plant.r + 16  # a generous width of [state, signals]
         need += n_runs * samples * width * 8
         what += f" with traces of {samples} samples"
     limit = sim.memory_limit_mb * 2**20
@@ -149,7 +149,7 @@ def make_plan(sc: Scenario, base_text: str, axes: Mapping[str, Any], *, laws: Se
         runs = 1
     _integer(file, "runs", runs, 1)
     _integer(file, "seed", seed, 0)
-    all_metrics = metric_names(sc.plant.n, sc.plant.r)
+    all_metrics = metric_names(sc.plant.n, sc.law_plant.r)
     if metrics is not None and (isinstance(metrics, str) or not isinstance(metrics, Sequence) or not metrics):
         raise SweepError(file, "metrics", f"must be a non-empty list of metric names, got {show(metrics)}")
     metrics = list(metrics) if metrics is not None else [m for m in DEFAULT_METRICS if m in all_metrics]
@@ -168,6 +168,10 @@ def make_plan(sc: Scenario, base_text: str, axes: Mapping[str, Any], *, laws: Se
         samples = {id(a): sample(a, runs, seed, pos) for pos, a in enumerate(parsed) if not a.is_grid}
     else:
         samples = _quasi_random(random_axes, runs, seed, sampling, file)
+    for a in random_axes:
+        bad = rule_violation(a, samples[id(a)], sc)
+        if bad:
+            raise SweepError(file, f"axes.{a.path!r}", f"its distribution draws values that are not allowed: {bad}")
     G, S = len(combos), (runs if random_axes else 1)
     point_values = np.empty((G * S, len(parsed)))
     for k, a in enumerate(parsed):
