@@ -102,7 +102,7 @@ CASES: dict[str, tuple[dict | str, str]] = {
     "forces a text": ({"set": {"plant.forces": "x1"}}, "plant.forces"),
     "forces number": ({"set": {"plant.forces": [1]}}, "plant.forces[0]"),
     "forces unknown name": ({"set": {"plant.forces": ["x1 + q"]}}, "plant.forces[0]"),
-    "basis uses t": ({"set": {"plant.basis": ["x1 + t", "x1", "x2"]}}, "plant.basis[0]"),
+    "basis uses t in a sum": ({"set": {"plant.basis": ["x1 + t", "x1", "x2"]}}, "plant.basis[0]"),
     "friction not a table": ({"set": {"plant.friction": 1.0}}, "plant.friction"),
     "friction unknown model": ({"set": {"plant.friction": {"model": "dahl"}}}, "plant.friction.model"),
     "friction lugre missing": ({"set": {"plant.friction": {"model": "lugre", "sigma0": 1e5}}}, "plant.friction"),
