@@ -238,7 +238,7 @@ def _measure_lines(loop: ClosedLoop) -> list[str]:
     lay = sp_.layout
     n = loop.n
     lines = ["", JIT, "def measure(k, ts, y, p, ym):",
-             '    """y_k: additive noise, quantization, the velocity from a difference (docs/realism.md)."""']  # fmt: skip
+             '    """y_k: additive noise, quantization, the velocity from a difference."""']  # fmt: skip
     noisy = sens is not None and sens.noise is not None
     if noisy:
         so = off["sens_seed"][0]

@@ -243,7 +243,8 @@ class Scenario:
                     reference=reference, control=control, simulation=simulation,
                     laws=[LawSpec(label=str(label), law=law, settings=law.get_params()) for label, law in specs],
                     metrics=dict(metrics or {}),
-                    realism=Realism(model=model, controller=controller, sensors=sensors, actuator=actuator))  # fmt: skip
+                    realism=Realism(model=model, controller=controller, sensors=sensors,
+                                    actuator=actuator))  # fmt: skip
         return loads(draft.to_toml(), file=f"<scenario {name}>")
 
     def to_toml(self) -> str:

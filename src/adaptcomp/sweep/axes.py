@@ -68,7 +68,8 @@ _PATHS = [
 ALLOWED = ("plant.theta[i], plant.x0[i], plant.constants.NAME, reference.constants.NAME, control.gains[i], "
            "control.poles[i], laws.LABEL.SETTING or laws[j].SETTING (SETTING[i] for a vector setting), "
            "plant.friction.FIELD, plant.b, model.nominal[i], controller.ts, controller.substeps, sensors.noise[i], "
-           "sensors.seed, sensors.run, sensors.tau, sensors.quantize.xI, actuator.u_max, actuator.rate_max")  # fmt: skip
+           "sensors.seed, sensors.run, sensors.tau, sensors.quantize.xI, actuator.u_max, "
+           "actuator.rate_max")  # fmt: skip
 
 # what a realism axis' values must be: "positive", "nonnegative", "real", "integer" (>= 0), "count" (>= 1)
 RULES = {"plant_b": "nonzero", "theta": "real", "ctl_ts": "positive", "sens_sigma": "nonnegative",

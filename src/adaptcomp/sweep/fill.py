@@ -84,7 +84,6 @@ class Template:
         return LinearizingControl(**{kind: base}, Q=ctl.Q).parameters()
 
     def _law_values(self, combo: dict[int, float]) -> dict[str, np.ndarray]:
-        sc = self.plan.scenario
         settings = copy.deepcopy(self.spec.settings)
         for k, v in combo.items():
             ax = self.plan.axes[k]
