@@ -57,6 +57,10 @@ class Result:
         versions, the kernel, dt, method and timing.
     theta_names : list of str
         The parameters' names (with units) for legends: the plant's ``names``, or theta1..
+    extra : dict of str to (N,) array
+        Further recorded signals of a realistic loop: the measurement ``y1..yn`` (sampled-data
+        mode), the command before the actuator ``u_cmd``, a friction state ``friction_w``, a
+        reference model's states and the controller's memory.
     """
 
     time: np.ndarray
@@ -77,6 +81,7 @@ class Result:
     z_names: list[str] = field(default_factory=list)
     info: dict[str, Any] = field(default_factory=dict)
     theta_names: list[str] = field(default_factory=list)
+    extra: dict[str, np.ndarray] = field(default_factory=dict)
 
     @classmethod
     def from_run(cls, loop: ClosedLoop, law, plant, run: RunOutput, *, label: str, **info) -> Result:
@@ -89,7 +94,9 @@ class Result:
             return O[:, col[first] : col[first] + size]
 
         m = loop.n_z
-        return cls(time=run.T, x=run.Y[:, :n], z=run.Y[:, n : n + m], xd=block("xd1", n), e=block("e1", n),
+        extra = {name: O[:, i] for i, name in enumerate(loop.output_names) if i > col["V"]}
+        extra.update({name: run.Y[:, j] for j, name in enumerate(loop.state_names) if j >= n + m})
+        return cls(extra=extra, time=run.T, x=run.Y[:, :n], z=run.Y[:, n : n + m], xd=block("xd1", n), e=block("e1", n),
                    s=O[:, col["s"]], phi=block("phi1", r), theta_hat=block("theta_hat1", r), u=O[:, col["u"]],
                    V=O[:, col["V"]] if loop.has_V else None, theta=plant.theta.copy(), law=law.name, label=label,
                    z_names=loop.state_names[n : n + m], info=info,
@@ -159,7 +166,7 @@ class Result:
         """
         w = (self.time >= t0 - 1e-12) & (self.time <= t1 + 1e-12)
         cut = {k: (None if getattr(self, k) is None else getattr(self, k)[w]) for k in _ARRAYS}
-        return dataclasses.replace(self, **cut)
+        return dataclasses.replace(self, **cut, extra={k: v[w] for k, v in self.extra.items()})
 
     # -- tables and files -------------------------------------------------
     def columns(self) -> dict[str, np.ndarray]:
@@ -179,6 +186,8 @@ class Result:
         for i, nm in enumerate(self.z_names):
             cols[f"z_{nm}"] = self.z[:, i]
         cols["V"] = self.V if self.V is not None else np.full(self.time.size, np.nan)
+        for name, arr in self.extra.items():
+            cols.setdefault(name, arr)
         return cols
 
     def to_pandas(self):
@@ -201,6 +210,7 @@ class Result:
             "n": self.n,
             "r": self.r,
             "has_V": self.V is not None,
+            "extra_names": list(self.extra),
             "info": info,
         }
 
@@ -216,6 +226,7 @@ class Result:
         meta = json.dumps(self._meta())
         if path.suffix == ".npz":
             arrays = {k: getattr(self, k) for k in _ARRAYS if getattr(self, k) is not None}
+            arrays.update({f"extra_{k}": v for k, v in self.extra.items()})
             with replacing(path) as tmp:
                 np.savez_compressed(tmp, meta=np.array(meta), **arrays)
         elif path.suffix == ".csv":
@@ -272,8 +283,12 @@ class Result:
             raise
         except (OSError, ValueError, KeyError, EOFError, UnicodeDecodeError, zipfile.BadZipFile) as exc:
             raise bad(f"{type(exc).__name__}: {str(exc)[:200]}") from None
+        extra = arrays.pop("extra", {})
         _check_consistent(meta, arrays, bad)
+        if any(np.shape(v) != arrays["time"].shape for v in extra.values()):
+            raise bad("its extra signals do not have one value per sample")
         return cls(
+            extra=extra,
             theta=np.array(meta["theta"], dtype=float),
             law=meta["law"],
             label=meta["label"],
@@ -351,6 +366,15 @@ def _meta_of(text: str, bad) -> dict:
     return meta
 
 
+def meta_extra(text: str) -> list[str]:
+    """The names of the extra signals a result's metadata lists (none in older files)."""
+    try:
+        names = json.loads(text).get("extra_names", [])
+    except (ValueError, AttributeError):
+        return []
+    return [str(v) for v in names][:1000] if isinstance(names, list) else []
+
+
 def _shown(v) -> str:
     text = repr(v)
     return text if len(text) <= 60 else text[:57] + "..."
@@ -363,10 +387,13 @@ def _read_npz(path: Path, bad) -> tuple[dict, dict]:
         try:
             text = str(f["meta"])
             arrays = {k: f[k] for k in _ARRAYS if k in f.files}
+            names = meta_extra(text)
+            arrays["extra"] = {k: f[f"extra_{k}"] for k in names if f"extra_{k}" in f.files}
         except ValueError as exc:  # an object array: numpy refuses to unpickle it
             raise bad(f"it holds pickled data, which is never loaded ({str(exc)[:80]})") from None
         meta = _meta_of(text, bad)
     missing = [k for k in _ARRAYS if k not in arrays and not (k == "V" and not meta["has_V"])]
+    missing += [f"extra_{k}" for k in meta.get("extra_names", []) if k not in arrays["extra"]]
     if missing:
         raise bad(f"it lacks the arrays {', '.join(missing)}")
     arrays.setdefault("V", None)
@@ -438,7 +465,10 @@ def _from_table(df, meta: dict, bad) -> dict:
     for c in need:
         if df[c].dtype.kind not in "fi":
             raise bad(f"its column {c} holds something other than numbers")
-    return _from_columns(df, meta)
+    out = _from_columns(df, meta)
+    names = [str(v) for v in meta.get("extra_names", [])] if isinstance(meta.get("extra_names"), list) else []
+    out["extra"] = {k: df[k].to_numpy(dtype=float) for k in names if k in df.columns and df[k].dtype.kind in "fi"}
+    return out
 
 
 def _names_of(pattern: str, meta: dict, name: str) -> list[str]:

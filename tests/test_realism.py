@@ -1,0 +1,300 @@
+"""Realism (docs/realism.md): truth separate from model, sampled-data control, sensors, actuator, friction."""
+
+import logging
+import math
+import warnings
+
+import numpy as np
+import pandas as pd
+import pytest
+import scipy.signal as ss
+
+import adaptcomp as ac
+from _helpers import numpy_rk4
+from adaptcomp.errors import InputError
+from adaptcomp.scenario import Scenario, loads
+from adaptcomp.sensors import standard_normal
+
+CTL = ac.LinearizingControl(gains=[10.0, 5.0])
+REF = ac.Reference("cos(t)")
+IDEAL = ac.Plant(2, ["sign(x2)", "x1", "x2"], [0.3, 0.1, 0.3])
+BASIS = ["sign(x2)", "x1", "x2"]
+LUGRE = ac.friction.LuGre(sigma0=1e5, sigma1=316.2, sigma2=0.3, Fc=0.3, Fs=0.45, vs=0.01)
+
+
+def test_truth_equal_to_the_model_gives_todays_numbers_bit_for_bit():
+    model = ac.Model(BASIS, [0.3, 0.1, 0.3])
+    for law in (ac.laws.SpeedGradient(gamma=120), ac.laws.Huang(q="1"), ac.laws.Gradient(gamma=10)):
+        a = ac.simulate(IDEAL, CTL, law, REF, x0=[0.5, 0.0], t_end=3)
+        b = ac.simulate(IDEAL, CTL, law, REF, x0=[0.5, 0.0], t_end=3, model=model)
+        assert np.array_equal(a.x, b.x) and np.array_equal(a.theta_hat, b.theta_hat) and np.array_equal(a.u, b.u)
+
+
+def test_the_sampled_loop_of_a_linear_plant_is_the_exact_zoh_discretisation():
+    plant = ac.Plant(2, ["x1"], [0.0])
+    ts = 0.01
+    res = ac.simulate(plant, CTL, ac.laws.NoCompensation(), ac.Reference("0"), x0=[1.0, 0.5], t_end=3,
+                      controller=ac.Sampled(ts=ts, substeps=100))  # fmt: skip
+    A, B = np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]])
+    Ad, Bd, *_ = ss.cont2discrete((A, B, np.eye(2), np.zeros((2, 1))), ts, method="zoh")
+    x, X = np.array([1.0, 0.5]), []
+    for _ in range(301):
+        X.append(x)
+        x = Ad @ x + Bd[:, 0] * (-np.array([10.0, 5.0]) @ x)
+    assert res.x.shape == (301, 2)
+    assert np.max(np.abs(np.array(X) - res.x)) < 1e-10
+    assert np.allclose(res.u, -res.x @ np.array([10.0, 5.0]), rtol=0, atol=1e-13)  # u_k from x(t_k): no delay
+
+
+def test_the_sampled_mode_converges_to_the_continuous_mode_at_first_order_in_ts():
+    plant = ac.Plant(2, ["tanh(5*x2)", "x1", "x2"], [0.3, 0.1, 0.3])
+    law = ac.laws.SpeedGradient(gamma=120)
+    cont = ac.simulate(plant, CTL, law, REF, x0=[0.5, 0.0], t_end=5, dt=1e-4)
+    errors = []
+    for ts in (4e-3, 2e-3, 1e-3):
+        m = int(round(ts / 1e-4))
+        s = ac.simulate(plant, CTL, law, REF, x0=[0.5, 0.0], t_end=5, controller=ac.Sampled(ts=ts, substeps=m))
+        errors.append(np.max(np.abs(s.theta_hat - cont.theta_hat[::m])))
+    ratios = [errors[0] / errors[1], errors[1] / errors[2]]
+    assert all(1.8 < q < 2.2 for q in ratios), (errors, ratios)
+
+
+def test_the_sg_integral_at_a_sample_sums_the_earlier_samples_only():
+    """c_{k+1} = c_k + Ts rate(y_k): theta_hat_k = theta_hat0 - Gamma Ts sum_{j<k} phi_j s_j - Gamma_P phi_k s_k."""
+    plant = ac.Plant(2, ["x1", "x2"], [0.1, 0.3])
+    law = ac.laws.SpeedGradient(gamma=5.0, gamma_p=2.0)
+    ts = 0.01
+    res = ac.simulate(plant, CTL, law, REF, x0=[0.5, 0.0], t_end=1, controller=ac.Sampled(ts=ts, substeps=10))
+    prod = res.phi * res.s[:, None]
+    integral = np.vstack([np.zeros(2), np.cumsum(prod, axis=0)[:-1]]) * ts
+    expect = -5.0 * integral - 2.0 * prod
+    assert np.max(np.abs(res.theta_hat - expect)) < 1e-12
+
+
+def test_lugre_converges_in_h_and_a_step_past_the_limit_is_warned():
+    """With the law sampled (sgn(y2) read at the samples only), the plant's RK4 at h = 1e-6 and 5e-7 agree."""
+    plant = ac.Plant(2, friction=LUGRE, forces=["0.1*x1"])
+    model = ac.Model(BASIS, [0.3, 0.1, 0.3])
+    law = ac.laws.SpeedGradient(gamma=120)
+    a = ac.simulate(plant, CTL, law, REF, x0=[0.5, 0.0], t_end=0.5, model=model,
+                    controller=ac.Sampled(ts=1e-3, substeps=1000))  # fmt: skip
+    b = ac.simulate(plant, CTL, law, REF, x0=[0.5, 0.0], t_end=0.5, model=model,
+                    controller=ac.Sampled(ts=1e-3, substeps=2000))  # fmt: skip
+    assert a.x.shape == b.x.shape == (501, 2)
+    assert np.max(np.abs(a.x - b.x)) < 1e-9 and np.max(np.abs(a.theta_hat - b.theta_hat)) < 1e-9
+    assert "warnings" not in a.info
+    with pytest.warns(ac.StiffnessWarning, match="stable only for h <"):
+        c = ac.simulate(plant, CTL, law, REF, x0=[0.5, 0.0], t_end=0.5, model=model,
+                        controller=ac.Sampled(ts=1e-3, substeps=50), on_divergence="return")  # fmt: skip
+    assert any("stable only" in w for w in c.info["warnings"])
+
+
+def test_lugre_past_the_limit_is_reported_after_the_run_from_the_bristle_state():
+    plant = ac.Plant(2, friction=LUGRE)
+    model = ac.Model(BASIS, [0.3, 0.0, 0.3])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        res = ac.simulate(plant, CTL, ac.laws.NoCompensation(), REF, x0=[0.5, 0.0], t_end=1, model=model,
+                          controller=ac.Sampled(ts=1e-3, substeps=50), on_divergence="return")  # fmt: skip
+    messages = [str(w.message) for w in caught if issubclass(w.category, ac.StiffnessWarning)]
+    assert any("beyond its physical range" in m for m in messages)
+    w = res.info and res.info["warnings"]
+    assert len(w) == 2  # before (from the bound) and after (from |w| > Fs/sigma0)
+
+
+def test_static_friction_models_equal_a_numpy_rk4_of_their_formulas():
+    fc, fs, vs, s2, k = 0.3, 0.45, 0.01, 0.3, 0.1
+
+    def stribeck(v):
+        return (fc + (fs - fc) * np.exp(-((v / vs) ** 2))) * np.sign(v) + s2 * v
+
+    plant = ac.Plant(2, friction=ac.friction.Stribeck(Fc=fc, Fs=fs, vs=vs, sigma2=s2), forces=[f"{k}*x1"])
+    model = ac.Model(BASIS, [0.3, 0.1, 0.3])
+    res = ac.simulate(plant, CTL, ac.laws.NoCompensation(), REF, x0=[0.5, 0.0], t_end=2, dt=1e-4, model=model)
+
+    def f(t, y):
+        u = -np.cos(t) - np.array([10.0, 5.0]) @ (y - np.array([np.cos(t), -np.sin(t)]))
+        return np.array([y[1], u - stribeck(y[1]) - k * y[0]])
+
+    assert np.max(np.abs(res.x - numpy_rk4(f, [0.5, 0.0], 1e-4, 20000))) < 1e-9
+    # Coulomb + viscous is the paper's model class: the same as the ideal plant, to rounding
+    coul = ac.Plant(2, friction=ac.friction.Coulomb(Fc=0.3, sigma2=0.3), forces=["0.1*x1"])
+    law = ac.laws.SpeedGradient(gamma=120)
+    a = ac.simulate(coul, CTL, law, REF, x0=[0.5, 0.0], t_end=3, model=model)
+    b = ac.simulate(IDEAL, CTL, law, REF, x0=[0.5, 0.0], t_end=3)
+    assert np.max(np.abs(a.x - b.x)) < 1e-12 and np.max(np.abs(a.theta_hat - b.theta_hat)) < 1e-10
+
+
+def test_karnopp_holds_a_stuck_mass_until_the_force_exceeds_fs():
+    plant = ac.Plant(2, friction=ac.friction.Karnopp(Fc=0.3, Fs=0.45, dv=1e-3))
+    model = ac.Model(["sign(x2)"], [0.3])
+    zero = ac.LinearizingControl(gains=[1e-3, 1e-3])
+    # a ramp of force u = x1d'' = 0.2 t: stuck while 0.2 t <= 0.45, then it slides
+    ref = ac.Reference("0.2*t**3/6")
+    res = ac.simulate(plant, zero, ac.laws.NoCompensation(), ref, x0=[0.0, 0.0], t_end=4, dt=1e-4, model=model)
+    stuck = res.time < 2.2
+    assert np.max(np.abs(res.x[stuck])) < 1e-9
+    assert res.x[-1, 1] > 1e-3
+
+
+def test_noise_is_a_pure_function_of_seed_run_sample_and_channel_with_the_right_statistics():
+    plant = ac.Plant(2, ["x1"], [0.0])
+    sens = ac.Sensors(noise=[1e-3, 2e-3], seed=7, run=3)
+    res = ac.simulate(plant, CTL, ac.laws.NoCompensation(), ac.Reference("0"), x0=[0.0, 0.0], t_end=100,
+                      controller=ac.Sampled(ts=1e-3), sensors=sens)  # fmt: skip
+    y = res.info and np.column_stack([res.extra["y1"], res.extra["y2"]])
+    noise = (y - res.x) / np.array([1e-3, 2e-3])
+    ref = [standard_normal(7, 3, k, 0) for k in range(50)]
+    assert np.allclose(noise[:50, 0], ref, rtol=0, atol=1e-9)  # the kernel's generator is the documented one
+    n = noise.shape[0]
+    for c in range(2):
+        v = noise[:, c]
+        assert abs(v.mean()) < 4 / math.sqrt(n) and abs(v.var() - 1) < 0.02
+        assert abs(np.corrcoef(v[1:], v[:-1])[0, 1]) < 4 / math.sqrt(n)  # white
+    assert abs(np.corrcoef(noise[:, 0], noise[:, 1])[0, 1]) < 4 / math.sqrt(n)  # channels independent
+    again = ac.simulate(plant, CTL, ac.laws.NoCompensation(), ac.Reference("0"), x0=[0.0, 0.0], t_end=100,
+                        controller=ac.Sampled(ts=1e-3), sensors=sens)  # fmt: skip
+    assert np.array_equal(again.x, res.x)
+    other = ac.simulate(plant, CTL, ac.laws.NoCompensation(), ac.Reference("0"), x0=[0.0, 0.0], t_end=1,
+                        controller=ac.Sampled(ts=1e-3), sensors=ac.Sensors(noise=[1e-3, 2e-3], seed=7, run=4))  # fmt: skip
+    assert not np.array_equal(other.x, res.x[: other.x.shape[0]])
+
+
+def test_quantization_and_the_velocity_difference_follow_the_convention():
+    q, ts = 1e-3, 1e-3
+    sens = ac.Sensors(quantize={"x1": q}, velocity="difference")
+    res = ac.simulate(IDEAL, CTL, ac.laws.SpeedGradient(gamma=120), REF, x0=[0.5, 0.0], t_end=2,
+                      controller=ac.Sampled(ts=ts, substeps=5), sensors=sens)  # fmt: skip
+    y1, y2 = res.extra["y1"], res.extra["y2"]
+    assert np.array_equal(y1, q * np.rint(res.x[:, 0] / q))
+    assert y2[0] == 0.0 and np.allclose(y2[1:], np.diff(y1) / ts, rtol=0, atol=1e-9)
+    tau = 5e-3
+    filt = ac.simulate(IDEAL, CTL, ac.laws.SpeedGradient(gamma=120), REF, x0=[0.5, 0.0], t_end=2,
+                       controller=ac.Sampled(ts=ts, substeps=5),
+                       sensors=ac.Sensors(quantize={"x1": q}, velocity="filtered", tau=tau))  # fmt: skip
+    f1, f2 = filt.extra["y1"], filt.extra["y2"]
+    a = math.exp(-ts / tau)
+    expect = [0.0]
+    for k in range(1, f1.size):
+        expect.append(a * expect[-1] + (1 - a) * (f1[k] - f1[k - 1]) / ts)
+    assert np.allclose(f2, expect, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("mode", ["continuous", "sampled"])
+def test_saturation_holds_and_huang_sees_the_applied_u(mode):
+    kw = {"controller": ac.Sampled(ts=1e-3, substeps=1)} if mode == "sampled" else {}
+    act = ac.Actuator(u_max=1.5)
+    res = ac.simulate(IDEAL, CTL, ac.laws.Huang(q="1"), REF, x0=[0.5, 0.0], t_end=20, actuator=act, **kw)
+    free = ac.simulate(IDEAL, CTL, ac.laws.Huang(q="1"), REF, x0=[0.5, 0.0], t_end=20, **kw)
+    assert np.max(np.abs(res.u)) <= 1.5
+    assert np.max(np.abs(res.extra["u_cmd"])) > 1.5 * 1.3  # the limit was active
+    # Huang's observer uses the applied u: its estimate converges as without the limit
+    assert np.max(np.abs(res.theta_hat[-1] - free.theta_hat[-1])) < 0.01
+    assert np.linalg.norm(res.theta_hat[-1] - IDEAL.theta) < 0.06
+
+
+def test_rate_limit_and_delay():
+    ts, rate = 1e-3, 20.0
+    res = ac.simulate(IDEAL, CTL, ac.laws.SpeedGradient(gamma=120), REF, x0=[0.5, 0.0], t_end=3,
+                      controller=ac.Sampled(ts=ts, delay=True), actuator=ac.Actuator(u_max=3.0, rate_max=rate))  # fmt: skip
+    assert res.u[0] == 0.0  # with the delay, u_0 = 0
+    assert np.max(np.abs(np.diff(res.u))) <= rate * ts * (1 + 1e-12)
+    assert np.max(np.abs(res.u)) <= 3.0
+    with pytest.raises(InputError, match="rate limit needs a sampled-data controller"):
+        ac.simulate(IDEAL, CTL, ac.laws.SpeedGradient(), REF, x0=[0.5, 0.0], t_end=1,
+                    actuator=ac.Actuator(rate_max=rate))  # fmt: skip
+
+
+def test_the_new_metrics_agree_between_a_run_and_a_batch():
+    sc = Scenario.build(IDEAL, CTL, {"sg": ac.laws.SpeedGradient(gamma=120)}, REF, [0.5, 0.0], t_end=4,
+                        metrics={"window_start": 1.0, "window_end": 3.0}, controller=ac.Sampled(ts=1e-3),
+                        sensors=ac.Sensors(noise=[0.0, 1e-3], seed=0))  # fmt: skip
+    res = sc.run(sc.laws[0])
+    m = res.metrics(**sc.metrics)
+    keys = ["max_abs_u_window", "rms_e1", "max_abs_theta_hat1", "theta_hat_slope1", "max_abs_e1_window",
+            "theta_tilde_final1"]  # fmt: skip
+    df = ac.sweep(sc, {"sensors.seed": [0]}, metrics=keys)
+    for key in ("max_abs_u_window", "rms_e1", "max_abs_theta_hat1", "theta_hat_slope1", "max_abs_e1_window",
+                "theta_tilde_final1"):  # fmt: skip
+        assert df[key][0] == pytest.approx(m[key], rel=1e-9, abs=1e-15), key
+    t, th = res.time, res.theta_hat[:, 0]
+    w = (t >= 1.0 - 1e-12) & (t <= 3.0 + 1e-12)
+    assert m["theta_hat_slope1"] == pytest.approx(np.polyfit(t[w], th[w], 1)[0], rel=1e-9)
+    assert m["rms_e1"] == pytest.approx(np.sqrt(np.mean(res.e[w, 0] ** 2)), rel=1e-12)
+
+
+NOISY = """
+name = "noisy"
+[plant]
+order = 2
+x0 = [0.5, 0.0]
+forces = ["0.1*x1"]
+friction = {model = "stribeck", Fc = 0.3, Fs = 0.45, vs = 0.01, sigma2 = 0.3}
+[model]
+basis = ["sign(x2)", "x1", "x2"]
+nominal = [0.3, 0.1, 0.3]
+[controller]
+ts = 0.002
+substeps = 4
+[sensors]
+noise = [1e-4, 0.0]
+seed = 0
+quantize = {x1 = 1e-4}
+velocity = "difference"
+[actuator]
+u_max = 3.0
+[reference]
+x1d = "cos(t)"
+[control]
+gains = [10.0, 5.0]
+[simulation]
+t_end = 4.0
+[[laws]]
+law = "sg"
+gamma = 120
+[[laws]]
+law = "huang"
+q = "1"
+"""
+EXACT = ["theta_tilde_final1", "theta_tilde_final2", "max_abs_e1_after", "max_abs_u", "max_abs_theta_hat1"]
+
+
+def test_a_noisy_run_is_the_same_in_simulate_a_batch_a_resumed_sweep_and_on_dask(tmp_path):
+    sc = loads(NOISY)
+    assert loads(sc.to_toml()).to_toml() == sc.to_toml()
+    axes = {"sensors.seed": [0, 1, 2, 3], "controller.ts": [0.002, 0.004]}
+    kw = dict(metrics=EXACT, chunk_size=3, progress=False)
+    full = ac.sweep(sc, axes, out=tmp_path / "a", **kw)
+    assert (full["status"] == "ok").all()
+    for _, row in full.iloc[[0, 5, 11, 14]].iterrows():
+        spec = next(s for s in sc.laws if s.label == row["law"])
+        ts = row["controller.ts"]
+        res = ac.simulate(sc.plant, sc.control, spec.law, sc.reference, x0=sc.x0, t_end=4.0, model=sc.realism.model,
+                          controller=ac.Sampled(ts=ts, substeps=4), actuator=sc.realism.actuator,
+                          sensors=ac.Sensors(noise=[1e-4, 0.0], seed=int(row["sensors.seed"]),
+                                             quantize={"x1": 1e-4}, velocity="difference"))  # fmt: skip
+        m = res.metrics()
+        for key in EXACT:
+            assert row[key] == m[key], key  # bit for bit
+    chunks = sorted((tmp_path / "a" / "chunks").glob("L*.parquet"))
+    chunks[1].unlink()
+    (tmp_path / "a" / "results.parquet").unlink()
+    pd.testing.assert_frame_equal(ac.sweep(sc, axes, out=tmp_path / "a", **kw), full)
+    distributed = pytest.importorskip("distributed", reason="the optional extra adaptcomp[dask] is not installed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                                  silence_logs=logging.ERROR) as cluster:  # fmt: skip
+        remote = ac.sweep(sc, axes, scheduler=cluster.scheduler_address, out=tmp_path / "d", **kw)
+    pd.testing.assert_frame_equal(remote, full)
+
+
+def test_realism_axes_are_checked():
+    sc = loads(NOISY)
+    with pytest.raises(InputError, match="does not divide|not a sample period"):
+        ac.sweep(sc, {"controller.ts": [0.003]})
+    with pytest.raises(InputError, match="an integer >= 0"):
+        ac.sweep(sc, {"sensors.seed": [0.5]})
+    with pytest.raises(InputError, match="no number 'sigma0'"):
+        ac.sweep(sc, {"plant.friction.sigma0": [1.0]})
+    df = ac.sweep(sc, {"actuator.u_max": [1.0, 3.0], "plant.friction.Fc": [0.2, 0.3]}, laws=["sg"],
+                  metrics=["max_abs_u"])  # fmt: skip
+    assert np.all(df["max_abs_u"] <= df["actuator.u_max"] + 1e-15)
