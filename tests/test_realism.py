@@ -156,7 +156,8 @@ def test_noise_is_a_pure_function_of_seed_run_sample_and_channel_with_the_right_
                         controller=ac.Sampled(ts=1e-3), sensors=sens)  # fmt: skip
     assert np.array_equal(again.x, res.x)
     other = ac.simulate(plant, CTL, ac.laws.NoCompensation(), ac.Reference("0"), x0=[0.0, 0.0], t_end=1,
-                        controller=ac.Sampled(ts=1e-3), sensors=ac.Sensors(noise=[1e-3, 2e-3], seed=7, run=4))  # fmt: skip
+                        controller=ac.Sampled(ts=1e-3),
+                        sensors=ac.Sensors(noise=[1e-3, 2e-3], seed=7, run=4))  # fmt: skip
     assert not np.array_equal(other.x, res.x[: other.x.shape[0]])
 
 
@@ -196,7 +197,8 @@ def test_saturation_holds_and_huang_sees_the_applied_u(mode):
 def test_rate_limit_and_delay():
     ts, rate = 1e-3, 20.0
     res = ac.simulate(IDEAL, CTL, ac.laws.SpeedGradient(gamma=120), REF, x0=[0.5, 0.0], t_end=3,
-                      controller=ac.Sampled(ts=ts, delay=True), actuator=ac.Actuator(u_max=3.0, rate_max=rate))  # fmt: skip
+                      controller=ac.Sampled(ts=ts, delay=True),
+                      actuator=ac.Actuator(u_max=3.0, rate_max=rate))  # fmt: skip
     assert res.u[0] == 0.0  # with the delay, u_0 = 0
     assert np.max(np.abs(np.diff(res.u))) <= rate * ts * (1 + 1e-12)
     assert np.max(np.abs(res.u)) <= 3.0
