@@ -16,13 +16,28 @@ def blocks(lang):
 
 def test_python_example_runs_as_written(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
-    (code,) = blocks("python")
+    code, real = blocks("python")
     ns = {}
     exec(compile(code, "README.md", "exec"), ns)
     out = capsys.readouterr().out
     assert "(10001,) (10001, 2) (10001, 2) (10001,) (10001, 3) (10001,)" in out
     assert (tmp_path / "run.npz").exists()
     assert np.allclose(ns["control"].P(2), [[1.35, 0.05], [0.05, 0.11]], atol=1e-12)
+
+
+def test_the_realism_example_runs_as_written():
+    """The second example continues the first: a LuGre truth, a 1 kHz controller, an encoder, |u| <= 3."""
+    first, real = blocks("python")
+    ns = {}
+    exec(compile(first.split("res = ac.simulate")[0], "README.md", "exec"), ns)
+    exec(compile(real.replace("t_end=30", "t_end=2"), "README.md", "exec"), ns)
+    res = ns["res"]
+    assert res.time.size == 2001 and np.max(np.abs(res.u)) <= 3.0
+    y1 = res.extra["y1"]
+    assert np.allclose(y1 / 1e-4, np.rint(y1 / 1e-4), rtol=0, atol=1e-6)  # on the encoder's grid
+    assert np.max(np.abs(y1 - res.x[:, 0])) < 0.5e-4 + 6e-4  # half a count plus 6 sigma of noise
+    assert np.max(np.abs(res.extra["friction_w"])) <= 0.45 / 1e5  # h = 1 us: the bristles stay physical
+    assert "warnings" not in res.info
 
 
 def test_scenario_example_is_valid():

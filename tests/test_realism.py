@@ -300,3 +300,20 @@ def test_realism_axes_are_checked():
     df = ac.sweep(sc, {"actuator.u_max": [1.0, 3.0], "plant.friction.Fc": [0.2, 0.3]}, laws=["sg"],
                   metrics=["max_abs_u"])  # fmt: skip
     assert np.all(df["max_abs_u"] <= df["actuator.u_max"] + 1e-15)
+
+
+def test_the_realism_study_writes_its_tables_and_figures(tmp_path):
+    from adaptcomp.cli import main
+
+    code = main(["realism", "--only", "ts,scan", "--jobs", "1", "--out", str(tmp_path)])
+    assert code == 0
+    text = (tmp_path / "realism.md").read_text()
+    assert "## scan: the coarsest Ts before divergence" in text
+    assert "| proposed (sg) | 0.1 s | 0.2 s |" in text  # the sg law's proportional part diverges first
+    assert "| Huang | 0.2 s | 0.5 s |" in text
+    assert (tmp_path / "figures" / "ts.png").stat().st_size > 10_000
+    df = pd.read_csv(tmp_path / "realism.csv")
+    assert set(df["condition"]) == {"ts", "scan"} and len(df) == 3 * 4 + 3 * 10
+    ok = df[(df["condition"] == "ts") & (df["status"] == "ok")]
+    assert len(ok) == 12 and ok["max_abs_e1_after"].max() < 0.07
+    assert main(["realism", "--only", "nope", "--out", str(tmp_path)]) == 2

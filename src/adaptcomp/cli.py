@@ -154,10 +154,32 @@ def cmd_check(args) -> int:
     loops = sc.loops()
     pl, ct = sc.plant, sc.control
     print(f"scenario {sc.name} ({sc.file}): valid")
-    print(
-        f"plant: order n = {pl.n}, r = {pl.r} basis functions phi = [{', '.join(pl.basis)}], "
-        f"theta = {pl.theta.tolist()}, x0 = {sc.x0}" + (f", forces = {pl.forces}" if pl.forces else "")
-    )
+    if pl.has_basis:
+        print(
+            f"plant: order n = {pl.n}, r = {pl.r} basis functions phi = [{', '.join(pl.basis)}], "
+            f"theta = {pl.theta.tolist()}, x0 = {sc.x0}" + (f", forces = {pl.forces}" if pl.forces else "")
+        )
+    else:
+        print(f"plant: order n = {pl.n}, x0 = {sc.x0}" + (f", forces = {pl.forces}" if pl.forces else ""))
+    extras = [f"friction {pl.friction!r}" if pl.friction else "", f"b = {pl.b}" if pl.b is not None else "",
+              f"d(t) = {pl.disturbance}" if pl.disturbance else ""]  # fmt: skip
+    if any(extras):
+        print("  the truth also has: " + "; ".join(e for e in extras if e))
+    rz = sc.realism
+    if rz.model is not None:
+        print(f"model (what the laws assume): phi = [{', '.join(rz.model.basis)}], nominal theta = "
+              f"{[float(v) for v in rz.model.nominal]}")  # fmt: skip
+    for name, part in (("controller", rz.controller), ("sensors", rz.sensors), ("actuator", rz.actuator)):
+        if part is not None:
+            print(f"{name}: {part!r}" + (f" (plant step h = {part.h:g})" if name == "controller" else ""))
+    import warnings
+
+    from . import stiffness
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", stiffness.StiffnessWarning)
+        for message in stiffness.check_before(pl, sc.reference, rz, sc.simulation, sc.x0):
+            print(f"warning: {message}")
     ref = sc.reference
     if hasattr(ref, "coefficients"):  # a reference model
         a = ref.coefficients(pl.n)
@@ -228,6 +250,28 @@ def cmd_reproduce(args) -> int:
     for c in result["claims"]:
         print(f"claim {c.number}: {c.verdict:15s} {c.text}")
     print(f"\nwrote {len(result['files'])} files to {out}/ (report: {out / 'report.md'}) in {result['seconds']:.1f} s")
+    return EXIT_OK
+
+
+def cmd_realism(args) -> int:
+    """adaptcomp realism: the paper's laws under sampling, noise, quantization, saturation and real friction."""
+    from .realism_study import CONDITIONS, run_study
+
+    only = None
+    if args.only:
+        only = [c.strip() for c in args.only.split(",") if c.strip()]
+        bad = [c for c in only if c not in CONDITIONS]
+        if bad:
+            raise InputError(f"--only: unknown condition {show(bad[0])}; the conditions are: {', '.join(CONDITIONS)}",
+                             field="--only")  # fmt: skip
+    if not 2 <= args.seeds <= 1000:
+        raise InputError(f"--seeds must be from 2 to 1000, got {args.seeds}", field="--seeds")
+    out = _output(args.out)
+    print(f"the realism study: {', '.join(only or CONDITIONS)}")
+    if not 1 <= args.jobs <= 64:
+        raise InputError(f"--jobs must be from 1 to 64, got {args.jobs}", field="--jobs")
+    result = run_study(out, seeds=args.seeds, only=only, jobs=args.jobs)
+    print(f"wrote {out / 'realism.md'}, {out / 'realism.csv'} and the figures in {result['seconds']:.1f} s")
     return EXIT_OK
 
 
@@ -437,6 +481,20 @@ def build_parser() -> argparse.ArgumentParser:
     )
     q.add_argument("--out", metavar="DIR", default="out", help="output folder (default: out)")
     q.set_defaults(func=cmd_reproduce)
+    rz = sub.add_parser(
+        "realism",
+        help="the paper's laws under sampling, noise, an encoder, saturation and real friction",
+        description="Run the case study of Yoo & Yang (2005) for 30 s under one condition at a time: "
+        "sampled-data control at Ts = 1-20 ms, velocity noise (20 seeds), an encoder, saturation, Stribeck "
+        "and LuGre friction, and a scan for the coarsest Ts before divergence; write realism.md (a table per "
+        "condition), realism.csv (every run) and a figure per condition.",
+    )
+    rz.add_argument("--out", metavar="DIR", default="out/realism", help="output folder (default: out/realism)")
+    rz.add_argument("--seeds", type=int, default=20, metavar="N", help="noise seeds per level (default: 20)")
+    rz.add_argument("--only", metavar="LIST", help="a comma-separated subset of the conditions")
+    rz.add_argument("--jobs", type=int, default=2, metavar="N",
+                    help="processes that run the conditions side by side (default: 2)")  # fmt: skip
+    rz.set_defaults(func=cmd_realism)
     ls = sub.add_parser("list", help="the shipped scenarios", description="List the scenarios shipped with "
                         "adaptcomp; every command takes their names in place of a file.")  # fmt: skip
     ls.set_defaults(func=cmd_list)

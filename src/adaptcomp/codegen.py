@@ -215,6 +215,11 @@ def plant_rhs(t, y, u, p, rb, dy):
 
 
 @njit
+def plant_substeps(t, h, nsub, y, u, p, rb, K, yt):
+    pass
+
+
+@njit
 def init_law(t, ym, y0, p, rb):
     pass
 """
@@ -273,7 +278,8 @@ def sampled_source(loop: ClosedLoop, options: CodegenOptions = CodegenOptions())
     seen = params | refsyms | set(loop.states[: n + nz + loop.n_w]) | {TIME}
     out = _measure_lines(loop)
 
-    signals = [(sym.name, e) for sym, e in loop.assignments]
+    hidden = loop.sampled.truth_only
+    signals = [(sym.name, e) for sym, e in loop.assignments if sym not in hidden]
     n_out = len(loop.outputs) - n  # the measured y are written by the fixed code
     outs = [(f"o[{i}]", o) for i, o in enumerate(loop.outputs[:n_out])]
     _check_inputs("ctrl", signals + outs, seen)
@@ -281,7 +287,7 @@ def sampled_source(loop: ClosedLoop, options: CodegenOptions = CodegenOptions())
     out += _bind_controller(loop, "y") + _assign_lines(signals + outs, options.cse)
 
     u = sp.Symbol("u", real=True)
-    law_signals = [(sym.name, e) for sym, e in loop.assignments if sym.name not in ("u", "u_cmd")]
+    law_signals = [(sym.name, e) for sym, e in loop.assignments if sym.name not in ("u", "u_cmd") and sym not in hidden]
     dzs = [(f"dz[{j}]", d) for j, d in enumerate(loop.derivatives[n : n + nz])]
     _check_inputs("law_rate", law_signals + dzs, seen | {u})
     out += ["", "", JIT, "def law_rate(t, ym, y, u, p, rb, dz):"] + _unpack(loop, refs=True, states=None)
@@ -302,6 +308,8 @@ def sampled_source(loop: ClosedLoop, options: CodegenOptions = CodegenOptions())
     out += [f"    {sym.name} = y[{i}]" for i, sym in enumerate(loop.states) if sym in plant_states]
     out += _assign_lines(items + dys, options.cse)
 
+    out += _substeps(loop)
+
     init_items = [(sym.name, e) for sym, e in loop.init_assignments]
     z0s = [(f"y0[{n + j}]", z0) for j, z0 in enumerate(loop.z0[:nz])]
     _check_inputs("init_law", init_items + z0s, params | refsyms | set(loop.states[:n]) | {TIME})
@@ -311,6 +319,29 @@ def sampled_source(loop: ClosedLoop, options: CodegenOptions = CodegenOptions())
     if not z0s:
         out.append("    pass")
     return "\n".join(out) + "\n"
+
+
+def _substeps(loop: ClosedLoop) -> list[str]:
+    """plant_substeps: nsub RK4 steps of the truth with u held, over the plant's states only."""
+    n, nz = loop.n, loop.n_z
+    ranges = [(0, n)] + ([(n + nz, n + nz + loop.n_w + loop.n_f)] if loop.n_w + loop.n_f else [])
+    lines = ["", "", JIT, "def plant_substeps(t, h, nsub, y, u, p, rb, K, yt):",
+             '    """nsub classical RK4 steps of h from t with u held (ZOH); the law and the memory do not move."""',
+             "    for j in range(NY):", "        yt[j] = y[j]", "    h2 = 0.5 * h", "    h6 = h / 6.0",
+             "    for i in range(nsub):", "        tc = t + i * h"]  # fmt: skip
+
+    def each(body):
+        out = []
+        for a, b in ranges:
+            out += [f"        for j in range({a}, {b}):", f"            {body}"]
+        return out
+
+    lines += ["        plant_rhs(tc, y, u, p, rb, K[0])", *each("yt[j] = y[j] + h2 * K[0, j]"),
+              "        plant_rhs(tc + h2, yt, u, p, rb, K[1])", *each("yt[j] = y[j] + h2 * K[1, j]"),
+              "        plant_rhs(tc + h2, yt, u, p, rb, K[2])", *each("yt[j] = y[j] + h * K[2, j]"),
+              "        plant_rhs(tc + h, yt, u, p, rb, K[3])",
+              *each("y[j] = y[j] + h6 * (K[0, j] + 2.0 * K[1, j] + 2.0 * K[2, j] + K[3, j])")]  # fmt: skip
+    return lines
 
 
 def sampled_constants(loop: ClosedLoop) -> list[str]:

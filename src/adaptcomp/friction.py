@@ -19,7 +19,7 @@ of a second-order plant (x_{n} for any order n >= 2; v = x2 for n = 2).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import sympy as sp
@@ -42,6 +42,7 @@ class FrictionEquations:
     derivatives: list[sp.Expr]
     initial: list[sp.Expr]
     state_names: list[str]
+    signals: list[tuple[sp.Symbol, sp.Expr]] = field(default_factory=list)  # computed once, before the force
 
 
 class FrictionModel:
@@ -185,9 +186,10 @@ class LuGre(FrictionModel):
 
     def equations(self, v, p, applied):
         w = sp.Symbol("w_lugre", real=True)
-        dw = v - p["sigma0"] * sp.Abs(v) * w / _g(v, p)
+        dw = sp.Symbol("lugre_dw", real=True)  # w', computed once: the force and the state use it
         force = p["sigma0"] * w + p["sigma1"] * dw + p["sigma2"] * v
-        return FrictionEquations(force, [w], [dw], [sp.Integer(0)], ["friction_w"])
+        rate = v - p["sigma0"] * sp.Abs(v) * w / _g(v, p)
+        return FrictionEquations(force, [w], [dw], [sp.Integer(0)], ["friction_w"], signals=[(dw, rate)])
 
     def stiffness_limit(self, v_max: float) -> float:
         # lambda = -sigma0 |v| / g(v) with g >= min(Fc, Fs): the worst case is g = min(Fc, Fs)

@@ -86,6 +86,11 @@ def plant_rhs(t, y, u, p, rb, dy):
 
 
 @njit
+def plant_substeps(t, h, nsub, y, u, p, rb, K, yt):
+    """nsub RK4 steps of the truth from t with u held (the law's states and the memory do not move)."""
+
+
+@njit
 def init_law(t, ym, y0, p, rb):
     """The law's initial state from the first measurement ym."""
 
@@ -317,20 +322,7 @@ def advance(t, ts, h, nsub, y, p, rb, ym, ua, unew, dz, K, yt):
     """From sample k to k + 1: the law by forward Euler, the plant by nsub RK4 steps with ua held."""
     for j in range(NZ):
         y[N + j] += ts * dz[j]
-    for i in range(nsub):
-        tc = t + i * h
-        plant_rhs(tc, y, ua, p, rb, K[0])
-        for j in range(NY):
-            yt[j] = y[j] + (0.5 * h) * K[0, j]
-        plant_rhs(tc + 0.5 * h, yt, ua, p, rb, K[1])
-        for j in range(NY):
-            yt[j] = y[j] + (0.5 * h) * K[1, j]
-        plant_rhs(tc + 0.5 * h, yt, ua, p, rb, K[2])
-        for j in range(NY):
-            yt[j] = y[j] + h * K[2, j]
-        plant_rhs(tc + h, yt, ua, p, rb, K[3])
-        for j in range(NY):
-            y[j] = y[j] + (h / 6.0) * (K[0, j] + 2.0 * K[1, j] + 2.0 * K[2, j] + K[3, j])
+    plant_substeps(t, h, nsub, y, ua, p, rb, K, yt)
     if MEM_Y1 >= 0:
         y[MEM_Y1] = ym[0]
     if MEM_V >= 0:

@@ -125,6 +125,7 @@ class SampledParts:
     sensors: Sensors | None
     actuator: Actuator | None
     layout: dict[str, int]
+    truth_only: set = field(default_factory=set)  # signals of the truth the controller cannot compute
 
 
 def numeric_parameters(plant: Plant, control: LinearizingControl, law: Law, reference: Reference,
@@ -300,6 +301,7 @@ def _build(plant, control, law, reference, key, values, realism: Realism = IDEAL
         dxn, fric = _truth(plant, realism, u, phi, phi_expr, theta_b.symbols, plant_consts, block)
     dx = [x[i + 1] for i in range(n - 1)] + [dxn]
     fric_states = fric.states if fric else []
+    assignments += fric.signals if fric else []  # functions of the truth's x and w only
     derivatives = dx + [sp.sympify(d) for d in eqs.dz] + list(req.derivatives) + (fric.derivatives if fric else [])
 
     # the initial state may not use theta_hat, u or the law's own state
@@ -382,7 +384,8 @@ def _sampled_parts(realism, n, n_z, n_w, n_f, r, dx, eqs, req, fric, assignments
         block("sens_seed", (2,))
     if realism.actuator is not None and realism.actuator.rate_max is not None:
         block("act_rate_max", (1,))
-    plant_items = [(sym, ex) for sym, ex in assignments if sym in set(phi) | {x1d_n}]
+    truth_only = {sym for sym, _ in (fric.signals if fric else [])}
+    plant_items = [(sym, ex) for sym, ex in assignments if sym in set(phi) | {x1d_n} | truth_only]
     zero = [sp.Integer(0)] * n_z
     derivs = list(dx) + zero + list(req.derivatives) + (fric.derivatives if fric else [])
     mem_names = []
@@ -400,7 +403,7 @@ def _sampled_parts(realism, n, n_z, n_w, n_f, r, dx, eqs, req, fric, assignments
     lay = {"u": col["u"], "xd1": col["xd1"], "e1": col["e1"], "y1": len(output_names),
            **{nm: n_y + i for i, nm in enumerate(mem_names)}}  # fmt: skip
     parts = SampledParts(plant_items=plant_items, plant_derivatives=derivs, controller=realism.controller,
-                         sensors=sens, actuator=realism.actuator, layout=lay)  # fmt: skip
+                         sensors=sens, actuator=realism.actuator, layout=lay, truth_only=truth_only)  # fmt: skip
     return parts, mem_names
 
 
