@@ -70,3 +70,25 @@ def test_gains_from_place_and_lqr_are_accepted():
     assert np.allclose(k.k, [6.0, 5.0]) and np.allclose(np.sort(k.eigenvalues.real), [-3.0, -2.0])
     K_lqr, _, _ = ct.lqr(A, B, np.eye(2), np.eye(1))
     assert ac.LinearizingControl(gains=K_lqr).k.shape == (2,)
+
+
+def test_a_lugre_truth_as_a_python_control_system_matches_the_engine():
+    """A plant with a friction state (and the closed loop with a model and a saturation) through python-control."""
+    plant = ac.Plant(2, friction=ac.friction.LuGre(sigma0=1e3, sigma1=30.0, sigma2=0.3, Fc=0.3, Fs=0.45, vs=0.1),
+                     forces=["0.1*x1"])  # fmt: skip
+    model = ac.Model(["sign(x2)", "x1", "x2"], [0.3, 0.1, 0.3])
+    law = ac.laws.Huang(q="1")
+    act = ac.Actuator(u_max=2.0)
+    res = ac.simulate(plant, K, law, REF, x0=X0, t_end=2, dt=1e-4, model=model, actuator=act)
+    sys, y0 = interop.closed_loop_system(plant, K, law, REF, X0, model=model, actuator=act)
+    assert sys.nstates == res.x.shape[1] + res.z.shape[1] + 1 and "u_cmd" in sys.output_labels
+    t = res.time[::100]
+    resp = ct.input_output_response(sys, t, X0=y0, solve_ivp_method="LSODA",
+                                         solve_ivp_kwargs={"rtol": 1e-10, "atol": 1e-12, "max_step": 1e-3})  # fmt: skip
+    assert np.max(np.abs(resp.states[:2].T - res.x[::100])) < 1e-5
+    p = interop.plant_system(plant)
+    assert p.state_labels == ["x1", "x2", "friction_w"]
+    assert np.allclose(p.initial_state([0.5, 0.0]), [0.5, 0.0, 0.0])
+    # v = 0.01, w = 0, u = 0: x2' = -(sigma1 v + sigma2 v) - 0.1 x1 (w' = v there)
+    d = p.updfcn(0.0, np.array([0.5, 0.01, 0.0]), np.array([0.0]), {})
+    assert np.allclose(d, [0.01, -(30.0 * 0.01 + 0.3 * 0.01) - 0.05, 0.01], rtol=1e-12)

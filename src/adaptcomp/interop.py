@@ -92,7 +92,8 @@ class _Evaluator:
         return np.array(self.f(t, *values), dtype=float).reshape(-1)
 
 
-def closed_loop_system(plant, control, law, reference, x0, *, name: str = "closed_loop"):
+def closed_loop_system(plant, control, law, reference, x0, *, name: str = "closed_loop", model=None,
+                       actuator=None):  # fmt: skip
     """The whole loop as a ``control.NonlinearIOSystem``, and its initial state for x(t0) = x0.
 
     Parameters
@@ -103,22 +104,30 @@ def closed_loop_system(plant, control, law, reference, x0, *, name: str = "close
         The plant's initial state (the law's and the reference model's follow from it).
     name : str
         The system's name.
+    model, actuator : optional
+        The compensator's :class:`~adaptcomp.Model` and a saturating :class:`~adaptcomp.Actuator`,
+        as for :func:`adaptcomp.simulate` (a continuous-time loop: no sampled-data controller).
 
     Returns
     -------
     (control.NonlinearIOSystem, numpy.ndarray)
-        The system (no inputs; outputs x, xd, e, theta_hat, u; states y = [x, z, w]) and y(t0).
+        The system (no inputs; outputs x, xd, e, theta_hat, u; states y = [x, z, w, w_f]) and y(t0).
     """
+    from .realism import Realism
+
     ct = _control()
-    loop, values = assemble_with_values(plant, control, law, reference)
+    loop, values = assemble_with_values(plant, control, law, reference, Realism(model=model, actuator=actuator))
     y = list(loop.states)
     ordered = list(loop.ref_assignments) + list(loop.assignments)
-    outputs = loop.outputs[:-1]  # V, which uses the true theta, is not an output of a system
-    out_names = loop.output_names[:-1]
+    keep = [i for i, nm in enumerate(loop.output_names) if nm != "V"]  # V uses the true theta: not an output
+    outputs = [loop.outputs[i] for i in keep]
+    out_names = [loop.output_names[i] for i in keep]
     rhs = _Evaluator(loop, values, inputs=y, ordered=ordered, targets=list(loop.derivatives) + list(outputs))
     ny = len(y)
     at_t0 = list(loop.ref_assignments) + list(loop.init_assignments)
     init = _Evaluator(loop, values, inputs=y[: loop.n], ordered=at_t0, targets=list(loop.z0))
+    if loop.sampled is not None:  # pragma: no cover - Realism refuses a rate limit without a controller
+        raise InputError("closed_loop_system is a continuous-time loop", field="controller")
     x0 = np.asarray(x0, dtype=float)
     y0 = np.concatenate([x0, init(0.0, x0)])
     system = ct.nlsys(
@@ -146,12 +155,39 @@ def plant_system(plant, *, name: str = "plant"):
     ct = _control()
     consts = {sym: float(plant.constants[n]) for n, sym in plant.constant_symbols.items()}
     u = sp.Symbol("u", real=True)
-    accel = plant.acceleration(u, [float(v) for v in plant.theta], [p.xreplace(consts) for p in plant.phi], consts)
-    f = sp.lambdify([u, *plant.x], sp.sympify(accel).xreplace(consts), modules="numpy")
     n = plant.n
     names = [f"x{i + 1}" for i in range(n)]
-    return ct.nlsys(lambda t, x, u_, params: np.array([*x[1:], f(u_[0], *x)], dtype=float),
-                    lambda t, x, u_, params: x, inputs=["u"], outputs=names, states=names, name=name)  # fmt: skip
+    if plant.is_ideal:
+        accel = plant.acceleration(u, [float(v) for v in plant.theta], [p.xreplace(consts) for p in plant.phi], consts)
+        f = sp.lambdify([u, *plant.x], sp.sympify(accel).xreplace(consts), modules="numpy")
+        return ct.nlsys(lambda t, x, u_, params: np.array([*x[1:], f(u_[0], *x)], dtype=float),
+                        lambda t, x, u_, params: x, inputs=["u"], outputs=names, states=names, name=name)  # fmt: skip
+    # a truth with friction states, an input gain or a disturbance: states [x, w], outputs x
+    from .loop import _block, _truth
+    from .realism import IDEAL
+
+    numbers: dict[sp.Symbol, float] = {}
+    values = plant.parameters()
+
+    def block(bname, shape):
+        b = _block(bname, shape)
+        numbers.update(zip(b.symbols, np.asarray(values[bname], dtype=float).reshape(-1)))
+        return b
+
+    accel, fric = _truth(plant, IDEAL, u, [], [], [float(v) for v in plant.theta], consts, block)
+    w = fric.states if fric else []
+    derivs = [accel] + (fric.derivatives if fric else [])
+    signals = dict(fric.signals) if fric else {}
+    exprs = [sp.sympify(d).xreplace(signals).xreplace(signals).xreplace(numbers) for d in derivs]
+    f = sp.lambdify([TIME, u, *plant.x, *w], exprs, modules="numpy")
+    states = names + (fric.state_names if fric else [])
+
+    def upd(t, y, u_, params):
+        return np.array([*y[1:n], *f(t, u_[0], *y)], dtype=float)
+
+    system = ct.nlsys(upd, lambda t, y, u_, params: y[:n], inputs=["u"], outputs=names, states=states, name=name)
+    system.initial_state = lambda x0: np.concatenate([np.asarray(x0, dtype=float), np.zeros(len(w))])
+    return system
 
 
 def controller_system(plant, control, law, *, name: str = "controller"):
