@@ -275,6 +275,26 @@ def cmd_realism(args) -> int:
     return EXIT_OK
 
 
+def cmd_robust(args) -> int:
+    """adaptcomp robust: the drift of the laws under noise and saturation, and the modifications that cure it."""
+    from .robust_study import CONDITIONS, run_study
+
+    only = None
+    if args.only:
+        only = [c.strip() for c in args.only.split(",") if c.strip()]
+        bad = [c for c in only if c not in CONDITIONS]
+        if bad:
+            raise InputError(f"--only: unknown condition {show(bad[0])}; the conditions are: {', '.join(CONDITIONS)}",
+                             field="--only")  # fmt: skip
+    if not 2 <= args.seeds <= 1000:
+        raise InputError(f"--seeds must be from 2 to 1000, got {args.seeds}", field="--seeds")
+    out = _output(args.out)
+    print(f"the drift study: {', '.join(only or CONDITIONS)}")
+    result = run_study(out, seeds=args.seeds, only=only)
+    print(f"wrote {out / 'robust.md'}, {out / 'robust.csv'} and the figures in {result['seconds']:.1f} s")
+    return EXIT_OK
+
+
 def cmd_compare(args) -> int:
     """adaptcomp compare: every law of a scenario on one ranked table."""
     from . import plots
@@ -495,6 +515,17 @@ def build_parser() -> argparse.ArgumentParser:
     rz.add_argument("--jobs", type=int, default=2, metavar="N",
                     help="processes that run the conditions side by side (default: 2)")  # fmt: skip
     rz.set_defaults(func=cmd_realism)
+    rb = sub.add_parser(
+        "robust",
+        help="the drift of the laws under noise and saturation, and the robust modifications",
+        description="Regulation with velocity noise (300 s and 1500 s, 20 seeds), an infeasible saturation and "
+        "plain tracking, for the gradient, sg and Huang laws without and with sigma-, e-modification, "
+        "projection and a dead zone; write robust.md, robust.csv and a figure per condition.",
+    )
+    rb.add_argument("--out", metavar="DIR", default="out/robust", help="output folder (default: out/robust)")
+    rb.add_argument("--seeds", type=int, default=20, metavar="N", help="noise seeds per condition (default: 20)")
+    rb.add_argument("--only", metavar="LIST", help="a comma-separated subset of the conditions")
+    rb.set_defaults(func=cmd_robust)
     ls = sub.add_parser("list", help="the shipped scenarios", description="List the scenarios shipped with "
                         "adaptcomp; every command takes their names in place of a file.")  # fmt: skip
     ls.set_defaults(func=cmd_list)

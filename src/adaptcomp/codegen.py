@@ -158,6 +158,16 @@ def _assign_lines(items: list[tuple[str, sp.Expr]], cse: bool) -> list[str]:
     return lines
 
 
+def _extra_lines(loop: ClosedLoop, array: str, first: int, known: set) -> list[str]:
+    """``array[first + j] += term_j``: the law's extra rate terms (a leakage), added as they are, after the
+    rest, so that common-subexpression elimination leaves the unmodified law's code untouched."""
+    if loop.dz_extra is None:
+        return []
+    items = [(f"{array}[{first + j}]", e) for j, e in enumerate(loop.dz_extra)]
+    _check_inputs("the law's extra terms", items, known)
+    return [f"    {t} = {t} + ({code(e)})" for t, e in items]
+
+
 def loop_source(loop: ClosedLoop, options: CodegenOptions = CodegenOptions()) -> str:
     """The ``loop`` block: refs, rhs, rhs_out and init."""
     params = set(_param_symbols(loop))
@@ -175,12 +185,13 @@ def loop_source(loop: ClosedLoop, options: CodegenOptions = CodegenOptions()) ->
     outs = [(f"o[{i}]", o) for i, o in enumerate(loop.outputs)]
     inputs = params | refsyms | set(loop.states) | {TIME}
     _check_inputs("rhs", signals + dys + outs, inputs)
+    extra = _extra_lines(loop, "dy", loop.n, inputs | {sym for sym, _ in loop.assignments})
     for name, args, items in (
         ("rhs", "t, y, p, rb, dy", signals + dys),
         ("rhs_out", "t, y, p, rb, dy, o", signals + dys + outs),
     ):
         out += ["", "", JIT, f"def {name}({args}):"] + _unpack(loop, refs=True, states="y")
-        out += _assign_lines(items, options.cse)
+        out += _assign_lines(items, options.cse) + extra
 
     init_items = [(sym.name, e) for sym, e in loop.init_assignments]
     y0s = [(f"y0[{loop.n + i}]", z0) for i, z0 in enumerate(loop.z0)]
@@ -188,6 +199,8 @@ def loop_source(loop: ClosedLoop, options: CodegenOptions = CodegenOptions()) ->
     out += ["", "", JIT, "def init(t, x0, p, rb, y0):"] + _unpack(loop, refs=True, states="x0")
     out += _assign_lines(init_items + y0s, cse=False)
     out += [f"    y0[{i}] = x0[{i}]" for i in range(loop.n)]
+    if loop.project is not None:
+        out.append("    project(t, x0, y0, p)")
     return "\n".join(out) + "\n"
 
 
@@ -292,6 +305,7 @@ def sampled_source(loop: ClosedLoop, options: CodegenOptions = CodegenOptions())
     _check_inputs("law_rate", law_signals + dzs, seen | {u})
     out += ["", "", JIT, "def law_rate(t, ym, y, u, p, rb, dz):"] + _unpack(loop, refs=True, states=None)
     out += _bind_controller(loop, "y") + _assign_lines(law_signals + dzs, options.cse)
+    out += _extra_lines(loop, "dz", 0, seen | {u} | {sp.Symbol(nm, real=True) for nm, _ in law_signals})
     if not dzs:
         out.append("    pass")
 
@@ -344,11 +358,30 @@ def _substeps(loop: ClosedLoop) -> list[str]:
     return lines
 
 
+def project_source(loop: ClosedLoop) -> str:
+    """The ``project`` block: the law's state after its projection onto the box (a stub without one)."""
+    if loop.project is None:
+        return "\n@njit\ndef project(t, x, y, p):\n    pass\n"
+    n = loop.n
+    z = loop.states[n : n + loop.n_z]
+    items = [(f"new{j}", e) for j, e in enumerate(loop.project)]
+    _check_inputs("project", items, set(_param_symbols(loop)) | set(loop.states[:n]) | set(z) | {TIME})
+    lines = ["", JIT, "def project(t, x, y, p):", '    """The law\'s state after its projection onto the box."""']
+    lines += [f"    {sym.name} = p[{i}]" for i, sym in enumerate(_param_symbols(loop))
+              if any(sym in sp.sympify(e).free_symbols for e in loop.project)]  # fmt: skip
+    lines += [f"    {sym.name} = x[{i}]" for i, sym in enumerate(loop.states[:n])]
+    lines += [f"    {sym.name} = y[{n + j}]" for j, sym in enumerate(z)]
+    lines += _assign_lines(items, cse=True)
+    lines += [f"    y[{n + j}] = new{j}" for j in range(len(items))]
+    return "\n".join(lines) + "\n"
+
+
 def sampled_constants(loop: ClosedLoop) -> list[str]:
     """The constants of the sampled-data fixed code (defaults for a continuous loop)."""
+    flag = f"PROJECT = {int(loop.project is not None)}"
     if loop.sampled is None:
         return ["N, NZ, IU, IXD, IE, IY = 1, 0, 0, 0, 0, 0", "MEM_Y1, MEM_V, MEM_U, MEM_UD = -1, -1, -1, -1",
-                "TS_OFF, RATE_OFF = 0, -1"]  # fmt: skip
+                "TS_OFF, RATE_OFF = 0, -1", flag]  # fmt: skip
     lay = loop.sampled.layout
     off = loop.offsets()
     mem = [str(lay.get(k, -1)) for k in ("mem_y1", "mem_v", "mem_u", "mem_ud")]
@@ -357,6 +390,7 @@ def sampled_constants(loop: ClosedLoop) -> list[str]:
         f"N, NZ, IU, IXD, IE, IY = {loop.n}, {loop.n_z}, {lay['u']}, {lay['xd1']}, {lay['e1']}, {lay['y1']}",
         f"MEM_Y1, MEM_V, MEM_U, MEM_UD = {', '.join(mem)}",
         f"TS_OFF, RATE_OFF = {off['ctl_ts'][0]}, {rate}",
+        flag,
     ]
 
 
@@ -389,7 +423,7 @@ def _combination(coeffs, stages: str) -> str | None:
     return f"{scale} * ({text})" if len(parts) > 1 else f"{scale} * {text}"
 
 
-def step_source(tableau: ButcherTableau) -> tuple[str, int]:
+def step_source(tableau: ButcherTableau, project: bool = False) -> tuple[str, int]:
     """The ``step`` block for an explicit method, and how many reference buffers it uses.
 
     RB[0] holds refs(t) on entry and refs(tn) on return; each other distinct stage
@@ -419,6 +453,8 @@ def step_source(tableau: ButcherTableau) -> tuple[str, int]:
         lines.append(f"    rhs({tc}, yt, p, {rb}, K[{i}])")
     inc = _combination(tableau.b, "j")
     lines += ["    for j in range(NY):", f"        y[j] = y[j] + {inc}"]
+    if project:  # the law's state back into its box after every step
+        lines.append("    project(tn, y, y, p)")
     if not at_end:
         lines.append("    refs(tn, p, RB[0])")
     lines.append("    rhs_out(tn, y, p, RB[0], K[0], o)")
@@ -436,7 +472,8 @@ def metrics_source(loop: ClosedLoop) -> tuple[str, int]:
     after = list(OPTIONS).index("after")
     ws, we = list(OPTIONS).index("window_start"), list(OPTIONS).index("window_end")
     flags = [f"    late = t >= opts[{after}] - 1e-12",
-             f"    inwin = t >= opts[{ws}] - 1e-12 and t <= opts[{we}] + 1e-12"]  # fmt: skip
+             f"    inwin = t >= opts[{ws}] - 1e-12 and t <= opts[{we}] + 1e-12",
+             f"    intail = t >= opts[{list(OPTIONS).index('tail_start')}] - 1e-12"]  # fmt: skip
     start = ["", JIT, "def metrics_start(t, o, p, opts, raw):", *flags]
     step = ["", "", JIT, "def metrics_step(t, h, o, p, opts, raw):", *flags]
     for inst in lay.instances:
@@ -479,7 +516,7 @@ def fill(text: str, blocks: dict[str, str]) -> str:
 def module_source(loop: ClosedLoop, tableau: ButcherTableau, header: str,
                   options: CodegenOptions = CodegenOptions()) -> str:  # fmt: skip
     """The complete kernel module of a loop integrated by a method."""
-    step, nrb = step_source(tableau)
+    step, nrb = step_source(tableau, project=loop.project is not None)
     metrics, _ = metrics_source(loop)
     constants = "\n".join([
         f"NY = {loop.n_y}", f"NO = {len(loop.outputs)}", f"NR = {len(loop.ref_assignments)}",
@@ -487,6 +524,7 @@ def module_source(loop: ClosedLoop, tableau: ButcherTableau, header: str,
         *sampled_constants(loop),
     ])  # fmt: skip
     body = fill(template(), {"constants": constants, "loop": loop_source(loop, options), "step": step,
-                             "sampled": sampled_source(loop, options), "metrics": metrics})  # fmt: skip
+                             "sampled": sampled_source(loop, options), "project": project_source(loop),
+                             "metrics": metrics})  # fmt: skip
     doc_end = body.index('"""', 3) + 3  # the template's own docstring is not the kernel's
     return header + "\n" + body[doc_end:].lstrip("\n")

@@ -122,7 +122,9 @@ def closed_loop_system(plant, control, law, reference, x0, *, name: str = "close
     keep = [i for i, nm in enumerate(loop.output_names) if nm != "V"]  # V uses the true theta: not an output
     outputs = [loop.outputs[i] for i in keep]
     out_names = [loop.output_names[i] for i in keep]
-    rhs = _Evaluator(loop, values, inputs=y, ordered=ordered, targets=list(loop.derivatives) + list(outputs))
+    derivs = list(loop.derivatives)
+    derivs[loop.n : loop.n + loop.n_z] = loop.law_rates()
+    rhs = _Evaluator(loop, values, inputs=y, ordered=ordered, targets=derivs + list(outputs))
     ny = len(y)
     at_t0 = list(loop.ref_assignments) + list(loop.init_assignments)
     init = _Evaluator(loop, values, inputs=y[: loop.n], ordered=at_t0, targets=list(loop.z0))
@@ -221,7 +223,7 @@ def controller_system(plant, control, law, *, name: str = "controller"):
     names = dict(zip(loop.output_names, loop.outputs))
     u_and_theta = [names["u"]] + [names[f"theta_hat{i + 1}"] for i in range(loop.r)]
     ev = _Evaluator(loop, values, inputs=[*x, *z, *xd], ordered=loop.assignments,
-                    targets=list(loop.derivatives[n : n + m]) + u_and_theta)  # fmt: skip
+                    targets=list(loop.law_rates()) + u_and_theta)  # fmt: skip
     init = _Evaluator(loop, values, inputs=[*x, *xd], ordered=loop.init_assignments, targets=list(loop.z0))
 
     def upd(t, zz, inp, params):

@@ -35,6 +35,7 @@ OK, STATE_BOUND, SIGNAL_NONFINITE, INITIAL_NONFINITE = 0, 1, 2, 3
 N, NZ, IU, IXD, IE, IY = 1, 0, 0, 0, 0, 0
 MEM_Y1, MEM_V, MEM_U, MEM_UD = -1, -1, -1, -1  # -1: not kept
 TS_OFF, RATE_OFF = 0, -1  # p[TS_OFF] = Ts, p[TS_OFF + 1] = substeps; p[RATE_OFF] = the rate limit
+PROJECT = 0  # 1: the law has a projection (robust modifications), applied by project()
 # constants>>
 
 # <<loop
@@ -61,6 +62,16 @@ def init(t, x0, p, rb, y0):
 
 
 # loop>>
+
+# <<project
+
+
+@njit
+def project(t, x, y, p):
+    """The law's state in y after its projection onto the box, given the state (or measurement) x."""
+
+
+# project>>
 
 # <<sampled
 
@@ -290,6 +301,8 @@ def init_sampled(t0, ts, x0, p, rb, ym, y0):
         y0[MEM_Y1] = ym[0]
         ym[1] = 0.0  # y2_0 = 0: no difference yet
     init_law(t0, ym, y0, p, rb)
+    if PROJECT:
+        project(t0, ym, y0, p)
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
@@ -300,6 +313,8 @@ def sample(t, k, ts, y, p, rb, ym, o, dz):
     measurement) and dz the law's rate; returns the command just computed (for the delay).
     """
     measure(k, ts, y, p, ym)
+    if PROJECT:  # the law's state is clipped before its use (idempotent: a repeated sample is the same)
+        project(t, ym, y, p)
     refs(t, p, rb)
     ctrl(t, ym, y, p, rb, o)
     unew = o[IU]

@@ -72,6 +72,14 @@ class ClosedLoop:
     n_f: int = 0  # states of the truth's friction model, after the reference model's
     n_m: int = 0  # the sampled-data controller's memory (previous y1, filtered velocity, u), last
     sampled: SampledParts | None = None  # the pieces of a sampled-data loop (None: continuous)
+    project: list[sp.Expr] | None = None  # the law's state after a projection (None: the law has none)
+    dz_extra: list[sp.Expr] | None = None  # added to the law's z' after it, as they are (a leakage)
+
+    def law_rates(self) -> list[sp.Expr]:
+        """The law's z' in full (with dz_extra added): for evaluators outside the kernel."""
+        base = self.derivatives[self.n : self.n + self.n_z]
+        return base if self.dz_extra is None else [b + x for b, x in zip(base, self.dz_extra)]
+
     info: dict[str, Any] = field(default_factory=dict)
     kernels: dict[Any, Any] = field(default_factory=dict)
 
@@ -285,6 +293,7 @@ def _build(plant, control, law, reference, key, values, realism: Realism = IDEAL
     assignments += [(phi[i], phi_expr[i]) for i in range(r)]
     # at t0 a reference model starts from its initial state, before e is formed
     init_assignments = list(zip(req.states, req.initial)) + list(assignments)
+    assignments += list(ctx.signals)  # a law's own signals (s through a dead zone): before theta_hat
     assignments += [(theta_hat[i], sp.sympify(eqs.theta_hat[i])) for i in range(r)]
     k = k_b.symbols
     command = x1d_n - sum(k[i] * e[i] for i in range(n)) + sum(theta_hat[i] * phi[i] for i in range(r))
@@ -346,6 +355,8 @@ def _build(plant, control, law, reference, key, values, realism: Realism = IDEAL
         assignments=assignments, derivatives=derivatives, outputs=outputs, init_assignments=init_assignments,
         z0=z0_all, equations=eqs, structure=key, has_V=V is not None,
         n_w=len(req.states), n_f=len(fric_states), n_m=n_m, sampled=sampled, info=info,
+        project=None if eqs.project is None else [sp.sympify(v) for v in eqs.project],
+        dz_extra=None if eqs.dz_extra is None else [sp.sympify(v) for v in eqs.dz_extra],
     )  # fmt: skip
 
 

@@ -50,6 +50,7 @@ OPTIONS: dict[str, Option] = {
     ),  # fmt: skip
     "window_start": Option(None, "the start of the window of the *_window, rms and slope metrics (default: after)"),
     "window_end": Option(None, "the end of that window, both ends included (default: t_end)"),
+    "tail_start": Option(None, "the start of the tail of the *_tail metrics (default: the last 10 % of the run)"),
 }
 
 
@@ -66,7 +67,7 @@ def resolve_options(t0: float, t_end: float, *, strict: bool = False, **given: A
     for key, opt in OPTIONS.items():
         value = given.get(key)
         if value is None:
-            defaults = {"window_start": out.get("after"), "window_end": t_end}
+            defaults = {"window_start": out.get("after"), "window_end": t_end, "tail_start": t_end - 0.1 * (t_end - t0)}
             value = opt.default if opt.default is not None else defaults.get(key, t0 + 0.5 * (t_end - t0))
         out[key] = check.real(key, value, positive=opt.positive)
     if strict and not t0 <= out["after"] < t_end:
@@ -170,15 +171,18 @@ class MaxAbs(Accumulator):
 
     after: bool = False
     window: bool = False
+    tail: bool = False
 
     def series(self, t, s, opts):
         w = t >= opts["after"] - 1e-12 if self.after else np.ones(t.size, dtype=bool)
         if self.window:
             w = in_window(t, opts)
+        if self.tail:
+            w = t >= opts["tail_start"] - 1e-12
         return float(np.max(np.abs(s[w]))) if w.any() else math.nan
 
     def _cond(self) -> str | None:
-        return "inwin" if self.window else ("late" if self.after else None)
+        return "intail" if self.tail else "inwin" if self.window else ("late" if self.after else None)
 
     def start_code(self, k):
         return [f"raw[{k}] = abs(s) if {self._cond() or 'True'} else -1.0"]
@@ -370,6 +374,8 @@ METRICS: list[Metric | Derived] = [
     Metric("control_effort", "u", Integral(square=True), "integral of u^2 dt"),
     Metric("max_abs_u", "u", MaxAbs(), "max |u| over the run (the actuator's peak)"),
     Metric("max_abs_u_window", "u", MaxAbs(window=True), "max |u| over the window (chattering)"),
+    Metric("max_abs_u_tail", "u", MaxAbs(tail=True), "max |u| over t >= tail_start (the last 10 % by default)"),
+    Metric("theta_hat_final{i}", "theta_hat{i}", Final(), "theta_hat_i at the end"),
     Metric("max_abs_e{i}_window", "e{i}", MaxAbs(window=True), "max |e_i| over the window"),
     Metric("rms_e{i}", "e{i}", RMS(), "the RMS of e_i over the samples in the window"),
     Metric("max_abs_theta_hat{i}", "theta_hat{i}", MaxAbs(), "max |theta_hat_i| over the run"),

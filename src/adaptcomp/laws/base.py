@@ -72,6 +72,8 @@ class LawContext:
         The symbols handed out by :meth:`param`, by name.
     states : list of (str, int)
         The states declared by :meth:`state`: name and size.
+    signals : list of (sympy.Symbol, sympy.Expr)
+        The named signals declared by :meth:`signal`.
     """
 
     n: int
@@ -90,6 +92,7 @@ class LawContext:
     values: dict[str, np.ndarray] = field(default_factory=dict)
     symbols: dict[str, sp.Matrix] = field(default_factory=dict)
     states: list[tuple[str, int]] = field(default_factory=list)
+    signals: list[tuple[sp.Symbol, sp.Expr]] = field(default_factory=list)
 
     def param(self, name: str) -> sp.Matrix:
         """The symbols of the law's numeric parameter ``name`` (a column or a matrix)."""
@@ -107,6 +110,13 @@ class LawContext:
             ]
             self.symbols[name] = sp.Matrix(syms)
         return self.symbols[name]
+
+    def signal(self, name: str, expr) -> sp.Symbol:
+        """A named signal of the law, computed once before theta_hat (from x, e, s, phi and parameters)."""
+        sym = sp.Symbol(name, real=True)
+        if all(sym != s for s, _ in self.signals):
+            self.signals.append((sym, sp.sympify(expr)))
+        return sym
 
     def state(self, name: str, size: int) -> list[sp.Symbol]:
         """Declare ``size`` internal states of the law, named ``name1..``."""
@@ -138,6 +148,12 @@ class LawEquations:
     derived : dict
         What ``adaptcomp check`` prints for the law, display-ready: a name (``"g1(x)"``)
         and a text or a sympy expression.
+    project : list of sympy.Expr, optional
+        The law's state after its projection onto a box (a robust modification), from the
+        state and x; the kernel applies it after every step (before every sample's use).
+    dz_extra : list of sympy.Expr, optional
+        Terms added to dz after it, as they are (a leakage), so that a zero term leaves the
+        unmodified law's code and numbers unchanged.
     """
 
     theta_hat: list[sp.Expr]
@@ -147,6 +163,8 @@ class LawEquations:
     V_text: str = ""  # the V column of docs/math.md, as text
     Vdot: str = ""  # the V' column of docs/math.md, as text
     derived: dict[str, Any] = field(default_factory=dict)
+    project: list[sp.Expr] | None = None  # the law's state after a projection onto its box (robust.py)
+    dz_extra: list[sp.Expr] | None = None  # terms added to dz as they are, after it (robust.py's leakage)
 
 
 class Law(abc.ABC):
@@ -199,6 +217,21 @@ class Law(abc.ABC):
     def __init__(self, theta_hat0=None):
         self.theta_hat0 = None if theta_hat0 is None else check.vector("theta_hat0", theta_hat0)
 
+    def _set_robust(self, sigma=None, e_mod=None, projection=None, dead_zone=None) -> None:
+        """Keep the robust modifications (:mod:`adaptcomp.laws.robust`) of a law that takes them."""
+        from .robust import Robust
+
+        self.sigma, self.e_mod, self.projection, self.dead_zone = sigma, e_mod, projection, dead_zone
+        self._robust = Robust(sigma=sigma, e_mod=e_mod, projection=projection, dead_zone=dead_zone)
+        self._modified = self._robust.present  # texts: which modifications are compiled in
+
+    @property
+    def robust(self):
+        """The law's robust modifications (none for a law that takes none)."""
+        from .robust import Robust
+
+        return getattr(self, "_robust", None) or Robust()
+
     # -- numbers -----------------------------------------------------------
     def initial_estimate(self, r: int) -> np.ndarray:
         """theta_hat0 checked against the basis size r (zeros when not given)."""
@@ -212,7 +245,7 @@ class Law(abc.ABC):
 
     def parameters(self, plant: Plant) -> dict[str, np.ndarray]:
         """Numeric parameters, validated against the plant (r, n)."""
-        return {"theta_hat0": self.initial_estimate(plant.r)}
+        return {"theta_hat0": self.initial_estimate(plant.r), **self.robust.parameters(plant.r)}
 
     def check_plant(self, plant: Plant) -> None:  # noqa: B027 - a hook, empty by default
         """Raise :class:`NotApplicable` if the law does not apply to this plant."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import _validate as check
+from . import robust
 from .base import Law, LawContext, LawEquations, column, gain, gain_values
 
 
@@ -20,12 +21,21 @@ class Gradient(Law):
         Gamma: a positive scalar, a positive diagonal, or an SPD matrix.
     theta_hat0 : sequence of float, optional
         The initial estimate (zeros by default).
+    sigma : float, optional
+        sigma-modification: a leakage -Gamma sigma c of the adapted state (>= 0; 0 = none).
+    e_mod : float, optional
+        e-modification: a leakage -Gamma nu |s| c, nu = e_mod (>= 0; 0 = none).
+    projection : (lo, hi), optional
+        A box for the adapted state: two numbers or two lists of r numbers, lo < hi.
+    dead_zone : float, optional
+        A dead zone on the adaptation signal: s_a = sgn(s) max(|s| - d, 0), d >= 0.
     """
 
     name = "gradient"
 
-    def __init__(self, gamma=1.0, theta_hat0=None):
+    def __init__(self, gamma=1.0, theta_hat0=None, *, sigma=None, e_mod=None, projection=None, dead_zone=None):
         super().__init__(theta_hat0)
+        self._set_robust(sigma, e_mod, projection, dead_zone)
         check.gain_shape("gamma", gamma)
         self.gamma = gamma
         self._diagonal = check.is_diagonal_gain(gamma)
@@ -40,7 +50,13 @@ class Gradient(Law):
         th0 = ctx.param("theta_hat0")
         z = column(ctx.state("theta_hat", ctx.r))
         phi, e = column(ctx.phi), column(ctx.e)
-        dz = -(G * phi) * ctx.s
+        R = self.robust
+        dz = -(G * phi) * R.signal(ctx)
+        lam = R.leakage(ctx)
+        # c' = -Gamma (phi s_a + lambda c); the leakage is added to the unmodified rate as it is
+        leak = None if lam is None else list(-(G * (lam * z)))
+        box = R.bounds(ctx)
+        project = None if box is None else [robust.clip(z[i], box[0][i], box[1][i]) for i in range(ctx.r)]
         tt = z - column(ctx.theta)
         V = (e.T * ctx.P * e)[0] + (tt.T * Ginv * tt)[0]
         return LawEquations(
@@ -49,5 +65,7 @@ class Gradient(Law):
             z0=list(th0),
             V=V,
             V_text="e^T P e + theta_tilde^T Gamma^-1 theta_tilde",
-            Vdot="-e^T Q e",
+            Vdot="-e^T Q e" + (" + the modifications' terms (docs/math.md)" if R.present else ""),
+            project=project,
+            dz_extra=leak,
         )

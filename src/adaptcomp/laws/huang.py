@@ -19,6 +19,7 @@ import sympy as sp
 from .. import _validate as check
 from ..errors import DerivationError, FormulaError, InputError
 from ..expr import constant_symbols, parse, state_symbols
+from . import robust
 from .base import Law, LawContext, LawEquations, column
 
 
@@ -80,12 +81,22 @@ class Huang(Law):
         Named constants of q.
     theta_hat0 : sequence of float, optional
         The initial estimate; z(0) = theta_hat0 + g(x(0)).
+    sigma : float, optional
+        sigma-modification: a leakage -sigma theta_hat in z' (>= 0; 0 = none).
+    e_mod : float, optional
+        e-modification: a leakage -nu |s| theta_hat in z', nu = e_mod (>= 0; 0 = none).
+    projection : (lo, hi), optional
+        A box for theta_hat = z - g(x): two numbers or two lists of r numbers, lo < hi.
+    dead_zone : float, optional
+        A dead zone on the s of the term -s phi: s_a = sgn(s) max(|s| - d, 0), d >= 0.
     """
 
     name = "huang"
 
-    def __init__(self, q: str = "1", constants: Mapping[str, float] | None = None, theta_hat0=None):
+    def __init__(self, q: str = "1", constants: Mapping[str, float] | None = None, theta_hat0=None, *,
+                 sigma=None, e_mod=None, projection=None, dead_zone=None):  # fmt: skip
         super().__init__(theta_hat0)
+        self._set_robust(sigma, e_mod, projection, dead_zone)
         if not isinstance(q, str):
             q = repr(q) if isinstance(q, (int, float)) and not isinstance(q, bool) else q
         if not isinstance(q, str):
@@ -166,10 +177,24 @@ class Huang(Law):
         z = column(ctx.state("z", ctx.r))
         theta_hat = [z[i] - g[i] for i in range(ctx.r)]
         residual = ctx.u - sum(th * ph for th, ph in zip(ctx.theta_hat, ctx.phi))
+        R = self.robust
+        sa, lam = R.signal(ctx), R.leakage(ctx)
         dz = []
         for i in range(ctx.r):
             drift = sum(sp.diff(g[i], x[j]) * x[j + 1] for j in range(ctx.n - 1))
-            dz.append(q * ctx.phi[i] * residual + drift - ctx.s * ctx.phi[i])
+            dz.append(q * ctx.phi[i] * residual + drift - sa * ctx.phi[i])
+
+        project = None
+        box = R.bounds(ctx)
+        if box is not None:  # theta_hat = clip(z - g(x)); z reset to theta_hat + g(x) only when it moved
+            lo, hi = box
+            project = [
+                sp.Piecewise(
+                    (z[i], robust.inside(z[i] - g[i], lo[i], hi[i])),
+                    (robust.clip(z[i] - g[i], lo[i], hi[i]) + g[i], True),
+                )
+                for i in range(ctx.r)
+            ]
         z0 = [th0[i] + g[i] for i in range(ctx.r)]
         e = column(ctx.e)
         tt = column(ctx.theta_hat) - column(ctx.theta)
@@ -180,7 +205,10 @@ class Huang(Law):
             z0=z0,
             V=V,
             V_text="e^T P e + theta_tilde^T theta_tilde",
-            Vdot="-e^T Q e - 2 q (phi^T theta_tilde)^2",
+            Vdot="-e^T Q e - 2 q (phi^T theta_tilde)^2"
+            + (" + the modifications' terms (docs/math.md)" if R.present else ""),
+            project=project,
+            dz_extra=None if lam is None else [-lam * th for th in ctx.theta_hat],  # the leakage -lambda theta_hat
             derived={"q(x)": q.subs(named), **{f"g{i + 1}(x)": gi.subs(named) for i, gi in enumerate(g)}},
         )
 

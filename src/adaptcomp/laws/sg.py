@@ -9,8 +9,10 @@ the law without it: theta_hat itself equals the right-hand side.
 from __future__ import annotations
 
 import numpy as np
+import sympy as sp
 
 from .. import _validate as check
+from . import robust
 from .base import Law, LawContext, LawEquations, column, gain, gain_values
 
 
@@ -35,12 +37,23 @@ class SpeedGradient(Law):
         (the paper: identity; 0 gives a pure integral law).
     theta_hat0 : sequence of float, optional
         The initial estimate (zeros by default, as in the paper).
+    sigma : float, optional
+        sigma-modification: a leakage -Gamma sigma c of the integral part c = theta_hat0 - Gamma int phi s_a
+        (>= 0; 0 = none).
+    e_mod : float, optional
+        e-modification: a leakage -Gamma nu |s| c, nu = e_mod (>= 0; 0 = none).
+    projection : (lo, hi), optional
+        A box for the adapted state: two numbers or two lists of r numbers, lo < hi.
+    dead_zone : float, optional
+        A dead zone on the adaptation signal: s_a = sgn(s) max(|s| - d, 0), d >= 0.
     """
 
     name = "sg"
 
-    def __init__(self, gamma=120.0, gamma_p=1.0, theta_hat0=None):
+    def __init__(self, gamma=120.0, gamma_p=1.0, theta_hat0=None, *, sigma=None, e_mod=None, projection=None,
+                 dead_zone=None):  # fmt: skip
         super().__init__(theta_hat0)
+        self._set_robust(sigma, e_mod, projection, dead_zone)
         check.gain_shape("gamma", gamma)
         check.gain_shape("gamma_p", gamma_p, semi=True)
         self.gamma = gamma
@@ -65,16 +78,38 @@ class SpeedGradient(Law):
         th0 = ctx.param("theta_hat0")
         z = column(ctx.state("int_phi_s", ctx.r))
         phi, e = column(ctx.phi), column(ctx.e)
-        psi = (GP * phi) * ctx.s
+        R = self.robust
+        sa = R.signal(ctx)  # s, or s through the dead zone
+        psi = (GP * phi) * sa
         theta_hat = th0 - psi - G * z
-        w = theta_hat - column(ctx.theta) + psi  # theta_tilde + psi
+        w = theta_hat - column(ctx.theta) + psi  # theta_tilde + psi = c - theta
         V = sum(e.T * ctx.P * e) / 2 + (w.T * Ginv * w)[0] / 2
+        dz = phi * sa
+        lam = R.leakage(ctx)
+        # c = theta_hat0 - Gamma z, c' = -Gamma (phi s_a + lambda c): z' = phi s_a + lambda c
+        leak = None if lam is None else list(lam * (th0 - G * z))
+        project = None
+        box = R.bounds(ctx)
+        if box is not None:  # c clipped to the box; z follows it, z = Gamma^-1 (theta_hat0 - c), only when it moved
+            c = th0 - G * z
+            lo, hi = box
+            cp = column([robust.clip(c[i], lo[i], hi[i]) for i in range(ctx.r)])
+            if self._diagonal:
+                project = [sp.Piecewise((z[i], robust.inside(c[i], lo[i], hi[i])),
+                                        (Ginv[i, i] * (th0[i] - cp[i]), True)) for i in range(ctx.r)]  # fmt: skip
+            else:
+                moved = Ginv * (th0 - cp)
+                within = sp.And(*[robust.inside(c[i], lo[i], hi[i]) for i in range(ctx.r)])
+                project = [sp.Piecewise((z[i], within), (moved[i], True)) for i in range(ctx.r)]
         return LawEquations(
+            project=project,
+            dz_extra=leak,
             theta_hat=list(theta_hat),
-            dz=list(phi * ctx.s),
+            dz=list(dz),
             z0=[0] * ctx.r,
             V=V,
             V_text="(1/2) e^T P e + (1/2) (theta_tilde + psi)^T Gamma^-1 (theta_tilde + psi)",
-            Vdot="-(1/2) e^T Q e - s^2 phi^T Gamma_P phi",
+            Vdot="-(1/2) e^T Q e - s^2 phi^T Gamma_P phi"
+            + (" + the modifications' terms (docs/math.md)" if R.present else ""),
             derived={"psi": "Gamma_P phi(x) s", "grad_w": "phi(x) s"},
         )

@@ -1,0 +1,155 @@
+"""The robust modifications (docs/math.md, "Robust modifications"): bit-identity at zero, the box, the
+drift they cure (with the rates derived in docs/math.md) and their Lyapunov functions along runs."""
+
+import math
+
+import numpy as np
+import pytest
+
+import adaptcomp as ac
+from adaptcomp.errors import InputError
+
+K = ac.LinearizingControl(gains=[10.0, 5.0])
+COS = ac.Reference("cos(t)")
+PLANT = ac.Plant(2, ["sign(x2)", "x1", "x2"], [0.3, 0.1, 0.3])
+THETA = np.array([0.3, 0.1, 0.3])
+LAWS = {"gradient": lambda **m: ac.laws.Gradient(gamma=120.0, **m),
+        "sg": lambda **m: ac.laws.SpeedGradient(gamma=120.0, **m),
+        "huang": lambda **m: ac.laws.Huang(q="1", **m)}  # fmt: skip
+P22 = 0.11  # P of k = [10, 5], Q = I: [[1.35, 0.05], [0.05, 0.11]]
+
+
+@pytest.mark.parametrize("law", LAWS)
+@pytest.mark.parametrize("mode", ["continuous", "sampled"])
+def test_every_modification_at_zero_is_the_unmodified_law_bit_for_bit(law, mode):
+    kw = {"controller": ac.Sampled(ts=1e-3, substeps=2)} if mode == "sampled" else {}
+    a = ac.simulate(PLANT, K, LAWS[law](), COS, x0=[0.5, 0.0], t_end=4, **kw)
+    for mod in ({"sigma": 0.0}, {"e_mod": 0.0}, {"dead_zone": 0.0}, {"sigma": 0.0, "e_mod": 0.0, "dead_zone": 0.0},
+                {"projection": (-1e3, 1e3)}):  # fmt: skip
+        b = ac.simulate(PLANT, K, LAWS[law](**mod), COS, x0=[0.5, 0.0], t_end=4, **kw)
+        assert np.array_equal(a.x, b.x) and np.array_equal(a.theta_hat, b.theta_hat) and np.array_equal(a.u, b.u), mod
+
+
+def _adapted(res, law):
+    """The state a projection keeps in its box: c for gradient and sg, theta_hat for Huang."""
+    if law == "gradient":
+        return res.z
+    if law == "sg":
+        return -120.0 * res.z  # c = theta_hat0 - Gamma int phi s_a, theta_hat0 = 0
+    return res.theta_hat
+
+
+@pytest.mark.parametrize("law", LAWS)
+@pytest.mark.parametrize("mode", ["continuous", "sampled"])
+def test_the_projection_keeps_the_adapted_state_in_its_box(law, mode):
+    kw = {"controller": ac.Sampled(ts=1e-3)} if mode == "sampled" else {}
+    lo, hi = [0.0, 0.0, 0.05], [0.25, 0.2, 0.25]  # theta = [0.3, 0.1, 0.3] is outside: the box is active
+    res = ac.simulate(PLANT, K, LAWS[law](projection=(lo, hi)), COS, x0=[0.5, 0.0], t_end=10, **kw)
+    c = _adapted(res, law)
+    assert np.all(c >= np.array(lo) - 1e-12) and np.all(c <= np.array(hi) + 1e-12)
+    assert np.max(c[:, 0]) == pytest.approx(0.25, abs=1e-12)  # it sat on the bound
+    free = ac.simulate(PLANT, K, LAWS[law](), COS, x0=[0.5, 0.0], t_end=10, **kw)
+    assert np.max(_adapted(free, law)[:, 0]) > 0.3  # without the box it goes beyond
+
+
+def _regulation(law, noise, t_end=300.0, seed=0):
+    return ac.simulate(PLANT, K, law, ac.Reference("0"), x0=[0.0, 0.0], t_end=t_end,
+                       controller=ac.Sampled(ts=1e-3), sensors=ac.Sensors(noise=[0.0, noise], seed=seed),
+                       record_every=100)  # fmt: skip
+
+
+def test_velocity_noise_makes_the_coulomb_estimate_drift_at_the_derived_rate():
+    noise = 1e-2
+    rate = -120.0 * P22 * noise * math.sqrt(2 / math.pi)  # docs/math.md: -Gamma P22 sigma2 sqrt(2/pi)
+    for law in ("gradient", "sg"):
+        res = _regulation(LAWS[law](), noise)
+        t, th = res.time, res.theta_hat[:, 0]
+        early = t <= 5.0
+        slope = np.polyfit(t[early], th[early], 1)[0]
+        assert slope == pytest.approx(rate, rel=0.35), (law, slope, rate)
+        blocks = th[: 300 * 10].reshape(10, -1).mean(axis=1)  # 30 s blocks
+        assert np.all(np.diff(blocks) < 0)  # monotone
+        assert th[-1] < 100 * rate  # past 100 s of the initial rate: it accelerates (the chatter feeds it)
+
+
+def test_sigma_and_e_modification_bound_the_drift_where_docs_math_says():
+    noise = 1e-2
+    for law in ("gradient", "sg"):
+        sig = _regulation(LAWS[law](sigma=0.01), noise)
+        bias = P22 * noise * math.sqrt(2 / math.pi) / 0.01  # c1* = -P22 sigma2 sqrt(2/pi) / sigma
+        last = sig.time >= 200.0
+        th = sig.theta_hat[:, 0]
+        assert np.max(np.abs(th)) < 2 * bias
+        assert abs(np.polyfit(sig.time[last], th[last], 1)[0]) < 1e-4
+        emod = _regulation(LAWS[law](e_mod=10.0), noise)
+        th = emod.theta_hat[:, 0]
+        assert np.max(np.abs(th)) < 0.1 * 1.3 and th[-1] == pytest.approx(-1 / 10.0, abs=0.02)  # c1* = -1/nu
+        assert abs(np.polyfit(emod.time[last], th[last], 1)[0]) < 1e-4
+    # a dead zone of 2.7 times the spread of s (P22 sigma2) adapts on the 0.7 % of samples beyond it: the drift
+    # slows by a factor of about a thousand; at 4.5 times it stops
+    dz = _regulation(LAWS["sg"](dead_zone=3e-3), noise)
+    assert np.max(np.abs(dz.theta_hat[:, 0])) < 0.1
+    dz = _regulation(LAWS["sg"](dead_zone=5e-3), noise)
+    assert np.max(np.abs(dz.theta_hat[:, 0])) < 1e-3
+
+
+def _vdot(res, law, mod, value, sigma_q=np.eye(2)):
+    """V' of docs/math.md along a recorded run, and the test of the residual set, for the gradient law."""
+    e, th = res.e, res.theta_hat
+    w = th - THETA
+    s = res.s
+    eQe = np.einsum("ni,ij,nj->n", e, sigma_q, e)
+    phi = res.phi
+    if mod == "sigma":
+        lam = value
+        sa = s
+    elif mod == "e_mod":
+        lam = value * np.abs(s)
+        sa = s
+    else:
+        lam = 0.0
+        sa = np.sign(s) * np.maximum(np.abs(s) - value, 0.0)
+    wphi = np.einsum("ni,ni->n", w, phi)
+    vdot = -eQe + 2 * wphi * (s - sa) - 2 * lam * np.einsum("ni,ni->n", w, th)
+    if mod == "sigma":
+        outside = eQe + value * np.sum(w * w, axis=1) > value * THETA @ THETA
+    elif mod == "e_mod":
+        outside = eQe + value * np.abs(s) * (np.sum(w * w, axis=1) - THETA @ THETA) > 0
+    else:
+        outside = eQe > 2 * np.abs(wphi) * np.minimum(np.abs(s), value)
+    return vdot, outside
+
+
+@pytest.mark.parametrize("mod, value", [("sigma", 0.05), ("e_mod", 20.0), ("dead_zone", 0.01)])
+def test_each_modification_has_v_decreasing_outside_its_residual_set(mod, value):
+    """Along a run of the gradient law (smooth basis, no kinks): the recorded V's slope is the V' of
+    docs/math.md, and it is <= 0 wherever the state is outside the stated residual set."""
+    plant = ac.Plant(2, ["tanh(5*x2)", "x1", "x2"], [0.3, 0.1, 0.3])
+    res = ac.simulate(plant, K, ac.laws.Gradient(gamma=5.0, **{mod: value}), COS, x0=[0.5, 0.0], t_end=20, dt=1e-3)
+    vdot, outside = _vdot(res, "gradient", mod, value)
+    num = np.gradient(res.V, res.time)
+    inner = slice(2, -2)
+    scale = np.max(np.abs(vdot))
+    assert np.max(np.abs(num[inner] - vdot[inner])) < 2e-3 * scale  # the law is the one analysed
+    assert np.all(vdot[outside] <= 1e-12 * scale)
+    assert outside.mean() > 0.2  # the check is not vacuous
+
+
+def test_projection_never_raises_v_when_theta_is_in_the_box():
+    plant = ac.Plant(2, ["tanh(5*x2)", "x1", "x2"], [0.3, 0.1, 0.3])
+    box = ([0.2, 0.0, 0.2], [0.4, 0.2, 0.4])  # holds theta, and is active during the transient
+    res = ac.simulate(plant, K, ac.laws.Gradient(gamma=50.0, projection=box), COS, x0=[0.5, 0.0], t_end=20)
+    free = ac.simulate(plant, K, ac.laws.Gradient(gamma=50.0), COS, x0=[0.5, 0.0], t_end=20)
+    assert np.any(np.abs(res.theta_hat - free.theta_hat) > 1e-3)  # the box acted
+    assert res.metrics()["V_max_increase"] <= max(free.metrics()["V_max_increase"], 1e-9 * res.V[0])
+
+
+def test_bad_modifications_are_refused():
+    with pytest.raises(InputError, match="sigma must be >= 0"):
+        ac.laws.SpeedGradient(sigma=-1.0)
+    with pytest.raises(InputError, match="every lo must be < hi"):
+        ac.laws.Gradient(projection=(1.0, 0.0))
+    with pytest.raises(InputError, match="projection must be a box"):
+        ac.laws.Huang(projection=0.5)
+    with pytest.raises(InputError, match="2 bounds but the basis has 3"):
+        ac.simulate(PLANT, K, ac.laws.Gradient(projection=([0, 0], [1, 1])), COS, x0=[0.5, 0.0], t_end=1)
