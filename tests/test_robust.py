@@ -153,3 +153,55 @@ def test_bad_modifications_are_refused():
         ac.laws.Huang(projection=0.5)
     with pytest.raises(InputError, match="2 bounds but the basis has 3"):
         ac.simulate(PLANT, K, ac.laws.Gradient(projection=([0, 0], [1, 1])), COS, x0=[0.5, 0.0], t_end=1)
+
+
+def test_the_sg_law_with_sigma_has_its_derived_v_decreasing_outside_the_residual_set():
+    """docs/math.md: V = (1/2) e^T P e + (1/2) w^T Gamma^-1 w, w = c - theta, and
+    V' = -(1/2) e^T Q e - s^2 phi^T Gamma_P phi - sigma w^T (w + theta) <= 0 outside
+    (1/2) e^T Q e + s^2 phi^T Gamma_P phi + (sigma/2) |w|^2 <= (sigma/2) |theta|^2."""
+    plant = ac.Plant(2, ["tanh(5*x2)", "x1", "x2"], [0.3, 0.1, 0.3])
+    sigma, gamma = 0.05, 5.0
+    res = ac.simulate(plant, K, ac.laws.SpeedGradient(gamma=gamma, sigma=sigma), COS, x0=[0.5, 0.0], t_end=20)
+    c = -gamma * res.z
+    w = c - THETA
+    eQe = np.sum(res.e * res.e, axis=1)
+    phiphi = np.sum(res.phi * res.phi, axis=1)
+    vdot = -0.5 * eQe - res.s**2 * phiphi - sigma * np.sum(w * (w + THETA), axis=1)
+    num = np.gradient(res.V, res.time)
+    scale = np.max(np.abs(vdot))
+    assert np.max(np.abs(num[2:-2] - vdot[2:-2])) < 2e-3 * scale
+    outside = 0.5 * eQe + res.s**2 * phiphi + sigma / 2 * np.sum(w * w, axis=1) > sigma / 2 * THETA @ THETA
+    assert outside.mean() > 0.2 and np.all(vdot[outside] <= 1e-12 * scale)
+
+
+def test_the_modifications_are_scenario_keys_and_sweep_axes():
+    from adaptcomp.scenario import loads
+
+    text = """
+[plant]
+order = 2
+basis = ["sign(x2)", "x1", "x2"]
+theta = [0.3, 0.1, 0.3]
+x0 = [0.0, 0.0]
+[controller]
+ts = 0.001
+[sensors]
+noise = [0.0, 0.01]
+[reference]
+x1d = "0"
+[control]
+gains = [10.0, 5.0]
+[simulation]
+t_end = 100.0
+[[laws]]
+law = "sg"
+sigma = 0.0
+projection = [[-10.0, -10.0, -10.0], [10.0, 10.0, 10.0]]
+"""
+    sc = loads(text)
+    assert loads(sc.to_toml()).laws[0].law.get_params()["projection"] == [[-10.0] * 3, [10.0] * 3]
+    df = ac.sweep(sc, {"laws.sg.sigma": [0.0, 0.01, 0.1]}, metrics=["theta_hat_final1"])
+    th = df["theta_hat_final1"].to_numpy()
+    assert th[0] < -5 and -0.1 < th[1] < 0 and -0.02 < th[2] < 0  # more leak, less drift
+    one = sc.run(sc.laws[0])
+    assert one.theta_hat[-1, 0] == th[0]  # sigma = 0 in the sweep is the run, bit for bit
