@@ -71,7 +71,7 @@ VARIANTS = [label for law in SETTINGS for label in variants(law)]
 class Condition:
     name: str
     title: str
-    reference: str
+    amplitude: float  # x1d = A cos t: 0 is regulation; one formula, so every condition shares the kernels
     x0: list
     t_end: float
     noise: float
@@ -87,14 +87,14 @@ def conditions(seeds: int = 20) -> list[Condition]:
         for noise in (1e-3, 1e-2):
             level = "1e-3" if noise == 1e-3 else "1e-2"
             out.append(Condition(f"noise-{level}-{t_end:g}s", f"regulation, velocity noise sigma2 = {noise:g}, "
-                                 f"{t_end:g} s ({seeds} seeds)", "0", [0.0, 0.0], t_end, noise, 1e6, seeds,
+                                 f"{t_end:g} s ({seeds} seeds)", 0.0, [0.0, 0.0], t_end, noise, 1e6, seeds,
                                  {"after": 0.0, "window_start": 100.0, "window_end": 300.0,
                                   "tail_start": t_end - 10.0}))  # fmt: skip
-    out.append(Condition("saturation", "tracking cos t with |u| <= 1.2 (it needs 1.25), 300 s", "cos(t)", [0.5, 0.0],
+    out.append(Condition("saturation", "tracking cos t with |u| <= 1.2 (it needs 1.25), 300 s", 1.0, [0.5, 0.0],
                          300.0, 0.0, 1.2, 1, {"after": 100.0, "window_start": 100.0, "window_end": 300.0,
                                               "tail_start": 290.0}))  # fmt: skip
     out.append(Condition("tracking", "tracking cos t, no noise, no limit: the price of each modification, 60 s",
-                         "cos(t)", [0.5, 0.0], 60.0, 0.0, 1e6, 1,
+                         1.0, [0.5, 0.0], 60.0, 0.0, 1e6, 1,
                          {"after": 30.0, "window_start": 30.0, "window_end": 60.0, "tail_start": 50.0}))  # fmt: skip
     return out
 
@@ -105,7 +105,8 @@ CONDITIONS = [c.name for c in conditions(2)]
 def _scenario(cond: Condition, law: str) -> Scenario:
     """One law's variants under a condition: one structure per variant, one sweep."""
     return Scenario.build(Plant(2, BASIS, THETA), LinearizingControl(gains=[10.0, 5.0]), variants(law),
-                          Reference(cond.reference), cond.x0, simulation={"t_end": cond.t_end, "dt": 1e-3},
+                          Reference("A*cos(t)", constants={"A": cond.amplitude}), cond.x0,
+                          simulation={"t_end": cond.t_end, "dt": 1e-3},
                           metrics=cond.metrics, name=f"robust-{cond.name}-{law}", controller=Sampled(ts=1e-3),
                           sensors=Sensors(noise=[0.0, cond.noise]), actuator=Actuator(u_max=cond.u_max))  # fmt: skip
 
