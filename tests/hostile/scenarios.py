@@ -221,8 +221,10 @@ CASES: dict[str, tuple[dict | str, str]] = {
     "dead zone negative": ({"set": {"laws": [{"law": "sg", "dead_zone": -1e-3}]}}, "laws[0].dead_zone"),
     "projection one number": ({"set": {"laws": [{"law": "sg", "projection": 1.0}]}}, "laws[0].projection"),
     "projection inverted": ({"set": {"laws": [{"law": "sg", "projection": [1.0, 0.0]}]}}, "laws[0].projection"),
-    "projection wrong size": ({"set": {"laws": [{"law": "sg", "projection": [[0.0, 0.0], [1.0, 1.0]]}]}},
-                              "laws[0].projection"),
+    "projection wrong size": (
+        {"set": {"laws": [{"law": "sg", "projection": [[0.0, 0.0], [1.0, 1.0]]}]}},
+        "laws[0].projection",
+    ),
     "robust on an observer": ({"set": {"laws": [{"law": "friedland_park", "sigma": 0.1}]}}, "laws[0].sigma"),
     "law number": ({"set": {"laws": [{"law": 1}]}}, "laws[0].law"),
     "law missing": ({"set": {"laws": [{"gamma": 1.0}]}}, "laws[0].law"),
