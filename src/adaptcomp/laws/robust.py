@@ -24,19 +24,9 @@ import sympy as sp
 from .. import _validate as check
 from ..errors import InputError
 
-__all__ = ["SETTINGS", "Robust", "DOC"]
+__all__ = ["SETTINGS", "Robust", "clip", "inside"]
 
 SETTINGS = ("sigma", "e_mod", "projection", "dead_zone")
-
-#: the numpydoc lines of the settings, shared by the laws that take them
-DOC = """    sigma : float, optional
-        sigma-modification: a leakage -Gamma sigma c of the adapted state (>= 0; 0 = none).
-    e_mod : float, optional
-        e-modification: a leakage -Gamma nu |s| c, nu = e_mod (>= 0; 0 = none).
-    projection : (lo, hi), optional
-        A box for the adapted state: two numbers or two lists of r numbers, lo < hi.
-    dead_zone : float, optional
-        A dead zone on the adaptation signal: s_a = sgn(s) max(|s| - d, 0), d >= 0."""
 
 
 class Robust:
@@ -110,12 +100,6 @@ class Robust:
         if self.projection is None:
             return None
         return list(ctx.param("proj_lo")), list(ctx.param("proj_hi"))
-
-    def as_settings(self) -> dict:
-        out = {k: getattr(self, k) for k in ("sigma", "e_mod", "dead_zone")}
-        out["projection"] = None if self.projection is None else [v.tolist() if v.size > 1 else float(v[0])
-                                                                    for v in self.projection]  # fmt: skip
-        return out
 
 
 def _bound(name: str, value) -> np.ndarray:
