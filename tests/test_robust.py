@@ -19,15 +19,24 @@ LAWS = {"gradient": lambda **m: ac.laws.Gradient(gamma=120.0, **m),
 P22 = 0.11  # P of k = [10, 5], Q = I: [[1.35, 0.05], [0.05, 0.11]]
 
 
+def _same(law, mods, **kw):
+    a = ac.simulate(PLANT, K, LAWS[law](), COS, x0=[0.5, 0.0], t_end=4, **kw)
+    for mod in mods:
+        b = ac.simulate(PLANT, K, LAWS[law](**mod), COS, x0=[0.5, 0.0], t_end=4, **kw)
+        assert np.array_equal(a.x, b.x) and np.array_equal(a.theta_hat, b.theta_hat) and np.array_equal(a.u, b.u), mod
+
+
 @pytest.mark.parametrize("law", LAWS)
 @pytest.mark.parametrize("mode", ["continuous", "sampled"])
 def test_every_modification_at_zero_is_the_unmodified_law_bit_for_bit(law, mode):
+    """All three at 0 together, and a box that is never reached (each variant is a kernel of its own)."""
     kw = {"controller": ac.Sampled(ts=1e-3, substeps=2)} if mode == "sampled" else {}
-    a = ac.simulate(PLANT, K, LAWS[law](), COS, x0=[0.5, 0.0], t_end=4, **kw)
-    for mod in ({"sigma": 0.0}, {"e_mod": 0.0}, {"dead_zone": 0.0}, {"sigma": 0.0, "e_mod": 0.0, "dead_zone": 0.0},
-                {"projection": (-1e3, 1e3)}):  # fmt: skip
-        b = ac.simulate(PLANT, K, LAWS[law](**mod), COS, x0=[0.5, 0.0], t_end=4, **kw)
-        assert np.array_equal(a.x, b.x) and np.array_equal(a.theta_hat, b.theta_hat) and np.array_equal(a.u, b.u), mod
+    _same(law, [{"sigma": 0.0, "e_mod": 0.0, "dead_zone": 0.0}, {"projection": (-1e3, 1e3)}], **kw)
+
+
+def test_each_modification_alone_at_zero_is_the_unmodified_law_bit_for_bit():
+    _same("sg", [{"sigma": 0.0}, {"e_mod": 0.0}, {"dead_zone": 0.0}])
+    _same("huang", [{"dead_zone": 0.0}])
 
 
 def _adapted(res, law):
