@@ -1,0 +1,24 @@
+"""The messages of gains_from_poles show the value they refuse (from the mutation run of control.py)."""
+
+import numpy as np
+import pytest
+
+from adaptcomp import gains_from_poles
+from adaptcomp.errors import InputError
+
+
+@pytest.mark.parametrize(
+    "poles, message",
+    [
+        ({"a": 1}, "poles must be a list of numbers, got {'a': 1}"),
+        ("abc", "poles must be a list of numbers, got 'abc'"),
+        ([], "poles must be a non-empty list of numbers, got []"),
+        (np.array([[-1.0, -2.0]]), "poles must be a non-empty list of numbers, got"),
+        ([-1.0, float("inf")], "poles must be finite, got [-1.0, inf]"),
+    ],
+)
+def test_a_refused_pole_list_is_shown_in_the_message(poles, message):
+    with pytest.raises(InputError) as err:
+        gains_from_poles(poles)
+    assert message in str(err.value) and err.value.field == "poles"
+    assert "None" not in str(err.value)
