@@ -22,3 +22,15 @@ def test_a_refused_pole_list_is_shown_in_the_message(poles, message):
         gains_from_poles(poles)
     assert message in str(err.value) and err.value.field == "poles"
     assert "None" not in str(err.value)
+
+
+def test_an_inaccurate_lyapunov_solution_is_refused_for_its_residual():
+    """k = [1e-12, 1]: scipy's P leaves a relative residual of about 1e-4, far above 1e-8 yet below 1."""
+    import adaptcomp as ac
+
+    with pytest.raises(InputError) as err:
+        ac.LinearizingControl(gains=[1e-12, 1.0]).P(2)
+    text = str(err.value)
+    assert "its relative residual is 0.0001" in text and "too ill-conditioned" in text
+    assert "not finite" not in text and "eigenvalues" not in text
+    assert ac.LinearizingControl(gains=[1e-6, 1e-6]).P(2).shape == (2, 2)  # near marginal, but accurate: taken
