@@ -34,3 +34,17 @@ def test_an_inaccurate_lyapunov_solution_is_refused_for_its_residual():
     assert "its relative residual is 0.0001" in text and "too ill-conditioned" in text
     assert "not finite" not in text and "eigenvalues" not in text
     assert ac.LinearizingControl(gains=[1e-6, 1e-6]).P(2).shape == (2, 2)  # near marginal, but accurate: taken
+
+
+def test_the_control_states_its_parts_and_takes_a_python_control_row_of_any_order():
+    import adaptcomp as ac
+
+    with pytest.raises(InputError, match="neither"):
+        ac.LinearizingControl()
+    with pytest.raises(InputError, match="both"):
+        ac.LinearizingControl(gains=[10.0, 5.0], poles=[-2.0, -3.0])
+    c3 = ac.LinearizingControl(gains=np.array([[6.0, 11.0, 6.0]]))  # the (1, n) K of control.place, n = 3
+    assert c3.k.tolist() == [6.0, 11.0, 6.0]
+    assert np.allclose(np.sort(c3.eigenvalues.real), [-3.0, -2.0, -1.0])
+    # B = [0, ..., 0, 1]^T: the input enters the last integrator (e' = A e + B theta_tilde^T phi)
+    assert c3.B.shape == (3, 1) and c3.B[:, 0].tolist() == [0.0, 0.0, 1.0]
