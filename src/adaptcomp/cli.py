@@ -253,23 +253,29 @@ def cmd_reproduce(args) -> int:
     return EXIT_OK
 
 
+def _study_options(args, conditions: list[str]) -> list[str] | None:
+    """The --only subset (checked against the study's conditions) and the --seeds range of a shipped study."""
+    only = None
+    if args.only:
+        only = [c.strip() for c in args.only.split(",") if c.strip()]
+        bad = [c for c in only if c not in conditions]
+        if bad:
+            raise InputError(f"--only: unknown condition {show(bad[0])}; the conditions are: {', '.join(conditions)}",
+                             field="--only")  # fmt: skip
+    if not 2 <= args.seeds <= 1000:
+        raise InputError(f"--seeds must be from 2 to 1000, got {args.seeds}", field="--seeds")
+    return only
+
+
 def cmd_realism(args) -> int:
     """adaptcomp realism: the paper's laws under sampling, noise, quantization, saturation and real friction."""
     from .realism_study import CONDITIONS, run_study
 
-    only = None
-    if args.only:
-        only = [c.strip() for c in args.only.split(",") if c.strip()]
-        bad = [c for c in only if c not in CONDITIONS]
-        if bad:
-            raise InputError(f"--only: unknown condition {show(bad[0])}; the conditions are: {', '.join(CONDITIONS)}",
-                             field="--only")  # fmt: skip
-    if not 2 <= args.seeds <= 1000:
-        raise InputError(f"--seeds must be from 2 to 1000, got {args.seeds}", field="--seeds")
-    out = _output(args.out)
-    print(f"the realism study: {', '.join(only or CONDITIONS)}")
+    only = _study_options(args, CONDITIONS)
     if not 1 <= args.jobs <= 64:
         raise InputError(f"--jobs must be from 1 to 64, got {args.jobs}", field="--jobs")
+    out = _output(args.out)
+    print(f"the realism study: {', '.join(only or CONDITIONS)}")
     result = run_study(out, seeds=args.seeds, only=only, jobs=args.jobs)
     print(f"wrote {out / 'realism.md'}, {out / 'realism.csv'} and the figures in {result['seconds']:.1f} s")
     return EXIT_OK
@@ -279,15 +285,7 @@ def cmd_robust(args) -> int:
     """adaptcomp robust: the drift of the laws under noise and saturation, and the modifications that cure it."""
     from .robust_study import CONDITIONS, run_study
 
-    only = None
-    if args.only:
-        only = [c.strip() for c in args.only.split(",") if c.strip()]
-        bad = [c for c in only if c not in CONDITIONS]
-        if bad:
-            raise InputError(f"--only: unknown condition {show(bad[0])}; the conditions are: {', '.join(CONDITIONS)}",
-                             field="--only")  # fmt: skip
-    if not 2 <= args.seeds <= 1000:
-        raise InputError(f"--seeds must be from 2 to 1000, got {args.seeds}", field="--seeds")
+    only = _study_options(args, CONDITIONS)
     out = _output(args.out)
     print(f"the drift study: {', '.join(only or CONDITIONS)}")
     result = run_study(out, seeds=args.seeds, only=only)
