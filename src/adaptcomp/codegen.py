@@ -132,13 +132,17 @@ def _check_inputs(where: str, items: list[tuple[str, sp.Expr]], known: set[sp.Sy
         known.add(sp.Symbol(target, real=True))
 
 
-def _assign_lines(items: list[tuple[str, sp.Expr]], cse: bool) -> list[str]:
-    """``target = expr`` lines; with cse, shared subexpressions first become temporaries."""
+def assignments(items: list[tuple[str, sp.Expr]], cse: bool) -> list[tuple[str, sp.Expr]]:
+    """``(target, expr)`` in order; with cse, shared subexpressions first become temporaries ``cse_<i>``.
+
+    Each temporary goes just before the first expression that needs it (directly or through
+    another).  The kernel's Python and the exported C (:mod:`adaptcomp.export`) print these
+    same assignments, so that both compute the same operations in the same order.
+    """
     if not cse:
-        return [f"    {t} = {code(e)}" for t, e in items]
+        return [(t, sp.sympify(e)) for t, e in items]
     names = sp.numbered_symbols("cse_", real=True)
     repl, reduced = sp.cse([sp.sympify(e) for _, e in items], symbols=names, optimizations="basic")
-    # each temporary goes just before the first expression that needs it (directly or through another)
     temps = {sym for sym, _ in repl}
     first: dict[sp.Symbol, int] = {}
     for j, e in enumerate(reduced):
@@ -148,14 +152,19 @@ def _assign_lines(items: list[tuple[str, sp.Expr]], cse: bool) -> list[str]:
         j = first.get(sym, len(reduced))
         for used in e.free_symbols & temps:
             first[used] = min(first.get(used, j), j)
-    lines = []
+    out: list[tuple[str, sp.Expr]] = []
     pending = list(repl)
     for j, ((target, _), e) in enumerate(zip(items, reduced)):
         now = [(s, v) for s, v in pending if first.get(s, len(reduced)) <= j]
         pending = [(s, v) for s, v in pending if first.get(s, len(reduced)) > j]
-        lines += [f"    {s.name} = {code(v)}" for s, v in now]
-        lines.append(f"    {target} = {code(e)}")
-    return lines
+        out += [(s.name, v) for s, v in now]
+        out.append((target, e))
+    return out
+
+
+def _assign_lines(items: list[tuple[str, sp.Expr]], cse: bool) -> list[str]:
+    """``target = expr`` lines of :func:`assignments`."""
+    return [f"    {t} = {code(e)}" for t, e in assignments(items, cse)]
 
 
 def _extra_lines(loop: ClosedLoop, array: str, first: int, known: set) -> list[str]:
@@ -281,6 +290,52 @@ def _measure_lines(loop: ClosedLoop) -> list[str]:
     return lines
 
 
+@dataclass
+class ControllerItems:
+    """The assignments of a sampled-data controller, before printing: the kernel prints them as Python
+    (:func:`sampled_source`), :mod:`adaptcomp.export` as C.  Targets are ``o[i]`` (the outputs),
+    ``dz[j]`` (the law's rates), ``y0[n + j]`` (the law's initial state) and ``new<j>`` (its projection);
+    the other targets are signals, named as their symbols."""
+
+    ctrl: list[tuple[str, sp.Expr]]  # the signals, then every output but the measured y
+    law_rate: list[tuple[str, sp.Expr]]  # the signals but u, then z'
+    extra: list[tuple[str, sp.Expr]]  # added to z' as they are (a leakage), after it
+    init_law: list[tuple[str, sp.Expr]]  # the signals at t0, then z(0)
+    project: list[tuple[str, sp.Expr]] | None  # the law's state after the projection
+
+
+def controller_items(loop: ClosedLoop) -> ControllerItems:
+    """The controller's assignments of a sampled-data loop, each checked to use only its function's inputs."""
+    params = set(_param_symbols(loop))
+    refsyms = {sym for sym, _ in loop.ref_assignments}
+    n, nz = loop.n, loop.n_z
+    seen = params | refsyms | set(loop.states[: n + nz + loop.n_w]) | {TIME}
+    hidden = loop.sampled.truth_only
+    signals = [(sym.name, e) for sym, e in loop.assignments if sym not in hidden]
+    n_out = len(loop.outputs) - n  # the measured y are written by the fixed code
+    outs = [(f"o[{i}]", o) for i, o in enumerate(loop.outputs[:n_out])]
+    _check_inputs("ctrl", signals + outs, seen)
+
+    u = sp.Symbol("u", real=True)
+    law_signals = [(sym.name, e) for sym, e in loop.assignments if sym.name not in ("u", "u_cmd") and sym not in hidden]
+    dzs = [(f"dz[{j}]", d) for j, d in enumerate(loop.derivatives[n : n + nz])]
+    _check_inputs("law_rate", law_signals + dzs, seen | {u})
+    extra = []
+    if loop.dz_extra is not None:
+        extra = [(f"dz[{j}]", sp.sympify(e)) for j, e in enumerate(loop.dz_extra)]
+        _check_inputs("the law's extra terms", extra, seen | {u} | {sp.Symbol(nm, real=True) for nm, _ in law_signals})
+
+    init_items = [(sym.name, e) for sym, e in loop.init_assignments]
+    z0s = [(f"y0[{n + j}]", z0) for j, z0 in enumerate(loop.z0[:nz])]
+    _check_inputs("init_law", init_items + z0s, params | refsyms | set(loop.states[:n]) | {TIME})
+    project = None
+    if loop.project is not None:
+        project = [(f"new{j}", e) for j, e in enumerate(loop.project)]
+        _check_inputs("project", project, params | set(loop.states[: n + nz]) | {TIME})
+    return ControllerItems(ctrl=signals + outs, law_rate=law_signals + dzs, extra=extra, init_law=init_items + z0s,
+                           project=project)  # fmt: skip
+
+
 def sampled_source(loop: ClosedLoop, options: CodegenOptions = CodegenOptions()) -> str:
     """The ``sampled`` block: measure, ctrl, law_rate, plant_rhs and init_law (stubs for a continuous loop)."""
     if loop.sampled is None:
@@ -288,49 +343,38 @@ def sampled_source(loop: ClosedLoop, options: CodegenOptions = CodegenOptions())
     params = set(_param_symbols(loop))
     refsyms = {sym for sym, _ in loop.ref_assignments}
     n, nz = loop.n, loop.n_z
-    seen = params | refsyms | set(loop.states[: n + nz + loop.n_w]) | {TIME}
+    items = controller_items(loop)
     out = _measure_lines(loop)
-
-    hidden = loop.sampled.truth_only
-    signals = [(sym.name, e) for sym, e in loop.assignments if sym not in hidden]
-    n_out = len(loop.outputs) - n  # the measured y are written by the fixed code
-    outs = [(f"o[{i}]", o) for i, o in enumerate(loop.outputs[:n_out])]
-    _check_inputs("ctrl", signals + outs, seen)
     out += ["", "", JIT, "def ctrl(t, ym, y, p, rb, o):"] + _unpack(loop, refs=True, states=None)
-    out += _bind_controller(loop, "y") + _assign_lines(signals + outs, options.cse)
+    out += _bind_controller(loop, "y") + _assign_lines(items.ctrl, options.cse)
 
     u = sp.Symbol("u", real=True)
-    law_signals = [(sym.name, e) for sym, e in loop.assignments if sym.name not in ("u", "u_cmd") and sym not in hidden]
-    dzs = [(f"dz[{j}]", d) for j, d in enumerate(loop.derivatives[n : n + nz])]
-    _check_inputs("law_rate", law_signals + dzs, seen | {u})
     out += ["", "", JIT, "def law_rate(t, ym, y, u, p, rb, dz):"] + _unpack(loop, refs=True, states=None)
-    out += _bind_controller(loop, "y") + _assign_lines(law_signals + dzs, options.cse)
-    out += _extra_lines(loop, "dz", 0, seen | {u} | {sp.Symbol(nm, real=True) for nm, _ in law_signals})
-    if not dzs:
+    out += _bind_controller(loop, "y") + _assign_lines(items.law_rate, options.cse)
+    out += [f"    {t} = {t} + ({code(e)})" for t, e in items.extra]
+    if nz == 0:
         out.append("    pass")
 
-    items = [(sym.name, e) for sym, e in loop.sampled.plant_items]
+    plant_items = [(sym.name, e) for sym, e in loop.sampled.plant_items]
     dys = [(f"dy[{i}]", d) for i, d in enumerate(loop.sampled.plant_derivatives)]
     dys += [(f"dy[{i}]", sp.Integer(0)) for i in range(len(dys), loop.n_y)]
     plant_states = set(loop.states[:n]) | set(loop.states[n + nz : n + nz + loop.n_w + loop.n_f])
-    uses_refs = any(sp.sympify(e).free_symbols & refsyms for _, e in items + dys)
-    _check_inputs("plant_rhs", items + dys, params | plant_states | {TIME, u} | (refsyms if uses_refs else set()))
+    uses_refs = any(sp.sympify(e).free_symbols & refsyms for _, e in plant_items + dys)
+    _check_inputs("plant_rhs", plant_items + dys,
+                  params | plant_states | {TIME, u} | (refsyms if uses_refs else set()))  # fmt: skip
     out += ["", "", JIT, "def plant_rhs(t, y, u, p, rb, dy):"]
     if uses_refs:
         out.append("    refs(t, p, rb)")
     out += _unpack(loop, refs=uses_refs, states=None)
     out += [f"    {sym.name} = y[{i}]" for i, sym in enumerate(loop.states) if sym in plant_states]
-    out += _assign_lines(items + dys, options.cse)
+    out += _assign_lines(plant_items + dys, options.cse)
 
     out += _substeps(loop)
 
-    init_items = [(sym.name, e) for sym, e in loop.init_assignments]
-    z0s = [(f"y0[{n + j}]", z0) for j, z0 in enumerate(loop.z0[:nz])]
-    _check_inputs("init_law", init_items + z0s, params | refsyms | set(loop.states[:n]) | {TIME})
     out += ["", "", JIT, "def init_law(t, ym, y0, p, rb):"] + _unpack(loop, refs=True, states=None)
     out += [f"    {sym.name} = ym[{i}]" for i, sym in enumerate(loop.states[:n])]
-    out += _assign_lines(init_items + z0s, cse=False)
-    if not z0s:
+    out += _assign_lines(items.init_law, cse=False)
+    if nz == 0:
         out.append("    pass")
     return "\n".join(out) + "\n"
 

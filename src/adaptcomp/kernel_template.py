@@ -306,16 +306,18 @@ def init_sampled(t0, ts, x0, p, rb, ym, y0):
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
-def sample(t, k, ts, y, p, rb, ym, o, dz):
+def sample(t, k, ts, y, p, rb, ym, o, dz, given):
     """Sample k at t: measure, control, the actuator's rate limit and delay, the law's rate.
 
     On return o holds the recorded signals (u the applied control, e the true error, y the
     measurement) and dz the law's rate; returns the command just computed (for the delay).
+    ``given``: rb already holds the reference at t (a controller fed by its own trajectory).
     """
     measure(k, ts, y, p, ym)
     if PROJECT:  # the law's state is clipped before its use (idempotent: a repeated sample is the same)
         project(t, ym, y, p)
-    refs(t, p, rb)
+    if not given:
+        refs(t, p, rb)
     ctrl(t, ym, y, p, rb, o)
     unew = o[IU]
     ua = unew
@@ -333,11 +335,15 @@ def sample(t, k, ts, y, p, rb, ym, o, dz):
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
-def advance(t, ts, h, nsub, y, p, rb, ym, ua, unew, dz, K, yt):
-    """From sample k to k + 1: the law by forward Euler, the plant by nsub RK4 steps with ua held."""
+def law_euler(ts, y, dz):
+    """The law's state from sample k to k + 1: c_{k+1} = c_k + Ts rate_k (forward Euler)."""
     for j in range(NZ):
         y[N + j] += ts * dz[j]
-    plant_substeps(t, h, nsub, y, ua, p, rb, K, yt)
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def remember(y, ym, ua, unew):
+    """The controller's memory for the next sample: y1 and the velocity estimate, the applied u, the command."""
     if MEM_Y1 >= 0:
         y[MEM_Y1] = ym[0]
     if MEM_V >= 0:
@@ -346,6 +352,14 @@ def advance(t, ts, h, nsub, y, p, rb, ym, ua, unew, dz, K, yt):
         y[MEM_U] = ua
     if MEM_UD >= 0:
         y[MEM_UD] = unew
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def advance(t, ts, h, nsub, y, p, rb, ym, ua, unew, dz, K, yt):
+    """From sample k to k + 1: the law by forward Euler, the plant by nsub RK4 steps with ua held."""
+    law_euler(ts, y, dz)
+    plant_substeps(t, h, nsub, y, ua, p, rb, K, yt)
+    remember(y, ym, ua, unew)
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
@@ -361,7 +375,7 @@ def run_sampled(t0, dt, nsteps, i0, i1, rec_every, bound, skip, y, p, T, Y, O, r
     o = np.empty(NO)
     dz = np.empty(max(NZ, 1))
     t = t0 + i0 * ts
-    unew = sample(t, i0, ts, y, p, rb, ym, o, dz)
+    unew = sample(t, i0, ts, y, p, rb, ym, o, dz, False)
     if i0 == 0:
         T[0] = t0
         Y[0, :] = y
@@ -376,7 +390,7 @@ def run_sampled(t0, dt, nsteps, i0, i1, rec_every, bound, skip, y, p, T, Y, O, r
         bad = check_state(y, bound)
         if bad >= 0:
             return STATE_BOUND, i + 1, bad, rec
-        unew = sample(t, i + 1, ts, y, p, rb, ym, o, dz)
+        unew = sample(t, i + 1, ts, y, p, rb, ym, o, dz, False)
         if (i + 1) % rec_every == 0 or i + 1 == nsteps:
             T[rec] = t
             Y[rec, :] = y
@@ -406,7 +420,7 @@ def one_run_sampled(t0, dt, nsteps, bound, skip, opts, x0, p, raw, trace, trace_
     yt = np.empty(NY)
     o = np.empty(NO)
     dz = np.empty(max(NZ, 1))
-    unew = sample(t0, 0, ts, y, p, rb, ym, o, dz)
+    unew = sample(t0, 0, ts, y, p, rb, ym, o, dz, False)
     bad = check_outputs(o, skip)
     if bad >= 0:
         return SIGNAL_NONFINITE, 0, bad
@@ -422,7 +436,7 @@ def one_run_sampled(t0, dt, nsteps, bound, skip, opts, x0, p, raw, trace, trace_
         bad = check_state(y, bound)
         if bad >= 0:
             return STATE_BOUND, i + 1, bad
-        unew = sample(tn, i + 1, ts, y, p, rb, ym, o, dz)
+        unew = sample(tn, i + 1, ts, y, p, rb, ym, o, dz, False)
         bad = check_outputs(o, skip)
         if bad >= 0:
             return SIGNAL_NONFINITE, i + 1, bad
@@ -441,3 +455,75 @@ def run_batch_sampled(t0, dt, nsteps, bound, skip, opts, X0, params, RAW, STATUS
         STATUS[j, 0] = code
         STATUS[j, 1] = done
         STATUS[j, 2] = index
+
+
+# -- the discrete controller (adaptcomp.Controller): the sampled loop's controller, fed by measurements --------
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def ctl_reset(t0, ts, yin, y, p, rb, ym, given):
+    """The controller's state in y from the first measurement yin at t0: the law's, then the memory's.
+
+    The same as :func:`init_sampled` for the controller's part of y (the plant's slots hold the
+    measurement, the others are zero).  Returns the index of a non-finite measurement or state, or -1.
+    """
+    for j in range(N):
+        if not math.isfinite(yin[j]):
+            return j
+    for j in range(NY):
+        y[j] = 0.0
+    for j in range(N):
+        y[j] = yin[j]
+    if not given:
+        refs(t0, p, rb)
+    measure(0, ts, y, p, ym)
+    if MEM_Y1 >= 0:
+        y[MEM_Y1] = ym[0]
+        ym[1] = 0.0
+    init_law(t0, ym, y, p, rb)
+    if PROJECT:
+        project(t0, ym, y, p)
+    for j in range(N, N + NZ):
+        if not math.isfinite(y[j]):
+            return j
+    return -1
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def ctl_step(t, k, ts, yin, y, p, rb, ym, o, dz, given, skip):
+    """One sample of the controller: the measurement yin at t in, o[IU] (the applied u) out.
+
+    Exactly the controller of a sampled-data run (:func:`sample`, then the law's Euler step and
+    the memory), so that its u_k and theta_hat_k are the run's, bit for bit.  Returns -1, or
+    the index of a non-finite measurement (0..N-1) or N + the index of a non-finite signal.
+    """
+    for j in range(N):
+        if not math.isfinite(yin[j]):
+            return j
+        y[j] = yin[j]
+    unew = sample(t, k, ts, y, p, rb, ym, o, dz, given)
+    bad = check_outputs(o, skip)
+    if bad >= 0:
+        return N + bad
+    law_euler(ts, y, dz)
+    remember(y, ym, o[IU], unew)
+    return -1
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def ctl_run(T, k0, ts, Yin, R, y, p, rb, ym, o, dz, given, skip, ith, U, TH):
+    """ctl_step over the samples of a log: U[i] and TH[i] from T[i], Yin[i] (and R[i] if given).
+
+    Returns (the number of samples done, the code of ctl_step that stopped it or -1).
+    """
+    for i in range(T.shape[0]):
+        if given:
+            for j in range(R.shape[1]):
+                rb[j] = R[i, j]
+        bad = ctl_step(T[i], k0 + i, ts, Yin[i], y, p, rb, ym, o, dz, given, skip)
+        if bad >= 0:
+            return i, bad
+        U[i] = o[IU]
+        for j in range(TH.shape[1]):
+            TH[i, j] = o[ith + j]
+    return T.shape[0], -1
