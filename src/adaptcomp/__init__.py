@@ -16,6 +16,7 @@ from . import friction, laws
 from ._version import __version__
 from .actuator import Actuator
 from .control import LinearizingControl, gains_from_poles
+from .controller import Controller
 from .errors import DerivationError, DivergenceError, FormulaError, InputError, NotApplicable
 from .model import Model
 from .plant import Plant
@@ -43,6 +44,7 @@ __all__ = [
     "gains_from_poles",
     "laws",
     "simulate",
+    "Controller",
     "sweep",
     "Result",
     "SimulationSettings",
