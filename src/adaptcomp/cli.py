@@ -5,6 +5,7 @@
     adaptcomp compare FILE [--out DIR] rank every law of a scenario on one table
     adaptcomp sweep SPEC --out DIR     Monte-Carlo studies and parameter sweeps (resumable, Dask)
     adaptcomp reproduce [--out DIR]    the paper's case study, figures and report
+    adaptcomp export FILE --law L      one law as a discrete controller in C (and an example loop)
     adaptcomp list                     the shipped scenarios (every FILE may be one of their names)
     adaptcomp init NAME [--from S]     write a commented scenario to start from
     adaptcomp cache info|clear         the cache of compiled kernels
@@ -370,6 +371,34 @@ def cmd_sweep(args) -> int:
     return EXIT_OK
 
 
+def cmd_export(args) -> int:
+    """adaptcomp export: one law of a scenario as C (header, source, example_main.c, README.md)."""
+    from .export import export_scenario
+    from .scenario import find, load
+
+    sc = load(find(args.file))
+    ts = None
+    if args.ts is not None:
+        try:
+            ts = float(args.ts)
+        except ValueError:
+            raise InputError(f"--ts must be a number of seconds, got {show(args.ts)}", field="--ts") from None
+    try:
+        ex = export_scenario(sc, args.law, ts=ts, precision="float" if args.float else "double", prefix=args.prefix,
+                             reference=args.reference)  # fmt: skip
+    except InputError as exc:
+        if exc.field in ("ts", "prefix", "law", "reference"):
+            raise InputError(f"--{exc.field}: {exc}", field=f"--{exc.field}") from None
+        raise
+    out = Path(args.out) if args.out else Path("out") / f"{safe_name(sc.name)}-controller"
+    paths = ex.write(out)
+    print(f"wrote {', '.join(p.name for p in paths)} to {out}/ ({ex.precision}, Ts = {ex.ts:g} s, law "
+          f"{args.law or sc.laws[0].label!r})")  # fmt: skip
+    print(f"build and run the example loop: cd {out} && cc -std=c99 -O2 -o example example_main.c "
+          f"{ex.prefix}controller.c -lm && ./example")  # fmt: skip
+    return EXIT_OK
+
+
 def _output(path) -> Path:
     """The output folder, made and probed after the kernel cache was checked: no folder is left for a refusal."""
     from .engine import cache_dir
@@ -524,6 +553,28 @@ def build_parser() -> argparse.ArgumentParser:
     rb.add_argument("--seeds", type=int, default=20, metavar="N", help="noise seeds per condition (default: 20)")
     rb.add_argument("--only", metavar="LIST", help="a comma-separated subset of the conditions")
     rb.set_defaults(func=cmd_robust)
+    ex = sub.add_parser(
+        "export",
+        help="one law of a scenario as a discrete controller in C",
+        description="Print one law of a scenario as a discrete controller in C99 (no dynamic memory, no globals, "
+        "only <math.h>): PREFIXcontroller.h and .c with a parameter struct and a state struct the caller owns, "
+        "example_main.c (the controller closing the loop around the scenario's plant) and README.md. The C is "
+        "printed from the expressions of the simulation kernel: a sampled-data run at the same Ts computes the "
+        "same u and theta_hat.",
+    )
+    ex.add_argument("file", metavar="FILE", help="a scenario TOML file, or the name of a shipped one")
+    ex.add_argument("--law", metavar="LABEL", help="the label of the law to export (needed if there are several)")
+    ex.add_argument("--ts", metavar="SECONDS", help="the sample period (default: the scenario's [controller] ts)")
+    ex.add_argument("--out", metavar="DIR", help="output folder (default: out/<scenario name>-controller)")
+    ex.add_argument("--float", action="store_true", help="single precision (float literals and functions)")
+    ex.add_argument("--prefix", default="fc_", help="the prefix of every C name and file (default: fc_)")
+    ex.add_argument(
+        "--reference",
+        choices=["generated", "input"],
+        default="generated",
+        help="generate x1d(t) and its derivatives in C (default), or take them as an input at each step",
+    )
+    ex.set_defaults(func=cmd_export)
     ls = sub.add_parser("list", help="the shipped scenarios", description="List the scenarios shipped with "
                         "adaptcomp; every command takes their names in place of a file.")  # fmt: skip
     ls.set_defaults(func=cmd_list)
