@@ -38,6 +38,7 @@ bench: install
 	$(BIN)/python benchmarks/bench_sweep.py
 	$(BIN)/python benchmarks/bench_one_run.py
 	$(BIN)/python benchmarks/bench_cse.py
+	$(BIN)/python benchmarks/bench_controller.py
 
 # Mutation testing of the mathematical core ([tool.mutmut] in pyproject.toml); slow, not part of CI.
 # Writes mutation-report.txt: every mutant that survived, then the counts.

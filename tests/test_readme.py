@@ -16,7 +16,7 @@ def blocks(lang):
 
 def test_python_example_runs_as_written(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
-    code, real = blocks("python")
+    code = blocks("python")[0]
     ns = {}
     exec(compile(code, "README.md", "exec"), ns)
     out = capsys.readouterr().out
@@ -27,7 +27,7 @@ def test_python_example_runs_as_written(tmp_path, monkeypatch, capsys):
 
 def test_the_realism_example_runs_as_written():
     """The second example continues the first: a LuGre truth, a 1 kHz controller, an encoder, |u| <= 3."""
-    first, real = blocks("python")
+    first, real = blocks("python")[:2]
     ns = {}
     exec(compile(first.split("res = ac.simulate")[0], "README.md", "exec"), ns)
     exec(compile(real.replace("t_end=30", "t_end=2"), "README.md", "exec"), ns)
@@ -38,6 +38,25 @@ def test_the_realism_example_runs_as_written():
     assert np.max(np.abs(y1 - res.x[:, 0])) < 0.5e-4 + 6e-4  # half a count plus 6 sigma of noise
     assert np.max(np.abs(res.extra["friction_w"])) <= 0.45 / 1e5  # h = 1 us: the bristles stay physical
     assert "warnings" not in res.info
+
+
+def test_the_controller_example_runs_as_written():
+    """The third example: the paper's sg law as a discrete controller at 1 kHz, on the measurements of a
+    sampled-data run of the README's truth (the first example's plant) and model."""
+    import adaptcomp as ac
+
+    first, real, deploy = blocks("python")[:3]
+    ns = {}
+    exec(compile(first.split("res = ac.simulate")[0], "README.md", "exec"), ns)
+    exec(next(line for line in real.splitlines() if line.startswith("model = ")), ns)
+    res = ac.simulate(ns["plant"], ns["control"], ns["law"], ns["ref"], x0=[0.5, 0], t_end=2, model=ns["model"],
+                      controller=ac.Sampled(ts=1e-3))  # fmt: skip
+    # the example's t, y: the first sample of the run; its t, Y: the whole log (after a reset)
+    code = deploy.replace("ctl.run(t, Y)", "ctl.reset(Y[0]).run(res.time, Y)")
+    ns.update(t=0.0, y=res.x[0], Y=res.x, res=res)
+    exec(compile(code, "README.md", "exec"), ns)
+    assert ns["u"] == res.u[0]
+    assert np.array_equal(ns["U"], res.u) and np.array_equal(ns["Theta_hat"], res.theta_hat)
 
 
 def test_scenario_example_is_valid():

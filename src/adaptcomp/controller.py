@@ -123,8 +123,8 @@ class Controller:
     ...                     ac.Reference("cos(t)"), model=ac.Model(["sign(x2)", "x1", "x2"], [0.3, 0.1, 0.3]),
     ...                     ts=1e-3)
     >>> u = ctl.step(0.0, [0.5, 0.0])
-    >>> round(u, 6), ctl.theta_hat.tolist()
-    (-6.0, [0.0, 0.0, 0.0])
+    >>> round(u, 6), ctl.theta_hat.round(6).tolist()
+    (4.00625, [0.0, 0.0125, 0.0])
     """
 
     def __init__(self, control: LinearizingControl, law: Law, reference: Reference | None = None, *,
