@@ -17,6 +17,7 @@ from ._version import __version__
 from .actuator import Actuator
 from .control import LinearizingControl, gains_from_poles
 from .controller import Controller
+from .design import DesignWarning, check_design
 from .errors import DerivationError, DivergenceError, FormulaError, InputError, NotApplicable
 from .model import Model
 from .plant import Plant
@@ -45,6 +46,8 @@ __all__ = [
     "laws",
     "simulate",
     "Controller",
+    "check_design",
+    "DesignWarning",
     "sweep",
     "Result",
     "SimulationSettings",

@@ -208,6 +208,11 @@ def cmd_check(args) -> int:
             print(f"  V = {eq.V_text};  V' = {eq.Vdot}")
         else:
             print("  V: none (no Lyapunov function to check)")
+        report = spec.law.conditions(sc.law_plant, ct)
+        if report is not None:
+            print("  Fradkov's conditions:")
+            for cond in report.conditions:
+                print(f"    {cond}")
     return EXIT_OK
 
 

@@ -189,6 +189,7 @@ def check_parts(plant, control, law, reference, realism: Realism = IDEAL) -> Non
         law.check_plant(lawp)
     except NotApplicable as exc:
         raise NotApplicable(f"{exc} Laws that apply to it: {', '.join(applicable(lawp))}", field=exc.field) from None
+    law.check_loop(lawp, control)
 
 
 class Assembled(NamedTuple):

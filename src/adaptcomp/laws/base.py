@@ -253,6 +253,13 @@ class Law(abc.ABC):
     def check_initial(self, plant: Plant, x0: np.ndarray) -> None:  # noqa: B027 - a hook, empty by default
         """Raise :class:`InputError` if a condition of the law fails at the initial state x0."""
 
+    def check_loop(self, plant: Plant, control) -> None:  # noqa: B027 - a hook, empty by default
+        """Raise :class:`InputError` if a condition of the law fails on this plant and control (a design's)."""
+
+    def conditions(self, plant: Plant, control):
+        """The conditions the law's derivation needs, each with its verdict, or None (``adaptcomp check``)."""
+        return None
+
     # -- equations ---------------------------------------------------------
     @abc.abstractmethod
     def equations(self, ctx: LawContext) -> LawEquations:
