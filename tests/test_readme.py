@@ -45,7 +45,8 @@ def test_the_controller_example_runs_as_written():
     sampled-data run of the README's truth (the first example's plant) and model."""
     import adaptcomp as ac
 
-    first, real, deploy = blocks("python")[:3]
+    first, real = blocks("python")[:2]
+    deploy = next(b for b in blocks("python") if "ac.Controller(" in b)
     ns = {}
     exec(compile(first.split("res = ac.simulate")[0], "README.md", "exec"), ns)
     exec(next(line for line in real.splitlines() if line.startswith("model = ")), ns)
@@ -57,6 +58,17 @@ def test_the_controller_example_runs_as_written():
     exec(compile(code, "README.md", "exec"), ns)
     assert ns["u"] == res.u[0]
     assert np.array_equal(ns["U"], res.u) and np.array_equal(ns["Theta_hat"], res.theta_hat)
+
+
+def test_the_design_example_runs_as_written(capsys):
+    """The speed-gradient design of the README, on the first example's plant and control."""
+    first = blocks("python")[0]
+    design = next(b for b in blocks("python") if "SpeedGradientDesign" in b)
+    ns = {}
+    exec(compile(first.split("res = ac.simulate")[0], "README.md", "exec"), ns)
+    exec(compile(design, "README.md", "exec"), ns)
+    out = capsys.readouterr().out
+    assert out.count(": holds (symbolic") == 4 and "c = 1.5359" in out
 
 
 def test_scenario_example_is_valid():

@@ -1,0 +1,168 @@
+"""The speed-gradient method as a design tool: a law derived from an aim function Q and psi, and
+Fradkov's four conditions checked (adaptcomp.laws.SpeedGradientDesign, adaptcomp.check_design)."""
+
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import example, given
+from hypothesis import strategies as st
+
+import adaptcomp as ac
+from adaptcomp.cli import main
+from adaptcomp.design import FAILS, HOLDS, UNDECIDED
+from adaptcomp.scenario import find, load, loads
+
+CASE = ac.Plant(2, ["sign(x2)", "x1", "x2"], [0.3, 0.1, 0.3])
+SMOOTH = ac.Plant(2, ["x1", "x2"], [0.1, 0.3])  # no sign: V's rise is RK4's error alone
+GAINS = ac.LinearizingControl(gains=[10.0, 5.0])
+COS = ac.Reference("cos(t)")
+QUADRATIC = "0.5*(h11*e1**2 + 2*h12*e1*e2 + h22*e2**2)"
+
+
+def verdicts(report):
+    return {c.name: c.verdict for c in report.conditions}
+
+
+@pytest.mark.parametrize("gamma", [120.0, [5.0, 50.0, 500.0]], ids=["scalar", "diagonal"])
+def test_the_paper_s_aim_and_psi_derive_the_shipped_sg_law_bit_for_bit(gamma):
+    design = ac.laws.SpeedGradientDesign(aim="lyapunov", psi="gamma_p*grad_w", gamma=gamma)
+    a = ac.simulate(CASE, GAINS, ac.laws.SpeedGradient(gamma=gamma), COS, x0=[0.5, 0.0], t_end=10)
+    b = ac.simulate(CASE, GAINS, design, COS, x0=[0.5, 0.0], t_end=10)
+    for name in ("x", "theta_hat", "u", "V"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    assert verdicts(ac.check_design(design, CASE, GAINS)) == dict.fromkeys(
+        ["growth", "convexity", "attainability", "pseudo-gradientity"], HOLDS
+    )
+
+
+def test_the_paper_s_design_in_a_sampled_data_loop_is_sg_too():
+    ctl = ac.Sampled(ts=2e-3, substeps=2)
+    a = ac.simulate(CASE, GAINS, ac.laws.SpeedGradient(gamma=120), COS, x0=[0.5, 0.0], t_end=2, controller=ctl)
+    b = ac.simulate(CASE, GAINS, ac.laws.SpeedGradientDesign(), COS, x0=[0.5, 0.0], t_end=2, controller=ctl)
+    assert np.array_equal(a.theta_hat, b.theta_hat) and np.array_equal(a.u, b.u)
+
+
+@given(h11=st.floats(-2.0, 20.0), h22=st.floats(-2.0, 5.0), h12=st.floats(-3.0, 3.0))
+@example(h11=4.0, h22=1.0, h12=1.0)  # holds: the weighted aim of the shipped study
+@example(h11=1.0, h22=1.0, h12=0.0)  # H = I: growth holds, attainability fails for this A
+@example(h11=0.0, h22=0.0, h12=0.0)  # Q = 0
+def test_symbolic_verdicts_agree_with_the_eigenvalues_and_V_does_not_rise_when_they_hold(h11, h22, h12):
+    """For Q = (1/2) e^T H e, growth holds iff H > 0, attainability iff A^T H + H A < 0 (with rho = c Q);
+    where every condition holds, V = Q + (1/2)(theta_tilde + psi)^T Gamma^-1 (theta_tilde + psi) does
+    not rise along a run of a smooth plant beyond RK4's error (1e-9 V(0) + 1e-12)."""
+    H = np.array([[h11, h12], [h12, h22]])
+    law = ac.laws.SpeedGradientDesign(aim=QUADRATIC, constants={"h11": h11, "h12": h12, "h22": h22}, gamma=20.0)
+    rep = ac.check_design(law, SMOOTH, GAINS, refuse=False)
+    A = GAINS.A
+    M = A.T @ H + H @ A
+    eig_h, eig_m = np.linalg.eigvalsh(H), np.linalg.eigvalsh(M)
+    margin = 1e-9 * max(1.0, np.abs(eig_h).max(), np.abs(eig_m).max())
+    if abs(eig_h[0]) > margin:
+        assert (rep["growth"].verdict == HOLDS) == (eig_h[0] > 0)
+    if abs(eig_m[-1]) > margin:
+        assert (rep["attainability"].verdict == HOLDS) == (eig_m[-1] < 0)
+    assert rep["growth"].how.startswith("symbolic") and rep["attainability"].how.startswith("symbolic")
+    if rep["attainability"].verdict == FAILS:  # the witness is a direction where w >= 0
+        wit = rep["attainability"].witness
+        assert wit["w(e, theta)"] >= 0 and np.isclose(np.linalg.norm(wit["e"]), 1.0)
+    if rep.ok:
+        c = float(rep["attainability"].how.split("c = ")[1].rstrip(")"))
+        assert c > 0
+        e = np.random.default_rng(0).standard_normal((50, 2))
+        assert np.all(0.5 * np.einsum("ki,ij,kj->k", e, M, e) <= -c * 0.5 * np.einsum("ki,ij,kj->k", e, H, e) + 1e-9)
+        res = ac.simulate(SMOOTH, GAINS, law, COS, x0=[0.5, 0.0], t_end=5)
+        assert res.metrics()["V_max_increase"] <= 1e-9 * res.V[0] + 1e-12
+        assert res.V[-1] < res.V[0]
+    else:
+        with pytest.raises(ac.InputError, match="sg_design: Fradkov's (growth|attainability) condition fails"):
+            ac.simulate(SMOOTH, GAINS, law, COS, x0=[0.5, 0.0], t_end=1)
+
+
+def test_a_psi_that_is_not_a_pseudo_gradient_is_refused_with_a_witness():
+    law = ac.laws.SpeedGradientDesign(psi="-grad_w")
+    rep = ac.check_design(law, CASE, GAINS, refuse=False)
+    pg = rep["pseudo-gradientity"]
+    assert pg.verdict == FAILS and pg.witness == {"grad_w": 1.0, "psi^T grad_w": -1.0}
+    with pytest.raises(ac.InputError, match=r"pseudo-gradientity condition fails.*grad_w = 1, psi\^T grad_w = -1") as e:
+        ac.simulate(CASE, GAINS, law, COS, x0=[0.5, 0.0], t_end=1)
+    assert e.value.field == "psi"
+    # a psi whose sign is right only on one side: found numerically when sympy cannot split it
+    odd = ac.laws.SpeedGradientDesign(psi="gamma_p*grad_w*(1 + e1)")
+    rep = ac.check_design(odd, CASE, GAINS, refuse=False)
+    assert rep["pseudo-gradientity"].verdict == FAILS and rep["pseudo-gradientity"].witness["e"][0] < -1
+
+
+def test_a_q_that_is_not_radially_unbounded_fails_growth_with_the_direction():
+    rep = ac.check_design(ac.laws.SpeedGradientDesign(aim="e1**2"), CASE, GAINS, refuse=False)
+    g = rep["growth"]
+    assert g.verdict == FAILS and np.allclose(np.abs(g.witness["direction d"]), [0.0, 1.0])
+    # not quadratic: decided on the sampling, and the direction found
+    rep = ac.check_design(ac.laws.SpeedGradientDesign(aim="e1**2 + e2**2/(1 + e2**2)"), CASE, GAINS, refuse=False)
+    g = rep["growth"]
+    assert g.verdict == FAILS and g.how.startswith("numerical") and abs(g.witness["direction d"][1]) > 0.99
+    with pytest.raises(ac.InputError, match="growth condition fails") as e:
+        ac.simulate(CASE, GAINS, ac.laws.SpeedGradientDesign(aim="e1**2"), COS, x0=[0.5, 0.0], t_end=1)
+    assert e.value.field == "aim"
+
+
+def test_undecidable_conditions_warn_and_numerical_failures_name_a_point():
+    # a time-varying Q with a Lyapunov-like shape: growth and attainability only on the sampling
+    law = ac.laws.SpeedGradientDesign(aim="(1 + 0.5*exp(-t))*(0.675*e1**2 + 0.05*e1*e2 + 0.055*e2**2)")
+    rep = ac.check_design(law, CASE, GAINS, refuse=False)
+    assert rep["growth"].verdict == UNDECIDED and rep["attainability"].verdict == UNDECIDED
+    assert "t in [0.0, 0.5" in rep["attainability"].how and "not a proof" in rep["attainability"].how
+    with pytest.warns(ac.DesignWarning, match="cannot decide") as caught:
+        res = ac.simulate(CASE, GAINS, law, COS, x0=[0.5, 0.0], t_end=5)
+    assert sorted(str(w.message).split(": ")[1].split("'s ")[1] for w in caught) == ["attainability", "growth"]
+    assert res.V[-1] < 0.05 * res.V[0]
+    # the identity is no Lyapunov matrix of this A: w > 0 somewhere, and the point is given
+    rep = ac.check_design(ac.laws.SpeedGradientDesign(aim="log(1 + e1**2 + e2**2)"), CASE, GAINS, refuse=False)
+    at = rep["attainability"]
+    assert at.verdict == FAILS and at.witness["w(e, theta, t)"] > 0 and at.witness["Q(e, t)"] > 0
+
+
+def test_a_sign_shaped_psi_and_named_constants_hold_symbolically():
+    for psi, consts in (("gamma_p*sign(grad_w)*abs(grad_w)**0.5", {}), ("k*tanh(grad_w/eps)", {"k": 2.0, "eps": 0.1})):
+        law = ac.laws.SpeedGradientDesign(psi=psi, constants=consts)
+        assert ac.check_design(law, CASE, GAINS)["pseudo-gradientity"].verdict == HOLDS
+        res = ac.simulate(CASE, GAINS, law, COS, x0=[0.5, 0.0], t_end=10)
+        assert np.abs(res.e[-2000:, 0]).max() < 0.05
+
+
+def test_bad_designs_are_refused_where_they_are_given():
+    with pytest.raises(ac.FormulaError, match="unknown name 'x1'"):
+        ac.laws.SpeedGradientDesign(aim="x1**2")
+    with pytest.raises(ac.InputError, match="aim must be a formula"):
+        ac.laws.SpeedGradientDesign(aim=3)
+    with pytest.raises(ac.InputError, match="gamma_p must be a number or a list of numbers >= 0"):
+        ac.laws.SpeedGradientDesign(gamma_p=-1)
+    with pytest.raises(ac.InputError, match="names e3, but the plant has order 2"):
+        ac.simulate(CASE, GAINS, ac.laws.SpeedGradientDesign(aim="e1**2 + e2**2 + e3**2"), COS, x0=[0.5, 0], t_end=1)
+    with pytest.raises(ac.InputError, match="check_design takes a SpeedGradientDesign"):
+        ac.check_design(ac.laws.SpeedGradient(), CASE, GAINS)
+
+
+def test_the_shipped_study_and_a_scenario_of_designs(tmp_path, capsys):
+    sc = load(find("sg-design"))
+    assert [s.law.name for s in sc.laws] == ["sg"] + ["sg_design"] * 4
+    for spec in sc.laws[1:]:
+        assert ac.check_design(spec.law, sc.plant, sc.control).ok
+    assert main(["check", "sg-design"]) == 0
+    out = capsys.readouterr().out
+    assert out.count("Fradkov's conditions:") == 4 and "rho(Q) = c Q with c = 1.5359" in out
+    bad = find("sg-design").read_text().replace('aim = "0.5*(4*e1**2 + 2*e1*e2 + e2**2)"', 'aim = "e1**2"', 1)
+    (tmp_path / "bad.toml").write_text(bad)
+    assert main(["check", str(tmp_path / "bad.toml")]) == 2
+    assert "growth condition fails" in capsys.readouterr().err
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ac.DesignWarning)  # every shipped condition is decided symbolically
+        loads(sc.to_toml()).loops()
+
+
+def test_the_docstring_example_of_check_design_holds():
+    import doctest
+
+    import adaptcomp.design
+
+    assert doctest.testmod(adaptcomp.design).failed == 0
