@@ -166,3 +166,34 @@ def test_the_docstring_example_of_check_design_holds():
     import adaptcomp.design
 
     assert doctest.testmod(adaptcomp.design).failed == 0
+
+
+def test_a_third_order_design_and_a_sweep_over_its_constants():
+    """Any n and basis: Q = (1/2) e^T H e on a third-order plant with P's own structure scaled, and a sweep
+    whose axis is a constant of the aim function (numbers never recompile; a point where a condition
+    fails is rejected with the reason)."""
+    plant = ac.Plant(3, ["sign(x3)", "x1*x2"], [0.2, -0.5])
+    control = ac.LinearizingControl(poles=[-2, -2.5, -3])
+    P = control.P()
+    terms = " + ".join(f"{float(P[i, j])!r}*e{i + 1}*e{j + 1}" for i in range(3) for j in range(3))
+    law = ac.laws.SpeedGradientDesign(aim=f"0.5*a*({terms})", constants={"a": 2.0}, gamma=20.0)
+    rep = ac.check_design(law, plant, control)
+    assert rep.ok and "c = " in rep["attainability"].how
+    c = float(rep["attainability"].how.split("c = ")[1].rstrip(")"))
+    Qc = control.Q
+    assert np.isclose(
+        c,
+        np.linalg.eigvalsh(np.linalg.inv(np.linalg.cholesky(P)) @ Qc @ np.linalg.inv(np.linalg.cholesky(P)).T)[0],
+        rtol=1e-5,
+    )  # fmt: skip  (c is printed to 6 digits)
+    res = ac.simulate(plant, control, law, ac.Reference("sin(t)"), x0=[0.2, 0.0, 0.0], t_end=5)
+    assert res.V[-1] < res.V[0]
+    from adaptcomp.scenario import Scenario
+
+    sc = Scenario.build(plant, control, {"design": law}, ac.Reference("sin(t)"), x0=[0.2, 0.0, 0.0], t_end=2.0)
+    table = ac.sweep(sc, {"laws.design.constants.a": [0.5, 1.0, 2.0]}, metrics=["iae_e1", "V_max_increase"])
+    assert len(table) == 3 and (table["status"] == "ok").all()
+    assert table["iae_e1"].nunique() == 3  # the constant reached the law
+    table = ac.sweep(sc, {"laws.design.constants.a": [-1.0, 1.0]}, metrics=["iae_e1"])
+    assert table["status"].tolist()[1] == "ok"
+    assert table["status"].tolist()[0].startswith("rejected: sg_design: Fradkov's growth condition fails: symbolic")

@@ -62,11 +62,16 @@ class Condition:
     how: str
     witness: dict = field(default_factory=dict)
 
-    def __str__(self) -> str:
-        text = f"{self.name}: {self.verdict} ({self.how})"
+    def detail(self) -> str:
+        """How it was decided, and the witness."""
+        text = self.how
         if self.witness:
             text += "; witness: " + ", ".join(f"{k} = {_fmt(v)}" for k, v in self.witness.items())
         return text
+
+    def __str__(self) -> str:
+        head, _, tail = self.detail().partition("; witness: ")
+        return f"{self.name}: {self.verdict} ({head})" + (f"; witness: {tail}" if tail else "")
 
 
 @dataclass
@@ -178,7 +183,7 @@ def check_design(law, plant: Plant, control: LinearizingControl, *, refuse: bool
         bad = [c for c in conds if c.verdict == FAILS]
         if bad:
             c = bad[0]
-            raise InputError(f"sg_design: Fradkov's {c.name} condition fails: {c}", field="psi" if
+            raise InputError(f"sg_design: Fradkov's {c.name} condition fails: {c.detail()}", field="psi" if
                              c.name == "pseudo-gradientity" else "aim")  # fmt: skip
     return report
 

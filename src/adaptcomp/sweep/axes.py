@@ -3,7 +3,8 @@
 Axis paths (the same dotted paths as scenario errors): ``plant.theta[i]``,
 ``plant.x0[i]``, ``plant.constants.NAME``, ``reference.constants.NAME``,
 ``control.gains[i]``, ``control.poles[i]``, ``laws.LABEL.SETTING`` or
-``laws[j].SETTING`` (and ``...SETTING[i]`` for a vector setting such as theta_hat0).
+``laws[j].SETTING`` (and ``...SETTING[i]`` for a vector setting such as theta_hat0), and
+``laws.LABEL.constants.NAME`` (a named constant of a law's formulas: Huang's q, a design's Q and psi).
 """
 
 from __future__ import annotations
@@ -44,6 +45,7 @@ class Axis:
     name: str = ""  # parameter block / setting name
     law: int | None = None  # the law an axis of kind "law" belongs to
     rule: str = ""  # what the values of a realism axis must be (see RULES)
+    key: str | None = None  # the constant of a law's ``constants`` (laws.LABEL.constants.NAME)
 
     @property
     def is_grid(self) -> bool:
@@ -56,6 +58,7 @@ _PATHS = [
     (re.compile(r"^plant\.constants\.([A-Za-z]\w*)$"), "plant_const"),
     (re.compile(r"^reference\.constants\.([A-Za-z]\w*)$"), "ref_const"),
     (re.compile(r"^control\.(gains|poles)\[(\d+)\]$"), "control"),
+    (re.compile(r"^laws(?:\[(\d+)\]|\.([^\[\]]+?))\.constants\.([A-Za-z]\w*)$"), "law_const"),
     (re.compile(r"^laws(?:\[(\d+)\]|\.([^\[\]]+?))\.([A-Za-z]\w*)(?:\[(\d+)\])?$"), "law"),
     (
         re.compile(
@@ -67,6 +70,7 @@ _PATHS = [
 ]
 ALLOWED = ("plant.theta[i], plant.x0[i], plant.constants.NAME, reference.constants.NAME, control.gains[i], "
            "control.poles[i], laws.LABEL.SETTING or laws[j].SETTING (SETTING[i] for a vector setting), "
+           "laws.LABEL.constants.NAME, "
            "plant.friction.FIELD, plant.b, model.nominal[i], controller.ts, controller.substeps, sensors.noise[i], "
            "sensors.seed, sensors.run, sensors.tau, sensors.quantize.xI, actuator.u_max, "
            "actuator.rate_max")  # fmt: skip
@@ -171,7 +175,8 @@ def _target(path: str, sc: Scenario, fail) -> Axis:
             raise fail(f"index {i} is out of range: the plant has order {n}")
         ax.kind, ax.name, ax.index = "control", what, i
     else:
-        j, label, setting, idx = m.group(1), m.group(2), m.group(3), m.group(4)
+        j, label, setting = m.group(1), m.group(2), m.group(3)
+        idx = m.group(4) if kind == "law" else None
         labels = [s.label for s in sc.laws]
         if j is not None:
             if int(j) >= len(labels):
@@ -182,6 +187,13 @@ def _target(path: str, sc: Scenario, fail) -> Axis:
                 raise fail(f"no law labelled {label!r}; the labels are: {', '.join(labels)}")
             li = labels.index(label)
         allowed = sc.laws[li].law.setting_names()
+        if kind == "law_const":
+            consts = getattr(sc.laws[li].law, "constants", None)
+            if "constants" not in allowed or not consts or setting not in consts:
+                raise fail(f"law {labels[li]!r} has no constant {setting!r} (its constants: "
+                           f"{', '.join(consts or {}) or 'none'})")  # fmt: skip
+            ax.kind, ax.name, ax.law, ax.key = "law", "constants", li, setting
+            return ax
         if setting not in allowed:
             raise fail(f"law {labels[li]!r} has no setting {setting!r}; its settings are: {', '.join(allowed)}")
         ax.kind, ax.name, ax.law = "law", setting, li

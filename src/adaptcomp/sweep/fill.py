@@ -87,7 +87,9 @@ class Template:
         settings = copy.deepcopy(self.spec.settings)
         for k, v in combo.items():
             ax = self.plan.axes[k]
-            if ax.index is None:
+            if ax.key is not None:  # a named constant of the law's formulas
+                settings[ax.name] = {**settings.get(ax.name, {}), ax.key: float(v)}
+            elif ax.index is None:
                 settings[ax.name] = float(v)
             else:
                 cur = settings.get(ax.name, getattr(self.spec.law, ax.name, None))
@@ -100,6 +102,7 @@ class Template:
                 settings[ax.name] = vec.tolist()
         law = type(self.spec.law)(**settings)
         law.check_plant(self.law_plant)
+        law.check_loop(self.law_plant, self.plan.scenario.control)  # a design's conditions, at these values
         if law.structure() != self.spec.law.structure():
             raise InputError(
                 f"this value changes the compiled structure of law {self.spec.label!r} "
