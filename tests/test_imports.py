@@ -62,3 +62,24 @@ def test_no_import_cycles():
     for m in sorted(graph):
         if m not in state:
             visit(m)
+
+
+def test_import_adaptcomp_loads_nothing_heavy():
+    """`import adaptcomp` loads no numpy, sympy, scipy, numba, matplotlib, pandas or pyarrow: each is
+    imported by the first part that needs it (PEP 562 lazy attributes), and every public name resolves."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, adaptcomp as ac\n"
+        "heavy = [m for m in ('numpy', 'sympy', 'scipy', 'numba', 'matplotlib', 'pandas', 'pyarrow', 'dask')\n"
+        "         if m in sys.modules]\n"
+        "print(heavy)\n"
+        "missing = [n for n in ac.__all__ if getattr(ac, n, None) is None]\n"
+        "import adaptcomp.sweep.axes, adaptcomp.simulate\n"
+        "print(missing, ac.sweep.__module__, ac.simulate.__module__, ac.simulate.__name__)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split("\n")
+    assert out[0] == "[]"
+    # the functions, even after their modules were imported
+    assert out[1] == "[] adaptcomp.sweep adaptcomp.simulate simulate"

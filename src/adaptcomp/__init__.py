@@ -12,24 +12,73 @@ any order n and any basis phi(x), simulated by one compiled engine.
 True
 """
 
-from . import friction, laws
+import importlib
+import sys
+import types
+
 from ._version import __version__
-from .actuator import Actuator
-from .control import LinearizingControl, gains_from_poles
-from .controller import Controller
-from .design import DesignWarning, check_design
 from .errors import DerivationError, DivergenceError, FormulaError, InputError, NotApplicable
-from .model import Model
-from .plant import Plant
-from .reference import Reference
-from .reference_model import ReferenceModel
-from .result import Result
-from .sampled import Sampled
-from .sensors import Sensors
-from .settings import SimulationSettings
-from .simulate import simulate
-from .stiffness import StiffnessWarning
-from .sweep import sweep
+
+# Everything else is imported when first used (PEP 562), so that `import adaptcomp` is light: numpy,
+# sympy, scipy and numba are loaded by the first Plant, simulate or command that needs them.
+_LAZY = {
+    "Actuator": "actuator",
+    "LinearizingControl": "control",
+    "gains_from_poles": "control",
+    "Controller": "controller",
+    "DesignWarning": "design",
+    "check_design": "design",
+    "Model": "model",
+    "Plant": "plant",
+    "Reference": "reference",
+    "ReferenceModel": "reference_model",
+    "Result": "result",
+    "Sampled": "sampled",
+    "Sensors": "sensors",
+    "SimulationSettings": "settings",
+    "StiffnessWarning": "stiffness",
+}
+_SUBMODULES = {"friction", "laws", "scenario", "plots", "interop", "export", "design", "metrics", "engine"}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+    elif name in _SUBMODULES:
+        value = importlib.import_module(f".{name}", __name__)
+    else:
+        raise AttributeError(f"module 'adaptcomp' has no attribute {name!r}")
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY) | _SUBMODULES | {"simulate", "sweep"})
+
+
+def _function_over_module(module: str):
+    """A property of the package: the function ``module.module`` (e.g. ``adaptcomp.simulate``), which a
+    submodule of the same name would otherwise replace when it is imported (the import system binds it)."""
+
+    def get(self):
+        return getattr(importlib.import_module(f".{module}", __name__), module)
+
+    def ignore(self, value):  # the import system binds the submodule here; the function stays
+        pass
+
+    return property(get, ignore)
+
+
+class _Package(types.ModuleType):
+    """adaptcomp's module type: ``adaptcomp.simulate`` and ``adaptcomp.sweep`` are the functions, as they
+    always were, although modules of those names exist."""
+
+    simulate = _function_over_module("simulate")
+    sweep = _function_over_module("sweep")
+
+
+sys.modules[__name__].__class__ = _Package
+
 
 __all__ = [
     "Plant",

@@ -34,6 +34,15 @@ from .plant import Plant
 __all__ = ["check_design", "DesignReport", "Condition", "DesignWarning", "HOLDS", "FAILS", "UNDECIDED"]
 
 HOLDS, FAILS, UNDECIDED = "holds", "fails", "cannot decide"
+GRAD_W = sp.Symbol("grad_w", real=True)  # one component of grad_theta_hat w, in a formula of psi
+GAMMA_P = sp.Symbol("gamma_p", real=True)  # the gain psi may name
+
+
+def error_symbols(n: int) -> list[sp.Symbol]:
+    """e1..en, the symbols of an aim function."""
+    return [sp.Symbol(f"e{i + 1}", real=True) for i in range(n)]
+
+
 RADII = (1e-2, 1e-1, 1.0, 10.0, 100.0, 1000.0)
 TIMES = (0.0, 0.5, 1.0, 2.0, 5.0, 10.0, 100.0)
 N_DIRECTIONS = 64
@@ -156,9 +165,7 @@ def check_design(law, plant: Plant, control: LinearizingControl, *, refuse: bool
     >>> [c.verdict for c in rep.conditions]
     ['holds', 'holds', 'holds', 'holds']
     """
-    from .laws.sg_design import SpeedGradientDesign, error_symbols
-
-    if not isinstance(law, SpeedGradientDesign):
+    if not (hasattr(law, "aim_expr") and hasattr(law, "psi_expr")):  # a SpeedGradientDesign
         raise InputError(f"check_design takes a SpeedGradientDesign law, got {type(law).__name__}", field="law")
     if not isinstance(plant, Plant) or not isinstance(control, LinearizingControl):
         raise InputError("check_design(law, plant, control): plant must be an adaptcomp.Plant and control an "
@@ -303,8 +310,6 @@ def _attainability(Q, e, H, A) -> Condition:
 
 
 def _pseudo_gradient(law, e, r, consts) -> Condition:
-    from .laws.sg_design import GAMMA_P, GRAD_W
-
     name = "pseudo-gradientity"
     f = law.psi_expr(len(e)).subs(consts)
     gps = law.gamma_p_values(r)

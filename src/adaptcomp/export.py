@@ -137,30 +137,37 @@ class _Emitter:
         self.used_params: set[sp.Symbol] = set()
 
     def body(self, items: list[tuple[str, sp.Expr]], targets: dict[str, str], inputs: set[str]) -> list[str]:
-        """C lines of the kept assignments: inputs bound once, locals as const, targets as given."""
-        R = "fc_real"
-        used = set()
-        for _, e in items:
-            used |= e.free_symbols
-        assigned = {t for t, _ in items}
-        lines = []
-        for sym in sorted(used, key=lambda s: s.name):
-            if sym.name in assigned or sym.name in inputs or sym == TIME:
-                continue
-            if sym not in self.bind:
-                raise NotApplicable(f"the controller uses {sym.name}, which a discrete controller does not have "
-                                    "(a state of the plant or of a reference model)", field="reference")  # fmt: skip
-            if sym in self.fields:
-                self.used_params.add(sym)
-            lines.append(f"    const {R} {sym.name} = {self.bind[sym]};")
-        for target, e in items:
-            text = self.pr.doprint(e)
-            if target in targets:
-                lhs = targets[target]
-                lines.append(f"    {lhs.format(text)};" if "{}" in lhs else f"    {lhs} = {text};")
-            else:
-                lines.append(f"    const {R} {target} = {text};")
+        """C lines of the kept assignments (see :func:`_c_lines`); records the parameters they read."""
+        why = "a discrete controller does not have (a state of the plant or of a reference model)"
+        lines, used = _c_lines(items, targets, self.bind, self.pr, "fc_real", inputs | {TIME.name}, why)
+        self.used_params |= used & set(self.fields)
         return lines
+
+
+def _c_lines(items, targets: dict[str, str], bind: dict, pr: _CPrinter, real: str, inputs: set[str], missing: str):
+    """C lines of assignments: each input bound once (``const real x1 = ym[0];``), then the locals as
+    ``const``, and the targets as given (a target with ``{}`` is a template of the whole line).
+    Returns the lines and the bound symbols used."""
+    used = set()
+    for _, e in items:
+        used |= e.free_symbols
+    assigned = {t for t, _ in items}
+    lines, bound = [], set()
+    for sym in sorted(used, key=lambda s: s.name):
+        if sym.name in assigned or sym.name in inputs:
+            continue
+        if sym not in bind:
+            raise NotApplicable(f"the C code uses {sym.name}, which {missing}", field="reference")
+        bound.add(sym)
+        lines.append(f"    const {real} {sym.name} = {bind[sym]};")
+    for target, e in items:
+        text = pr.doprint(e)
+        if target in targets:
+            lhs = targets[target]
+            lines.append(f"    {lhs.format(text)};" if "{}" in lhs else f"    {lhs} = {text};")
+        else:
+            lines.append(f"    const {real} {target} = {text};")
+    return lines, bound
 
 
 def _field_of(name: str) -> str:
@@ -564,24 +571,10 @@ def _example(ex: CExport, pr: _CPrinter, *, loop: ClosedLoop, p: np.ndarray, x0,
     dys = [(f"dx[{j}]", sp.sympify(loop.sampled.plant_derivatives[i])) for j, i in enumerate(pos)]
     body = _prune(assignments(items + dys, cse=True), {t for t, _ in dys})
     bind = {sym: f"x[{j}]" for j, sym in enumerate(plant_states)}
-    pvals = {sym: float(p[i]) for i, sym in enumerate(s for b in loop.blocks for s in b.symbols)}
-    used = set()
-    for _, e in body:
-        used |= e.free_symbols
-    assigned = {t for t, _ in body}
-    lines = []
-    for sym in sorted(used, key=lambda s: s.name):
-        if sym.name in assigned or sym.name in ("u", "t"):
-            continue
-        if sym in bind:
-            lines.append(f"    const double {sym.name} = {bind[sym]};")
-        elif sym in pvals:
-            lines.append(f"    const double {sym.name} = {dpr.lit(pvals[sym])};")
-        else:
-            raise NotApplicable(f"the example's plant uses {sym.name}, which it cannot compute", field="plant")
-    for t, e in body:
-        lhs = t if t.startswith("dx[") else f"const double {t}"
-        lines.append(f"    {lhs} = {dpr.doprint(e)};")
+    for i, sym in enumerate(s for b in loop.blocks for s in b.symbols):
+        bind.setdefault(sym, dpr.lit(float(p[i])))  # the plant's numbers, as literals
+    lines, _ = _c_lines(body, {t: t for t, _ in dys}, bind, dpr, "double", {"u", "t"},
+                        "the example's plant cannot compute")  # fmt: skip
     nx = len(plant_states)
     z0 = [0.0] * nx
     for j, i in enumerate(pos):

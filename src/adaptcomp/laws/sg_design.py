@@ -22,18 +22,13 @@ import numpy as np
 import sympy as sp
 
 from .. import _validate as check
+from ..design import GAMMA_P, GRAD_W, check_design, enforce, error_symbols
 from ..errors import InputError
 from ..expr import TIME, constant_symbols, parse
 from .base import Law, LawContext, LawEquations, column, gain, gain_values
 
 LYAPUNOV = "lyapunov"
-GRAD_W = sp.Symbol("grad_w", real=True)
-GAMMA_P = sp.Symbol("gamma_p", real=True)
 MAX_N = 12  # the most error components an aim function may name
-
-
-def error_symbols(n: int) -> list[sp.Symbol]:
-    return [sp.Symbol(f"e{i + 1}", real=True) for i in range(n)]
 
 
 @functools.lru_cache(maxsize=256)
@@ -149,13 +144,9 @@ class SpeedGradientDesign(Law):
 
     def check_loop(self, plant, control) -> None:
         """Fradkov's conditions on this plant and control: a failing one refuses the law, an undecided one warns."""
-        from ..design import enforce
-
         enforce(self, plant, control)
 
     def conditions(self, plant, control):
-        from ..design import check_design
-
         return check_design(self, plant, control, refuse=False)
 
     # -- equations -----------------------------------------------------------------------------
