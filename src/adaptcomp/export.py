@@ -265,7 +265,7 @@ def export_c(control, law, reference=None, *, model, ts: float, delay: bool = Fa
     extra_needed = set()
     for _, e in items.extra:
         extra_needed |= {s.name for s in e.free_symbols}
-    law = _prune(assignments(items.law_rate, cse=True), set(dzt) | extra_needed)
+    rate = _prune(assignments(items.law_rate, cse=True), set(dzt) | extra_needed)
     fn_law = [
         f"static void {P}law_rate(const {P}params *p, {R} t, const {R} *ym, const {R} *z, {R} u, "
         f"const {R} *rb, {R} *dz)",
@@ -273,7 +273,7 @@ def export_c(control, law, reference=None, *, model, ts: float, delay: bool = Fa
         "    (void)p; (void)t; (void)ym; (void)z; (void)u; (void)rb; (void)dz;",
     ]
     extra = {f"extra_{j}": f"dz[{j}] = dz[{j}] + ({{}})" for j in range(len(items.extra))}
-    fn_law += em.body(law + [(f"extra_{j}", e) for j, (_, e) in enumerate(items.extra)], {**dzt, **extra}, {"u"})
+    fn_law += em.body(rate + [(f"extra_{j}", e) for j, (_, e) in enumerate(items.extra)], {**dzt, **extra}, {"u"})
     fn_law.append("}")
 
     # init_law: z(0) from the first measurement
