@@ -48,3 +48,12 @@ def test_the_control_states_its_parts_and_takes_a_python_control_row_of_any_orde
     assert np.allclose(np.sort(c3.eigenvalues.real), [-3.0, -2.0, -1.0])
     # B = [0, ..., 0, 1]^T: the input enters the last integrator (e' = A e + B theta_tilde^T phi)
     assert c3.B.shape == (3, 1) and c3.B[:, 0].tolist() == [0.0, 0.0, 1.0]
+
+
+def test_a_refused_gain_shows_the_eigenvalues_to_six_digits():
+    """From the mutation rerun of control.py: the precision of the printed eigenvalues (6, 7 and numpy's
+    default 8 all survived): A = [[0, 1], [1, -2]] has eigenvalues -1 +- sqrt(2)."""
+    import adaptcomp as ac
+
+    with pytest.raises(InputError, match=r"the eigenvalues of A are \[ 0\.414214 -2\.414214\]; every real part"):
+        ac.LinearizingControl(gains=[-1, 2])
