@@ -176,18 +176,8 @@ class Controller:
         actuator are taken; ``ts`` defaults to its ``[controller] ts``, and its ``[sensors]
         velocity`` (and ``tau``) to the controller's velocity.
         """
-        spec = pick_law(scenario, law)
-        rz = scenario.realism
-        if ts is None:
-            if rz.controller is None:
-                raise InputError(f"{scenario.file}: the scenario has no [controller] ts: give ts (the sample "
-                                 "period [s])", field="ts")  # fmt: skip
-            ts = rz.controller.ts
-        delay = rz.controller.delay if rz.controller is not None else False
-        sens = rz.sensors
-        return cls(scenario.control, spec.law, scenario.reference, model=rz.model or scenario.plant, ts=ts,
-                   delay=delay, actuator=rz.actuator, velocity=sens.velocity if sens else "measured",
-                   tau=sens.tau if sens else None)  # fmt: skip
+        return cls(scenario.control, pick_law(scenario, law).law, scenario.reference,
+                   **scenario_settings(scenario, ts))  # fmt: skip
 
     # -- the state ---------------------------------------------------------------------------
 
@@ -344,6 +334,21 @@ class Controller:
         )
         return (f"Controller({self.control!r}, {self.law!r}, {self.reference!r}, model={self.model!r}, "
                 f"ts={self.ts!r}{extra})")  # fmt: skip
+
+
+def scenario_settings(scenario, ts: float | None) -> dict:
+    """A controller's keyword arguments from a scenario: its model (or plant), ts (by default its
+    ``[controller] ts``), delay, actuator, and the velocity (and tau) of its ``[sensors]``."""
+    rz = scenario.realism
+    if ts is None:
+        if rz.controller is None:
+            raise InputError(f"{scenario.file}: the scenario has no [controller] ts: give ts, the sample period [s] "
+                             "(--ts on the command line)", field="ts")  # fmt: skip
+        ts = rz.controller.ts
+    sens = rz.sensors
+    return {"model": rz.model or scenario.plant, "ts": check.real("ts", ts, positive=True),
+            "delay": rz.controller.delay if rz.controller is not None else False, "actuator": rz.actuator,
+            "velocity": sens.velocity if sens else "measured", "tau": sens.tau if sens else None}  # fmt: skip
 
 
 def pick_law(scenario, label: str | None):

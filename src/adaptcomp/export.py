@@ -559,7 +559,7 @@ def _tidy(text: str) -> str:
 
 
 def _example(ex: CExport, pr: _CPrinter, *, loop: ClosedLoop, p: np.ndarray, x0, t_end: float, substeps: int,
-             reference_items, every: int) -> str:  # fmt: skip
+             every: int) -> str:  # fmt: skip
     """example_main.c: the controller closing the loop around the plant (in double, RK4 substeps, ZOH)."""
     P, G = ex.prefix, ex.prefix.upper()
     dpr = _CPrinter(False)
@@ -581,7 +581,7 @@ def _example(ex: CExport, pr: _CPrinter, *, loop: ClosedLoop, p: np.ndarray, x0,
         z0[j] = float(x0[j]) if j < n else float(sp.sympify(loop.z0[i - n]))
     ref_fn = []
     if not ex.generated_reference:
-        rl = [f"    rb[{k}] = {dpr.doprint(e)};" for k, (_, e) in enumerate(reference_items)]
+        rl = [f"    rb[{k}] = {dpr.doprint(e)};" for k, (_, e) in enumerate(loop.ref_assignments)]
         ref_fn = ["/* the drive's trajectory generator: x1d and its derivatives at t */",
                   f"static void trajectory(double t, {P}real *rb)", "{", "    (void)t;",
                   *[line.replace(" = ", f" = ({P}real)(", 1).replace(";", ");") for line in rl], "}"]  # fmt: skip
@@ -718,10 +718,12 @@ def export_scenario(scenario, law: str | None = None, *, ts: float | None = None
     ``t_end - t0``.  ``reference``: ``"generated"`` (x1d(t) and its derivatives printed as C)
     or ``"input"`` (the caller passes them at each step).
     """
-    from .controller import pick_law
+    from .controller import pick_law, scenario_settings
     from .loop import assemble_with_values
+    from .realism import Realism
     from .reference import Reference
     from .sampled import Sampled
+    from .settings import steps_of
     from .simulate import realism_kwargs
 
     spec = pick_law(scenario, law)
@@ -730,39 +732,34 @@ def export_scenario(scenario, law: str | None = None, *, ts: float | None = None
     if not isinstance(scenario.reference, Reference):
         raise NotApplicable(f"{scenario.file}: the reference is a reference model, whose states a controller does "
                             "not integrate; give [reference] x1d = a formula", field="reference")  # fmt: skip
-    rz = scenario.realism
-    if ts is None:
-        if rz.controller is None:
-            raise InputError(f"{scenario.file}: the scenario has no [controller] ts: give --ts (the sample period [s])",
-                             field="ts")  # fmt: skip
-        ts = rz.controller.ts
-    ts = check.real("ts", ts, positive=True)
+    settings = scenario_settings(scenario, ts)
+    ts = settings["ts"]
     sim = scenario.simulation
     span = sim.t_end - sim.t0
-    m = span / ts
-    if ts > span or abs(m - round(m)) > 1e-9 * max(1.0, m):
+    try:
+        samples = steps_of(sim.t_end, ts, sim.t0)
+    except InputError:
+        m = span / ts
         raise InputError(f"Ts = {ts!r} does not divide the scenario's span t_end - t0 = {span!r} s "
                          f"({m:.6g} samples); choose Ts = span / N, e.g. {span / max(1, round(m)):.6g}",
-                         field="ts")  # fmt: skip
+                         field="ts") from None  # fmt: skip
+    rz = scenario.realism
     substeps = rz.controller.substeps if rz.controller is not None else 1
-    delay = rz.controller.delay if rz.controller is not None else False
-    sens = rz.sensors
-    kwargs = realism_kwargs(rz)
-    kwargs["controller"] = Sampled(ts=ts, substeps=substeps, delay=delay)
-    kwargs["sensors"] = None
-    from .realism import Realism
-
-    truth = Realism(**kwargs)
+    # the example's plant: the scenario's truth under this controller, measured exactly
+    truth = Realism(**{**realism_kwargs(rz), "controller": Sampled(ts=ts, substeps=substeps,
+                       delay=settings["delay"]), "sensors": None})  # fmt: skip
     loop, values = assemble_with_values(scenario.plant, scenario.control, spec.law, scenario.reference, truth)
-    p = loop.pack(values)
-    ref_items = [sp.sympify(e) for _, e in loop.ref_assignments]
-    every = max(1, int(round(m)) // 100)
-    example = {"loop": loop, "p": p, "x0": scenario.x0, "t_end": span, "substeps": substeps,
-               "reference_items": list(zip(range(len(ref_items)), ref_items)), "every": every}  # fmt: skip
-    return export_c(scenario.control, spec.law, scenario.reference if reference == "generated" else None,
-                    model=rz.model or scenario.plant, ts=ts, delay=delay, actuator=rz.actuator,
-                    velocity=sens.velocity if sens else "measured", tau=sens.tau if sens else None,
-                    precision=precision, prefix=prefix, example=example)  # fmt: skip
+    example = {"loop": loop, "p": loop.pack(values), "x0": scenario.x0, "t_end": span, "substeps": substeps,
+               "every": max(1, samples // 100)}  # fmt: skip
+    return export_c(
+        scenario.control,
+        spec.law,
+        scenario.reference if reference == "generated" else None,
+        **settings,
+        precision=precision,
+        prefix=prefix,
+        example=example,
+    )
 
 
 def ctypes_structs(ex: CExport):
