@@ -196,7 +196,8 @@ def test_nan_in_a_signal_is_reported():
 
 
 def test_a_new_process_loads_the_kernel_from_disk(tmp_path):
-    """Same structure, other numbers, new process: numba finds the machine code in the cache."""
+    """Same structure, other numbers, new process: numba finds the machine code in the cache (the C
+    backend's cache: tests/test_cbackend.py)."""
     script = textwrap.dedent("""
         import json, sys, time
         import adaptcomp as ac
@@ -210,7 +211,7 @@ def test_a_new_process_loads_the_kernel_from_disk(tmp_path):
                           "misses": sum(k.module.run.stats.cache_misses.values()),
                           "x": res.x[-1].tolist(), "digest": k.digest}))
     """)
-    env = {**os.environ, "ADAPTCOMP_CACHE_DIR": str(tmp_path)}
+    env = {**os.environ, "ADAPTCOMP_CACHE_DIR": str(tmp_path), "ADAPTCOMP_BACKEND": "numba"}
     runs = [
         json.loads(
             subprocess.run([sys.executable, "-c", script, th], env=env, capture_output=True, text=True, check=True)

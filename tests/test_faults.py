@@ -39,6 +39,9 @@ label = "Huang"
 """
 
 
+NUMBA = {"ADAPTCOMP_BACKEND": "numba"}
+
+
 def adaptcomp(*args, env=None, **kw):
     return subprocess.run([sys.executable, "-m", "adaptcomp", *args], capture_output=True, text=True,
                           env={**os.environ, **(env or {})}, **kw)  # fmt: skip
@@ -53,12 +56,13 @@ def scenario(tmp_path):
 
 @pytest.fixture(scope="module")
 def warm(tmp_path_factory):
-    """A kernel cache holding the kernel of one law, compiled once for the tests that damage it."""
+    """A kernel cache holding the numba kernel of one law, compiled once for the tests that damage it
+    (the C backend's cache heals as tests/test_cbackend.py shows)."""
     folder = tmp_path_factory.mktemp("warm")
     path = folder / "one.toml"
     path.write_text(BASE.split('[[laws]]\nlaw = "huang"')[0])
     cache = folder / "cache"
-    proc = adaptcomp("run", str(path), "--out", str(folder / "a"), env={"ADAPTCOMP_CACHE_DIR": str(cache)})
+    proc = adaptcomp("run", str(path), "--out", str(folder / "a"), env={"ADAPTCOMP_CACHE_DIR": str(cache), **NUMBA})
     assert proc.returncode == 0, proc.stderr
     return path, cache, folder / "a"
 
@@ -89,7 +93,7 @@ def test_a_damaged_cache_heals_with_one_warning_and_the_same_numbers(warm, tmp_p
     scenario, cache, first_out = warm
     assert stat.S_IMODE(cache.stat().st_mode) == 0o700
     cache = copy_of(cache, tmp_path)
-    env = {"ADAPTCOMP_CACHE_DIR": str(cache)}
+    env = {"ADAPTCOMP_CACHE_DIR": str(cache), **NUMBA}
     index = sorted((cache / "__pycache__").glob("*.nbi"))
     data = sorted((cache / "__pycache__").glob("*.nbc"))
     assert index and data and list(cache.glob("kernel_*.sums.json"))
@@ -112,7 +116,7 @@ def test_a_planted_pickle_never_runs(warm, tmp_path):
     """A pickle that would run code, put in place of numba's index, is removed before numba reads it."""
     scenario, cache, _ = warm
     cache = copy_of(cache, tmp_path)
-    env = {"ADAPTCOMP_CACHE_DIR": str(cache)}
+    env = {"ADAPTCOMP_CACHE_DIR": str(cache), **NUMBA}
     marker = tmp_path / "pwned"
 
     class Payload:
@@ -149,12 +153,14 @@ def test_cache_info_and_clear(tmp_path, capsys, monkeypatch):
     cache.chmod(0o700)
     (cache / "kernel_abc.py").write_text("x = 1\n")
     (cache / "__pycache__" / "kernel_abc.run-1.py311.nbi").write_bytes(b"1234")
+    (cache / "kernel_def.so").write_bytes(b"\x7fELF")
+    (cache / "kernel_def.so.sha256").write_text("0" * 64)
     assert main(["cache", "info"]) == 0
     out = capsys.readouterr().out
-    assert str(cache) in out and "1 kernels, 2 files" in out
+    assert str(cache) in out and "2 kernels (1 numba, 1 C), 4 files" in out
     assert main(["cache", "clear"]) == 0
-    assert "removed 1 kernels (2 files" in capsys.readouterr().out
-    assert not list(cache.rglob("*.py")) and not list(cache.rglob("*.nbi"))
+    assert "removed 2 kernels (4 files" in capsys.readouterr().out
+    assert not [p for p in cache.rglob("*") if p.is_file()]
 
 
 # -- a full disk -------------------------------------------------------------------------------------

@@ -77,7 +77,8 @@ def test_unknown_law_name():
         ac.laws.make("sgd")
 
 
-def test_changing_numbers_reuses_the_compiled_kernel(case):
+def test_changing_numbers_reuses_the_compiled_kernel(case, monkeypatch):
+    monkeypatch.setenv("ADAPTCOMP_BACKEND", "numba")  # numba's signatures are counted below
     law1, law2 = ac.laws.SpeedGradient(gamma=120), ac.laws.SpeedGradient(gamma=[1, 2, 3], theta_hat0=[1, 1, 1])
     r1 = ac.simulate(case["plant"], case["control"], law1, case["reference"], x0=case["x0"], t_end=1, dt=1e-3)
     r2 = ac.simulate(

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .engine import guarded, kernel, seal
+from .engine import guarded, run_kernel, seal
 from .loop import ClosedLoop
 from .metrics import finish, layout, resolve_options
 from .settings import SimulationSettings
@@ -40,7 +40,7 @@ class BatchOutput:
 def run_batch(loop: ClosedLoop, X0: np.ndarray, params: np.ndarray, *, sim: SimulationSettings,
               options: dict | None = None, trace_every: int = 0) -> BatchOutput:  # fmt: skip
     """Integrate N runs of ``loop``: rows of X0 from sim.t0 to sim.t_end with the metric ``options``."""
-    k = kernel(loop, sim.method)
+    k = run_kernel(loop, sim.method)
     X0 = np.ascontiguousarray(X0, dtype=float)
     params = np.ascontiguousarray(params, dtype=float)
     N = X0.shape[0]
@@ -56,7 +56,9 @@ def run_batch(loop: ClosedLoop, X0: np.ndarray, params: np.ndarray, *, sim: Simu
     args = (float(sim.t0), float(sim.dt), int(nsteps), float(sim.bound), skip,
             np.array(list(opts.values()), dtype=float), X0, params, raw, status, trace, int(trace_every))  # fmt: skip
     name = "run_batch_sampled" if loop.sampled is not None else "run_batch"
-    if not k.batch_loaded:  # the first call loads (or compiles) the machine code: guarded, then sealed
+    if k.backend == "c":
+        getattr(k.module, name)(*args)
+    elif not k.batch_loaded:  # the first call loads (or compiles) the machine code: guarded, then sealed
         k = guarded(k, loop, lambda m: getattr(m, name)(*args))
         k.batch_loaded = True
         seal(k)

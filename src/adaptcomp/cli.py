@@ -450,7 +450,7 @@ def cmd_cache(args) -> int:
 
     folder = cache_dir()
     files = [p for p in folder.rglob("*") if p.is_file()]
-    kernels = sorted(folder.glob("kernel_*.py"))
+    kernels = sorted(folder.glob("kernel_*.py")) + sorted(folder.glob("kernel_*.so"))
     size = sum(p.stat().st_size for p in files)
     if args.action == "clear":
         for p in files:
@@ -458,8 +458,9 @@ def cmd_cache(args) -> int:
         print(f"removed {len(kernels)} kernels ({len(files)} files, {human_bytes(size)}) from {folder}")
     else:
         mode = oct(folder.stat().st_mode & 0o777)[2:]
+        n_c = sum(p.suffix == ".so" for p in kernels)
         print(f"kernel cache: {folder} (mode {mode}; set ADAPTCOMP_CACHE_DIR to move it)")
-        print(f"{len(kernels)} kernels, {len(files)} files, {human_bytes(size)}")
+        print(f"{len(kernels)} kernels ({len(kernels) - n_c} numba, {n_c} C), {len(files)} files, {human_bytes(size)}")
     return EXIT_OK
 
 

@@ -557,9 +557,10 @@ def fill(text: str, blocks: dict[str, str]) -> str:
     return _BLOCK.sub(lambda m: f"# -- {m.group(1)} (generated)\n{blocks[m.group(1)]}\n", text)
 
 
-def module_source(loop: ClosedLoop, tableau: ButcherTableau, header: str,
-                  options: CodegenOptions = CodegenOptions()) -> str:  # fmt: skip
-    """The complete kernel module of a loop integrated by a method."""
+def kernel_blocks(loop: ClosedLoop, tableau: ButcherTableau,
+                  options: CodegenOptions = CodegenOptions()) -> dict[str, str]:  # fmt: skip
+    """The generated blocks of a loop's kernel, by name: the numba module (:func:`adaptcomp.engine.source_of`) and the C
+    backend (:mod:`adaptcomp.cbackend`) are made of these same blocks."""
     step, nrb = step_source(tableau, project=loop.project is not None)
     metrics, _ = metrics_source(loop)
     constants = "\n".join([
@@ -567,8 +568,5 @@ def module_source(loop: ClosedLoop, tableau: ButcherTableau, header: str,
         f"NS = {tableau.stages}", f"NRB = {nrb}", *[f"{s.name} = {int(s)}" for s in Status],
         *sampled_constants(loop),
     ])  # fmt: skip
-    body = fill(template(), {"constants": constants, "loop": loop_source(loop, options), "step": step,
-                             "sampled": sampled_source(loop, options), "project": project_source(loop),
-                             "metrics": metrics})  # fmt: skip
-    doc_end = body.index('"""', 3) + 3  # the template's own docstring is not the kernel's
-    return header + "\n" + body[doc_end:].lstrip("\n")
+    return {"constants": constants, "loop": loop_source(loop, options), "step": step,
+            "sampled": sampled_source(loop, options), "project": project_source(loop), "metrics": metrics}  # fmt: skip

@@ -1,6 +1,6 @@
 """The template of every kernel module (a real module, so that linters and editors see it).
 
-:func:`adaptcomp.codegen.module_source` copies this file and replaces each
+:func:`adaptcomp.engine.source_of` copies this file and replaces each
 named block -- the lines from ``# <<NAME`` to ``# NAME>>`` -- by generated code;
 every block must be filled, and nothing is inserted anywhere else.  The
 placeholders below only say what each block defines.  Outside the blocks is the

@@ -14,7 +14,7 @@ from . import _validate as check
 from . import stiffness
 from .actuator import Actuator
 from .control import LinearizingControl
-from .engine import SEGMENT, integrate, kernel
+from .engine import SEGMENT, integrate, run_kernel
 from .errors import DivergenceError, InputError, NotApplicable
 from .laws.base import Law
 from .loop import assemble_with_values
@@ -196,7 +196,7 @@ def simulate(plant: Plant, control: LinearizingControl, law: Law, reference: Ref
     warned = stiffness.check_before(plant, reference, realism, sim, x0)
     sim.check_memory(1 + loop.n_y + len(loop.outputs))
     p = loop.pack(values)
-    k = kernel(loop, sim.method)
+    k = run_kernel(loop, sim.method)
     tic = _time.perf_counter()
     with _progress(progress, sim.nsteps, label or law.name) as report:
         run = integrate(k, loop, x0, p, t0=sim.t0, dt=sim.dt, nsteps=sim.nsteps, record_every=sim.record_every,
@@ -208,7 +208,8 @@ def simulate(plant: Plant, control: LinearizingControl, law: Law, reference: Ref
                          "settings and the basis at x0", field="x0")  # fmt: skip
     res = Result.from_run(loop, law, lawp, run, label=label or law.name, dt=sim.dt, method=sim.method,
                           nsteps=sim.nsteps, record_every=sim.record_every, seconds=seconds, kernel=k.digest,
-                          kernel_load_seconds=k.load_seconds, first_call_seconds=k.first_call_seconds,
+                          backend=k.backend, kernel_load_seconds=k.load_seconds,
+                          first_call_seconds=k.first_call_seconds,
                           settings=sim.asdict(), x0=x0.tolist(), versions=versions(),
                           parts={"plant": repr(plant), "control": repr(control), "law": repr(law),
                                  "reference": repr(reference), **realism_parts(realism)})  # fmt: skip

@@ -103,6 +103,9 @@ def sweep(base: Scenario | str | Path, axes: Mapping[str, Any], *, laws: Sequenc
             most = numba.config.NUMBA_NUM_THREADS
             raise InputError(f"n_jobs must be an integer from 1 to {most}, got {str(n_jobs)[:40]}", field="n_jobs")
         numba.set_num_threads(n_jobs)
+        from ..cbackend import set_threads
+
+        set_threads(n_jobs)
     store = Store(Path(out), plan, payload) if out is not None else None
     have = store.done() if store else set()
     todo = [c for c in plan.chunks() if c not in have]

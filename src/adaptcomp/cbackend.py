@@ -1,0 +1,482 @@
+"""The C backend: a kernel's generated blocks compiled by the system's C compiler, loaded with ctypes.
+
+numba needs 2-4 s to compile a new structure (its type inference, not LLVM, so the
+optimisation level does not change it); a C compiler needs a fraction of a second.  Where one
+exists, :func:`adaptcomp.simulate` runs this backend: the *same* generated blocks the numba
+module is made of (:func:`adaptcomp.codegen.kernel_blocks`), each Python statement translated
+to one C statement by :func:`translate`, put into ``kernel_template.c`` (``run`` and
+``run_sampled`` of ``kernel_template.py``, line for line), compiled with ``-O2
+-ffp-contract=off`` (no fused multiply-adds, as numba) into ``kernel_<hash>.so`` in the kernel
+cache and loaded with ctypes, which releases the GIL.  The two backends compute the same
+operations in the same order; ``tests/test_cbackend.py`` holds them equal to 1e-12 (measured:
+bit for bit on the loops tried).
+
+``ADAPTCOMP_BACKEND`` chooses: ``auto`` (the default: C where a compiler is found, numba
+otherwise), ``c`` or ``numba``.  ``CC`` names the compiler (default ``cc``).  Sweeps and the
+:class:`~adaptcomp.Controller` run on numba.
+"""
+
+from __future__ import annotations
+
+import ast
+import contextlib
+import ctypes
+import functools
+import hashlib
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+
+__all__ = ["BACKENDS", "backend", "compiler", "translate", "c_source", "CKernel", "load"]
+
+BACKENDS = ("auto", "c", "numba")
+
+CFLAGS = ("-O2", "-ffp-contract=off", "-fPIC", "-shared", "-std=c99", "-fno-math-errno")
+
+# the kernel's arrays: K holds a stage per row of NY, RB a reference buffer per row of NR
+_MATRIX = {"K": "NY", "RB": "NR"}
+_INT_PARAMS = {"k", "nsub", "off", "m", "hold", "ch"}
+_ARRAYS = {"y", "p", "rb", "dy", "o", "x0", "y0", "ym", "dz", "yt", "x", "raw", "opts"}
+_CONST = {"p", "opts"}
+
+_CALLS = {  # Python (as codegen prints it) -> C
+    "abs": "fabs", "math.sin": "sin", "math.cos": "cos", "math.tan": "tan", "math.exp": "exp", "math.log": "log",
+    "math.sqrt": "sqrt", "math.tanh": "tanh", "math.sinh": "sinh", "math.cosh": "cosh", "math.atan": "atan",
+    "math.asin": "asin", "math.acos": "acos", "math.atan2": "atan2", "math.copysign": "copysign",
+    "math.fabs": "fabs", "math.floor": "floor", "math.ceil": "ceil", "math.pow": "pow", "math.hypot": "hypot",
+    "math.log10": "log10", "math.log2": "log2", "math.log1p": "log1p", "math.expm1": "expm1", "math.erf": "erf",
+    "math.erfc": "erfc", "math.asinh": "asinh", "math.acosh": "acosh", "math.atanh": "atanh",
+    "math.gamma": "tgamma", "math.lgamma": "lgamma", "np.rint": "rint", "min": "pymin", "max": "pymax",
+}  # fmt: skip
+_CONSTANTS = {"math.pi": repr(3.141592653589793), "math.e": repr(2.718281828459045), "math.nan": "NAN",
+              "math.inf": "INFINITY"}  # fmt: skip
+_BINOPS = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/"}
+_CMP = {ast.Lt: "<", ast.LtE: "<=", ast.Gt: ">", ast.GtE: ">=", ast.Eq: "==", ast.NotEq: "!="}
+# names that a generated local must not take in C (keywords, and the functions the C calls)
+_RESERVED = {
+    "auto", "break", "case", "char", "const", "continue", "default", "do", "double", "else", "enum", "extern",
+    "float", "for", "goto", "if", "inline", "int", "long", "register", "restrict", "return", "short", "signed",
+    "sizeof", "static", "struct", "switch", "typedef", "union", "unsigned", "void", "volatile", "while", "i64",
+    "NAN", "INFINITY", "ipow", "pymin", "pymax", "pymod", "sampled", "normal", *_CALLS.values(),
+}  # fmt: skip
+
+
+class Untranslatable(Exception):
+    """A construct of the generated Python that the translator does not know (a bug of the generator)."""
+
+
+def _name(n: str) -> str:
+    return n + "_" if n in _RESERVED else n
+
+
+class _Function:
+    """The translation of one generated function."""
+
+    def __init__(self, fn: ast.FunctionDef):
+        self.fn = fn
+        self.params = [a.arg for a in fn.args.args]
+        self.ints: set[str] = {a for a in self.params if a in _INT_PARAMS}
+        self.locals: dict[str, str] = {}  # name -> C type, declared at the top
+
+    def signature(self) -> str:
+        args = []
+        for a in self.params:
+            if a in _ARRAYS or a in _MATRIX:
+                args.append(f"{'const ' if a in _CONST else ''}double *{a}")
+            else:
+                args.append(f"{'i64' if a in self.ints else 'double'} {_name(a)}")
+        return f"static void {self.fn.name}({', '.join(args)})"
+
+    def source(self) -> str:
+        body = []
+        for st in self.fn.body:
+            body += self.stmt(st, 1)
+        decl = []
+        for ctype in ("i64", "double"):
+            names = sorted(_name(n) for n, t in self.locals.items() if t == ctype)
+            if names:
+                decl.append(f"    {ctype} {', '.join(names)};")
+        return "\n".join([self.signature() + " {", *decl, *body, "}"])
+
+    # -- statements
+
+    def stmt(self, st: ast.stmt, depth: int) -> list[str]:
+        pad = "    " * depth
+        if isinstance(st, ast.Expr):
+            if isinstance(st.value, ast.Constant) and isinstance(st.value.value, str):
+                return []  # a docstring
+            return [f"{pad}{self.expr(st.value)};"]
+        if isinstance(st, ast.Pass):
+            return []
+        if isinstance(st, ast.Assign) and len(st.targets) == 1:
+            target = st.targets[0]
+            if isinstance(target, ast.Name) and target.id not in self.params:
+                is_int = isinstance(st.value, ast.Call) and getattr(st.value.func, "id", None) == "int"
+                self.locals.setdefault(target.id, "i64" if is_int else "double")
+            return [f"{pad}{self.expr(target)} = {self.expr(st.value)};"]
+        if isinstance(st, ast.AugAssign) and type(st.op) in _BINOPS:
+            return [f"{pad}{self.expr(st.target)} {_BINOPS[type(st.op)]}= {self.expr(st.value)};"]
+        if isinstance(st, ast.For) and isinstance(st.target, ast.Name) and not st.orelse:
+            it = st.iter
+            if not (isinstance(it, ast.Call) and getattr(it.func, "id", None) == "range" and 1 <= len(it.args) <= 2):
+                raise Untranslatable(ast.unparse(st.iter))
+            lo, hi = ("0", self.expr(it.args[0])) if len(it.args) == 1 else map(self.expr, it.args)
+            v = st.target.id
+            self.ints.add(v)
+            out = [f"{pad}for (i64 {v} = {lo}; {v} < {hi}; {v}++) {{"]
+            for s in st.body:
+                out += self.stmt(s, depth + 1)
+            return [*out, f"{pad}}}"]
+        if isinstance(st, ast.If):
+            out = [f"{pad}if ({self.expr(st.test)}) {{"]
+            for s in st.body:
+                out += self.stmt(s, depth + 1)
+            if st.orelse:
+                out.append(f"{pad}}} else {{")
+                for s in st.orelse:
+                    out += self.stmt(s, depth + 1)
+            return [*out, f"{pad}}}"]
+        raise Untranslatable(ast.unparse(st))
+
+    # -- expressions
+
+    def expr(self, e: ast.expr) -> str:
+        if isinstance(e, ast.Name):
+            return _name(e.id)
+        if isinstance(e, ast.Constant):
+            v = e.value
+            if isinstance(v, bool):
+                return str(int(v))
+            if isinstance(v, int):
+                return str(v)
+            if isinstance(v, float):
+                r = repr(v)
+                return r if any(c in r for c in ".e") else ("INFINITY" if v > 0 else "-INFINITY")
+            raise Untranslatable(repr(v))
+        if isinstance(e, ast.Attribute):
+            full = ast.unparse(e)
+            if full in _CONSTANTS:
+                return _CONSTANTS[full]
+            raise Untranslatable(full)
+        if isinstance(e, ast.BinOp):
+            a, b = self.expr(e.left), self.expr(e.right)
+            if isinstance(e.op, ast.Pow):
+                exponent = _literal_int(e.right)
+                return f"ipow({a}, {exponent})" if exponent is not None else f"pow({a}, {b})"
+            if isinstance(e.op, ast.Div):
+                return f"((double)({a}) / ({b}))"
+            if isinstance(e.op, ast.Mod):
+                return f"pymod({a}, {b})"
+            if type(e.op) in _BINOPS:
+                return f"({a} {_BINOPS[type(e.op)]} {b})"
+            raise Untranslatable(ast.unparse(e))
+        if isinstance(e, ast.UnaryOp):
+            a = self.expr(e.operand)
+            ops = {ast.USub: "-", ast.UAdd: "+", ast.Not: "!"}
+            if type(e.op) in ops:
+                return f"({ops[type(e.op)]}{a})"
+            raise Untranslatable(ast.unparse(e))
+        if isinstance(e, ast.IfExp):
+            return f"({self.expr(e.test)} ? {self.expr(e.body)} : {self.expr(e.orelse)})"
+        if isinstance(e, ast.Compare):
+            parts, left = [], e.left
+            for op, right in zip(e.ops, e.comparators):
+                if type(op) not in _CMP:
+                    raise Untranslatable(ast.unparse(e))
+                parts.append(f"({self.expr(left)} {_CMP[type(op)]} {self.expr(right)})")
+                left = right
+            return parts[0] if len(parts) == 1 else "(" + " && ".join(parts) + ")"
+        if isinstance(e, ast.BoolOp):
+            op = " && " if isinstance(e.op, ast.And) else " || "
+            return "(" + op.join(self.expr(v) for v in e.values) + ")"
+        if isinstance(e, ast.Subscript) and isinstance(e.value, ast.Name):
+            name = e.value.id
+            if isinstance(e.slice, ast.Tuple) and name in _MATRIX and len(e.slice.elts) == 2:
+                r, c = (self.expr(x) for x in e.slice.elts)
+                return f"{name}[({r}) * {_MATRIX[name]} + ({c})]"
+            return f"{name}[{self.expr(e.slice)}]"
+        if isinstance(e, ast.Call) and not e.keywords:
+            f = ast.unparse(e.func)
+            args = [self._arg(a) for a in e.args]
+            if f == "int":
+                return f"((i64)({args[0]}))"
+            if f == "float":
+                return f"((double)({args[0]}))"
+            if f in _CALLS:
+                return f"{_CALLS[f]}({', '.join(args)})"
+            if isinstance(e.func, ast.Name) and "." not in f:  # a kernel function (refs, rhs, sampled, ...)
+                return f"{f}({', '.join(args)})"
+            raise Untranslatable(f)
+        raise Untranslatable(ast.unparse(e))
+
+    def _arg(self, a: ast.expr) -> str:
+        """An argument: a row of a matrix (K[1], RB[0]) is a pointer into it."""
+        if isinstance(a, ast.Subscript) and ast.unparse(a.value) in _MATRIX and not isinstance(a.slice, ast.Tuple):
+            name = ast.unparse(a.value)
+            return f"({name} + ({self.expr(a.slice)}) * {_MATRIX[name]})"
+        return self.expr(a)
+
+
+def _literal_int(e: ast.expr) -> int | None:
+    """The exponent as numba sees it: an integer literal (a negative one too), else None."""
+    if isinstance(e, ast.Constant) and type(e.value) is int:
+        return e.value
+    if isinstance(e, ast.UnaryOp) and isinstance(e.op, ast.USub):
+        v = _literal_int(e.operand)
+        return None if v is None else -v
+    return None
+
+
+def translate(
+    blocks: dict[str, str], names: tuple[str, ...] = ("loop", "project", "sampled", "step", "metrics")
+) -> str:
+    """C of the constants and of the functions of the named blocks: an enum, prototypes, then definitions."""
+    consts = []
+    for st in ast.parse(blocks["constants"]).body:
+        if not isinstance(st, ast.Assign) or len(st.targets) != 1:
+            raise Untranslatable(ast.unparse(st))
+        t, v = st.targets[0], st.value
+        pairs = zip(t.elts, v.elts) if isinstance(t, ast.Tuple) else [(t, v)]
+        consts += [f"{a.id} = {ast.literal_eval(b)}" for a, b in pairs]
+    fns = [_Function(fn) for name in names for fn in ast.parse(blocks[name]).body if isinstance(fn, ast.FunctionDef)]
+    bodies = [f.source() for f in fns]  # first: it finds the int locals the signatures do not need
+    out = ["enum {", *[f"    {c}," for c in consts], "};", ""]
+    out += [
+        "static double pymin(double a, double b) { return b < a ? b : a; }",
+        "static double pymax(double a, double b) { return b > a ? b : a; }",
+        "static double pymod(double a, double b) { double r = fmod(a, b);"
+        " return (r != 0.0 && ((r < 0.0) != (b < 0.0))) ? r + b : r; }",
+        "",
+    ]
+    out += [f.signature() + ";" for f in fns] + [""]
+    return "\n".join(out + ["\n\n".join(bodies)]) + "\n"
+
+
+@functools.cache
+def template() -> str:
+    return resources.files("adaptcomp").joinpath("kernel_template.c").read_text()
+
+
+def c_source(blocks: dict[str, str], header: str = "") -> str:
+    """The complete C source of a kernel: the template with the translated blocks at its marker."""
+    text = template()
+    marker = "/* GENERATED */\n"
+    if marker not in text:
+        raise Untranslatable("kernel_template.c has no /* GENERATED */ marker")
+    return header + text.replace(marker, translate(blocks), 1)
+
+
+# -- choosing, compiling and loading --------------------------------------------------------------
+
+
+def backend() -> str:
+    """``ADAPTCOMP_BACKEND`` checked: auto, c or numba."""
+    value = os.environ.get("ADAPTCOMP_BACKEND", "auto").strip().lower() or "auto"
+    if value not in BACKENDS:
+        raise InputError(f"ADAPTCOMP_BACKEND = {value!r} is not a backend; allowed: {', '.join(BACKENDS)}",
+                         field="ADAPTCOMP_BACKEND")  # fmt: skip
+    return value
+
+
+@functools.cache
+def compiler() -> str | None:
+    """The path of the C compiler (``$CC``, else cc, gcc or clang), or None."""
+    cc = os.environ.get("CC")
+    for name in [cc] if cc else ["cc", "gcc", "clang"]:
+        path = shutil.which(name)
+        if path:
+            return path
+    return None
+
+
+@functools.cache
+def _compiler_id(cc: str) -> str:
+    """The compiler's version line: part of the hash, so that a new compiler builds anew."""
+    try:
+        out = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=30).stdout
+    except (OSError, subprocess.SubprocessError):
+        out = ""
+    return (out.splitlines() or [cc])[0]
+
+
+class CompileError(RuntimeError):
+    """The C compiler refused a kernel (the message holds its first lines of output)."""
+
+
+_D = ctypes.POINTER(ctypes.c_double)
+_I = ctypes.POINTER(ctypes.c_int64)
+_d, _i = ctypes.c_double, ctypes.c_int64
+
+
+@dataclass
+class CKernel:
+    """A loaded C kernel: numba's module interface (``refs``, ``init``, ``init_sampled``, ``run``,
+    ``run_sampled``) on NumPy arrays, through ctypes."""
+
+    lib: ctypes.CDLL
+    path: Path
+    digest: str
+    compiled: bool = False  # compiled by this process (else loaded from the cache)
+
+    def __post_init__(self):
+        lib = self.lib
+        lib.ac_refs.argtypes = [_d, _D, _D]
+        lib.ac_init.argtypes = [_d, _D, _D, _D, _D]
+        lib.ac_init_sampled.argtypes = [_d, _d, _D, _D, _D, _D, _D]
+        for f in (lib.ac_run, lib.ac_run_sampled):
+            f.argtypes = [_d, _d, _i, _i, _i, _i, _d, _i, _D, _D, _D, _D, _D, _i, _I]
+            f.restype = None
+        lib.ac_run_batch.argtypes = [_d, _d, _i, _d, _i, _D, _D, _D, _D, _I, _D, _i, _i, _i, _i, _i, _i, _i, _i]
+        for f in (lib.ac_refs, lib.ac_init, lib.ac_init_sampled, lib.ac_run_batch):
+            f.restype = None
+
+    def refs(self, t, p, rb):
+        self.lib.ac_refs(t, _ptr(p), _ptr(rb))
+
+    def init(self, t, x0, p, rb, y0):
+        self.lib.ac_init(t, _ptr(x0), _ptr(p), _ptr(rb), _ptr(y0))
+
+    def init_sampled(self, t0, ts, x0, p, rb, ym, y0):
+        self.lib.ac_init_sampled(t0, ts, _ptr(x0), _ptr(p), _ptr(rb), _ptr(ym), _ptr(y0))
+
+    def _run(self, f, t0, dt, nsteps, i0, i1, rec_every, bound, skip, y, p, T, Y, O, rec):  # noqa: E741
+        out = np.zeros(4, dtype=np.int64)
+        f(t0, dt, nsteps, i0, i1, rec_every, bound, skip, _ptr(y), _ptr(p), _ptr(T), _ptr(Y), _ptr(O), rec,
+          out.ctypes.data_as(_I))  # fmt: skip
+        return int(out[0]), int(out[1]), int(out[2]), int(out[3])
+
+    def run(self, *args):
+        return self._run(self.lib.ac_run, *args)
+
+    def run_sampled(self, *args):
+        return self._run(self.lib.ac_run_sampled, *args)
+
+    def run_batch(self, t0, dt, nsteps, bound, skip, opts, X0, params, RAW, STATUS, TRACE, trace_every,
+                  sampled=False):  # fmt: skip
+        """numba's run_batch (run_batch_sampled if ``sampled``): the rows split over :func:`threads` threads
+        (ctypes releases the GIL while C runs)."""
+        N = X0.shape[0]
+        if STATUS.dtype != np.int64 or not STATUS.flags.c_contiguous:
+            raise TypeError("STATUS must be C-contiguous int64")
+        fixed = (t0, dt, nsteps, bound, skip, _ptr(opts), _ptr(X0), _ptr(params), _ptr(RAW),
+                 STATUS.ctypes.data_as(_I), _ptr(TRACE), trace_every)  # fmt: skip
+        sizes = (X0.shape[1], params.shape[1], RAW.shape[1], TRACE.shape[1] if TRACE.ndim == 3 else 0, int(sampled))
+        n = max(1, min(threads(), N))
+        cuts = [N * i // n for i in range(n + 1)]
+        if n == 1:
+            self.lib.ac_run_batch(*fixed, 0, N, *sizes)
+            return
+        import threading
+
+        pool = [threading.Thread(target=self.lib.ac_run_batch, args=(*fixed, a, b, *sizes))
+                for a, b in zip(cuts, cuts[1:])]  # fmt: skip
+        for th in pool:
+            th.start()
+        for th in pool:
+            th.join()
+
+    def run_batch_sampled(self, *args):
+        return self.run_batch(*args, sampled=True)
+
+
+_THREADS: list[int] = []
+
+
+def threads() -> int:
+    """The threads of a C batch: :func:`set_threads`, else ``NUMBA_NUM_THREADS`` (the knob the numba
+    backend reads), else every core."""
+    if _THREADS:
+        return _THREADS[-1]
+    env = os.environ.get("NUMBA_NUM_THREADS", "").strip()
+    return int(env) if env.isdigit() and int(env) > 0 else (os.cpu_count() or 1)
+
+
+def set_threads(n: int) -> None:
+    """The threads of the C batches from now on (the sweep's ``n_jobs``)."""
+    _THREADS[:] = [int(n)]
+
+
+def _ptr(a: np.ndarray):
+    if a.dtype != np.float64 or not a.flags.c_contiguous:
+        raise TypeError("the C kernel takes C-contiguous float64 arrays")
+    return a.ctypes.data_as(_D)
+
+
+_LOADED: dict[str, CKernel] = {}
+
+
+def load(source: str, folder: Path) -> CKernel:
+    """The kernel of a C source: loaded if this process has it, else from ``folder`` if its checksum holds,
+    else compiled there (atomically: parallel processes never see half a library).
+
+    Raises :class:`CompileError` when the compiler fails and :class:`OSError` when the library cannot be
+    loaded; the caller falls back to numba.
+    """
+    cc = compiler()
+    if cc is None:
+        raise CompileError("no C compiler (set CC, or install cc)")
+    digest = hashlib.sha256((source + _compiler_id(cc) + " ".join(CFLAGS)).encode()).hexdigest()[:20]
+    k = _LOADED.get(digest)
+    if k is not None:
+        return k
+    so = folder / f"kernel_{digest}.so"
+    sums = folder / f"kernel_{digest}.so.sha256"
+    compiled = False
+    if not _intact(so, sums):
+        if so.exists():
+            _warn(f"the cached C kernel {so.name} was changed or damaged; compiling it again")
+        _compile(cc, source, folder, so, sums)
+        compiled = True
+    try:
+        lib = ctypes.CDLL(str(so))
+    except OSError as exc:  # intact by its checksum, yet not loadable (another machine's library?)
+        if compiled:
+            raise
+        _warn(f"the cached C kernel {so.name} could not be loaded ({str(exc)[:100]}); compiling it again")
+        _compile(cc, source, folder, so, sums)
+        lib, compiled = ctypes.CDLL(str(so)), True
+    k = CKernel(lib=lib, path=so, digest=digest, compiled=compiled)
+    _LOADED[digest] = k
+    return k
+
+
+def _intact(so: Path, sums: Path) -> bool:
+    """The library exists and its SHA-256 is the one recorded when it was compiled."""
+    try:
+        return sums.read_text().strip() == hashlib.sha256(so.read_bytes()).hexdigest()
+    except OSError:
+        return False
+
+
+def _warn(message: str) -> None:
+    print(f"adaptcomp: {message}", file=sys.stderr)
+
+
+def _compile(cc: str, source: str, folder: Path, so: Path, sums: Path) -> None:
+    with tempfile.TemporaryDirectory(dir=folder, prefix=".tmp_c_") as tmp:
+        c = Path(tmp) / "kernel.c"
+        c.write_text(source)
+        out = Path(tmp) / "kernel.so"
+        try:
+            proc = subprocess.run([cc, *CFLAGS, "-o", str(out), str(c), "-lm"], capture_output=True, text=True,
+                                  timeout=300)  # fmt: skip
+        except (OSError, subprocess.SubprocessError) as exc:
+            raise CompileError(f"{cc} could not be run: {exc}") from None
+        if proc.returncode != 0:
+            lines = (proc.stderr or proc.stdout).strip().splitlines()
+            raise CompileError(f"{cc} failed: " + " | ".join(lines[:5]))
+        data = out.read_bytes()
+        os.replace(out, so)
+    from ._io import write_text
+
+    with contextlib.suppress(OSError):
+        write_text(sums, hashlib.sha256(data).hexdigest())

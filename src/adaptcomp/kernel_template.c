@@ -1,0 +1,329 @@
+/* The fixed part of the C backend's kernel (adaptcomp.cbackend): kernel_template.py's run,
+ * run_sampled and their helpers, line for line, in C99.
+ *
+ * adaptcomp.cbackend puts the generated blocks -- the same blocks the numba module is made of
+ * (adaptcomp.codegen.kernel_blocks), translated statement by statement -- where the marker
+ * below is.  Arrays are row-major doubles; K has NY columns and RB has NR.  Every exported
+ * function starts with ac_ and returns its figures through an array of int64.
+ */
+#include <math.h>
+#include <stdint.h>
+
+typedef int64_t i64;
+
+static double sampled(double t, const double *p, i64 off, i64 m, i64 hold);
+static double normal(i64 seed, i64 run, i64 k, i64 ch);
+static double ipow(double a, i64 b);
+
+/* GENERATED */
+
+/* numba's power by a literal integer (numba.cpython.numbers.static_power_impl): by squaring */
+static double ipow(double a, i64 b) {
+    int invert = b < 0;
+    i64 e = invert ? -b : b;
+    double r = 1.0;
+    while (e != 0) {
+        if (e & 1) r *= a;
+        e >>= 1;
+        a *= a;
+    }
+    return invert ? 1.0 / r : r;
+}
+
+static i64 check_state(const double *y, double bound) {
+    for (i64 j = 0; j < NY; j++)
+        if (!(fabs(y[j]) <= bound)) return j;
+    return -1;
+}
+
+static i64 check_outputs(const double *o, i64 skip) {
+    for (i64 j = 0; j < NO; j++)
+        if (j != skip && !isfinite(o[j])) return j;
+    return -1;
+}
+
+static double sampled(double t, const double *p, i64 off, i64 m, i64 hold) {
+    if (t <= p[off]) return p[off + m];
+    if (t >= p[off + m - 1]) return p[off + 2 * m - 1];
+    i64 lo = 0, hi = m - 1;
+    while (hi - lo > 1) {
+        i64 mid = (lo + hi) / 2;
+        if (p[off + mid] <= t) lo = mid;
+        else hi = mid;
+    }
+    if (hold) return p[off + m + lo];
+    double t0 = p[off + lo], t1 = p[off + hi];
+    return p[off + m + lo] + (p[off + m + hi] - p[off + m + lo]) * (t - t0) / (t1 - t0);
+}
+
+static uint64_t mix(uint64_t x) {
+    x = x + UINT64_C(0x9E3779B97F4A7C15);
+    x = (x ^ (x >> 30)) * UINT64_C(0xBF58476D1CE4E5B9);
+    x = (x ^ (x >> 27)) * UINT64_C(0x94D049BB133111EB);
+    return x ^ (x >> 31);
+}
+
+static double normal(i64 seed, i64 run, i64 k, i64 ch) {
+    uint64_t h = mix((uint64_t)seed);
+    h = mix(h ^ (uint64_t)run);
+    uint64_t c = h ^ (((uint64_t)k << 8) | (uint64_t)(2 * ch));
+    double u1 = ((double)(mix(c) >> 11) + 1.0) * 1.1102230246251565e-16;
+    double u2 = (double)(mix(c ^ UINT64_C(1)) >> 11) * 1.1102230246251565e-16;
+    return sqrt(-2.0 * log(u1)) * cos(2.0 * 3.141592653589793 * u2);
+}
+
+/* -- the continuous loop ---------------------------------------------------------------------- */
+
+void ac_refs(double t, const double *p, double *rb) { refs(t, p, rb); }
+
+void ac_init(double t, const double *x0, const double *p, double *rb, double *y0) { init(t, x0, p, rb, y0); }
+
+/* out: status, steps done, the index of a bad state or signal, the number of recorded samples */
+void ac_run(double t0, double dt, i64 nsteps, i64 i0, i64 i1, i64 rec_every, double bound, i64 skip, double *y,
+            const double *p, double *T, double *Y, double *O, i64 rec, i64 *out) {
+    double K[NS * NY], yt[NY], RB[NRB * NR + 1], o[NO];
+    double t = t0 + i0 * dt;
+    i64 bad;
+    refs(t, p, RB);
+    rhs_out(t, y, p, RB, K, o);
+    out[3] = rec;
+    if (i0 == 0) {
+        T[0] = t0;
+        for (i64 j = 0; j < NY; j++) Y[j] = y[j];
+        for (i64 j = 0; j < NO; j++) O[j] = o[j];
+        bad = check_outputs(o, skip);
+        if (bad >= 0) {
+            out[0] = SIGNAL_NONFINITE, out[1] = 0, out[2] = bad, out[3] = 1;
+            return;
+        }
+        rec = 1;
+    }
+    for (i64 i = i0; i < i1; i++) {
+        t = t0 + i * dt;
+        double tn = t0 + (i + 1) * dt;
+        step(t, tn, dt, y, p, RB, K, yt, o);
+        bad = check_state(y, bound);
+        if (bad >= 0) {
+            out[0] = STATE_BOUND, out[1] = i + 1, out[2] = bad, out[3] = rec;
+            return;
+        }
+        if ((i + 1) % rec_every == 0 || i + 1 == nsteps) {
+            T[rec] = tn;
+            for (i64 j = 0; j < NY; j++) Y[rec * NY + j] = y[j];
+            for (i64 j = 0; j < NO; j++) O[rec * NO + j] = o[j];
+            bad = check_outputs(o, skip);
+            rec += 1;
+            if (bad >= 0) {
+                out[0] = SIGNAL_NONFINITE, out[1] = i + 1, out[2] = bad, out[3] = rec;
+                return;
+            }
+        }
+    }
+    out[0] = OK, out[1] = i1, out[2] = -1, out[3] = rec;
+}
+
+/* -- the sampled-data loop -------------------------------------------------------------------- */
+
+void ac_init_sampled(double t0, double ts, const double *x0, const double *p, double *rb, double *ym, double *y0) {
+    refs(t0, p, rb);
+    init(t0, x0, p, rb, y0);
+    measure(0, ts, y0, p, ym);
+    if (MEM_Y1 >= 0) {
+        y0[MEM_Y1 < 0 ? 0 : MEM_Y1] = ym[0];
+        ym[1] = 0.0;
+    }
+    init_law(t0, ym, y0, p, rb);
+    if (PROJECT) project(t0, ym, y0, p);
+}
+
+static double sample(double t, i64 k, double ts, double *y, const double *p, double *rb, double *ym, double *o,
+                     double *dz) {
+    measure(k, ts, y, p, ym);
+    if (PROJECT) project(t, ym, y, p);
+    refs(t, p, rb);
+    ctrl(t, ym, y, p, rb, o);
+    double unew = o[IU];
+    double ua = unew;
+    if (MEM_UD >= 0) ua = y[MEM_UD < 0 ? 0 : MEM_UD];
+    if (MEM_U >= 0) {
+        double lim = p[RATE_OFF < 0 ? 0 : RATE_OFF] * ts;
+        double last = y[MEM_U < 0 ? 0 : MEM_U];
+        ua = fmin(fmax(ua, last - lim), last + lim);
+    }
+    o[IU] = ua;
+    for (i64 i = 0; i < N; i++) {
+        o[IE + i] = y[i] - o[IXD + i];
+        o[IY + i] = ym[i];
+    }
+    law_rate(t, ym, y, ua, p, rb, dz);
+    return unew;
+}
+
+static void advance(double t, double ts, double h, i64 nsub, double *y, const double *p, double *rb,
+                    const double *ym, double ua, double unew, const double *dz, double *K, double *yt) {
+    for (i64 j = 0; j < NZ; j++) y[N + j] += ts * dz[j];
+    plant_substeps(t, h, nsub, y, ua, p, rb, K, yt);
+    if (MEM_Y1 >= 0) y[MEM_Y1 < 0 ? 0 : MEM_Y1] = ym[0];
+    if (MEM_V >= 0) y[MEM_V < 0 ? 0 : MEM_V] = ym[1];
+    if (MEM_U >= 0) y[MEM_U < 0 ? 0 : MEM_U] = ua;
+    if (MEM_UD >= 0) y[MEM_UD < 0 ? 0 : MEM_UD] = unew;
+}
+
+void ac_run_sampled(double t0, double dt, i64 nsteps, i64 i0, i64 i1, i64 rec_every, double bound, i64 skip,
+                    double *y, const double *p, double *T, double *Y, double *O, i64 rec, i64 *out) {
+    double ts = dt;
+    i64 nsub = (i64)p[TS_OFF + 1];
+    double h = ts / nsub;
+    double K[4 * NY], yt[NY], rb[NR + 1], ym[N], o[NO], dz[NZ + 1];
+    double t = t0 + i0 * ts;
+    i64 bad;
+    double unew = sample(t, i0, ts, y, p, rb, ym, o, dz);
+    out[3] = rec;
+    if (i0 == 0) {
+        T[0] = t0;
+        for (i64 j = 0; j < NY; j++) Y[j] = y[j];
+        for (i64 j = 0; j < NO; j++) O[j] = o[j];
+        bad = check_outputs(o, skip);
+        if (bad >= 0) {
+            out[0] = SIGNAL_NONFINITE, out[1] = 0, out[2] = bad, out[3] = 1;
+            return;
+        }
+        rec = 1;
+    }
+    for (i64 i = i0; i < i1; i++) {
+        advance(t, ts, h, nsub, y, p, rb, ym, o[IU], unew, dz, K, yt);
+        t = t0 + (i + 1) * ts;
+        bad = check_state(y, bound);
+        if (bad >= 0) {
+            out[0] = STATE_BOUND, out[1] = i + 1, out[2] = bad, out[3] = rec;
+            return;
+        }
+        unew = sample(t, i + 1, ts, y, p, rb, ym, o, dz);
+        if ((i + 1) % rec_every == 0 || i + 1 == nsteps) {
+            T[rec] = t;
+            for (i64 j = 0; j < NY; j++) Y[rec * NY + j] = y[j];
+            for (i64 j = 0; j < NO; j++) O[rec * NO + j] = o[j];
+            bad = check_outputs(o, skip);
+            rec += 1;
+            if (bad >= 0) {
+                out[0] = SIGNAL_NONFINITE, out[1] = i + 1, out[2] = bad, out[3] = rec;
+                return;
+            }
+        }
+    }
+    out[0] = OK, out[1] = i1, out[2] = -1, out[3] = rec;
+}
+
+/* -- batches: the metrics of many runs, nothing else (kernel_template.py's one_run, one_run_sampled) ---------- */
+
+static void trace_row(double *tr, const double *y, const double *o) {
+    for (i64 j = 0; j < NY; j++) tr[j] = y[j];
+    for (i64 j = 0; j < NO; j++) tr[NY + j] = o[j];
+}
+
+/* status: code, steps done, the index of a bad state or signal */
+static void one_run(double t0, double dt, i64 nsteps, double bound, i64 skip, const double *opts, const double *x0,
+                    const double *p, double *raw, double *trace, i64 ntrace, i64 trace_every, i64 *status) {
+    double y[NY], RB[NRB * NR + 1], K[NS * NY], yt[NY], o[NO];
+    i64 bad;
+    refs(t0, p, RB);
+    init(t0, x0, p, RB, y);
+    for (i64 j = 0; j < NY; j++)
+        if (!(fabs(y[j]) <= bound)) {
+            status[0] = INITIAL_NONFINITE, status[1] = 0, status[2] = j;
+            return;
+        }
+    rhs_out(t0, y, p, RB, K, o);
+    bad = check_outputs(o, skip);
+    if (bad >= 0) {
+        status[0] = SIGNAL_NONFINITE, status[1] = 0, status[2] = bad;
+        return;
+    }
+    metrics_start(t0, o, p, opts, raw);
+    i64 rec = 0;
+    if (trace_every > 0) {
+        trace_row(trace, y, o);
+        rec = 1;
+    }
+    for (i64 i = 0; i < nsteps; i++) {
+        double t = t0 + i * dt, tn = t0 + (i + 1) * dt;
+        step(t, tn, dt, y, p, RB, K, yt, o);
+        bad = check_state(y, bound);
+        if (bad >= 0) {
+            status[0] = STATE_BOUND, status[1] = i + 1, status[2] = bad;
+            return;
+        }
+        bad = check_outputs(o, skip);
+        if (bad >= 0) {
+            status[0] = SIGNAL_NONFINITE, status[1] = i + 1, status[2] = bad;
+            return;
+        }
+        metrics_step(tn, tn - t, o, p, opts, raw);
+        if (trace_every > 0 && ((i + 1) % trace_every == 0 || i + 1 == nsteps) && rec < ntrace) {
+            trace_row(trace + rec * (NY + NO), y, o);
+            rec += 1;
+        }
+    }
+    status[0] = OK, status[1] = nsteps, status[2] = -1;
+}
+
+static void one_run_sampled(double t0, double dt, i64 nsteps, double bound, i64 skip, const double *opts,
+                            const double *x0, const double *p, double *raw, double *trace, i64 ntrace,
+                            i64 trace_every, i64 *status) {
+    double ts = p[TS_OFF];
+    i64 nsub = (i64)p[TS_OFF + 1];
+    double h = ts / nsub;
+    i64 ns = (i64)rint(dt * nsteps / ts);
+    double y[NY], rb[NR + 1], ym[N], K[4 * NY], yt[NY], o[NO], dz[NZ + 1];
+    i64 bad;
+    ac_init_sampled(t0, ts, x0, p, rb, ym, y);
+    for (i64 j = 0; j < NY; j++)
+        if (!(fabs(y[j]) <= bound)) {
+            status[0] = INITIAL_NONFINITE, status[1] = 0, status[2] = j;
+            return;
+        }
+    double unew = sample(t0, 0, ts, y, p, rb, ym, o, dz);
+    bad = check_outputs(o, skip);
+    if (bad >= 0) {
+        status[0] = SIGNAL_NONFINITE, status[1] = 0, status[2] = bad;
+        return;
+    }
+    metrics_start(t0, o, p, opts, raw);
+    i64 rec = 0;
+    if (trace_every > 0) {
+        trace_row(trace, y, o);
+        rec = 1;
+    }
+    for (i64 i = 0; i < ns; i++) {
+        double t = t0 + i * ts, tn = t0 + (i + 1) * ts;
+        advance(t, ts, h, nsub, y, p, rb, ym, o[IU], unew, dz, K, yt);
+        bad = check_state(y, bound);
+        if (bad >= 0) {
+            status[0] = STATE_BOUND, status[1] = i + 1, status[2] = bad;
+            return;
+        }
+        unew = sample(tn, i + 1, ts, y, p, rb, ym, o, dz);
+        bad = check_outputs(o, skip);
+        if (bad >= 0) {
+            status[0] = SIGNAL_NONFINITE, status[1] = i + 1, status[2] = bad;
+            return;
+        }
+        metrics_step(tn, tn - t, o, p, opts, raw);
+        if (trace_every > 0 && ((i + 1) % trace_every == 0 || i + 1 == ns) && rec < ntrace) {
+            trace_row(trace + rec * (NY + NO), y, o);
+            rec += 1;
+        }
+    }
+    status[0] = OK, status[1] = ns, status[2] = -1;
+}
+
+/* rows j0..j1-1 of a batch; a row of X0 has nx values, of params np, of RAW nraw, of TRACE ntrace samples */
+void ac_run_batch(double t0, double dt, i64 nsteps, double bound, i64 skip, const double *opts, const double *X0,
+                  const double *params, double *RAW, i64 *STATUS, double *TRACE, i64 trace_every, i64 j0, i64 j1,
+                  i64 nx, i64 np, i64 nraw, i64 ntrace, i64 sampled) {
+    for (i64 j = j0; j < j1; j++) {
+        (sampled ? one_run_sampled : one_run)(t0, dt, nsteps, bound, skip, opts, X0 + j * nx, params + j * np,
+                                              RAW + j * nraw, TRACE + j * ntrace * (NY + NO), ntrace, trace_every,
+                                              STATUS + 3 * j);
+    }
+}
