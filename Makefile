@@ -39,6 +39,8 @@ bench: install
 	$(BIN)/python benchmarks/bench_one_run.py
 	$(BIN)/python benchmarks/bench_cse.py
 	$(BIN)/python benchmarks/bench_controller.py
+	$(BIN)/python benchmarks/bench_vs_c.py
+	$(BIN)/python benchmarks/bench_speed.py --suite
 
 # Mutation testing of the mathematical core ([tool.mutmut] in pyproject.toml); slow, not part of CI.
 # Writes mutation-report.txt: every mutant that survived, then the counts.

@@ -27,12 +27,13 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 
 
-def build_c() -> Path:
+def build_c(name: str = "case_study_sg") -> Path:
+    """benchmarks/c/NAME.c built with cc -O2 into benchmarks/_build/NAME."""
     out = HERE / "_build"
     out.mkdir(exist_ok=True)
-    exe = out / "case_study_sg"
+    exe = out / name
     cc = os.environ.get("CC", "cc")
-    subprocess.run([cc, "-O2", "-o", str(exe), str(HERE / "c" / "case_study_sg.c"), "-lm"], check=True)
+    subprocess.run([cc, "-O2", "-o", str(exe), str(HERE / "c" / f"{name}.c"), "-lm"], check=True)
     return exe
 
 

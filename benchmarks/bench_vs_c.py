@@ -1,9 +1,10 @@
 """adaptcomp against the plain C loops of a case-study run, measured interleaved in one run of the machine.
 
-Give the executables of a recording RK4 loop (``RK4 300 rec`` prints ``... X ms per 10 s trajectory``) and of
-a metrics-only batch loop (``BATCH 2000`` prints ``... X ms per run ...``), built with ``cc -O2``:
+The baselines are ``benchmarks/c/case_study_rk4.c`` (a recording RK4 loop: ``RK4 300 rec`` prints ``... X ms
+per 10 s trajectory``) and ``benchmarks/c/batch_metrics.c`` (a metrics-only batch: ``BATCH 2000`` prints ``... X
+ms per run ...``), built now with ``cc -O2`` unless executables are given:
 
-    .venv/bin/python benchmarks/bench_vs_c.py --rk4 ./rk4 --batch ./bm [--rounds 3]
+    .venv/bin/python benchmarks/bench_vs_c.py [--rk4 ./rk4 --batch ./bm] [--rounds 3]
 
 Prints, per round and as best/median over the rounds: the C recording loop against the recording kernel and
 ``simulate()`` (best of 50 each), and the C batch per core against the batched kernel on one thread
@@ -22,7 +23,7 @@ import textwrap
 
 import numpy as np
 
-from bench_case_study import best_median  # noqa: E402 - the benchmarks' shared timer (seconds)
+from bench_case_study import best_median, build_c  # noqa: E402 - the benchmarks' shared timer and build
 
 BATCH = textwrap.dedent("""
     import json, sys, time
@@ -54,18 +55,20 @@ def c_ms(cmd: list[str]) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--rk4", required=True)
-    ap.add_argument("--batch", required=True)
+    ap.add_argument("--rk4", help="the recording loop's executable (default: built from benchmarks/c)")
+    ap.add_argument("--batch", help="the batch loop's executable (default: built from benchmarks/c)")
     ap.add_argument("--rounds", type=int, default=3)
     args = ap.parse_args()
+    args.rk4 = args.rk4 or str(build_c("case_study_rk4"))
+    args.batch = args.batch or str(build_c("batch_metrics"))
     import adaptcomp as ac
-    from adaptcomp.engine import integrate, kernel
+    from adaptcomp.engine import integrate, run_kernel
     from adaptcomp.loop import assemble_with_values
 
     plant = ac.Plant(order=2, basis=["sign(x2)", "x1", "x2"], theta=[0.3, 0.1, 0.3])
     parts = (plant, ac.LinearizingControl(gains=[10, 5]), ac.laws.SpeedGradient(gamma=120), ac.Reference("cos(t)"))
     loop, values = assemble_with_values(*parts)
-    k, p, x0 = kernel(loop), loop.pack(values), np.array([0.5, 0.0])
+    k, p, x0 = run_kernel(loop), loop.pack(values), np.array([0.5, 0.0])
     kern = lambda: integrate(k, loop, x0, p, t0=0.0, dt=1e-3, nsteps=10000, record_every=1, bound=1e6)
     run = lambda: ac.simulate(*parts, x0=[0.5, 0.0], t_end=10, dt=1e-3)
     run()

@@ -134,6 +134,44 @@ def test_the_caret_stands_under_the_position_it_names():
     assert lines[3].startswith("allowed names: x1, x2, pi; allowed functions: abs, acos, asin")
 
 
+@pytest.mark.parametrize("where", ["start", "middle", "end"])
+def test_a_long_formula_shows_a_window_of_60_characters_around_the_error(where):
+    """A formula longer than the window: its length instead of its text, an ellipsis where it is cut, and the
+    caret under the bad name, wherever it is."""
+    from adaptcomp.expr import WINDOW
+
+    terms = ["x1"] * 40
+    terms[{"start": 0, "middle": 20, "end": 39}[where]] = "y"
+    text = " + ".join(terms)  # 198 characters
+    pos = text.index("y")
+    with pytest.raises(FormulaError) as err:
+        parse(text, S, what="phi1")
+    lines = str(err.value).splitlines()
+    assert lines[0] == f"phi1 of {len(text)} characters: unknown name 'y' at position {pos + 1}"
+    shown, caret = lines[1][4:], lines[2][4:]
+    head, tail = shown.startswith("..."), shown.endswith("...")
+    assert (head, tail) == {"start": (False, True), "middle": (True, True), "end": (True, False)}[where]
+    assert len(shown) == WINDOW + 3 * (head + tail)
+    assert shown[len(caret) - 1] == "y" and caret.strip() == "^"
+    if where == "middle":  # centred: half the window before the bad name
+        assert len(caret) - 1 == 3 + WINDOW // 2
+    assert shown.strip(".") in text
+    assert err.value.position == pos and err.value.formula == text
+
+
+def test_a_formula_of_exactly_the_window_is_shown_whole():
+    from adaptcomp.expr import WINDOW
+
+    text = "x1 + " * ((WINDOW - 1) // 5) + "y"
+    text = " " * (WINDOW - len(text)) + text
+    assert len(text) == WINDOW
+    with pytest.raises(FormulaError) as err:
+        parse(text, S, what="phi1")
+    lines = str(err.value).splitlines()
+    assert lines[0].startswith(f"phi1 {text!r}: unknown name 'y' at position {WINDOW}")
+    assert lines[1] == "    " + text and lines[2] == "    " + " " * (WINDOW - 1) + "^"
+
+
 def test_sgn_is_sign_and_an_unknown_name_gets_a_hint():
     from adaptcomp.errors import FormulaError
     from adaptcomp.expr import parse, state_symbols
