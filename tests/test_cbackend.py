@@ -220,3 +220,28 @@ def test_a_c_batch_equals_the_numba_batch_and_does_not_depend_on_the_threads(mon
         assert np.allclose(a.metrics[key], b.metrics[key], rtol=1e-12, atol=0, equal_nan=True), key
         assert np.array_equal(b.metrics[key], c.metrics[key], equal_nan=True), key
     assert np.allclose(a.trace, b.trace, rtol=1e-12, atol=1e-300) and np.array_equal(b.trace, c.trace)
+
+
+@needs_cc
+def test_the_controller_is_the_same_on_both_backends(monkeypatch):
+    """Controller.run and .step on C and on numba: the same u_k and theta_hat_k on a realistic log."""
+    model = ac.Model(CASE, THETA)
+    law = ac.laws.SpeedGradient(gamma=120, sigma=0.01, projection=([-1, -1, -1], [1, 1, 1]))
+    act = ac.Actuator(u_max=3.0, rate_max=400.0)
+    res = ac.simulate(ac.Plant(2, CASE, [0.4, 0.2, 0.2]), GAINS, law, COS, x0=[0.5, 0.0], t_end=2.0, model=model,
+                      controller=ac.Sampled(ts=2e-3, delay=True), actuator=act,
+                      sensors=ac.Sensors(velocity="filtered", tau=4e-3))  # fmt: skip
+    Y = np.column_stack([res.extra["y1"], res.extra["y2"]])
+    out = {}
+    for b in ("numba", "c"):
+        monkeypatch.setenv("ADAPTCOMP_BACKEND", b)
+        ctl = ac.Controller(GAINS, law, COS, model=model, ts=2e-3, delay=True, actuator=act, velocity="filtered",
+                            tau=4e-3)  # fmt: skip
+        assert ctl._kernel.backend == b
+        U, TH = ctl.run(res.time, Y)
+        ctl.reset(Y[0], 0.0)
+        U2 = np.array([ctl.step(t, y) for t, y in zip(res.time, Y)])
+        out[b] = (U, TH, U2, ctl.state)
+    for a, c in zip(out["numba"], out["c"]):
+        assert np.array_equal(a, c)
+    assert np.array_equal(out["c"][0], res.u) and np.array_equal(out["c"][1], res.theta_hat)

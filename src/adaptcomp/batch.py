@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .engine import guarded, run_kernel, seal
+from .engine import guarded, kernel_for, seal
 from .loop import ClosedLoop
 from .metrics import finish, layout, resolve_options
 from .settings import SimulationSettings
@@ -40,7 +40,7 @@ class BatchOutput:
 def run_batch(loop: ClosedLoop, X0: np.ndarray, params: np.ndarray, *, sim: SimulationSettings,
               options: dict | None = None, trace_every: int = 0) -> BatchOutput:  # fmt: skip
     """Integrate N runs of ``loop``: rows of X0 from sim.t0 to sim.t_end with the metric ``options``."""
-    k = run_kernel(loop, sim.method)
+    k = kernel_for(loop, sim.method)
     X0 = np.ascontiguousarray(X0, dtype=float)
     params = np.ascontiguousarray(params, dtype=float)
     N = X0.shape[0]

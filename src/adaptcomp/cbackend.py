@@ -2,18 +2,18 @@
 
 numba needs 2-4 s to compile a new structure (its type inference, not LLVM, so the
 optimisation level does not change it); a C compiler needs a fraction of a second.  Where one
-exists, :func:`adaptcomp.simulate` runs this backend: the *same* generated blocks the numba
+exists, adaptcomp runs this backend: the *same* generated blocks the numba
 module is made of (:func:`adaptcomp.codegen.kernel_blocks`), each Python statement translated
-to one C statement by :func:`translate`, put into ``kernel_template.c`` (``run`` and
-``run_sampled`` of ``kernel_template.py``, line for line), compiled with ``-O2
+to one C statement by :func:`translate`, put into ``kernel_template.c`` (the fixed part of
+``kernel_template.py``, line for line: runs, batches and the controller's calls), compiled with ``-O2
 -ffp-contract=off`` (no fused multiply-adds, as numba) into ``kernel_<hash>.so`` in the kernel
 cache and loaded with ctypes, which releases the GIL.  The two backends compute the same
 operations in the same order; ``tests/test_cbackend.py`` holds them equal to 1e-12 (measured:
 bit for bit on the loops tried).
 
 ``ADAPTCOMP_BACKEND`` chooses: ``auto`` (the default: C where a compiler is found, numba
-otherwise), ``c`` or ``numba``.  ``CC`` names the compiler (default ``cc``).  Sweeps and the
-:class:`~adaptcomp.Controller` run on numba.
+otherwise), ``c`` or ``numba``.  ``CC`` names the compiler (default ``cc``).  :func:`adaptcomp.simulate`,
+batches (so sweeps) and the :class:`~adaptcomp.Controller` run on the chosen backend.
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
+from .errors import InputError, OutputError
 
 __all__ = ["BACKENDS", "backend", "compiler", "translate", "c_source", "CKernel", "load"]
 
@@ -338,6 +338,12 @@ class CKernel:
         lib.ac_run_batch.argtypes = [_d, _d, _i, _d, _i, _D, _D, _D, _D, _I, _D, _i, _i, _i, _i, _i, _i, _i, _i]
         for f in (lib.ac_refs, lib.ac_init, lib.ac_init_sampled, lib.ac_run_batch):
             f.restype = None
+        _V = ctypes.c_void_p  # the controller's calls take addresses (a.ctypes.data): 3x faster than data_as
+        lib.ac_ctl_reset.argtypes = [_d, _d, _V, _V, _V, _V, _V, _i]
+        lib.ac_ctl_step.argtypes = [_d, _i, _d, _V, _V, _V, _V, _V, _V, _V, _i, _i]
+        lib.ac_ctl_reset.restype = lib.ac_ctl_step.restype = _i
+        lib.ac_ctl_run.argtypes = [_V, _i, _i, _d, _V, _V, _i, _V, _V, _V, _V, _V, _V, _i, _i, _i, _i, _V, _V, _V]
+        lib.ac_ctl_run.restype = None
 
     def refs(self, t, p, rb):
         self.lib.ac_refs(t, _ptr(p), _ptr(rb))
@@ -387,6 +393,33 @@ class CKernel:
     def run_batch_sampled(self, *args):
         return self.run_batch(*args, sampled=True)
 
+    # -- the discrete controller: numba's ctl_reset, ctl_step and ctl_run
+
+    def ctl_reset(self, t0, ts, yin, y, p, rb, ym, given):
+        return self.lib.ac_ctl_reset(t0, ts, _addr(yin), _addr(y), _addr(p), _addr(rb), _addr(ym), int(given))
+
+    def ctl_step(self, t, k, ts, yin, y, p, rb, ym, o, dz, given, skip):
+        return self.lib.ac_ctl_step(t, k, ts, _addr(yin), _addr(y), _addr(p), _addr(rb), _addr(ym), _addr(o),
+                                    _addr(dz), int(given), skip)  # fmt: skip
+
+    def ctl_stepper(self, yin, y, p, rb, ym, o, dz):
+        """ctl_step on these arrays for good: ``f(t, k, ts, given, skip)``, with their addresses bound once."""
+        f, a = self.lib.ac_ctl_step, [_addr(x) for x in (yin, y, p, rb, ym, o, dz)]
+        return lambda t, k, ts, given, skip: f(t, k, ts, *a, given, skip)
+
+    def ctl_run(self, T, k0, ts, Yin, R, y, p, rb, ym, o, dz, given, skip, ith, U, TH):
+        out = np.zeros(2, dtype=np.int64)
+        self.lib.ac_ctl_run(_addr(T), T.shape[0], k0, ts, _addr(Yin), _addr(R), R.shape[1], _addr(y), _addr(p),
+                            _addr(rb), _addr(ym), _addr(o), _addr(dz), int(given), skip, ith, TH.shape[1], _addr(U),
+                            _addr(TH), out.ctypes.data)  # fmt: skip
+        return int(out[0]), int(out[1])
+
+
+def _addr(a: np.ndarray) -> int:
+    if a.dtype != np.float64 or not a.flags.c_contiguous:
+        raise TypeError("the C kernel takes C-contiguous float64 arrays")
+    return a.ctypes.data
+
 
 _THREADS: list[int] = []
 
@@ -416,7 +449,7 @@ _LOADED: dict[str, CKernel] = {}
 
 def load(source: str, folder: Path) -> CKernel:
     """The kernel of a C source: loaded if this process has it, else from ``folder`` if its checksum holds,
-    else compiled there (atomically: parallel processes never see half a library).
+    else compiled there.
 
     Raises :class:`CompileError` when the compiler fails and :class:`OSError` when the library cannot be
     loaded; the caller falls back to numba.
@@ -474,9 +507,9 @@ def _compile(cc: str, source: str, folder: Path, so: Path, sums: Path) -> None:
         if proc.returncode != 0:
             lines = (proc.stderr or proc.stdout).strip().splitlines()
             raise CompileError(f"{cc} failed: " + " | ".join(lines[:5]))
-        data = out.read_bytes()
-        os.replace(out, so)
-    from ._io import write_text
+        from ._io import write_text
 
-    with contextlib.suppress(OSError):
-        write_text(sums, hashlib.sha256(data).hexdigest())
+        # the checksum first: a parallel process that finds it without the library compiles quietly
+        with contextlib.suppress(OSError, OutputError):  # without it the library is compiled again next time
+            write_text(sums, hashlib.sha256(out.read_bytes()).hexdigest())
+        os.replace(out, so)  # atomic: parallel processes never see half a library

@@ -130,7 +130,7 @@ class Controller:
     def __init__(self, control: LinearizingControl, law: Law, reference: Reference | None = None, *,
                  model: Model | Plant, ts: float, delay: bool = False, actuator: Actuator | None = None,
                  velocity: str = "measured", tau: float | None = None):  # fmt: skip
-        from .engine import guarded, kernel, seal
+        from .engine import guarded, kernel_for, seal
 
         (loop, values), realism = controller_loop(control, law, reference, model, ts=ts, delay=delay,
                                                   actuator=actuator, velocity=velocity, tau=tau)  # fmt: skip
@@ -153,7 +153,7 @@ class Controller:
         self._dz = np.empty(max(loop.n_z, 1))
         self._yin = np.empty(loop.n)
         self._k = -1  # samples done; -1: not reset
-        k = kernel(loop, "rk4")
+        k = kernel_for(loop, "rk4")
 
         def first(m):  # compile (or load) the controller's functions, healing a damaged cache entry
             m.ctl_reset(0.0, self.ts, np.zeros(self.n), np.zeros(loop.n_y), self._p, np.zeros(self._rb.size),
@@ -163,10 +163,17 @@ class Controller:
                       np.zeros(self._rb.size), np.empty(self.n), o, np.empty(self._dz.size), True, self._skip,
                       self._ith, np.empty(0), np.empty((0, self.r)))  # fmt: skip
 
-        self._kernel = guarded(k, loop, first)
-        seal(self._kernel)  # the checksums of the machine code just compiled (or loaded), for the next process
-        m = self._kernel.module
-        self._reset_fn, self._step_fn, self._run_fn = m.ctl_reset, m.ctl_step, m.ctl_run
+        if k.backend == "numba":
+            k = guarded(k, loop, first)
+            seal(k)  # the checksums of the machine code just compiled (or loaded), for the next process
+        self._kernel = k
+        m = k.module
+        self._reset_fn, self._run_fn = m.ctl_reset, m.ctl_run
+        arrays = (self._yin, self._y, self._p, self._rb, self._ym, self._o, self._dz)  # allocated once, for good
+        if k.backend == "c":  # the arrays' addresses bound once: a ctypes call converts nothing else
+            self._step_fn = m.ctl_stepper(*arrays)
+        else:
+            self._step_fn = lambda t, k, ts, given, skip, f=m.ctl_step: f(t, k, ts, *arrays, given, skip)
 
     @classmethod
     def from_scenario(cls, scenario, law: str | None = None, *, ts: float | None = None) -> Controller:
@@ -264,9 +271,8 @@ class Controller:
         try:
             yin[:] = y
         except (TypeError, ValueError):
-            yin = self._measurement(y)
-        bad = self._step_fn(float(t), self._k, self.ts, yin, self._y, self._p, self._rb, self._ym, self._o, self._dz,
-                            self._given, self._skip)  # fmt: skip
+            yin[:] = self._measurement(y)  # which refuses what is not n numbers
+        bad = self._step_fn(float(t), self._k, self.ts, self._given, self._skip)
         if bad >= 0:
             self._refuse(bad, yin, t)
         self._k += 1

@@ -286,8 +286,11 @@ def kernel(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | None
 _FELL_BACK: set[str] = set()
 
 
-def run_kernel(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | None = None) -> Kernel:
-    """The kernel that runs a recorded run (:func:`integrate`): C where a compiler is, else numba.
+def kernel_for(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | None = None) -> Kernel:
+    """The kernel of a loop on the backend of this process: C where a compiler is, else numba.
+
+    :func:`adaptcomp.simulate`, :func:`adaptcomp.batch.run_batch` and :class:`adaptcomp.Controller`
+    run on it; :func:`kernel` is always numba's.
 
     ``ADAPTCOMP_BACKEND`` (:func:`adaptcomp.cbackend.backend`) chooses.  With ``auto``, a C
     kernel that cannot be built (which would be a bug of the translator) falls back to numba with one

@@ -1,5 +1,5 @@
-/* The fixed part of the C backend's kernel (adaptcomp.cbackend): kernel_template.py's run,
- * run_sampled and their helpers, line for line, in C99.
+/* The fixed part of the C backend's kernel (adaptcomp.cbackend): kernel_template.py's fixed part
+ * (runs, batches, the controller's calls and their helpers), line for line, in C99.
  *
  * adaptcomp.cbackend puts the generated blocks -- the same blocks the numba module is made of
  * (adaptcomp.codegen.kernel_blocks), translated statement by statement -- where the marker
@@ -136,11 +136,12 @@ void ac_init_sampled(double t0, double ts, const double *x0, const double *p, do
     if (PROJECT) project(t0, ym, y0, p);
 }
 
+/* given: rb already holds the reference at t (a controller fed by its own trajectory) */
 static double sample(double t, i64 k, double ts, double *y, const double *p, double *rb, double *ym, double *o,
-                     double *dz) {
+                     double *dz, int given) {
     measure(k, ts, y, p, ym);
     if (PROJECT) project(t, ym, y, p);
-    refs(t, p, rb);
+    if (!given) refs(t, p, rb);
     ctrl(t, ym, y, p, rb, o);
     double unew = o[IU];
     double ua = unew;
@@ -159,14 +160,24 @@ static double sample(double t, i64 k, double ts, double *y, const double *p, dou
     return unew;
 }
 
-static void advance(double t, double ts, double h, i64 nsub, double *y, const double *p, double *rb,
-                    const double *ym, double ua, double unew, const double *dz, double *K, double *yt) {
+/* the law's state from sample k to k + 1: c_{k+1} = c_k + Ts rate_k (forward Euler) */
+static void law_euler(double ts, double *y, const double *dz) {
     for (i64 j = 0; j < NZ; j++) y[N + j] += ts * dz[j];
-    plant_substeps(t, h, nsub, y, ua, p, rb, K, yt);
+}
+
+/* the controller's memory for the next sample: y1 and the velocity estimate, the applied u, the command */
+static void remember(double *y, const double *ym, double ua, double unew) {
     if (MEM_Y1 >= 0) y[MEM_Y1 < 0 ? 0 : MEM_Y1] = ym[0];
     if (MEM_V >= 0) y[MEM_V < 0 ? 0 : MEM_V] = ym[1];
     if (MEM_U >= 0) y[MEM_U < 0 ? 0 : MEM_U] = ua;
     if (MEM_UD >= 0) y[MEM_UD < 0 ? 0 : MEM_UD] = unew;
+}
+
+static void advance(double t, double ts, double h, i64 nsub, double *y, const double *p, double *rb,
+                    const double *ym, double ua, double unew, const double *dz, double *K, double *yt) {
+    law_euler(ts, y, dz);
+    plant_substeps(t, h, nsub, y, ua, p, rb, K, yt);
+    remember(y, ym, ua, unew);
 }
 
 void ac_run_sampled(double t0, double dt, i64 nsteps, i64 i0, i64 i1, i64 rec_every, double bound, i64 skip,
@@ -177,7 +188,7 @@ void ac_run_sampled(double t0, double dt, i64 nsteps, i64 i0, i64 i1, i64 rec_ev
     double K[4 * NY], yt[NY], rb[NR + 1], ym[N], o[NO], dz[NZ + 1];
     double t = t0 + i0 * ts;
     i64 bad;
-    double unew = sample(t, i0, ts, y, p, rb, ym, o, dz);
+    double unew = sample(t, i0, ts, y, p, rb, ym, o, dz, 0);
     out[3] = rec;
     if (i0 == 0) {
         T[0] = t0;
@@ -198,7 +209,7 @@ void ac_run_sampled(double t0, double dt, i64 nsteps, i64 i0, i64 i1, i64 rec_ev
             out[0] = STATE_BOUND, out[1] = i + 1, out[2] = bad, out[3] = rec;
             return;
         }
-        unew = sample(t, i + 1, ts, y, p, rb, ym, o, dz);
+        unew = sample(t, i + 1, ts, y, p, rb, ym, o, dz, 0);
         if ((i + 1) % rec_every == 0 || i + 1 == nsteps) {
             T[rec] = t;
             for (i64 j = 0; j < NY; j++) Y[rec * NY + j] = y[j];
@@ -282,7 +293,7 @@ static void one_run_sampled(double t0, double dt, i64 nsteps, double bound, i64 
             status[0] = INITIAL_NONFINITE, status[1] = 0, status[2] = j;
             return;
         }
-    double unew = sample(t0, 0, ts, y, p, rb, ym, o, dz);
+    double unew = sample(t0, 0, ts, y, p, rb, ym, o, dz, 0);
     bad = check_outputs(o, skip);
     if (bad >= 0) {
         status[0] = SIGNAL_NONFINITE, status[1] = 0, status[2] = bad;
@@ -302,7 +313,7 @@ static void one_run_sampled(double t0, double dt, i64 nsteps, double bound, i64 
             status[0] = STATE_BOUND, status[1] = i + 1, status[2] = bad;
             return;
         }
-        unew = sample(tn, i + 1, ts, y, p, rb, ym, o, dz);
+        unew = sample(tn, i + 1, ts, y, p, rb, ym, o, dz, 0);
         bad = check_outputs(o, skip);
         if (bad >= 0) {
             status[0] = SIGNAL_NONFINITE, status[1] = i + 1, status[2] = bad;
@@ -326,4 +337,57 @@ void ac_run_batch(double t0, double dt, i64 nsteps, double bound, i64 skip, cons
                                               RAW + j * nraw, TRACE + j * ntrace * (NY + NO), ntrace, trace_every,
                                               STATUS + 3 * j);
     }
+}
+
+/* -- the discrete controller (adaptcomp.Controller): kernel_template.py's ctl_reset, ctl_step, ctl_run ------- */
+
+i64 ac_ctl_reset(double t0, double ts, const double *yin, double *y, const double *p, double *rb, double *ym,
+                 i64 given) {
+    for (i64 j = 0; j < N; j++)
+        if (!isfinite(yin[j])) return j;
+    for (i64 j = 0; j < NY; j++) y[j] = 0.0;
+    for (i64 j = 0; j < N; j++) y[j] = yin[j];
+    if (!given) refs(t0, p, rb);
+    measure(0, ts, y, p, ym);
+    if (MEM_Y1 >= 0) {
+        y[MEM_Y1 < 0 ? 0 : MEM_Y1] = ym[0];
+        ym[1] = 0.0;
+    }
+    init_law(t0, ym, y, p, rb);
+    if (PROJECT) project(t0, ym, y, p);
+    for (i64 j = N; j < N + NZ; j++)
+        if (!isfinite(y[j])) return j;
+    return -1;
+}
+
+i64 ac_ctl_step(double t, i64 k, double ts, const double *yin, double *y, const double *p, double *rb, double *ym,
+                double *o, double *dz, i64 given, i64 skip) {
+    for (i64 j = 0; j < N; j++) {
+        if (!isfinite(yin[j])) return j;
+        y[j] = yin[j];
+    }
+    double unew = sample(t, k, ts, y, p, rb, ym, o, dz, (int)given);
+    i64 bad = check_outputs(o, skip);
+    if (bad >= 0) return N + bad;
+    law_euler(ts, y, dz);
+    remember(y, ym, o[IU], unew);
+    return -1;
+}
+
+/* out: the number of samples done, the code of ctl_step that stopped it or -1 */
+void ac_ctl_run(const double *T, i64 m, i64 k0, double ts, const double *Yin, const double *R, i64 nr, double *y,
+                const double *p, double *rb, double *ym, double *o, double *dz, i64 given, i64 skip, i64 ith, i64 r,
+                double *U, double *TH, i64 *out) {
+    for (i64 i = 0; i < m; i++) {
+        if (given)
+            for (i64 j = 0; j < nr; j++) rb[j] = R[i * nr + j];
+        i64 bad = ac_ctl_step(T[i], k0 + i, ts, Yin + i * N, y, p, rb, ym, o, dz, given, skip);
+        if (bad >= 0) {
+            out[0] = i, out[1] = bad;
+            return;
+        }
+        U[i] = o[IU];
+        for (i64 j = 0; j < r; j++) TH[i * r + j] = o[ith + j];
+    }
+    out[0] = m, out[1] = -1;
 }

@@ -14,7 +14,7 @@ from . import _validate as check
 from . import stiffness
 from .actuator import Actuator
 from .control import LinearizingControl
-from .engine import SEGMENT, integrate, run_kernel
+from .engine import SEGMENT, integrate, kernel_for
 from .errors import DivergenceError, InputError, NotApplicable
 from .laws.base import Law
 from .loop import assemble_with_values
@@ -196,7 +196,7 @@ def simulate(plant: Plant, control: LinearizingControl, law: Law, reference: Ref
     warned = stiffness.check_before(plant, reference, realism, sim, x0)
     sim.check_memory(1 + loop.n_y + len(loop.outputs))
     p = loop.pack(values)
-    k = run_kernel(loop, sim.method)
+    k = kernel_for(loop, sim.method)
     tic = _time.perf_counter()
     with _progress(progress, sim.nsteps, label or law.name) as report:
         run = integrate(k, loop, x0, p, t0=sim.t0, dt=sim.dt, nsteps=sim.nsteps, record_every=sim.record_every,
