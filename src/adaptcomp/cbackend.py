@@ -312,8 +312,6 @@ class CompileError(RuntimeError):
     """The C compiler refused a kernel (the message holds its first lines of output)."""
 
 
-_D = ctypes.POINTER(ctypes.c_double)
-_I = ctypes.POINTER(ctypes.c_int64)
 _d, _i = ctypes.c_double, ctypes.c_int64
 
 
@@ -329,16 +327,15 @@ class CKernel:
 
     def __post_init__(self):
         lib = self.lib
-        lib.ac_refs.argtypes = [_d, _D, _D]
-        lib.ac_init.argtypes = [_d, _D, _D, _D, _D]
-        lib.ac_init_sampled.argtypes = [_d, _d, _D, _D, _D, _D, _D]
+        _V = ctypes.c_void_p  # arrays go as addresses (a.ctypes.data): 3x cheaper per call than data_as
+        lib.ac_refs.argtypes = [_d, _V, _V]
+        lib.ac_init.argtypes = [_d, _V, _V, _V, _V]
+        lib.ac_init_sampled.argtypes = [_d, _d, _V, _V, _V, _V, _V]
         for f in (lib.ac_run, lib.ac_run_sampled):
-            f.argtypes = [_d, _d, _i, _i, _i, _i, _d, _i, _D, _D, _D, _D, _D, _i, _I]
+            f.argtypes = [_d, _d, _i, _i, _i, _i, _d, _i, _V, _V, _V, _V, _V, _i, _V]
+        lib.ac_run_batch.argtypes = [_d, _d, _i, _d, _i, _V, _V, _V, _V, _V, _V, _i, _i, _i, _i, _i, _i, _i, _i]
+        for f in (lib.ac_refs, lib.ac_init, lib.ac_init_sampled, lib.ac_run, lib.ac_run_sampled, lib.ac_run_batch):
             f.restype = None
-        lib.ac_run_batch.argtypes = [_d, _d, _i, _d, _i, _D, _D, _D, _D, _I, _D, _i, _i, _i, _i, _i, _i, _i, _i]
-        for f in (lib.ac_refs, lib.ac_init, lib.ac_init_sampled, lib.ac_run_batch):
-            f.restype = None
-        _V = ctypes.c_void_p  # the controller's calls take addresses (a.ctypes.data): 3x faster than data_as
         lib.ac_ctl_reset.argtypes = [_d, _d, _V, _V, _V, _V, _V, _i]
         lib.ac_ctl_step.argtypes = [_d, _i, _d, _V, _V, _V, _V, _V, _V, _V, _i, _i]
         lib.ac_ctl_reset.restype = lib.ac_ctl_step.restype = _i
@@ -346,18 +343,18 @@ class CKernel:
         lib.ac_ctl_run.restype = None
 
     def refs(self, t, p, rb):
-        self.lib.ac_refs(t, _ptr(p), _ptr(rb))
+        self.lib.ac_refs(t, _addr(p), _addr(rb))
 
     def init(self, t, x0, p, rb, y0):
-        self.lib.ac_init(t, _ptr(x0), _ptr(p), _ptr(rb), _ptr(y0))
+        self.lib.ac_init(t, _addr(x0), _addr(p), _addr(rb), _addr(y0))
 
     def init_sampled(self, t0, ts, x0, p, rb, ym, y0):
-        self.lib.ac_init_sampled(t0, ts, _ptr(x0), _ptr(p), _ptr(rb), _ptr(ym), _ptr(y0))
+        self.lib.ac_init_sampled(t0, ts, _addr(x0), _addr(p), _addr(rb), _addr(ym), _addr(y0))
 
     def _run(self, f, t0, dt, nsteps, i0, i1, rec_every, bound, skip, y, p, T, Y, O, rec):  # noqa: E741
         out = np.zeros(4, dtype=np.int64)
-        f(t0, dt, nsteps, i0, i1, rec_every, bound, skip, _ptr(y), _ptr(p), _ptr(T), _ptr(Y), _ptr(O), rec,
-          out.ctypes.data_as(_I))  # fmt: skip
+        f(t0, dt, nsteps, i0, i1, rec_every, bound, skip, _addr(y), _addr(p), _addr(T), _addr(Y), _addr(O), rec,
+          out.ctypes.data)  # fmt: skip
         return int(out[0]), int(out[1]), int(out[2]), int(out[3])
 
     def run(self, *args):
@@ -373,8 +370,8 @@ class CKernel:
         N = X0.shape[0]
         if STATUS.dtype != np.int64 or not STATUS.flags.c_contiguous:
             raise TypeError("STATUS must be C-contiguous int64")
-        fixed = (t0, dt, nsteps, bound, skip, _ptr(opts), _ptr(X0), _ptr(params), _ptr(RAW),
-                 STATUS.ctypes.data_as(_I), _ptr(TRACE), trace_every)  # fmt: skip
+        fixed = (t0, dt, nsteps, bound, skip, _addr(opts), _addr(X0), _addr(params), _addr(RAW),
+                 STATUS.ctypes.data, _addr(TRACE), trace_every)  # fmt: skip
         sizes = (X0.shape[1], params.shape[1], RAW.shape[1], TRACE.shape[1] if TRACE.ndim == 3 else 0, int(sampled))
         n = max(1, min(threads(), N))
         cuts = [N * i // n for i in range(n + 1)]
@@ -436,12 +433,6 @@ def threads() -> int:
 def set_threads(n: int) -> None:
     """The threads of the C batches from now on (the sweep's ``n_jobs``)."""
     _THREADS[:] = [int(n)]
-
-
-def _ptr(a: np.ndarray):
-    if a.dtype != np.float64 or not a.flags.c_contiguous:
-        raise TypeError("the C kernel takes C-contiguous float64 arrays")
-    return a.ctypes.data_as(_D)
 
 
 _LOADED: dict[str, CKernel] = {}
