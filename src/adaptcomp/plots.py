@@ -39,13 +39,18 @@ def save(fig: Figure, stem: str | Path) -> list[Path]:
     list of Path
         The PNG and the SVG.
     """
+    import matplotlib
+
     stem = Path(stem)
     stem.parent.mkdir(parents=True, exist_ok=True)
+    # the tight box computed once for both files: bbox_inches="tight" would lay the figure out again for each
+    # (a third of the time of `adaptcomp reproduce` with cached kernels)
+    box = fig.get_tightbbox().padded(matplotlib.rcParams["savefig.pad_inches"])
     paths = []
     for ext in ("png", "svg"):
         p = stem.with_suffix(f".{ext}")
         with replacing(p) as tmp:
-            fig.savefig(tmp, format=ext, dpi=120 if ext == "png" else None, bbox_inches="tight")
+            fig.savefig(tmp, format=ext, dpi=120 if ext == "png" else None, bbox_inches=box)
         paths.append(p)
     return paths
 
