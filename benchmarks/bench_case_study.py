@@ -78,7 +78,7 @@ def main() -> None:
     args = ap.parse_args()
 
     import adaptcomp as ac
-    from adaptcomp.engine import integrate, kernel
+    from adaptcomp.engine import integrate, kernel_for
     from adaptcomp.loop import assemble_with_values
 
     exe = build_c()
@@ -88,7 +88,7 @@ def main() -> None:
     run = lambda: ac.simulate(plant, control, law, ref, x0=[0.5, 0.0], t_end=10, dt=1e-3)
     res = run()  # compile or load once
     loop, values = assemble_with_values(plant, control, law, ref)
-    k = kernel(loop, "rk4")
+    k = kernel_for(loop, "rk4")
     p = loop.pack(values)
     x0 = np.array([0.5, 0.0])
     kern = lambda: integrate(k, loop, x0, p, t0=0.0, dt=1e-3, nsteps=10000, record_every=1, bound=1e6)

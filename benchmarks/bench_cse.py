@@ -22,7 +22,7 @@ CHILD = textwrap.dedent("""
     import json, sys, time
     import numpy as np
     import adaptcomp as ac
-    from adaptcomp.engine import integrate, kernel, source_of
+    from adaptcomp.engine import integrate, kernel_for, source_of
     from adaptcomp.loop import assemble_with_values
 
     repeats = int(sys.argv[1])
@@ -31,7 +31,7 @@ CHILD = textwrap.dedent("""
     for name, law in (("sg", ac.laws.SpeedGradient(gamma=120)), ("huang", ac.laws.Huang())):
         loop, values = assemble_with_values(plant, ac.LinearizingControl(gains=[10, 5]), law, ac.Reference("cos(t)"))
         t0 = time.perf_counter()
-        k = kernel(loop)
+        k = kernel_for(loop)
         p = loop.pack(values)
         x0 = np.array([0.5, 0.0])
         run = lambda: integrate(k, loop, x0, p, t0=0.0, dt=1e-3, nsteps=10000, record_every=1, bound=1e6)

@@ -62,13 +62,13 @@ def main() -> None:
     args.rk4 = args.rk4 or str(build_c("case_study_rk4"))
     args.batch = args.batch or str(build_c("batch_metrics"))
     import adaptcomp as ac
-    from adaptcomp.engine import integrate, run_kernel
+    from adaptcomp.engine import integrate, kernel_for
     from adaptcomp.loop import assemble_with_values
 
     plant = ac.Plant(order=2, basis=["sign(x2)", "x1", "x2"], theta=[0.3, 0.1, 0.3])
     parts = (plant, ac.LinearizingControl(gains=[10, 5]), ac.laws.SpeedGradient(gamma=120), ac.Reference("cos(t)"))
     loop, values = assemble_with_values(*parts)
-    k, p, x0 = run_kernel(loop), loop.pack(values), np.array([0.5, 0.0])
+    k, p, x0 = kernel_for(loop), loop.pack(values), np.array([0.5, 0.0])
     kern = lambda: integrate(k, loop, x0, p, t0=0.0, dt=1e-3, nsteps=10000, record_every=1, bound=1e6)
     run = lambda: ac.simulate(*parts, x0=[0.5, 0.0], t_end=10, dt=1e-3)
     run()
