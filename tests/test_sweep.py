@@ -169,9 +169,15 @@ def test_a_worker_lost_mid_chunk_has_its_chunk_redone(tmp_path, monkeypatch):
     pd.testing.assert_frame_equal(local, remote)
 
 
-def test_an_unreachable_scheduler_is_a_clear_error():
+def test_an_unreachable_scheduler_is_a_clear_error(monkeypatch):
     pytest.importorskip("distributed")
+    monkeypatch.setenv("ADAPTCOMP_DASK_TIMEOUT", "1.5")  # the wait for the scheduler (default 20 s)
+    t0 = time.perf_counter()
     with pytest.raises(InputError, match="cannot reach the Dask scheduler at 'tcp://127.0.0.1:9'"):
+        sweep("coulomb-servo", {"plant.theta[0]": [0.3]}, laws=["Huang"], scheduler="tcp://127.0.0.1:9")
+    assert time.perf_counter() - t0 < 15  # it gave up after its timeout, not dask's default
+    monkeypatch.setenv("ADAPTCOMP_DASK_TIMEOUT", "soon")
+    with pytest.raises(InputError, match="ADAPTCOMP_DASK_TIMEOUT = 'soon' must be a number of seconds > 0"):
         sweep("coulomb-servo", {"plant.theta[0]": [0.3]}, laws=["Huang"], scheduler="tcp://127.0.0.1:9")
 
 

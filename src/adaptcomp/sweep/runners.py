@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 
 from ..errors import InputError
@@ -46,8 +47,16 @@ def run_dask(address: str, payload: dict, todo, keep) -> None:
         from distributed import Client, as_completed
     except ImportError:
         raise InputError("--scheduler needs Dask: pip install 'adaptcomp[dask]'", field="scheduler") from None
+    text = os.environ.get("ADAPTCOMP_DASK_TIMEOUT", "20").strip()
     try:
-        client = Client(address, timeout="20s")
+        wait = float(text)
+    except ValueError:
+        wait = math.nan
+    if not (math.isfinite(wait) and wait > 0):
+        raise InputError(f"ADAPTCOMP_DASK_TIMEOUT = {text!r} must be a number of seconds > 0 (the wait for the "
+                         "scheduler; default 20)", field="ADAPTCOMP_DASK_TIMEOUT")  # fmt: skip
+    try:
+        client = Client(address, timeout=f"{wait}s")
     except (OSError, TimeoutError) as exc:
         raise InputError(f"cannot reach the Dask scheduler at {address!r}: {exc}", field="scheduler") from None
     try:
