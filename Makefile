@@ -29,8 +29,9 @@ lint: install
 	$(BIN)/ruff check src tests benchmarks examples
 	$(BIN)/ruff format --check src tests benchmarks examples
 
+# the tests in parallel, one worker per core (pytest-xdist); `.venv/bin/python -m pytest` runs them in one process
 test: lint
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto
 
 bench: install
 	$(BIN)/python -m pip install --quiet -e '.[test,bench]'
