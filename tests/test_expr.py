@@ -1,3 +1,5 @@
+import re
+
 import pytest
 import sympy as sp
 
@@ -170,6 +172,12 @@ def test_a_formula_of_exactly_the_window_is_shown_whole():
     lines = str(err.value).splitlines()
     assert lines[0].startswith(f"phi1 {text!r}: unknown name 'y' at position {WINDOW}")
     assert lines[1] == "    " + text and lines[2] == "    " + " " * (WINDOW - 1) + "^"
+
+
+@pytest.mark.parametrize("digits, shown", [(20, "1" * 20), (21, "111111...(21 digits)"), (40, "111111...(40 digits)")])
+def test_a_huge_exponent_is_shown_whole_up_to_20_digits_then_cut(digits, shown):
+    with pytest.raises(FormulaError, match=rf"the exponent {re.escape(shown)} is too large"):
+        parse("x1**" + "1" * digits, S)
 
 
 def test_sgn_is_sign_and_an_unknown_name_gets_a_hint():

@@ -92,3 +92,21 @@ def test_a_lugre_truth_as_a_python_control_system_matches_the_engine():
     # v = 0.01, w = 0, u = 0: x2' = -(sigma1 v + sigma2 v) - 0.1 x1 (w' = v there)
     d = p.updfcn(0.0, np.array([0.5, 0.01, 0.0]), np.array([0.0]), {})
     assert np.allclose(d, [0.01, -(30.0 * 0.01 + 0.3 * 0.01) - 0.05, 0.01], rtol=1e-12)
+
+
+def test_the_exported_closed_loop_keeps_a_law_s_leakage():
+    """sigma-modification adds -Gamma sigma c to c' (ClosedLoop.law_rates): python-control's system must have it."""
+    law = ac.laws.SpeedGradient(gamma=20.0, sigma=0.5)
+    res = ac.simulate(PLANT, K, law, REF, x0=X0, t_end=5.0, dt=1e-3)
+    plain = ac.simulate(PLANT, K, ac.laws.SpeedGradient(gamma=20.0), REF, x0=X0, t_end=5.0, dt=1e-3)
+    assert np.max(np.abs(res.z - plain.z)) > 1e-2  # the leakage moves the law's state
+    sys, y0 = interop.closed_loop_system(PLANT, K, law, REF, X0)
+    resp = ct.input_output_response(sys, T, 0, y0, solve_ivp_kwargs={"rtol": 1e-11, "atol": 1e-12})
+    assert np.max(np.abs(resp.states[PLANT.n :].T - res.z)) < 1e-6
+
+
+def test_a_plant_with_an_input_gain_as_a_python_control_system():
+    """x2' = b u - theta^T phi(x), read at one point: b multiplies u (not divides it), theta weighs phi."""
+    plant = ac.Plant(2, ["x1", "x2"], [0.3, 0.1], b=2.0)
+    d = interop.plant_system(plant).updfcn(0.0, np.array([0.5, 0.2]), np.array([1.5]), {})
+    assert np.allclose(d, [0.2, 2.0 * 1.5 - 0.3 * 0.5 - 0.1 * 0.2], rtol=1e-14, atol=0)

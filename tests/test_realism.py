@@ -317,3 +317,19 @@ def test_the_realism_study_writes_its_tables_and_figures(tmp_path):
     ok = df[(df["condition"] == "ts") & (df["status"] == "ok")]
     assert len(ok) == 12 and ok["max_abs_e1_after"].max() < 0.07
     assert main(["realism", "--only", "nope", "--out", str(tmp_path)]) == 2
+
+
+def test_a_model_with_the_truth_s_basis_keeps_the_truth_s_theta():
+    """Truth and model share the basis but not theta: without compensation (the law never reads theta) the loop
+    must be the truth's, i.e. the same as the run whose model is the truth itself, and not the model's."""
+    truth = ac.Plant(2, ["sign(x2)", "x1", "x2"], [0.6, 0.2, 0.6])
+    model = ac.Model(["sign(x2)", "x1", "x2"], [0.3, 0.1, 0.3])
+    args = (ac.LinearizingControl(gains=[10.0, 5.0]), ac.laws.NoCompensation(), ac.Reference("cos(t)"))
+    kw = dict(x0=[0.5, 0.0], t_end=3.0, dt=1e-3)
+    with_model = ac.simulate(truth, *args, model=model, **kw)
+    alone = ac.simulate(truth, *args, **kw)
+    as_model = ac.simulate(ac.Plant(2, ["sign(x2)", "x1", "x2"], [0.3, 0.1, 0.3]), *args, **kw)
+    assert np.max(np.abs(with_model.x - alone.x)) < 1e-12
+    assert np.max(np.abs(with_model.x - as_model.x)) > 1e-2
+    b2 = ac.simulate(ac.Plant(2, ["sign(x2)", "x1", "x2"], [0.6, 0.2, 0.6], b=2.0), *args, model=model, **kw)
+    assert np.max(np.abs(b2.x - alone.x)) > 1e-2  # the input gain reaches the truth with a model too
