@@ -8,7 +8,7 @@ where the backend matters (``ADAPTCOMP_BACKEND=c`` and ``numba``):
   * the first ``simulate`` of the case study with an empty kernel cache (generate + compile), and with the
     kernel cached by an earlier process; both after the dependencies above are imported;
   * ``adaptcomp reproduce`` (``make demo``'s job) with an empty cache and with a warm one;
-  * with ``--suite``: the whole test suite with an empty kernel cache (minutes).
+  * with ``--suite``: the whole test suite with an empty kernel cache, as ``make test`` runs it (minutes).
 
 The run and batch rows (against the C loops of benchmarks/c) are ``bench_vs_c.py``'s.
 
@@ -105,7 +105,7 @@ def main() -> None:
             print(f"  adaptcomp reproduce ({backend:5s}): empty cache {stats(cold)}, cached {stats(warm)}")
 
         if args.suite:
-            t = wall([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-x"],
+            t = wall([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-x", "-n", "auto"],
                      {"ADAPTCOMP_CACHE_DIR": str(Path(tmp) / "suite")}, cwd=ROOT)  # fmt: skip
             print(f"  the test suite, empty kernel cache:          {t:6.0f} s")
 

@@ -27,7 +27,7 @@ import numpy as np
 from . import _validate as check
 
 # numpy 2 names it trapezoid, numpy 1.26 trapz (scipy.integrate would cost 0.15 s of import)
-_trapezoid = getattr(np, "trapezoid", None) or getattr(np, "trapz")  # noqa: B009
+trapezoid = getattr(np, "trapezoid", None) or getattr(np, "trapz")  # noqa: B009
 
 # -- options ------------------------------------------------------------------------------
 
@@ -155,7 +155,7 @@ class Integral(Accumulator):
         return f"{s} * {s}" if self.square else f"abs({s})"
 
     def series(self, t, s, opts):
-        return float(_trapezoid(s * s if self.square else np.abs(s), t))
+        return float(trapezoid(s * s if self.square else np.abs(s), t))
 
     def start_code(self, k):
         return [f"raw[{k}] = 0.0", f"raw[{k + 1}] = {self._f('s')}"]

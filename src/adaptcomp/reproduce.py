@@ -15,14 +15,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from scipy.integrate import trapezoid
 
 from . import plots
 from ._io import write_text
 from ._version import __version__
 from .errors import InputError
 from .laws import Huang, SpeedGradient
-from .metrics import resolve_options, stays_below_after
+from .metrics import resolve_options, stays_below_after, trapezoid
 from .result import Result
 from .scenario import Scenario, load, packaged
 from .simulate import simulate
