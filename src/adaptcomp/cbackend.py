@@ -289,7 +289,7 @@ def backend() -> str:
 
 @functools.cache
 def compiler() -> str | None:
-    """The path of the C compiler (``$CC``, else cc, gcc or clang), or None."""
+    """The path of the C compiler (``$CC``, an executable's name or path, else cc, gcc or clang), or None."""
     cc = os.environ.get("CC")
     for name in [cc] if cc else ["cc", "gcc", "clang"]:
         path = shutil.which(name)
@@ -300,12 +300,14 @@ def compiler() -> str | None:
 
 @functools.cache
 def _compiler_id(cc: str) -> str:
-    """The compiler's version line: part of the hash, so that a new compiler builds anew."""
+    """The compiler's file, size and time: part of the hash, so that a new compiler builds anew (a stat, where
+    asking ``cc --version`` would cost a process per load)."""
+    real = os.path.realpath(cc)
     try:
-        out = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=30).stdout
-    except (OSError, subprocess.SubprocessError):
-        out = ""
-    return (out.splitlines() or [cc])[0]
+        st = os.stat(real)
+    except OSError:
+        return real
+    return f"{real}:{st.st_size}:{st.st_mtime_ns}"
 
 
 class CompileError(RuntimeError):
