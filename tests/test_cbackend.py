@@ -158,9 +158,10 @@ SCRIPT = textwrap.dedent("""
     plant = ac.Plant(order=2, basis=["sign(x2)", "x1", "x2"], theta=[float(sys.argv[1]), 0.1, 0.3])
     res = ac.simulate(plant, ac.LinearizingControl(gains=[10, 5]), ac.laws.SpeedGradient(gamma=120),
                       ac.Reference("cos(t)"), x0=[0.5, 0], t_end=1, dt=1e-3)
+    from adaptcomp import engine
     k = next(iter(cbackend._LOADED.values()))
     print(json.dumps({"compiled": k.compiled, "x": res.x[-1].tolist(), "digest": k.digest,
-                      "backend": res.info["backend"]}))
+                      "backend": res.info["backend"], "generated": bool(engine._SOURCES)}))
 """)
 
 
@@ -175,14 +176,20 @@ def test_a_new_process_loads_the_c_kernel_from_disk_and_a_damaged_one_heals(tmp_
     first, _ = _process("0.3", tmp_path)
     second, err = _process("0.9", tmp_path)
     assert first["compiled"] and not second["compiled"] and not err  # loaded, not compiled, in the second
+    assert first["generated"] and not second["generated"]  # found through the index: no source generated
     assert first["digest"] == second["digest"] and first["x"] != second["x"] and first["backend"] == "c"
     (so,) = tmp_path.glob("kernel_*.so")
     so.write_bytes(so.read_bytes()[:100])  # truncated
     third, err = _process("0.3", tmp_path)
-    assert third["compiled"] and third["x"] == first["x"]
+    assert third["compiled"] and third["x"] == first["x"] and third["generated"]
     assert err.count("adaptcomp: ") == 1 and "changed or damaged" in err and "Traceback" not in err
     fourth, err = _process("0.3", tmp_path)
     assert not fourth["compiled"] and not err  # healed for good
+    (index,) = tmp_path.glob("index_*.txt")
+    index.write_text("../../elsewhere")  # an index that names no kernel of ours: generated again, quietly
+    fifth, err = _process("0.3", tmp_path)
+    assert fifth["generated"] and not fifth["compiled"] and not err and fifth["x"] == first["x"]
+    assert index.read_text() == first["digest"]
 
 
 def _batch(monkeypatch, backend, loop, values, sim, n=24, **kw):

@@ -24,6 +24,7 @@ import ctypes
 import functools
 import hashlib
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -473,6 +474,43 @@ def load(source: str, folder: Path) -> CKernel:
     k = CKernel(lib=lib, path=so, digest=digest, compiled=compiled)
     _LOADED[digest] = k
     return k
+
+
+def loaded(digest: str, folder: Path) -> CKernel | None:
+    """The kernel of a digest (:func:`load`'s) if this process has it or ``folder`` holds it intact, else None:
+    no source, no compiler run (a kernel found through :func:`index`)."""
+    if not re.fullmatch(r"[0-9a-f]{20}", digest):
+        return None
+    k = _LOADED.get(digest)
+    if k is not None:
+        return k
+    so, sums = folder / f"kernel_{digest}.so", folder / f"kernel_{digest}.so.sha256"
+    if not _intact(so, sums):
+        return None
+    try:
+        lib = ctypes.CDLL(str(so))
+    except OSError:
+        return None  # the caller builds it from its source, which heals it
+    k = _LOADED[digest] = CKernel(lib=lib, path=so, digest=digest)
+    return k
+
+
+@functools.cache
+def _code_hash() -> str:
+    """SHA-256 of adaptcomp's own source files (the derivations, the generator, the templates)."""
+    root = Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    for p in sorted(root.rglob("*")):
+        if p.suffix in (".py", ".c") and p.is_file():
+            h.update(p.relative_to(root).as_posix().encode() + b"\0" + p.read_bytes())
+    return h.hexdigest()
+
+
+def index(structure: tuple, method: str, options, folder: Path) -> Path:
+    """The file that names the C kernel of a loop's structure, for this adaptcomp code, method, options and
+    compiler: a new process finds its kernel there without generating the source (0.05 s of sympy)."""
+    key = repr((structure, method, options, _code_hash(), _compiler_id(compiler() or ""), CFLAGS))
+    return folder / f"index_{hashlib.sha256(key.encode()).hexdigest()[:20]}.txt"
 
 
 def _intact(so: Path, sums: Path) -> bool:

@@ -37,16 +37,10 @@ from .expr import TIME
 from .integrators import ButcherTableau
 from .loop import ClosedLoop
 from .metrics import OPTIONS, layout
+from .settings import CodegenOptions
 from .status import Status
 
 JIT = "@njit(cache=True, error_model='numpy', nogil=True)"
-
-
-@dataclass(frozen=True)
-class CodegenOptions:
-    """Settings of the generated code. ``cse``: compute common subexpressions of rhs/rhs_out once."""
-
-    cse: bool = True
 
 
 class _Printer(PythonCodePrinter):

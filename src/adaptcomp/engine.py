@@ -10,7 +10,7 @@ changing any number only changes the parameter vector.
 The cache directory is ``$ADAPTCOMP_CACHE_DIR`` if set, else
 ``kernels`` in the platform's cache folder (platformdirs; ``~/.cache/adaptcomp/kernels``
 on Linux).  The generated code computes common subexpressions
-once (:class:`~adaptcomp.codegen.CodegenOptions`, measured faster by
+once (:class:`~adaptcomp.settings.CodegenOptions`, measured faster by
 ``benchmarks/bench_cse.py``); ``ADAPTCOMP_CSE=0`` turns that off.
 """
 
@@ -34,13 +34,12 @@ from pathlib import Path
 from types import ModuleType
 
 import numpy as np
-from sympy.printing.codeprinter import PrintMethodNotImplementedError
 
 from ._version import __version__
-from .codegen import CodegenOptions, fill, kernel_blocks, template
 from .errors import DerivationError, InputError, OutputError
 from .integrators import method as get_method
 from .loop import ClosedLoop
+from .settings import CodegenOptions
 from .status import Status
 
 
@@ -204,6 +203,10 @@ def blocks_of(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | N
     cached = _SOURCES.get(key)
     if cached is not None and cached[0] is loop:
         return cached[1]
+    from sympy.printing.codeprinter import PrintMethodNotImplementedError
+
+    from .codegen import kernel_blocks  # sympy's printers: imported when a kernel is generated, not loaded
+
     try:
         blocks = kernel_blocks(loop, get_method(method), options)
     except PrintMethodNotImplementedError as exc:
@@ -228,6 +231,8 @@ def _header(loop: ClosedLoop, method: str, options: CodegenOptions, tool: str, c
 
 def source_of(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | None = None) -> str:
     """The source of the numba kernel module of ``loop`` integrated by ``method``."""
+    from .codegen import fill, template
+
     options = options or default_options()
     body = fill(template(), blocks_of(loop, method, options))
     doc_end = body.index('"""', 3) + 3  # the template's own docstring is not the kernel's
@@ -307,9 +312,20 @@ def kernel_for(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | 
     if cached is not None:
         return cached
     t0 = time.perf_counter()
-    src = cbackend.c_source(blocks_of(loop, method, options), _header(loop, method, options, "C", "//"))
+    folder = cache_dir()
+    index = cbackend.index(loop.structure, method, options, folder)
     try:
-        ck = cbackend.load(src, cache_dir())
+        ck = cbackend.loaded(index.read_text().strip(), folder)
+    except OSError:
+        ck = None
+    try:
+        if ck is None:
+            src = cbackend.c_source(blocks_of(loop, method, options), _header(loop, method, options, "C", "//"))
+            ck = cbackend.load(src, folder)
+            from ._io import write_text
+
+            with contextlib.suppress(OSError, OutputError):  # without it the next process generates the source
+                write_text(index, ck.digest)
     except (cbackend.CompileError, cbackend.Untranslatable, OSError) as exc:
         if choice == "c":
             raise cbackend.CompileError(

@@ -136,3 +136,11 @@ class SimulationSettings:
     def fields(cls) -> list[dataclasses.Field]:
         """The fields: names, types (as text), defaults and ``metadata['doc']``."""
         return list(dataclasses.fields(cls))
+
+
+@dataclass(frozen=True)
+class CodegenOptions:
+    """Settings of the generated code (:mod:`adaptcomp.codegen`). ``cse``: compute common subexpressions of
+    rhs/rhs_out once."""
+
+    cse: bool = True
