@@ -172,6 +172,15 @@ def sampled(t, p, off, m, hold):
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
+def _record(Y, O, rec, y, o):
+    """Row rec of Y and O (element by element: numba types a slice assignment for a second or more)."""
+    for j in range(NY):
+        Y[rec, j] = y[j]
+    for j in range(NO):
+        O[rec, j] = o[j]
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
 def run(t0, dt, nsteps, i0, i1, rec_every, bound, skip, y, p, T, Y, O, rec):
     """Steps i0..i1-1 of a run of nsteps from y (updated in place); rec samples are recorded so far.
 
@@ -188,8 +197,7 @@ def run(t0, dt, nsteps, i0, i1, rec_every, bound, skip, y, p, T, Y, O, rec):
     rhs_out(t, y, p, RB[0], K[0], o)
     if i0 == 0:
         T[0] = t0
-        Y[0, :] = y
-        O[0, :] = o
+        _record(Y, O, 0, y, o)
         bad = check_outputs(o, skip)
         if bad >= 0:
             return SIGNAL_NONFINITE, 0, bad, 1
@@ -203,8 +211,7 @@ def run(t0, dt, nsteps, i0, i1, rec_every, bound, skip, y, p, T, Y, O, rec):
             return STATE_BOUND, i + 1, bad, rec
         if (i + 1) % rec_every == 0 or i + 1 == nsteps:
             T[rec] = tn
-            Y[rec, :] = y
-            O[rec, :] = o
+            _record(Y, O, rec, y, o)
             bad = check_outputs(o, skip)
             rec += 1
             if bad >= 0:
@@ -378,8 +385,7 @@ def run_sampled(t0, dt, nsteps, i0, i1, rec_every, bound, skip, y, p, T, Y, O, r
     unew = sample(t, i0, ts, y, p, rb, ym, o, dz, False)
     if i0 == 0:
         T[0] = t0
-        Y[0, :] = y
-        O[0, :] = o
+        _record(Y, O, 0, y, o)
         bad = check_outputs(o, skip)
         if bad >= 0:
             return SIGNAL_NONFINITE, 0, bad, 1
@@ -393,8 +399,7 @@ def run_sampled(t0, dt, nsteps, i0, i1, rec_every, bound, skip, y, p, T, Y, O, r
         unew = sample(t, i + 1, ts, y, p, rb, ym, o, dz, False)
         if (i + 1) % rec_every == 0 or i + 1 == nsteps:
             T[rec] = t
-            Y[rec, :] = y
-            O[rec, :] = o
+            _record(Y, O, rec, y, o)
             bad = check_outputs(o, skip)
             rec += 1
             if bad >= 0:
