@@ -291,3 +291,21 @@ def test_run_outputs_carry_their_provenance_and_the_user_chooses_them(tmp_path, 
     assert main(["run", "coulomb-servo", "--out", str(tmp_path / "x"), "--formats", "mat"]) == 2
     assert "--formats must list some of npz, csv, parquet" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.skipif(
+    not sys.platform.startswith("linux"), reason="the figures are drawn in a forked child on Linux only"
+)
+def test_a_failure_while_drawing_the_figures_in_the_background_is_raised_with_its_reason(tmp_path):
+    """reproduce draws the figures in a forked child: its error must reach the caller, not vanish."""
+    script = (
+        "from adaptcomp.reproduce import _background\n"
+        "done = _background(lambda: 1 / 0, 'the figures in out')\n"
+        "print('the parent went on')\n"
+        "done()\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    assert proc.returncode == 1 and "the parent went on" in proc.stdout
+    assert (
+        "OutputError: cannot write the figures in out: ZeroDivisionError: division by zero; no partial file was left"
+    ) in proc.stderr

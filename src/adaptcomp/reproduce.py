@@ -10,6 +10,8 @@ equations are never changed to fit a claim.
 
 from __future__ import annotations
 
+import os
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,7 +21,7 @@ import numpy as np
 from . import plots
 from ._io import write_text
 from ._version import __version__
-from .errors import InputError
+from .errors import InputError, OutputError
 from .laws import Huang, SpeedGradient
 from .metrics import resolve_options, stays_below_after, trapezoid
 from .result import Result
@@ -53,7 +55,7 @@ def wiae(res: Result, y: np.ndarray, a: float, b: float) -> float:
 
 def conv_time(res: Result, i: int, tol: float, upto: float) -> float:
     w = res.time <= upto + 1e-12
-    return stays_below_after(res.time[w], res.theta_tilde[w, i], tol)
+    return stays_below_after(res.time[w], res.theta_hat[w, i] - res.theta[i], tol)  # theta_tilde_i, one column
 
 
 @dataclass
@@ -275,9 +277,10 @@ def reproduce(out: str | Path, *, scenario: str | Path | None = None, quiet: boo
     fig4 = plots.parameter_figure(runs["proposed"], names=PARAM_NAMES, span=SPAN, ylabel=PARAM_LABEL,
                                   title="Fig. 4: parameter estimation errors, proposed method")  # fmt: skip
     fig5 = plots.overview(list(runs30.values()), title="The same runs over 30 s (beyond the paper's span)")
-    for fig, stem in ((fig1, "fig1_position_error"), (fig2, "fig2_velocity_error"), (fig3, "fig3_params_huang"),
-                      (fig4, "fig4_params_proposed"), (fig5, "extended_30s")):  # fmt: skip
-        files += plots.save(fig, out / stem)
+    figures = ((fig1, "fig1_position_error"), (fig2, "fig2_velocity_error"), (fig3, "fig3_params_huang"),
+               (fig4, "fig4_params_proposed"), (fig5, "extended_30s"))  # fmt: skip
+    figure_files = [out / f"{stem}.{ext}" for _, stem in figures for ext in ("png", "svg")]
+    drawn = _background(lambda: [plots.save(fig, out / stem) for fig, stem in figures], f"the figures in {out}")
     for r in trio:
         r.save(out / "runs" / f"{r.label}.npz")  # CSV too with `adaptcomp run`; kept out of the demo's time
     metric_opts = resolve_options(*SPAN, **{"after": 1.5, **sc.metrics})
@@ -320,8 +323,49 @@ def reproduce(out: str | Path, *, scenario: str | Path | None = None, quiet: boo
     report = _report(sc, runs, rows, claims, sens, numcheck, bad, metric_opts, runs30)
     write_text(out / "report.md", report)
     files.append(out / "report.md")
+    drawn()
+    files = figure_files + files
     seconds = time.perf_counter() - tic
     return {"claims": claims, "files": files, "seconds": seconds, "metrics": rows}
+
+
+def _background(work, what: str):
+    """Run ``work()`` beside the caller; return the function that waits for it and raises what it raised
+    (an :class:`~adaptcomp.errors.OutputError` about ``what``, the files it writes).
+
+    On Linux, in a process with no other thread (the command; not a notebook's kernel) and no numba
+    (whose thread pool does not survive a fork), it runs in a forked child, so that matplotlib's drawing
+    (a third of the demo's time, holding the GIL) overlaps the runs and the report on another core
+    (measured: 3.7 -> 2.7 s); otherwise it runs now.
+    """
+    import threading
+
+    if not sys.platform.startswith("linux") or threading.active_count() > 1 or "numba" in sys.modules:
+        work()
+        return lambda: None
+    sys.stdout.flush()
+    sys.stderr.flush()
+    read, write = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child: do the work, report an error through the pipe, leave without cleanup
+        os.close(read)
+        code = 0
+        try:
+            work()
+        except BaseException as exc:  # noqa: BLE001 - every failure is the parent's to raise
+            os.write(write, f"{type(exc).__name__}: {exc}".encode()[:4000])
+            code = 1
+        os._exit(code)
+    os.close(write)
+
+    def wait():
+        with os.fdopen(read, "rb") as fh:
+            why = fh.read().decode(errors="replace")
+        _, status = os.waitpid(pid, 0)
+        if status != 0:
+            raise OutputError(what, why or f"the process that wrote them ended with status {status}")
+
+    return wait
 
 
 def _reading(runs30: dict[str, Result], theta: np.ndarray) -> str:

@@ -42,7 +42,7 @@ from typing import Any
 from . import _validate as check
 from .actuator import Actuator
 from .control import LinearizingControl
-from .engine import source_of
+from .engine import check_printable
 from .errors import FileError, InputError
 from .friction import from_table as friction_from_table
 from .laws import REGISTRY
@@ -519,7 +519,7 @@ def loads(text: str, *, file: str = "<scenario>") -> Scenario:
         law = _build(file, f"{prefix}.", lambda cls=cls, settings=settings: cls(**settings))
         loop = _build(file, f"{prefix}.", lambda law=law: assemble(plant, control, law, reference, realism))
         _build(file, f"{prefix}.", lambda law=law: law.check_initial(law_plant, x0))
-        _build(file, f"{prefix}.", lambda loop=loop: source_of(loop, sim.method))  # nothing the printer cannot print
+        _build(file, f"{prefix}.", lambda loop=loop: check_printable(loop, sim.method))
         _build(file, "simulation.", lambda loop=loop: sim.check_memory(1 + loop.n_y + len(loop.outputs)))
         specs.append(LawSpec(label=label, law=law, settings=settings))
 
