@@ -75,6 +75,10 @@ def nothing_runs(monkeypatch):
     """Fail when anything is integrated: a bad input is refused before any run."""
     import sys
 
+    import adaptcomp.batch
+    import adaptcomp.simulate
+    import adaptcomp.sweep.fill  # noqa: F401 - imported lazily by the package: here, before the patches
+
     calls = []
 
     def refuse(*args, **kwargs):
@@ -83,6 +87,7 @@ def nothing_runs(monkeypatch):
 
     monkeypatch.setattr(sys.modules["adaptcomp.simulate"], "integrate", refuse)
     monkeypatch.setattr(sys.modules["adaptcomp.batch"], "run_batch", refuse)
+    monkeypatch.setattr(sys.modules["adaptcomp.sweep.fill"], "run_batch", refuse)
     return calls
 
 

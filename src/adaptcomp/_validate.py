@@ -7,6 +7,7 @@ which field was wrong, what it held and what is allowed.
 from __future__ import annotations
 
 import functools
+import math
 import numbers
 from typing import Any
 
@@ -189,6 +190,8 @@ def spd(name: str, value: np.ndarray, *, semi: bool = False) -> np.ndarray:
 @_named
 def gain_matrix(name: str, value: Any, size: int, *, semi: bool = False) -> np.ndarray:
     """A gain given as a scalar, a vector (the diagonal) or a full SPD matrix."""
+    if type(value) in (int, float) and (value > 0 or semi and value == 0) and math.isfinite(value):
+        return float(value) * np.eye(size)  # the common case, valid: what the general path returns, faster
     arr = numbers_array(name, value, kind="a number, a list or a matrix")
     if arr.ndim == 0:
         mat = float(arr) * np.eye(size)
