@@ -194,3 +194,37 @@ def test_sgn_is_sign_and_an_unknown_name_gets_a_hint():
         parse("omga*x1", {**X, "omega": sp.Symbol("c_omega")})
     with pytest.raises(FormulaError, match=r"'erf' is an unknown function at"):  # nothing close: no hint
         parse("erf(x1)", X)
+
+
+def test_the_nesting_limit_is_100_levels():
+    """98 operations, the name and its context: 100 levels of ast's tree of the body; one more is refused."""
+    assert parse("-" * 98 + "x1", S) == X[0]
+    with pytest.raises(FormulaError, match=r"nested too deeply \(at most 100 levels\)"):
+        parse("-" * 99 + "x1", S)
+
+
+@pytest.mark.parametrize("text", ["x1**1000", "x1**-1000", "10**300", "3**600", "0**1000", "1**1000"])
+def test_powers_up_to_the_limits_are_accepted(text):
+    """|exponent| <= 1000 and a value up to about 1e300: accepted (3**600 is about 1.9e286)."""
+    parse(text, S)
+
+
+@pytest.mark.parametrize(
+    "text, reason",
+    [
+        ("x1**1001", "the exponent 1001 is too large (at most 1000 in magnitude)"),
+        ("10**301", "this power is about 10^301, beyond what a double can hold"),
+        ("2**1000", "this power is about 10^301, beyond what a double can hold"),
+        ("0.5**1000", "this power is about 10^301, beyond what a double can hold"),
+    ],
+)
+def test_powers_beyond_the_limits_are_refused_with_the_reason(text, reason):
+    with pytest.raises(FormulaError, match=re.escape(reason)):
+        parse(text, S)
+
+
+@pytest.mark.parametrize("text", ["sqrt(-1)", "x1*log(2) + sqrt(-3)*x2", "log(-1)*x1"])
+def test_a_constant_that_is_not_real_is_refused_wherever_it_stands(text):
+    """The imaginary unit itself (im = 1), and a complex constant after a real one in the same formula."""
+    with pytest.raises(FormulaError, match="is not real"):
+        parse(text, S)

@@ -333,3 +333,17 @@ def test_a_model_with_the_truth_s_basis_keeps_the_truth_s_theta():
     assert np.max(np.abs(with_model.x - as_model.x)) > 1e-2
     b2 = ac.simulate(ac.Plant(2, ["sign(x2)", "x1", "x2"], [0.6, 0.2, 0.6], b=2.0), *args, model=model, **kw)
     assert np.max(np.abs(b2.x - alone.x)) > 1e-2  # the input gain reaches the truth with a model too
+
+
+def test_a_reference_model_in_a_sampled_loop_with_a_velocity_difference_keeps_its_states():
+    """The memory of the velocity difference sits after the reference model's states: the reference must be the
+    same whatever the sensors, and the loop close to the one that measures the velocity."""
+    plant = ac.Plant(2, ["sign(x2)", "x1", "x2"], [0.3, 0.1, 0.3])
+    ref = ac.ReferenceModel("1", poles=[-5.0, -6.0])
+    kw = dict(x0=[0.0, 0.0], t_end=3.0, controller=ac.Sampled(ts=1e-3, substeps=4))
+    measured = ac.simulate(plant, CTL, ac.laws.SpeedGradient(gamma=20), ref, **kw)
+    diff = ac.simulate(plant, CTL, ac.laws.SpeedGradient(gamma=20), ref, sensors=ac.Sensors(velocity="difference"),
+                       **kw)  # fmt: skip
+    assert np.array_equal(measured.xd, diff.xd)  # the reference model does not see the sensors
+    assert abs(diff.xd[-1, 0] - 1.0) < 1e-3 and diff.x[-1, 0] > 0.5  # it moved towards the reference
+    assert np.max(np.abs(diff.x - measured.x)) < 1e-2  # and a 1 ms difference is close to the true velocity

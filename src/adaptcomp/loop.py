@@ -21,7 +21,6 @@ from typing import Any, NamedTuple
 import numpy as np
 import sympy as sp
 
-from .actuator import Actuator
 from .control import LinearizingControl
 from .errors import ContractError, InputError, NotApplicable
 from .expr import TIME
@@ -30,7 +29,6 @@ from .plant import Plant
 from .realism import IDEAL, Realism
 from .reference import Reference
 from .reference_model import Interpolated, RefEquations, ReferenceModel
-from .sampled import Sampled
 from .sensors import Sensors
 
 
@@ -129,9 +127,7 @@ class SampledParts:
 
     plant_items: list[tuple[sp.Symbol, sp.Expr]]
     plant_derivatives: list[sp.Expr]
-    controller: Sampled
     sensors: Sensors | None
-    actuator: Actuator | None
     layout: dict[str, int]
     truth_only: set = field(default_factory=set)  # signals of the truth the controller cannot compute
 
@@ -414,8 +410,8 @@ def _sampled_parts(realism, n, n_z, n_w, n_f, r, dx, eqs, req, fric, assignments
     col = {nm: i for i, nm in enumerate(output_names)}
     lay = {"u": col["u"], "xd1": col["xd1"], "e1": col["e1"], "y1": len(output_names),
            **{nm: n_y + i for i, nm in enumerate(mem_names)}}  # fmt: skip
-    parts = SampledParts(plant_items=plant_items, plant_derivatives=derivs, controller=realism.controller,
-                         sensors=sens, actuator=realism.actuator, layout=lay, truth_only=truth_only)  # fmt: skip
+    parts = SampledParts(plant_items=plant_items, plant_derivatives=derivs, sensors=sens, layout=lay,
+                         truth_only=truth_only)  # fmt: skip
     return parts, mem_names
 
 
