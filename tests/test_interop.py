@@ -105,8 +105,13 @@ def test_the_exported_closed_loop_keeps_a_law_s_leakage():
     assert np.max(np.abs(resp.states[PLANT.n :].T - res.z)) < 1e-6
 
 
-def test_a_plant_with_an_input_gain_as_a_python_control_system():
-    """x2' = b u - theta^T phi(x), read at one point: b multiplies u (not divides it), theta weighs phi."""
+def test_a_plant_with_an_input_gain_and_a_disturbance_as_a_python_control_system():
+    """x2' = b u - theta^T phi(x) - f(x) + d(t), read at one point: b multiplies u (not divides it), theta weighs
+    each basis function, the force and the disturbance add to it."""
     plant = ac.Plant(2, ["x1", "x2"], [0.3, 0.1], b=2.0)
     d = interop.plant_system(plant).updfcn(0.0, np.array([0.5, 0.2]), np.array([1.5]), {})
     assert np.allclose(d, [0.2, 2.0 * 1.5 - 0.3 * 0.5 - 0.1 * 0.2], rtol=1e-14, atol=0)
+    plant = ac.Plant(2, ["x1", "x2**3"], [0.3, 0.1], forces=["0.2*x1"], b=2.0, disturbance="0.5*cos(t)")
+    d = interop.plant_system(plant).updfcn(1.0, np.array([0.5, 0.2]), np.array([1.5]), {})
+    want = 2.0 * 1.5 - 0.3 * 0.5 - 0.1 * 0.2**3 - 0.2 * 0.5 + 0.5 * np.cos(1.0)
+    assert np.allclose(d, [0.2, want], rtol=1e-14, atol=0)
