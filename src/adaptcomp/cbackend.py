@@ -47,7 +47,7 @@ CFLAGS = ("-O2", "-ffp-contract=off", "-fPIC", "-shared", "-std=c99", "-fno-math
 _MATRIX = {"K": "NY", "RB": "NR"}
 _INT_PARAMS = {"k", "nsub", "off", "m", "hold", "ch"}
 _ARRAYS = {"y", "p", "rb", "dy", "o", "x0", "y0", "ym", "dz", "yt", "x", "raw", "opts"}
-_CONST = {"p", "opts"}
+_CONST = {"p", "opts", "x0", "x"}  # read, never written: const, as the fixed part passes them
 
 _CALLS = {  # Python (as codegen prints it) -> C
     "abs": "fabs", "math.sin": "sin", "math.cos": "cos", "math.tan": "tan", "math.exp": "exp", "math.log": "log",

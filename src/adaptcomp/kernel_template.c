@@ -72,6 +72,17 @@ static double normal(i64 seed, i64 run, i64 k, i64 ch) {
     return sqrt(-2.0 * log(u1)) * cos(2.0 * 3.141592653589793 * u2);
 }
 
+/* row rec of Y and O (kernel_template.py's _record) */
+static void record(double *Y, double *O, i64 rec, const double *y, const double *o) {
+    for (i64 j = 0; j < NY; j++) Y[rec * NY + j] = y[j];
+    for (i64 j = 0; j < NO; j++) O[rec * NO + j] = o[j];
+}
+
+/* what a run returns (kernel_template.py's tuple): status, steps done, the index it is about, samples recorded */
+static void report(i64 *out, i64 status, i64 done, i64 index, i64 rec) {
+    out[0] = status, out[1] = done, out[2] = index, out[3] = rec;
+}
+
 /* -- the continuous loop ---------------------------------------------------------------------- */
 
 void ac_refs(double t, const double *p, double *rb) { refs(t, p, rb); }
@@ -89,11 +100,10 @@ void ac_run(double t0, double dt, i64 nsteps, i64 i0, i64 i1, i64 rec_every, dou
     out[3] = rec;
     if (i0 == 0) {
         T[0] = t0;
-        for (i64 j = 0; j < NY; j++) Y[j] = y[j];
-        for (i64 j = 0; j < NO; j++) O[j] = o[j];
+        record(Y, O, 0, y, o);
         bad = check_outputs(o, skip);
         if (bad >= 0) {
-            out[0] = SIGNAL_NONFINITE, out[1] = 0, out[2] = bad, out[3] = 1;
+            report(out, SIGNAL_NONFINITE, 0, bad, 1);
             return;
         }
         rec = 1;
@@ -104,22 +114,21 @@ void ac_run(double t0, double dt, i64 nsteps, i64 i0, i64 i1, i64 rec_every, dou
         step(t, tn, dt, y, p, RB, K, yt, o);
         bad = check_state(y, bound);
         if (bad >= 0) {
-            out[0] = STATE_BOUND, out[1] = i + 1, out[2] = bad, out[3] = rec;
+            report(out, STATE_BOUND, i + 1, bad, rec);
             return;
         }
         if ((i + 1) % rec_every == 0 || i + 1 == nsteps) {
             T[rec] = tn;
-            for (i64 j = 0; j < NY; j++) Y[rec * NY + j] = y[j];
-            for (i64 j = 0; j < NO; j++) O[rec * NO + j] = o[j];
+            record(Y, O, rec, y, o);
             bad = check_outputs(o, skip);
             rec += 1;
             if (bad >= 0) {
-                out[0] = SIGNAL_NONFINITE, out[1] = i + 1, out[2] = bad, out[3] = rec;
+                report(out, SIGNAL_NONFINITE, i + 1, bad, rec);
                 return;
             }
         }
     }
-    out[0] = OK, out[1] = i1, out[2] = -1, out[3] = rec;
+    report(out, OK, i1, -1, rec);
 }
 
 /* -- the sampled-data loop -------------------------------------------------------------------- */
@@ -149,7 +158,7 @@ static double sample(double t, i64 k, double ts, double *y, const double *p, dou
     if (MEM_U >= 0) {
         double lim = p[RATE_OFF < 0 ? 0 : RATE_OFF] * ts;
         double last = y[MEM_U < 0 ? 0 : MEM_U];
-        ua = fmin(fmax(ua, last - lim), last + lim);
+        ua = pymin(pymax(ua, last - lim), last + lim); /* Python's min and max, as numba: a NaN stays */
     }
     o[IU] = ua;
     for (i64 i = 0; i < N; i++) {
@@ -192,11 +201,10 @@ void ac_run_sampled(double t0, double dt, i64 nsteps, i64 i0, i64 i1, i64 rec_ev
     out[3] = rec;
     if (i0 == 0) {
         T[0] = t0;
-        for (i64 j = 0; j < NY; j++) Y[j] = y[j];
-        for (i64 j = 0; j < NO; j++) O[j] = o[j];
+        record(Y, O, 0, y, o);
         bad = check_outputs(o, skip);
         if (bad >= 0) {
-            out[0] = SIGNAL_NONFINITE, out[1] = 0, out[2] = bad, out[3] = 1;
+            report(out, SIGNAL_NONFINITE, 0, bad, 1);
             return;
         }
         rec = 1;
@@ -206,23 +214,22 @@ void ac_run_sampled(double t0, double dt, i64 nsteps, i64 i0, i64 i1, i64 rec_ev
         t = t0 + (i + 1) * ts;
         bad = check_state(y, bound);
         if (bad >= 0) {
-            out[0] = STATE_BOUND, out[1] = i + 1, out[2] = bad, out[3] = rec;
+            report(out, STATE_BOUND, i + 1, bad, rec);
             return;
         }
         unew = sample(t, i + 1, ts, y, p, rb, ym, o, dz, 0);
         if ((i + 1) % rec_every == 0 || i + 1 == nsteps) {
             T[rec] = t;
-            for (i64 j = 0; j < NY; j++) Y[rec * NY + j] = y[j];
-            for (i64 j = 0; j < NO; j++) O[rec * NO + j] = o[j];
+            record(Y, O, rec, y, o);
             bad = check_outputs(o, skip);
             rec += 1;
             if (bad >= 0) {
-                out[0] = SIGNAL_NONFINITE, out[1] = i + 1, out[2] = bad, out[3] = rec;
+                report(out, SIGNAL_NONFINITE, i + 1, bad, rec);
                 return;
             }
         }
     }
-    out[0] = OK, out[1] = i1, out[2] = -1, out[3] = rec;
+    report(out, OK, i1, -1, rec);
 }
 
 /* -- batches: the metrics of many runs, nothing else (kernel_template.py's one_run, one_run_sampled) ---------- */
@@ -233,6 +240,10 @@ static void trace_row(double *tr, const double *y, const double *o) {
 }
 
 /* status: code, steps done, the index of a bad state or signal */
+static void stop(i64 *status, i64 code, i64 done, i64 index) {
+    status[0] = code, status[1] = done, status[2] = index;
+}
+
 static void one_run(double t0, double dt, i64 nsteps, double bound, i64 skip, const double *opts, const double *x0,
                     const double *p, double *raw, double *trace, i64 ntrace, i64 trace_every, i64 *status) {
     double y[NY], RB[NRB * NR + 1], K[NS * NY], yt[NY], o[NO];
@@ -241,13 +252,13 @@ static void one_run(double t0, double dt, i64 nsteps, double bound, i64 skip, co
     init(t0, x0, p, RB, y);
     for (i64 j = 0; j < NY; j++)
         if (!(fabs(y[j]) <= bound)) {
-            status[0] = INITIAL_NONFINITE, status[1] = 0, status[2] = j;
+            stop(status, INITIAL_NONFINITE, 0, j);
             return;
         }
     rhs_out(t0, y, p, RB, K, o);
     bad = check_outputs(o, skip);
     if (bad >= 0) {
-        status[0] = SIGNAL_NONFINITE, status[1] = 0, status[2] = bad;
+        stop(status, SIGNAL_NONFINITE, 0, bad);
         return;
     }
     metrics_start(t0, o, p, opts, raw);
@@ -261,12 +272,12 @@ static void one_run(double t0, double dt, i64 nsteps, double bound, i64 skip, co
         step(t, tn, dt, y, p, RB, K, yt, o);
         bad = check_state(y, bound);
         if (bad >= 0) {
-            status[0] = STATE_BOUND, status[1] = i + 1, status[2] = bad;
+            stop(status, STATE_BOUND, i + 1, bad);
             return;
         }
         bad = check_outputs(o, skip);
         if (bad >= 0) {
-            status[0] = SIGNAL_NONFINITE, status[1] = i + 1, status[2] = bad;
+            stop(status, SIGNAL_NONFINITE, i + 1, bad);
             return;
         }
         metrics_step(tn, tn - t, o, p, opts, raw);
@@ -275,7 +286,7 @@ static void one_run(double t0, double dt, i64 nsteps, double bound, i64 skip, co
             rec += 1;
         }
     }
-    status[0] = OK, status[1] = nsteps, status[2] = -1;
+    stop(status, OK, nsteps, -1);
 }
 
 static void one_run_sampled(double t0, double dt, i64 nsteps, double bound, i64 skip, const double *opts,
@@ -290,13 +301,13 @@ static void one_run_sampled(double t0, double dt, i64 nsteps, double bound, i64 
     ac_init_sampled(t0, ts, x0, p, rb, ym, y);
     for (i64 j = 0; j < NY; j++)
         if (!(fabs(y[j]) <= bound)) {
-            status[0] = INITIAL_NONFINITE, status[1] = 0, status[2] = j;
+            stop(status, INITIAL_NONFINITE, 0, j);
             return;
         }
     double unew = sample(t0, 0, ts, y, p, rb, ym, o, dz, 0);
     bad = check_outputs(o, skip);
     if (bad >= 0) {
-        status[0] = SIGNAL_NONFINITE, status[1] = 0, status[2] = bad;
+        stop(status, SIGNAL_NONFINITE, 0, bad);
         return;
     }
     metrics_start(t0, o, p, opts, raw);
@@ -310,13 +321,13 @@ static void one_run_sampled(double t0, double dt, i64 nsteps, double bound, i64 
         advance(t, ts, h, nsub, y, p, rb, ym, o[IU], unew, dz, K, yt);
         bad = check_state(y, bound);
         if (bad >= 0) {
-            status[0] = STATE_BOUND, status[1] = i + 1, status[2] = bad;
+            stop(status, STATE_BOUND, i + 1, bad);
             return;
         }
         unew = sample(tn, i + 1, ts, y, p, rb, ym, o, dz, 0);
         bad = check_outputs(o, skip);
         if (bad >= 0) {
-            status[0] = SIGNAL_NONFINITE, status[1] = i + 1, status[2] = bad;
+            stop(status, SIGNAL_NONFINITE, i + 1, bad);
             return;
         }
         metrics_step(tn, tn - t, o, p, opts, raw);
@@ -325,7 +336,7 @@ static void one_run_sampled(double t0, double dt, i64 nsteps, double bound, i64 
             rec += 1;
         }
     }
-    status[0] = OK, status[1] = ns, status[2] = -1;
+    stop(status, OK, ns, -1);
 }
 
 /* rows j0..j1-1 of a batch; a row of X0 has nx values, of params np, of RAW nraw, of TRACE ntrace samples */
