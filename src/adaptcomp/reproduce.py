@@ -53,9 +53,15 @@ def wiae(res: Result, y: np.ndarray, a: float, b: float) -> float:
     return float(trapezoid(np.abs(y[w]), res.time[w]))
 
 
+def _tt(res: Result, rows=slice(None), col=slice(None)) -> np.ndarray:
+    """theta_tilde at some rows (and a column): Result.theta_tilde computes every sample, which the claims
+    asked for 275 times (a tenth of the demo)."""
+    return res.theta_hat[rows, col] - res.theta[col]
+
+
 def conv_time(res: Result, i: int, tol: float, upto: float) -> float:
     w = res.time <= upto + 1e-12
-    return stays_below_after(res.time[w], res.theta_hat[w, i] - res.theta[i], tol)  # theta_tilde_i, one column
+    return stays_below_after(res.time[w], _tt(res, w, i), tol)
 
 
 @dataclass
@@ -192,7 +198,7 @@ def evaluate(runs: dict[str, Result], theta: np.ndarray) -> list[Claim]:
     )
     ok = 0
     for i in range(3):
-        h, s = wmax(H, H.theta_tilde[:, i], PARAM_SS, 10), wmax(S, S.theta_tilde[:, i], PARAM_SS, 10)
+        h, s = wmax(H, _tt(H)[:, i], PARAM_SS, 10), wmax(S, _tt(S)[:, i], PARAM_SS, 10)
         c.rows.append((f"max abs {PARAM_NAMES[i]} over [2, 10] s (limit {tols[i]:.3g})", _f(h), _f(s)))
         ok += s < tols[i]
     c.verdict = _verdict(ok, 3)
@@ -207,8 +213,8 @@ def evaluate(runs: dict[str, Result], theta: np.ndarray) -> list[Claim]:
         "both; partly if on one. The RMS over [28, 30] s is shown for the longer horizon.",
     )
     ok = 0
-    rms = lambda r, a, b: float(np.sqrt(np.mean(np.sum(r.theta_tilde[_w(r, a, b)] ** 2, axis=1))))
-    at10 = lambda r: float(np.linalg.norm(r.theta_tilde[np.searchsorted(r.time, 10.0 - 1e-9)]))
+    rms = lambda r, a, b: float(np.sqrt(np.mean(np.sum(_tt(r, _w(r, a, b)) ** 2, axis=1))))
+    at10 = lambda r: float(np.linalg.norm(_tt(r, np.searchsorted(r.time, 10.0 - 1e-9))))
     h, s = at10(H), at10(S)
     c.rows.append(("norm of theta_tilde at t = 10 s", _f(h), _f(s)))
     ok += s < h
@@ -280,9 +286,14 @@ def reproduce(out: str | Path, *, scenario: str | Path | None = None, quiet: boo
     figures = ((fig1, "fig1_position_error"), (fig2, "fig2_velocity_error"), (fig3, "fig3_params_huang"),
                (fig4, "fig4_params_proposed"), (fig5, "extended_30s"))  # fmt: skip
     figure_files = [out / f"{stem}.{ext}" for _, stem in figures for ext in ("png", "svg")]
-    drawn = _background(lambda: [plots.save(fig, out / stem) for fig, stem in figures], f"the figures in {out}")
-    for r in trio:
-        r.save(out / "runs" / f"{r.label}.npz")  # CSV too with `adaptcomp run`; kept out of the demo's time
+
+    def write_figures_and_runs():  # the runs' npz (CSV too with `adaptcomp run`; kept out of the demo's time)
+        for fig, stem in figures:
+            plots.save(fig, out / stem)
+        for r in trio:
+            r.save(out / "runs" / f"{r.label}.npz")
+
+    written = _background(write_figures_and_runs, f"the figures and runs in {out}")
     metric_opts = resolve_options(*SPAN, **{"after": 1.5, **sc.metrics})
     rows = metric_rows(trio, metric_opts)
     write_csv(out / "metrics.csv", rows)
@@ -323,7 +334,7 @@ def reproduce(out: str | Path, *, scenario: str | Path | None = None, quiet: boo
     report = _report(sc, runs, rows, claims, sens, numcheck, bad, metric_opts, runs30)
     write_text(out / "report.md", report)
     files.append(out / "report.md")
-    drawn()
+    written()
     files = figure_files + files
     seconds = time.perf_counter() - tic
     return {"claims": claims, "files": files, "seconds": seconds, "metrics": rows}
@@ -371,12 +382,12 @@ def _background(work, what: str):
 def _reading(runs30: dict[str, Result], theta: np.ndarray) -> str:
     """A plain reading of the comparison, every statement computed from the runs."""
     H, S = runs30["Huang"], runs30["proposed"]
-    peak = np.abs(S.theta_tilde[_w(S, 0, 10)]).max(axis=0)
+    peak = np.abs(_tt(S, _w(S, 0, 10))).max(axis=0)
     i = int(np.argmax(peak / np.abs(theta)))
     e_h, e_s = wmax(H, H.e[:, 0], 1.5, 10), wmax(S, S.e[:, 0], 1.5, 10)
     l_h, l_s = wmax(H, H.e[:, 0], 20, 30), wmax(S, S.e[:, 0], 20, 30)
-    p_h = float(np.linalg.norm(H.theta_tilde[-1]))
-    p_s = float(np.linalg.norm(S.theta_tilde[-1]))
+    p_h = float(np.linalg.norm(_tt(H, -1)))
+    p_s = float(np.linalg.norm(_tt(S, -1)))
     words = [
         f"What the faithful equations show: within 10 s the proposed law's estimate of theta{i + 1} strays "
         f"up to {peak[i]:.3g} from the true value ({peak[i] / abs(theta[i]):.3g} times |theta{i + 1}|)."
