@@ -6,7 +6,7 @@ import numpy as np
 
 from .. import _validate as check
 from . import robust
-from .base import Law, LawContext, LawEquations, column, gain, gain_values
+from .base import Law, LawContext, LawEquations, column, gain, gain_and_inverse
 
 
 class Gradient(Law):
@@ -42,8 +42,8 @@ class Gradient(Law):
 
     def parameters(self, plant) -> dict[str, np.ndarray]:
         G = check.gain_matrix("gamma", self.gamma, plant.r)
-        d = self._diagonal
-        return {**super().parameters(plant), "Gamma": gain_values(G, d), "Gamma_inv": gain_values(np.linalg.inv(G), d)}
+        Gamma, Gamma_inv = gain_and_inverse(G, self._diagonal)
+        return {**super().parameters(plant), "Gamma": Gamma, "Gamma_inv": Gamma_inv}
 
     def equations(self, ctx: LawContext) -> LawEquations:
         G, Ginv = gain(ctx, "Gamma", self._diagonal), gain(ctx, "Gamma_inv", self._diagonal)

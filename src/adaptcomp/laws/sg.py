@@ -13,7 +13,7 @@ import sympy as sp
 
 from .. import _validate as check
 from . import robust
-from .base import Law, LawContext, LawEquations, column, gain, gain_values
+from .base import Law, LawContext, LawEquations, column, gain, gain_and_inverse, gain_values
 
 
 class SpeedGradient(Law):
@@ -64,11 +64,11 @@ class SpeedGradient(Law):
     def parameters(self, plant) -> dict[str, np.ndarray]:
         G = check.gain_matrix("gamma", self.gamma, plant.r)
         GP = check.gain_matrix("gamma_p", self.gamma_p, plant.r, semi=True)
-        d = self._diagonal
+        Gamma, Gamma_inv = gain_and_inverse(G, self._diagonal)
         return {
             **super().parameters(plant),
-            "Gamma": gain_values(G, d),
-            "Gamma_inv": gain_values(np.linalg.inv(G), d),
+            "Gamma": Gamma,
+            "Gamma_inv": Gamma_inv,
             "Gamma_P": gain_values(GP, self._diagonal_p),
         }
 

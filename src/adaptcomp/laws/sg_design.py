@@ -25,7 +25,7 @@ from .. import _validate as check
 from ..design import GAMMA_P, GRAD_W, check_design, enforce, error_symbols
 from ..errors import InputError
 from ..expr import TIME, constant_symbols, parse
-from .base import Law, LawContext, LawEquations, column, gain, gain_values
+from .base import Law, LawContext, LawEquations, column, gain, gain_and_inverse
 
 LYAPUNOV = "lyapunov"
 MAX_N = 12  # the most error components an aim function may name
@@ -134,10 +134,11 @@ class SpeedGradientDesign(Law):
 
     def parameters(self, plant) -> dict[str, np.ndarray]:
         G = check.gain_matrix("gamma", self.gamma, plant.r)
+        Gamma, Gamma_inv = gain_and_inverse(G, self._diagonal)
         return {
             **super().parameters(plant),
-            "Gamma": gain_values(G, self._diagonal),
-            "Gamma_inv": gain_values(np.linalg.inv(G), self._diagonal),
+            "Gamma": Gamma,
+            "Gamma_inv": Gamma_inv,
             "gamma_p": self.gamma_p_values(plant.r),
             **{f"c_{k}": np.array([float(v)]) for k, v in self.constants.items()},
         }
