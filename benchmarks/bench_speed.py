@@ -4,7 +4,8 @@ Each is measured in new processes (as a user meets it), best and median of repea
 where the backend matters (``ADAPTCOMP_BACKEND=c`` and ``numba``):
 
   * ``import adaptcomp``;
-  * the import of numpy, sympy and scipy.linalg, which the first simulate pays (reported apart);
+  * the import of numpy, sympy and scipy.linalg, which the first simulate pays (reported apart; with
+    sympy's own deferred import of sympy.tensor, which its first addition of two symbols triggers);
   * the first ``simulate`` of the case study with an empty kernel cache (generate + compile), and with the
     kernel cached by an earlier process; both after the dependencies above are imported;
   * ``adaptcomp reproduce`` (``make demo``'s job) with an empty cache and with a warm one;
@@ -35,6 +36,7 @@ FIRST = textwrap.dedent("""
     import adaptcomp as ac
     t1 = time.perf_counter()
     import numpy, sympy, scipy.linalg
+    sympy.Symbol("a") + sympy.Symbol("b")  # sympy imports sympy.tensor (0.05 s) at its first addition
     t2 = time.perf_counter()
     plant = ac.Plant(order=2, basis=["sign(x2)", "x1", "x2"], theta=[0.3, 0.1, 0.3])
     res = ac.simulate(plant, ac.LinearizingControl(gains=[10, 5]), ac.laws.SpeedGradient(gamma=120),

@@ -40,8 +40,9 @@ def versions() -> dict[str, str]:
     from ._version import __version__
 
     out = {"adaptcomp": __version__, "python": platform.python_version()}
-    for lib in ("numpy", "numba", "sympy", "scipy"):
-        out[lib] = version(lib)
+    for lib in ("numpy", "numba", "sympy", "scipy"):  # an imported module's own __version__ costs no metadata
+        mod = sys.modules.get(lib)
+        out[lib] = getattr(mod, "__version__", None) or version(lib)
     return out
 
 
