@@ -28,7 +28,7 @@ def _fresh_loops_under_mutation_testing():
 
         loop._MEMO.clear()
         engine._LOADED.clear()
-        engine._SOURCES.clear()
+        engine._BLOCKS.clear()
     yield
 
 

@@ -161,7 +161,7 @@ SCRIPT = textwrap.dedent("""
     from adaptcomp import engine
     k = next(iter(cbackend._LOADED.values()))
     print(json.dumps({"compiled": k.compiled, "x": res.x[-1].tolist(), "digest": k.digest,
-                      "backend": res.info["backend"], "generated": bool(engine._SOURCES)}))
+                      "backend": res.info["backend"], "generated": bool(engine._BLOCKS)}))
 """)
 
 

@@ -56,9 +56,7 @@ def run_batch(loop: ClosedLoop, X0: np.ndarray, params: np.ndarray, *, sim: Simu
     args = (float(sim.t0), float(sim.dt), int(nsteps), float(sim.bound), skip,
             np.array(list(opts.values()), dtype=float), X0, params, raw, status, trace, int(trace_every))  # fmt: skip
     name = "run_batch_sampled" if loop.sampled is not None else "run_batch"
-    if k.backend == "c":
-        getattr(k.module, name)(*args)
-    elif not k.batch_loaded:  # the first call loads (or compiles) the machine code: guarded, then sealed
+    if not k.batch_loaded:  # the first call loads (or compiles) the machine code: guarded, then sealed
         k = guarded(k, loop, lambda m: getattr(m, name)(*args))
         k.batch_loaded = True
         seal(k)

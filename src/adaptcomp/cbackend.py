@@ -27,7 +27,6 @@ import os
 import re
 import shutil
 import subprocess
-import sys
 import tempfile
 from dataclasses import dataclass
 from importlib import resources
@@ -452,27 +451,17 @@ def load(source: str, folder: Path) -> CKernel:
     if cc is None:
         raise CompileError("no C compiler (set CC, or install cc)")
     digest = hashlib.sha256((source + _compiler_id(cc) + " ".join(CFLAGS)).encode()).hexdigest()[:20]
-    k = _LOADED.get(digest)
+    k = loaded(digest, folder)
     if k is not None:
         return k
-    so = folder / f"kernel_{digest}.so"
-    sums = folder / f"kernel_{digest}.so.sha256"
-    compiled = False
-    if not _intact(so, sums):
-        if so.exists():
-            _warn(f"the cached C kernel {so.name} was changed or damaged; compiling it again")
-        _compile(cc, source, folder, so, sums)
-        compiled = True
-    try:
-        lib = ctypes.CDLL(str(so))
-    except OSError as exc:  # intact by its checksum, yet not loadable (another machine's library?)
-        if compiled:
-            raise
-        _warn(f"the cached C kernel {so.name} could not be loaded ({str(exc)[:100]}); compiling it again")
-        _compile(cc, source, folder, so, sums)
-        lib, compiled = ctypes.CDLL(str(so)), True
-    k = CKernel(lib=lib, path=so, digest=digest, compiled=compiled)
-    _LOADED[digest] = k
+    so, sums = folder / f"kernel_{digest}.so", folder / f"kernel_{digest}.so.sha256"
+    if so.exists():  # there, but changed since it was compiled, or not loadable (another machine's library?)
+        from .engine import _warn
+
+        why = "could not be loaded" if _intact(so, sums) else "was changed or damaged"
+        _warn(f"the cached C kernel {so.name} {why}; compiling it again")
+    _compile(cc, source, folder, so, sums)
+    k = _LOADED[digest] = CKernel(lib=ctypes.CDLL(str(so)), path=so, digest=digest, compiled=True)
     return k
 
 
@@ -519,10 +508,6 @@ def _intact(so: Path, sums: Path) -> bool:
         return sums.read_text().strip() == hashlib.sha256(so.read_bytes()).hexdigest()
     except OSError:
         return False
-
-
-def _warn(message: str) -> None:
-    print(f"adaptcomp: {message}", file=sys.stderr)
 
 
 def _compile(cc: str, source: str, folder: Path, so: Path, sums: Path) -> None:

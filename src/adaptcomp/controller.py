@@ -163,9 +163,8 @@ class Controller:
                       np.zeros(self._rb.size), np.empty(self.n), o, np.empty(self._dz.size), True, self._skip,
                       self._ith, np.empty(0), np.empty((0, self.r)))  # fmt: skip
 
-        if k.backend == "numba":
-            k = guarded(k, loop, first)
-            seal(k)  # the checksums of the machine code just compiled (or loaded), for the next process
+        k = guarded(k, loop, first)
+        seal(k)  # the checksums of the machine code just compiled (or loaded), for the next process
         self._kernel = k
         m = k.module
         self._reset_fn, self._run_fn = m.ctl_reset, m.ctl_run

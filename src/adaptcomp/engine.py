@@ -113,7 +113,10 @@ def _verify(folder: Path, digest: str) -> str | None:
 
 
 def seal(k: Kernel) -> None:
-    """Record the checksums of numba's files of a kernel (after it compiled something new)."""
+    """Record the checksums of numba's files of a kernel (after it compiled something new); a C kernel's
+    checksum was recorded when it was compiled."""
+    if k.backend != "numba":
+        return
     folder = k.path.parent
     sums = {p.name: _sha(p) for p in _numba_files(folder, k.digest)}
     from ._io import write_text
@@ -136,8 +139,12 @@ def guarded(k: Kernel, loop: ClosedLoop, first_calls) -> Kernel:
 
     On the first call of a kernel function numba loads its machine code from the cache; if
     that fails (a corrupt entry that the checksums did not catch), the entry is removed, the
-    module is loaded again and compiles anew, with one warning line.
+    module is loaded again and compiles anew, with one warning line.  A C kernel was loaded whole
+    (its library's checksum held), so its first calls are plain calls.
     """
+    if k.backend != "numba":
+        first_calls(k.module)
+        return k
     try:
         first_calls(k.module)
         return k
@@ -183,7 +190,7 @@ class Kernel:
 _LOADED: dict[str, Kernel] = {}
 
 
-_SOURCES: dict[tuple, tuple[ClosedLoop, dict[str, str]]] = {}
+_BLOCKS: dict[tuple, tuple[ClosedLoop, dict[str, str]]] = {}
 
 
 def blocks_of(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | None = None) -> dict[str, str]:
@@ -200,7 +207,7 @@ def blocks_of(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | N
     """
     options = options or default_options()
     key = (id(loop), method, options)
-    cached = _SOURCES.get(key)
+    cached = _BLOCKS.get(key)
     if cached is not None and cached[0] is loop:
         return cached[1]
     from sympy.printing.codeprinter import PrintMethodNotImplementedError
@@ -217,7 +224,7 @@ def blocks_of(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | N
             "differentiable as often as the loop needs",
             field="law",
         ) from None
-    _SOURCES[key] = (loop, blocks)
+    _BLOCKS[key] = (loop, blocks)
     return blocks
 
 
@@ -399,9 +406,10 @@ def integrate(k: Kernel, loop: ClosedLoop, x0: np.ndarray, p: np.ndarray, *, t0:
             m.refs(float(t0), p, rb)
             m.init(t0, x0, p, rb, y0)
 
-    if first and k.backend == "numba":
-        k = guarded(k, loop, start)
-    start(k.module)
+    if first:
+        k = guarded(k, loop, start)  # which makes the first calls, start's
+    else:
+        start(k.module)
     run = k.module.run_sampled if sampled else k.module.run
     nrec = recorded_samples(nsteps, record_every)
     T = np.empty(nrec)
@@ -417,8 +425,7 @@ def integrate(k: Kernel, loop: ClosedLoop, x0: np.ndarray, p: np.ndarray, *, t0:
                                                 float(bound), skip, y, p, T, Y, O, rec)  # fmt: skip
         if first:
             k.first_call_seconds, first = time.perf_counter() - tic, False
-            if k.backend == "numba":
-                seal(k)
+            seal(k)
         if progress is not None:
             progress(int(done))
         if status != 0 or i1 == nsteps:
