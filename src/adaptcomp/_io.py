@@ -57,6 +57,13 @@ def write_bytes(path: str | Path, data: bytes) -> Path:
     return Path(path)
 
 
+def warn(message: str) -> None:
+    """One warning line on stderr, as every part of adaptcomp writes it: ``adaptcomp: message``."""
+    import sys
+
+    print(f"adaptcomp: {message}", file=sys.stderr)
+
+
 def write_text(path: str | Path, text: str) -> Path:
     """Write ``text`` (UTF-8) to ``path`` atomically."""
     return write_bytes(path, text.encode())

@@ -456,10 +456,10 @@ def load(source: str, folder: Path) -> CKernel:
         return k
     so, sums = folder / f"kernel_{digest}.so", folder / f"kernel_{digest}.so.sha256"
     if so.exists():  # there, but changed since it was compiled, or not loadable (another machine's library?)
-        from .engine import _warn
+        from ._io import warn
 
         why = "could not be loaded" if _intact(so, sums) else "was changed or damaged"
-        _warn(f"the cached C kernel {so.name} {why}; compiling it again")
+        warn(f"the cached C kernel {so.name} {why}; compiling it again")
     _compile(cc, source, folder, so, sums)
     k = _LOADED[digest] = CKernel(lib=ctypes.CDLL(str(so)), path=so, digest=digest, compiled=True)
     return k

@@ -35,6 +35,8 @@ from types import ModuleType
 
 import numpy as np
 
+from ._io import warn as _warn
+from ._io import write_text
 from ._version import __version__
 from .errors import DerivationError, InputError, OutputError
 from .integrators import method as get_method
@@ -119,14 +121,8 @@ def seal(k: Kernel) -> None:
         return
     folder = k.path.parent
     sums = {p.name: _sha(p) for p in _numba_files(folder, k.digest)}
-    from ._io import write_text
-
     with contextlib.suppress(OSError, OutputError):  # without checksums the entry is rebuilt next time
         write_text(_sums_path(folder, k.digest), json.dumps(sums))
-
-
-def _warn(message: str) -> None:
-    print(f"adaptcomp: {message}", file=sys.stderr)
 
 
 # what numba raises when a cache entry cannot be loaded
@@ -342,8 +338,6 @@ def kernel_for(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | 
         if ck is None:
             src = cbackend.c_source(blocks_of(loop, method, options), _header(loop, method, options, "C", "//"))
             ck = cbackend.load(src, folder)
-            from ._io import write_text
-
             with contextlib.suppress(OSError, OutputError):  # without it the next process generates the source
                 write_text(index, ck.digest)
     except (cbackend.CompileError, cbackend.Untranslatable, OSError) as exc:
