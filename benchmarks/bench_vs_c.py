@@ -8,7 +8,8 @@ ms per run ...``), built now with ``cc -O2`` unless executables are given:
 
 Prints, per round and as best/median over the rounds: the C recording loop against the recording kernel and
 ``simulate()`` (best of 50 each), and the C batch per core against the batched kernel on one thread
-(``NUMBA_NUM_THREADS=1`` in a child process; 2,000 runs, theta within +-50 %, x0 uniform in [-1, 1]^2).
+(``NUMBA_NUM_THREADS=1`` in a child process; 2,000 runs, theta within +-50 %, x0 uniform in [-1, 1]^2), its kernel
+specialised to the metrics the C loop computes, and with every declared metric.
 """
 
 from __future__ import annotations
@@ -41,9 +42,14 @@ BATCH = textwrap.dedent("""
     params[:, :3] = np.array([0.3, 0.1, 0.3]) * rng.uniform(0.5, 1.5, (N, 3))
     X0 = rng.uniform(-1, 1, (N, 2))
     sim = SimulationSettings(t_end=10.0, dt=1e-3)
-    run_batch(loop, X0[:4], params[:4], sim=sim, options={"after": 5.0})
+    # what the C loop computes: IAE/ISE and max|e| after of e1, e2, e1's settling, theta_tilde's final norm and
+    # convergence, the effort, V's largest rise (None: every declared metric, 35 on this loop)
+    metrics = None if sys.argv[2] == "all" else ["iae_e1", "iae_e2", "ise_e1", "ise_e2", "max_abs_e1_after",
+        "max_abs_e2_after", "settling_time_e1", "theta_tilde_final_norm", "theta_conv_time", "control_effort",
+        "V_max_increase"]
+    run_batch(loop, X0[:4], params[:4], sim=sim, options={"after": 5.0}, metrics=metrics)
     t = time.perf_counter()
-    run_batch(loop, X0, params, sim=sim, options={"after": 5.0})
+    run_batch(loop, X0, params, sim=sim, options={"after": 5.0}, metrics=metrics)
     print(json.dumps({"ms_per_run": (time.perf_counter() - t) / N * 1e3}))
 """)
 
@@ -73,27 +79,32 @@ def main() -> None:
     run = lambda: ac.simulate(*parts, x0=[0.5, 0.0], t_end=10, dt=1e-3)
     run()
     env = {**os.environ, "NUMBA_NUM_THREADS": "1"}
-    batch = lambda: json.loads(subprocess.run([sys.executable, "-c", BATCH, "2000"], env=env, capture_output=True,
-                                              text=True, check=True).stdout.strip().splitlines()[-1])  # fmt: skip
-    batch()  # compile or load the batched kernel
+    batch = lambda which: json.loads(subprocess.run([sys.executable, "-c", BATCH, "2000", which], env=env,
+                                                    capture_output=True, text=True,
+                                                    check=True).stdout.strip().splitlines()[-1])  # fmt: skip
+    batch("same"), batch("all")  # compile or load the batched kernels
     rows = []
     for r in range(args.rounds):
         c_rec = c_ms([args.rk4, "300", "rec"])
         kb, km = (1e3 * v for v in best_median(kern, 50))
         sb, sm = (1e3 * v for v in best_median(run, 50))
         c_batch = c_ms([args.batch, "2000"])
-        b = batch()["ms_per_run"]
-        rows.append((c_rec, kb, km, sb, sm, c_batch, b))
+        b = batch("same")["ms_per_run"]
+        b_all = batch("all")["ms_per_run"]
+        rows.append((c_rec, kb, km, sb, sm, c_batch, b, b_all))
         print(f"round {r + 1}: C recording {c_rec:.3f} ms | kernel {kb:.3f} / {km:.3f} ms ({kb / c_rec:.2f}x) | "
               f"simulate {sb:.3f} / {sm:.3f} ms ({sb / c_rec:.2f}x) | C batch {c_batch:.3f} ms/run per core | "
-              f"adaptcomp batch, 1 thread {b:.3f} ms/run ({c_batch / b:.2f} of C)")  # fmt: skip
+              f"adaptcomp batch, 1 thread {b:.3f} ms/run ({c_batch / b:.2f} of C; every metric: {b_all:.3f} ms/run, "
+              f"{c_batch / b_all:.2f})")  # fmt: skip
     a = np.array(rows)
     print(f"kernel / C recording: best {a[:, 1].min() / a[:, 0].min():.2f}, median {np.median(a[:, 2] / a[:, 0]):.2f}")
     print(
         f"simulate / C recording: best {a[:, 3].min() / a[:, 0].min():.2f}, median {np.median(a[:, 4] / a[:, 0]):.2f}"
     )
-    print(f"batch per core, C / adaptcomp: best {a[:, 5].min() / a[:, 6].min():.2f}, "
+    print(f"batch per core, C / adaptcomp (the C loop's metrics): best {a[:, 5].min() / a[:, 6].min():.2f}, "
           f"median {np.median(a[:, 5] / a[:, 6]):.2f}")  # fmt: skip
+    print(f"batch per core, C / adaptcomp (every metric, 35): best {a[:, 5].min() / a[:, 7].min():.2f}, "
+          f"median {np.median(a[:, 5] / a[:, 7]):.2f}")  # fmt: skip
 
 
 if __name__ == "__main__":

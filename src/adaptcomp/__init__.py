@@ -60,8 +60,12 @@ def _function_over_module(module: str):
     """A property of the package: the function ``module.module`` (e.g. ``adaptcomp.simulate``), which a
     submodule of the same name would otherwise replace when it is imported (the import system binds it)."""
 
-    def get(self):
-        return getattr(importlib.import_module(f".{module}", __name__), module)
+    found = []
+
+    def get(self):  # imported at the first use, then kept (an import_module per call costs 9 us of simulate's)
+        if not found:
+            found.append(getattr(importlib.import_module(f".{module}", __name__), module))
+        return found[0]
 
     def ignore(self, value):  # the import system binds the submodule here; the function stays
         pass

@@ -103,7 +103,7 @@ def real(
     if isinstance(value, bool) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
         raise InputError(f"{name} must be a real number, got {_show(value)}")
     v = float(value)
-    if not np.isfinite(v):
+    if not math.isfinite(v):  # a float: math's test is 20 times numpy's on a scalar
         raise InputError(f"{name} must be finite, got {_show(value)}")
     if positive and not v > 0:
         raise InputError(f"{name} must be > 0, got {v!r}")

@@ -11,13 +11,13 @@ decimated trace is asked for.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .engine import guarded, kernel_for, seal
+from .engine import default_options, guarded, kernel_for, seal
 from .loop import ClosedLoop
-from .metrics import finish, layout, resolve_options
+from .metrics import check_keep, finish, layout, resolve_options
 from .settings import SimulationSettings
 from .status import Status
 
@@ -38,14 +38,24 @@ class BatchOutput:
 
 
 def run_batch(loop: ClosedLoop, X0: np.ndarray, params: np.ndarray, *, sim: SimulationSettings,
-              options: dict | None = None, trace_every: int = 0) -> BatchOutput:  # fmt: skip
-    """Integrate N runs of ``loop``: rows of X0 from sim.t0 to sim.t_end with the metric ``options``."""
-    k = kernel_for(loop, sim.method)
+              options: dict | None = None, trace_every: int = 0, metrics=None) -> BatchOutput:  # fmt: skip
+    """Integrate N runs of ``loop``: rows of X0 from sim.t0 to sim.t_end with the metric ``options``.
+
+    ``metrics``: the names of the metrics wanted (:func:`adaptcomp.metrics.metric_names`); the kernel is then
+    specialised to them: it accumulates only them and computes only the signals they read, the same
+    numbers, bit for bit, as the full kernel's.  None: every metric.  A trace needs every signal, so
+    with ``trace_every`` the full kernel runs and only the metrics asked are returned.
+    """
+    keep = None if metrics is None else check_keep(metrics, loop.n, loop.r)
+    codegen = None
+    if keep is not None and not trace_every:
+        codegen = replace(default_options(), metrics=tuple(sorted(keep)))
+    k = kernel_for(loop, sim.method, codegen)
     X0 = np.ascontiguousarray(X0, dtype=float)
     params = np.ascontiguousarray(params, dtype=float)
     N = X0.shape[0]
     opts = resolve_options(sim.t0, sim.t_end, **(options or {}))
-    lay = layout(loop.n, loop.r, loop.has_V)
+    lay = layout(loop.n, loop.r, loop.has_V, keep if codegen else None)  # the kernel's raw slots
     skip = -1 if loop.has_V else loop.output_names.index("V")
     raw = np.zeros((N, max(lay.n_raw, 1)))
     status = np.zeros((N, 3), dtype=np.int64)
@@ -64,6 +74,5 @@ def run_batch(loop: ClosedLoop, X0: np.ndarray, params: np.ndarray, *, sim: Simu
         getattr(k.module, name)(*args)
     values = finish(lay, raw, opts)
     ok = status[:, 0] == Status.OK
-    for key in values:
-        values[key] = np.where(ok, values[key], math.nan)
+    values = {key: np.where(ok, v, math.nan) for key, v in values.items() if keep is None or key in keep}
     return BatchOutput(values, status, trace if trace_every else None)

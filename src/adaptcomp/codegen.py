@@ -156,9 +156,38 @@ def assignments(items: list[tuple[str, sp.Expr]], cse: bool) -> list[tuple[str, 
     return out
 
 
-def _assign_lines(items: list[tuple[str, sp.Expr]], cse: bool) -> list[str]:
-    """``target = expr`` lines of :func:`assignments`."""
-    return [f"    {t} = {code(e)}" for t, e in assignments(items, cse)]
+def _assign_lines(items: list[tuple[str, sp.Expr]], cse: bool, roots: set[str] | None = None) -> list[str]:
+    """``target = expr`` lines of :func:`assignments`; with ``roots``, only those that the targets (and symbol names)
+    in roots need, directly or through others (a kernel specialised to some outputs: the same operations on
+    what is left, so that what it computes is bit for bit the full kernel's)."""
+    assigned = assignments(items, cse)
+    if roots is not None:
+        live, kept = set(roots), []
+        for t, e in reversed(assigned):
+            if t in live:
+                kept.append((t, e))
+                live |= {sym.name for sym in e.free_symbols}
+        assigned = kept[::-1]
+    return [f"    {t} = {code(e)}" for t, e in assigned]
+
+
+def kept_outputs(loop: ClosedLoop, options: CodegenOptions) -> set[int] | None:
+    """The outputs a kernel specialised to ``options.metrics`` computes: those its metrics read, and those
+    a sampled-data step reads (the command, the reference); None: every output."""
+    if options.metrics is None:
+        return None
+    col = {name: i for i, name in enumerate(loop.output_names)}
+    lay = layout(loop.n, loop.r, loop.has_V, frozenset(options.metrics))
+    kept = {col[inst.spec.output.format(i=inst.index)] for inst in lay.instances
+            if not (inst.spec.needs_V and not loop.has_V)}  # fmt: skip
+    if loop.sampled is not None:
+        kept |= {col["u"]} | {col[f"xd{i + 1}"] for i in range(loop.n)}
+    return kept
+
+
+def _extra_symbols(loop: ClosedLoop) -> set[str]:
+    """The names the law's extra rate terms read (they are printed apart, after the assignments)."""
+    return {sym.name for e in (loop.dz_extra or []) for sym in sp.sympify(e).free_symbols}
 
 
 def _extra_lines(loop: ClosedLoop, array: str, first: int, known: set) -> list[str]:
@@ -189,12 +218,14 @@ def loop_source(loop: ClosedLoop, options: CodegenOptions = CodegenOptions()) ->
     inputs = params | refsyms | set(loop.states) | {TIME}
     _check_inputs("rhs", signals + dys + outs, inputs)
     extra = _extra_lines(loop, "dy", loop.n, inputs | {sym for sym, _ in loop.assignments})
-    for name, args, items in (
-        ("rhs", "t, y, p, rb, dy", signals + dys),
-        ("rhs_out", "t, y, p, rb, dy, o", signals + dys + outs),
+    kept = kept_outputs(loop, options)
+    roots = None if kept is None else {t for t, _ in dys} | {f"o[{i}]" for i in kept} | _extra_symbols(loop)
+    for name, args, items, live in (
+        ("rhs", "t, y, p, rb, dy", signals + dys, None),
+        ("rhs_out", "t, y, p, rb, dy, o", signals + dys + outs, roots),
     ):
         out += ["", "", JIT, f"def {name}({args}):"] + _unpack(loop, refs=True, states="y")
-        out += _assign_lines(items, options.cse) + extra
+        out += _assign_lines(items, options.cse, live) + extra
 
     init_items = [(sym.name, e) for sym, e in loop.init_assignments]
     y0s = [(f"y0[{loop.n + i}]", z0) for i, z0 in enumerate(loop.z0)]
@@ -339,8 +370,10 @@ def sampled_source(loop: ClosedLoop, options: CodegenOptions = CodegenOptions())
     n, nz = loop.n, loop.n_z
     items = controller_items(loop)
     out = _measure_lines(loop)
+    kept = kept_outputs(loop, options)
     out += ["", "", JIT, "def ctrl(t, ym, y, p, rb, o):"] + _unpack(loop, refs=True, states=None)
-    out += _bind_controller(loop, "y") + _assign_lines(items.ctrl, options.cse)
+    out += _bind_controller(loop, "y")
+    out += _assign_lines(items.ctrl, options.cse, None if kept is None else {f"o[{i}]" for i in kept})
 
     u = sp.Symbol("u", real=True)
     out += ["", "", JIT, "def law_rate(t, ym, y, u, p, rb, dz):"] + _unpack(loop, refs=True, states=None)
@@ -502,9 +535,10 @@ def step_source(tableau: ButcherTableau, project: bool = False) -> tuple[str, in
 # -- the metrics block -------------------------------------------------------------------------
 
 
-def metrics_source(loop: ClosedLoop) -> tuple[str, int]:
-    """The ``metrics`` block: every declared metric accumulated on the fly; and the raw slot count."""
-    lay = layout(loop.n, loop.r, loop.has_V)
+def metrics_source(loop: ClosedLoop, keep: tuple[str, ...] | None = None) -> tuple[str, int]:
+    """The ``metrics`` block: every declared metric (or those of ``keep`` and their inputs) accumulated on the
+    fly; and the raw slot count."""
+    lay = layout(loop.n, loop.r, loop.has_V, None if keep is None else frozenset(keep))
     col = {name: i for i, name in enumerate(loop.output_names)}
     offsets = loop.offsets()
     after = list(OPTIONS).index("after")
@@ -556,7 +590,7 @@ def kernel_blocks(loop: ClosedLoop, tableau: ButcherTableau,
     """The generated blocks of a loop's kernel, by name: the numba module (:func:`adaptcomp.engine.source_of`) and the C
     backend (:mod:`adaptcomp.cbackend`) are made of these same blocks."""
     step, nrb = step_source(tableau, project=loop.project is not None)
-    metrics, _ = metrics_source(loop)
+    metrics, _ = metrics_source(loop, options.metrics)
     constants = "\n".join([
         f"NY = {loop.n_y}", f"NO = {len(loop.outputs)}", f"NR = {len(loop.ref_assignments)}",
         f"NS = {tableau.stages}", f"NRB = {nrb}", *[f"{s.name} = {int(s)}" for s in Status],

@@ -246,7 +246,8 @@ static void stop(i64 *status, i64 code, i64 done, i64 index) {
 
 static void one_run(double t0, double dt, i64 nsteps, double bound, i64 skip, const double *opts, const double *x0,
                     const double *p, double *raw, double *trace, i64 ntrace, i64 trace_every, i64 *status) {
-    double y[NY], RB[NRB * NR + 1], K[NS * NY], yt[NY], o[NO];
+    double y[NY], RB[NRB * NR + 1], K[NS * NY], yt[NY];
+    double o[NO] = {0}; /* 0: an output a specialised kernel does not compute */
     i64 bad;
     refs(t0, p, RB);
     init(t0, x0, p, RB, y);
@@ -296,7 +297,8 @@ static void one_run_sampled(double t0, double dt, i64 nsteps, double bound, i64 
     i64 nsub = (i64)p[TS_OFF + 1];
     double h = ts / nsub;
     i64 ns = (i64)rint(dt * nsteps / ts);
-    double y[NY], rb[NR + 1], ym[N], K[4 * NY], yt[NY], o[NO], dz[NZ + 1];
+    double y[NY], rb[NR + 1], ym[N], K[4 * NY], yt[NY], dz[NZ + 1];
+    double o[NO] = {0};
     i64 bad;
     ac_init_sampled(t0, ts, x0, p, rb, ym, y);
     for (i64 j = 0; j < NY; j++)

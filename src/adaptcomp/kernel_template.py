@@ -238,7 +238,7 @@ def one_run(t0, dt, nsteps, bound, skip, opts, x0, p, raw, trace, trace_every):
             return INITIAL_NONFINITE, 0, j
     K = np.empty((NS, NY))
     yt = np.empty(NY)
-    o = np.empty(NO)
+    o = np.zeros(NO)  # 0: an output a kernel specialised to some metrics does not compute
     rhs_out(t0, y, p, RB[0], K[0], o)
     bad = check_outputs(o, skip)
     if bad >= 0:
@@ -423,7 +423,7 @@ def one_run_sampled(t0, dt, nsteps, bound, skip, opts, x0, p, raw, trace, trace_
             return INITIAL_NONFINITE, 0, j
     K = np.empty((4, NY))
     yt = np.empty(NY)
-    o = np.empty(NO)
+    o = np.zeros(NO)
     dz = np.empty(max(NZ, 1))
     unew = sample(t0, 0, ts, y, p, rb, ym, o, dz, False)
     bad = check_outputs(o, skip)

@@ -417,12 +417,17 @@ class Layout:
     n_raw: int = 0
 
 
-def layout(n: int, r: int, has_V: bool) -> Layout:
-    """The metrics of a loop, with the raw slots the batched kernel keeps them in (one pass over METRICS)."""
+def layout(n: int, r: int, has_V: bool, keep: frozenset[str] | None = None) -> Layout:
+    """The metrics of a loop, with the raw slots the batched kernel keeps them in (one pass over METRICS).
+
+    ``keep``: only these public metrics and what they are finished from (a derived metric's inputs),
+    so that a batch kernel accumulates nothing else; None: every declared metric.  The names must
+    be among :func:`metric_names` (:func:`check_keep`).
+    """
     lay = Layout(n=n, r=r, has_V=has_V)
     count = {"n": n, "r": r, "1": 1}
     expanded: dict[str, list[str]] = {}  # a declared name -> its concrete names
-    slot = 0
+    instances: list[Instance] = []
     for m in METRICS:
         if isinstance(m, Derived):
             inputs = [name for part in m.inputs.split() for name in expanded[part]]
@@ -433,15 +438,39 @@ def layout(n: int, r: int, has_V: bool) -> Layout:
             concrete = []
             for i in range(1, (count[sig.count] if "{i}" in m.name else 1) + 1):
                 idx = i if "{i}" in m.signal else 0
-                inst = Instance(m.name.format(i=i), m.signal.format(i=i), sig, idx, m.accumulate, m.public, slot)
-                lay.instances.append(inst)
-                concrete.append(inst.name)
-                slot += m.accumulate.slots
+                instances.append(Instance(m.name.format(i=i), m.signal.format(i=i), sig, idx, m.accumulate, m.public))
+                concrete.append(instances[-1].name)
         expanded[m.name] = concrete
         if m.public:
             lay.names += concrete
+    if keep is not None:
+        need = set(keep)
+        for name, inputs, _combine, _public in reversed(lay.derived):  # a derived metric's inputs come before it
+            if name in need:
+                need.update(inputs)
+        instances = [i for i in instances if i.name in need]
+        lay.derived = [d for d in lay.derived if d[0] in need]
+        lay.names = [m for m in lay.names if m in keep]
+    slot = 0
+    for inst in instances:
+        inst.slot = slot
+        slot += inst.accumulate.slots
+    lay.instances = instances
     lay.n_raw = slot
     return lay
+
+
+def check_keep(metrics, n: int, r: int, where: str = "metrics") -> frozenset[str]:
+    """``metrics`` (names of :func:`metric_names`) as the ``keep`` of :func:`layout`; InputError otherwise."""
+    names = metric_names(n, r)
+    if isinstance(metrics, str) or not hasattr(metrics, "__iter__"):
+        raise check.InputError(f"{where} must be a list of metric names, got {metrics!r}", field=where)
+    metrics = list(metrics)
+    bad = [m for m in metrics if m not in names]
+    if bad or not metrics:
+        what = f"unknown metric {bad[0]!r}" if bad else "no metric was named"
+        raise check.InputError(f"{where}: {what}; the metrics are: {', '.join(names)}", field=where)
+    return frozenset(metrics)
 
 
 def metric_names(n: int, r: int) -> list[str]:

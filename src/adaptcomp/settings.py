@@ -88,12 +88,12 @@ class SimulationSettings:
         set_(self, "bound", check.real("bound", self.bound, positive=True))
         set_(self, "t0", check.real("t0", self.t0))
         set_(self, "memory_limit_mb", check.real("memory_limit_mb", self.memory_limit_mb, positive=True))
-        steps_of(self.t_end, self.dt, self.t0)
+        set_(self, "_nsteps", steps_of(self.t_end, self.dt, self.t0))  # checked once, read by every use
 
     @property
     def nsteps(self) -> int:
         """The number of steps from t0 to t_end."""
-        return steps_of(self.t_end, self.dt, self.t0)
+        return self._nsteps
 
     @property
     def samples(self) -> int:
@@ -141,6 +141,9 @@ class SimulationSettings:
 @dataclass(frozen=True)
 class CodegenOptions:
     """Settings of the generated code (:mod:`adaptcomp.codegen`). ``cse``: compute common subexpressions of
-    rhs/rhs_out once."""
+    rhs/rhs_out once. ``metrics``: a batch kernel specialised to these metrics (sorted names): it accumulates
+    only them and computes only the outputs they read (the others are left 0, so that its recording
+    ``run`` is not for use); None: every metric and every output."""
 
     cse: bool = True
+    metrics: tuple[str, ...] | None = None

@@ -141,7 +141,7 @@ def chunk_frame(plan: Plan, law_pos: int, chunk: int, template: Template | None 
     if todo.size:
         with KERNEL_LOCK:
             out = run_batch(tpl.loop, X0[todo], params[todo], sim=sim, options=sc.metrics,
-                            trace_every=plan.trace_every)  # fmt: skip
+                            trace_every=plan.trace_every, metrics=plan.metrics)  # fmt: skip
         for name in plan.metrics:
             table[name][todo] = out.metrics[name]
         loop = tpl.loop
