@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import adaptcomp as ac
-from adaptcomp import engine
+from adaptcomp import cbackend, engine
 from adaptcomp.batch import run_batch
 from adaptcomp.errors import InputError
 from adaptcomp.loop import assemble_with_values
@@ -139,15 +139,19 @@ def test_a_sweep_runs_the_kernel_of_its_metrics(monkeypatch):
     assert [o.metrics for o in seen] == [("iae_e1",)] and df["iae_e1"].notna().all()
 
 
-def test_on_numba_a_specialised_batch_is_the_full_one_too(monkeypatch):
-    monkeypatch.setenv("ADAPTCOMP_BACKEND", "numba")
+def test_on_numba_a_specialised_batch_is_the_c_one(monkeypatch):
+    """The numba template zeroes the outputs a specialised kernel leaves alone, as the C one does: the same
+    numbers (to 1e-12, as tests/test_cbackend.py demands of the two backends), which the C batch above
+    shows are the full kernel's.  One numba batch (its parallel loop compiles in 5-8 s), not two."""
     loop, X0, params, sim = _loop("leakage")
-    full = run_batch(loop, X0, params, sim=sim)
+    c = run_batch(loop, X0, params, sim=sim, metrics=DEFAULT_METRICS)
+    monkeypatch.setenv("ADAPTCOMP_BACKEND", "numba")
     out = run_batch(loop, X0, params, sim=sim, metrics=DEFAULT_METRICS)
-    numba = [key[1].metrics for key, k in loop.kernels.items() if k.backend == "numba"]  # the loop is shared
-    assert sorted(numba, key=lambda m: m is not None) == [None, tuple(sorted(DEFAULT_METRICS))]
+    backends = {key[-1] == "c": k.backend for key, k in loop.kernels.items() if key[1].metrics}
+    assert backends == {True: "c", False: "numba"} or cbackend.compiler() is None
+    assert np.array_equal(out.status, c.status)
     for name in DEFAULT_METRICS:
-        assert np.array_equal(out.metrics[name], full.metrics[name], equal_nan=True), name
+        assert np.allclose(out.metrics[name], c.metrics[name], rtol=1e-12, atol=0, equal_nan=True), name
 
 
 def test_a_single_run_records_only_what_its_result_returns():

@@ -274,26 +274,31 @@ def reproduce(out: str | Path, *, scenario: str | Path | None = None, quiet: boo
     (out / "runs").mkdir(exist_ok=True)
     files: list[Path] = []
     trio = [runs["uncompensated"], runs["Huang"], runs["proposed"]]
-    fig1 = plots.error_figure(trio, 0, span=SPAN, title="Fig. 1: position tracking error",
-                              ylabel="position error e1 = x1 - x1d [m]")  # fmt: skip
-    fig2 = plots.error_figure(trio, 1, span=SPAN, title="Fig. 2: velocity tracking error",
-                              ylabel="velocity error e2 = x2 - x2d [m/s]")  # fmt: skip
-    fig3 = plots.parameter_figure(runs["Huang"], names=PARAM_NAMES, span=SPAN, ylabel=PARAM_LABEL,
-                                  title="Fig. 3: parameter estimation errors, Huang's method")  # fmt: skip
-    fig4 = plots.parameter_figure(runs["proposed"], names=PARAM_NAMES, span=SPAN, ylabel=PARAM_LABEL,
-                                  title="Fig. 4: parameter estimation errors, proposed method")  # fmt: skip
-    fig5 = plots.overview(list(runs30.values()), title="The same runs over 30 s (beyond the paper's span)")
-    figures = ((fig1, "fig1_position_error"), (fig2, "fig2_velocity_error"), (fig3, "fig3_params_huang"),
-               (fig4, "fig4_params_proposed"), (fig5, "extended_30s"))  # fmt: skip
+    figures = (  # each drawn where it is written: in the background
+        (lambda: plots.error_figure(trio, 0, span=SPAN, title="Fig. 1: position tracking error",
+                                    ylabel="position error e1 = x1 - x1d [m]"), "fig1_position_error"),
+        (lambda: plots.error_figure(trio, 1, span=SPAN, title="Fig. 2: velocity tracking error",
+                                    ylabel="velocity error e2 = x2 - x2d [m/s]"), "fig2_velocity_error"),
+        (lambda: plots.parameter_figure(runs["Huang"], names=PARAM_NAMES, span=SPAN, ylabel=PARAM_LABEL,
+                                        title="Fig. 3: parameter estimation errors, Huang's method"),
+         "fig3_params_huang"),
+        (lambda: plots.parameter_figure(runs["proposed"], names=PARAM_NAMES, span=SPAN, ylabel=PARAM_LABEL,
+                                        title="Fig. 4: parameter estimation errors, proposed method"),
+         "fig4_params_proposed"),
+        (lambda: plots.overview(list(runs30.values()), title="The same runs over 30 s (beyond the paper's span)"),
+         "extended_30s"),
+    )  # fmt: skip
     figure_files = [out / f"{stem}.{ext}" for _, stem in figures for ext in ("png", "svg")]
 
-    def write_figures_and_runs():  # the runs' npz (CSV too with `adaptcomp run`; kept out of the demo's time)
-        for fig, stem in figures:
-            plots.save(fig, out / stem)
-        for r in trio:
+    def write(part, with_runs=False):  # the runs' npz (CSV too with `adaptcomp run`; kept out of the demo's time)
+        for draw, stem in part:
+            plots.save(draw(), out / stem)
+        for r in trio if with_runs else ():
             r.save(out / "runs" / f"{r.label}.npz")
 
-    written = _background(write_figures_and_runs, f"the figures and runs in {out}")
+    # the figures take half the demo's time: two processes draw them, beside the runs and the report
+    written = [_background(lambda: write(figures[:3]), f"the figures in {out}"),
+               _background(lambda: write(figures[3:], with_runs=True), f"the figures and runs in {out}")]  # fmt: skip
     metric_opts = resolve_options(*SPAN, **{"after": 1.5, **sc.metrics})
     rows = metric_rows(trio, metric_opts)
     write_csv(out / "metrics.csv", rows)
@@ -334,7 +339,14 @@ def reproduce(out: str | Path, *, scenario: str | Path | None = None, quiet: boo
     report = _report(sc, runs, rows, claims, sens, numcheck, bad, metric_opts, runs30)
     write_text(out / "report.md", report)
     files.append(out / "report.md")
-    written()
+    failed = []
+    for wait in written:  # every child is waited for, then the first failure raised
+        try:
+            wait()
+        except OutputError as exc:
+            failed.append(exc)
+    if failed:
+        raise failed[0]
     files = figure_files + files
     seconds = time.perf_counter() - tic
     return {"claims": claims, "files": files, "seconds": seconds, "metrics": rows}
@@ -346,8 +358,9 @@ def _background(work, what: str):
 
     On Linux, in a process with no other thread (the command; not a notebook's kernel) and no numba
     (whose thread pool does not survive a fork), it runs in a forked child, so that matplotlib's drawing
-    (a third of the demo's time, holding the GIL) overlaps the runs and the report on another core
-    (measured: 3.7 -> 2.7 s); otherwise it runs now.
+    (half the demo's time, holding the GIL) overlaps the runs and the report on another core
+    (measured: 3.7 -> 2.7 s; the figures split over two children, 2.7-2.8 -> 2.5-2.6 s on the same slow
+    day of the VM); otherwise it runs now.
     """
     import threading
 
