@@ -2,7 +2,9 @@
 
 The baselines are ``benchmarks/c/case_study_rk4.c`` (a recording RK4 loop: ``RK4 300 rec`` prints ``... X ms
 per 10 s trajectory``) and ``benchmarks/c/batch_metrics.c`` (a metrics-only batch: ``BATCH 2000`` prints ``... X
-ms per run ...``), built now with ``cc -O2`` unless executables are given:
+ms per run ...``), built now with ``cc -O2`` unless executables are given, and
+``benchmarks/c/case_study_rk4_same.c``: the same recording loop storing what ``simulate`` records (t, the 5
+states and the 13 signals with the whole V: 19 doubles a step, where the shared loop stores 11):
 
     .venv/bin/python benchmarks/bench_vs_c.py [--rk4 ./rk4 --batch ./bm] [--rounds 3]
 
@@ -67,6 +69,7 @@ def main() -> None:
     args = ap.parse_args()
     args.rk4 = args.rk4 or str(build_c("case_study_rk4"))
     args.batch = args.batch or str(build_c("batch_metrics"))
+    same = str(build_c("case_study_rk4_same"))  # the same loop recording what simulate records (19 doubles a step)
     import adaptcomp as ac
     from adaptcomp.engine import integrate, kernel_for
     from adaptcomp.loop import assemble_with_values
@@ -86,13 +89,15 @@ def main() -> None:
     rows = []
     for r in range(args.rounds):
         c_rec = c_ms([args.rk4, "300", "rec"])
+        c_same = c_ms([same, "300"])
         kb, km = (1e3 * v for v in best_median(kern, 50))
         sb, sm = (1e3 * v for v in best_median(run, 50))
         c_batch = c_ms([args.batch, "2000"])
         b = batch("same")["ms_per_run"]
         b_all = batch("all")["ms_per_run"]
-        rows.append((c_rec, kb, km, sb, sm, c_batch, b, b_all))
-        print(f"round {r + 1}: C recording {c_rec:.3f} ms | kernel {kb:.3f} / {km:.3f} ms ({kb / c_rec:.2f}x) | "
+        rows.append((c_rec, kb, km, sb, sm, c_batch, b, b_all, c_same))
+        print(f"round {r + 1}: C recording {c_rec:.3f} ms (what simulate records: {c_same:.3f} ms) | "
+              f"kernel {kb:.3f} / {km:.3f} ms ({kb / c_rec:.2f}x) | "
               f"simulate {sb:.3f} / {sm:.3f} ms ({sb / c_rec:.2f}x) | C batch {c_batch:.3f} ms/run per core | "
               f"adaptcomp batch, 1 thread {b:.3f} ms/run ({c_batch / b:.2f} of C; every metric: {b_all:.3f} ms/run, "
               f"{c_batch / b_all:.2f})")  # fmt: skip
@@ -101,6 +106,8 @@ def main() -> None:
     print(
         f"simulate / C recording: best {a[:, 3].min() / a[:, 0].min():.2f}, median {np.median(a[:, 4] / a[:, 0]):.2f}"
     )
+    print(f"simulate / the C loop recording what simulate records (19 doubles a step, not 11): best "
+          f"{a[:, 3].min() / a[:, 8].min():.2f}, median {np.median(a[:, 4] / a[:, 8]):.2f}")  # fmt: skip
     print(f"batch per core, C / adaptcomp (the C loop's metrics): best {a[:, 5].min() / a[:, 6].min():.2f}, "
           f"median {np.median(a[:, 5] / a[:, 6]):.2f}")  # fmt: skip
     print(f"batch per core, C / adaptcomp (every metric, 35): best {a[:, 5].min() / a[:, 7].min():.2f}, "

@@ -87,18 +87,21 @@ def realism_parts(realism: Realism) -> dict[str, str]:
             ("sensors", realism.sensors), ("actuator", realism.actuator)) if part is not None}  # fmt: skip
 
 
-@contextlib.contextmanager
 def _progress(progress, nsteps: int, label: str):
     """The progress callback of a run: the user's, a tqdm bar (progress=True, long runs), or None."""
     if callable(progress):
-        yield progress
-    elif progress and nsteps > SEGMENT:
-        from tqdm import tqdm
+        return contextlib.nullcontext(progress)
+    if progress and nsteps > SEGMENT:
+        return _bar(nsteps, label)
+    return contextlib.nullcontext()  # 10 times cheaper than a generator's context
 
-        with tqdm(total=nsteps, desc=label, unit="step", unit_scale=True, leave=False, file=sys.stderr) as bar:
-            yield lambda done: bar.update(done - bar.n)
-    else:
-        yield None
+
+@contextlib.contextmanager
+def _bar(nsteps: int, label: str):
+    from tqdm import tqdm
+
+    with tqdm(total=nsteps, desc=label, unit="step", unit_scale=True, leave=False, file=sys.stderr) as bar:
+        yield lambda done: bar.update(done - bar.n)
 
 
 def simulate(plant: Plant, control: LinearizingControl, law: Law, reference: Reference, x0: Sequence[float],

@@ -301,6 +301,11 @@ def structural_part(value: Any) -> Any:
 
     Texts, booleans, names and dictionary keys are kept; a list of numbers is one number.
     """
+    kind = type(value)  # the plain types first: the abstract classes' isinstance is ten times slower
+    if kind is float or kind is int:
+        return NUMBER
+    if kind is str or kind is bool:
+        return value
     if value is None or isinstance(value, np.ndarray) and value.dtype.kind in "fiuc":
         return NUMBER
     if isinstance(value, (bool, np.bool_, str)):
