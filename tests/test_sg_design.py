@@ -197,3 +197,72 @@ def test_a_third_order_design_and_a_sweep_over_its_constants():
     table = ac.sweep(sc, {"laws.design.constants.a": [-1.0, 1.0]}, metrics=["iae_e1"])
     assert table["status"].tolist()[1] == "ok"
     assert table["status"].tolist()[0].startswith("rejected: sg_design: Fradkov's growth condition fails: symbolic")
+
+
+def test_what_a_design_derived_is_shown_as_derived_and_its_state_is_named():
+    """`adaptcomp check` prints a law's derived quantities, V and V' from its equations: for the Lyapunov aim
+    and for a user's aim (where B^T grad_e Q is dQ/de_n, here of Q = (1/2)(4 e1^2 + 2 e1 e2 + e2^2): e1 + e2)."""
+    from adaptcomp.loop import assemble
+
+    lyap = assemble(CASE, GAINS, ac.laws.SpeedGradientDesign(), COS)
+    assert lyap.equations.derived == {"Q": "(1/2) e^T P e", "B^T grad_e Q": "s = B^T P e",
+                                      "grad_w": "phi(x) B^T grad_e Q", "psi": "gamma_p*grad_w"}  # fmt: skip
+    assert lyap.equations.V_text.startswith("(1/2) e^T P e + (1/2) (theta_tilde + psi)^T Gamma^-1")
+    assert lyap.equations.Vdot == "-(1/2) e^T Q e - psi^T grad_w"
+    assert lyap.state_names[2:] == ["int_grad_w1", "int_grad_w2", "int_grad_w3"]
+    aim = "0.5*(4*e1**2 + 2*e1*e2 + e2**2)"
+    mine = assemble(CASE, GAINS, ac.laws.SpeedGradientDesign(aim=aim), COS).equations
+    assert mine.derived["Q"] == aim and str(mine.derived["B^T grad_e Q"]) == "e1 + e2"
+    assert mine.derived["grad_w"] == "phi(x) B^T grad_e Q" and mine.derived["psi"] == "gamma_p*grad_w"
+    assert mine.V_text.startswith(aim + " + (1/2) (theta_tilde + psi)") and mine.Vdot.startswith("-rho(Q) - psi^T")
+
+
+def test_a_designs_conditions_report_a_failure_without_refusing_it():
+    """law.conditions (what `adaptcomp check` prints) reports; only the assembly refuses a failing design."""
+    law = ac.laws.SpeedGradientDesign(aim="0.5*(e1**2 + e2**2)")  # H = I: attainability fails for this A
+    rep = law.conditions(CASE, GAINS)
+    assert verdicts(rep)["attainability"] == FAILS
+    with pytest.raises(ac.InputError, match="attainability"):
+        ac.simulate(CASE, GAINS, law, COS, x0=[0.5, 0.0], t_end=1)
+
+
+def test_a_design_gain_of_the_wrong_size_is_refused_by_name():
+    with pytest.raises(ac.InputError, match="gamma has 2 diagonal values but the basis has 3 functions") as err:
+        ac.simulate(CASE, GAINS, ac.laws.SpeedGradientDesign(gamma=[1, 2]), COS, x0=[0.5, 0.0], t_end=1)
+    assert err.value.field == "gamma"
+
+
+@pytest.mark.parametrize(("kw", "field", "says"), [
+    (dict(aim=3), "aim", "aim must be a formula (text), got 3"),
+    (dict(psi=["grad_w"]), "psi", "psi must be a formula (text), got ['grad_w']"),
+    (dict(gamma=-1.0), "gamma", "gamma must be > 0"),
+    (dict(gamma_p="a"), "gamma_p", "gamma_p must be a number or a list, got 'a'"),
+    (dict(gamma_p=[[1.0, 2.0], [2.0, 1.0]]), "gamma_p", "gamma_p must be a number or a list of numbers >= 0, got "
+                                                         "[[1.0, 2.0], [2.0, 1.0]]"),
+    (dict(gamma_p=[1.0, float("nan")]), "gamma_p", "got [1.0, nan]"),
+    (dict(constants={"k": "x"}), "constants.k", "constants.k"),
+    (dict(constants={"t": 1.0}), "constants", "'t'"),
+    (dict(constants={"e1": 1.0}), "constants", "'e1'"),
+    (dict(constants={"e12": 1.0}), "constants", "'e12'"),  # the last of MAX_N = 12
+    (dict(constants={"grad_w": 1.0}), "constants", "'grad_w'"),
+])  # fmt: skip
+def test_each_bad_setting_of_a_design_is_refused_by_its_field(kw, field, says):
+    with pytest.raises(ac.InputError) as err:
+        ac.laws.SpeedGradientDesign(**kw)
+    assert says in str(err.value) and (err.value.field or "").startswith(field), (str(err.value), err.value.field)
+
+
+def test_a_design_takes_what_its_settings_allow():
+    """gamma_p = 0 (psi = 0: a pure integral law), one gamma_p per parameter, a psi naming e_n, no e named at
+    all; and a gamma_p of the wrong size is refused by name when the basis is known."""
+    ctl = dict(x0=[0.5, 0.0], t_end=1.0)
+    zero = ac.simulate(CASE, GAINS, ac.laws.SpeedGradientDesign(gamma_p=0.0), COS, **ctl)
+    grad = ac.simulate(CASE, GAINS, ac.laws.Gradient(gamma=120.0), COS, **ctl)
+    assert np.allclose(zero.theta_hat, grad.theta_hat, rtol=1e-12, atol=1e-14)
+    each = ac.simulate(CASE, GAINS, ac.laws.SpeedGradientDesign(gamma_p=[1.0, 2.0, 3.0]), COS, **ctl)
+    assert each.status == "ok" and not np.array_equal(each.theta_hat, zero.theta_hat)
+    ac.laws.SpeedGradientDesign(aim="0.5*(4*e1**2 + 2*e1*e2 + e2**2)", psi="gamma_p*grad_w*(1 + e2**2)")
+    ac.laws.SpeedGradientDesign(aim="lyapunov", psi="gamma_p*grad_w + 0*t")
+    with pytest.raises(ac.InputError, match="gamma_p has 2 values but the basis has 3 functions") as err:
+        ac.simulate(CASE, GAINS, ac.laws.SpeedGradientDesign(gamma_p=[1.0, 2.0]), COS, **ctl)
+    assert err.value.field == "gamma_p"
