@@ -175,3 +175,25 @@ def test_a_single_run_records_only_what_its_result_returns():
     for j, nm in enumerate(loop.output_names):
         assert np.array_equal(cols[nm], run.O[:, j]), nm
     assert {"u_cmd", "y1", "y2", "friction_w", "mem_y1", "mem_ud"} <= set(cols)
+
+
+@pytest.mark.parametrize(("window", "count"), [((0.5004, 0.5008), 0), ((0.5, 0.5), 1), ((0.5, 0.501), 2)])
+def test_windowed_metrics_of_a_batch_at_0_1_and_2_samples_are_those_of_the_recorded_run(window, count):
+    """RMS over no sample is NaN, over one |e1| there; a slope needs two samples (NaN below): the batch's
+    finish and Result.metrics' series agree at each edge, and the batch's equal its full kernel's."""
+    loop, X0, params, sim = _loop("continuous")
+    opts = {"window_start": window[0], "window_end": window[1]}
+    keep = ["rms_e1", "theta_hat_slope1", "max_abs_e1_window"]
+    out = run_batch(loop, X0[:1], params[:1], sim=sim, options=opts, metrics=keep)
+    res = ac.simulate(ac.Plant(2, CASE, list(params[0, :3])), GAINS, ac.laws.SpeedGradient(gamma=120), COS,
+                      x0=list(X0[0]), t_end=2.0, dt=1e-3)  # fmt: skip
+    ref = res.metrics(**opts)
+    inwin = (res.time >= window[0] - 1e-12) & (res.time <= window[1] + 1e-12)
+    assert inwin.sum() == count
+    for name in keep:
+        assert np.isclose(out.metrics[name][0], ref[name], rtol=1e-9, atol=0, equal_nan=True), (name, count)
+    if count == 0:
+        assert np.isnan(out.metrics["rms_e1"][0]) and np.isnan(out.metrics["theta_hat_slope1"][0])
+    else:
+        assert out.metrics["rms_e1"][0] == pytest.approx(np.sqrt(np.mean(res.e[inwin, 0] ** 2)), rel=1e-12)
+        assert np.isnan(out.metrics["theta_hat_slope1"][0]) == (count < 2)

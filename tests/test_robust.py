@@ -214,3 +214,18 @@ projection = [[-10.0, -10.0, -10.0], [10.0, 10.0, 10.0]]
     assert th[0] < -5 and -0.1 < th[1] < 0 and -0.02 < th[2] < 0  # more leak, less drift
     one = sc.run(sc.laws[0])
     assert one.theta_hat[-1, 0] == th[0]  # sigma = 0 in the sweep is the run, bit for bit
+
+
+def test_a_bad_bound_of_the_box_is_named():
+    """Which bound is wrong, by its place; a single number stands for every function."""
+    for proj, says in ((([0, 0, 0], [1, 1]), "projection: lo has 3 values and hi 2"),
+                       ((0.0, [1, 1]), "projection[1] has 2 bounds but the basis has 3"),
+                       (([0, 0], 1.0), "projection[0] has 2 bounds but the basis has 3"),
+                       ((float("-inf"), 1.0), "projection[0] must be finite, got -inf"),
+                       ((0.0, [1, float("inf")]), "projection[1] must hold finite numbers, got [1, inf]"),
+                       ((True, 1.0), "projection[0] must be a list of numbers, got True")):  # fmt: skip
+        with pytest.raises(InputError) as err:
+            ac.simulate(PLANT, K, ac.laws.Gradient(projection=proj), COS, x0=[0.5, 0.0], t_end=1)
+        assert says in str(err.value) and err.value.field.startswith("projection"), str(err.value)
+    res = ac.simulate(PLANT, K, ac.laws.Gradient(projection=(-5.0, [5.0, 5.0, 5.0])), COS, x0=[0.5, 0.0], t_end=1)
+    assert res.status == "ok"

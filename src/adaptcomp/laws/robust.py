@@ -60,8 +60,10 @@ class Robust:
     def box(self, r: int) -> tuple[np.ndarray, np.ndarray]:
         """The projection box as two arrays of r values."""
         lo, hi = (np.full(r, b[0]) if b.size == 1 else b for b in self.projection)
-        if lo.size != r or hi.size != r:
-            raise InputError(f"projection has {lo.size} bounds but the basis has {r} functions", field="projection")
+        for i, b in enumerate(self.projection):  # the bound that is wrong (a single one stands for all)
+            if b.size not in (1, r):
+                raise InputError(f"projection[{i}] has {b.size} bounds but the basis has {r} functions (give one "
+                                 "bound for all, or one per function)", field="projection")  # fmt: skip
         return lo.astype(float), hi.astype(float)
 
     def parameters(self, r: int) -> dict[str, np.ndarray]:
