@@ -197,3 +197,21 @@ def test_windowed_metrics_of_a_batch_at_0_1_and_2_samples_are_those_of_the_recor
     else:
         assert out.metrics["rms_e1"][0] == pytest.approx(np.sqrt(np.mean(res.e[inwin, 0] ** 2)), rel=1e-12)
         assert np.isnan(out.metrics["theta_hat_slope1"][0]) == (count < 2)
+
+
+def test_a_slope_far_from_t_0_keeps_its_digits():
+    """theta_hat's slope over a window at t = 1e4: its times are taken from window_start (as tau), so that the
+    sums of tau^2 do not cancel; from t itself the slope would lose about 7 digits."""
+    law = ac.laws.SpeedGradient(gamma=120)
+    res = ac.simulate(ac.Plant(2, CASE, THETA), GAINS, law, COS, x0=[0.5, 0.0], t0=1e4, t_end=1e4 + 2.0, dt=1e-3)
+    opts = {"window_start": 1e4 + 0.5, "window_end": 1e4 + 1.5}
+    got = res.metrics(**opts)["theta_hat_slope1"]
+    w = (res.time >= opts["window_start"] - 1e-12) & (res.time <= opts["window_end"] + 1e-12)
+    tau = res.time[w] - opts["window_start"]
+    want = np.polyfit(tau, res.theta_hat[w, 0], 1)[0]
+    assert got == pytest.approx(want, rel=1e-10)
+    loop, values = assemble_with_values(ac.Plant(2, CASE, THETA), GAINS, law, COS)
+    sim = ac.SimulationSettings(t0=1e4, t_end=1e4 + 2.0, dt=1e-3)
+    out = run_batch(loop, np.array([[0.5, 0.0]]), loop.pack(values)[None, :], sim=sim, options=opts,
+                    metrics=["theta_hat_slope1"])  # fmt: skip
+    assert out.metrics["theta_hat_slope1"][0] == pytest.approx(want, rel=1e-10)
