@@ -299,13 +299,15 @@ def test_run_outputs_carry_their_provenance_and_the_user_chooses_them(tmp_path, 
 def test_a_failure_while_drawing_the_figures_in_the_background_is_raised_with_its_reason(tmp_path):
     """reproduce draws the figures in a forked child: its error must reach the caller, not vanish."""
     script = (
-        "from adaptcomp.reproduce import _background\n"
-        "done = _background(lambda: 1 / 0, 'the figures in out')\n"
+        "import operator\n"
+        "from adaptcomp._helper import Helper\n"
+        "h = Helper('the figures in out', prepare=lambda: print('prepared', flush=True))\n"
+        "h.submit(operator.truediv, 1, 0)\n"
         "print('the parent went on')\n"
-        "done()\n"
+        "h.wait()\n"
     )
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
-    assert proc.returncode == 1 and "the parent went on" in proc.stdout
+    assert proc.returncode == 1 and "the parent went on" in proc.stdout and "prepared" in proc.stdout
     assert (
         "OutputError: cannot write the figures in out: ZeroDivisionError: division by zero; no partial file was left"
     ) in proc.stderr

@@ -10,15 +10,14 @@ equations are never changed to fit a claim.
 
 from __future__ import annotations
 
-import os
-import sys
+import contextlib
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from . import plots
+from ._helper import Helper
 from ._io import write_text
 from ._version import __version__
 from .errors import InputError, OutputError
@@ -264,9 +263,48 @@ def run_variant(sc: Scenario, *, gamma=None, theta_hat0=None, dt=None, t_end=EXT
 def reproduce(out: str | Path, *, scenario: str | Path | None = None, quiet: bool = False) -> dict:
     """Reproduce the case study into ``out``; returns {'claims': [...], 'files': [...], 'seconds': ...}."""
     tic = time.perf_counter()
+    out = Path(out)
+    # The figures are half the demo's time: a helper draws them beside the runs and the report, forked now so that it
+    # imports matplotlib while this process derives the laws and runs them (in the caller where it cannot fork).
+    helper = Helper(f"the figures and runs in {out}", _import_plots)
+    try:
+        result = _reproduce(out, scenario, helper)
+    except BaseException:
+        with contextlib.suppress(OutputError):  # a helper never given its job leaves; its error is not the one
+            helper.wait()
+        raise
+    helper.wait()
+    result["seconds"] = time.perf_counter() - tic
+    return result
+
+
+def _import_plots() -> None:
+    from . import plots  # noqa: F401 - matplotlib, imported in a helper while the laws are derived
+
+
+def _draw(out: Path, jobs: list, runs: list[Result]) -> None:
+    """Each job ``(plots' function, args, kwargs, stem)`` drawn and written as STEM.png and .svg; each run's npz
+    (CSV too with `adaptcomp run`; kept out of the demo's time)."""
+    from . import plots
+
+    for kind, args, kwargs, stem in jobs:
+        plots.save(getattr(plots, kind)(*args, **kwargs), out / stem)
+    for r in runs:
+        r.save(out / "runs" / f"{r.label}.npz")
+
+
+def _draw_halves(out: Path, jobs: list, runs: list[Result]) -> None:
+    """:func:`_draw` split over this process and a child forked from it, which shares its matplotlib."""
+    half = (len(jobs) + 1) // 2
+    other = Helper(f"the figures in {out}")
+    other.submit(_draw, out, jobs[half:], runs)
+    _draw(out, jobs[:half], [])
+    other.wait()
+
+
+def _reproduce(out: Path, scenario, helper: Helper) -> dict:
     sc = load(scenario if scenario is not None else packaged("yoo-yang-2005"))
     theta = sc.plant.theta
-    out = Path(out)
     runs30 = run_variant(sc)  # [0, 30] s, the paper's settings
     bad = [r for r in runs30.values() if r.status != "ok"]
     runs = {k: r.window(*SPAN) for k, r in runs30.items()}  # [0, 10] s, the paper's span
@@ -274,31 +312,23 @@ def reproduce(out: str | Path, *, scenario: str | Path | None = None, quiet: boo
     (out / "runs").mkdir(exist_ok=True)
     files: list[Path] = []
     trio = [runs["uncompensated"], runs["Huang"], runs["proposed"]]
-    figures = (  # each drawn where it is written: in the background
-        (lambda: plots.error_figure(trio, 0, span=SPAN, title="Fig. 1: position tracking error",
-                                    ylabel="position error e1 = x1 - x1d [m]"), "fig1_position_error"),
-        (lambda: plots.error_figure(trio, 1, span=SPAN, title="Fig. 2: velocity tracking error",
-                                    ylabel="velocity error e2 = x2 - x2d [m/s]"), "fig2_velocity_error"),
-        (lambda: plots.parameter_figure(runs["Huang"], names=PARAM_NAMES, span=SPAN, ylabel=PARAM_LABEL,
-                                        title="Fig. 3: parameter estimation errors, Huang's method"),
+    jobs = [
+        ("error_figure", (trio, 0), dict(span=SPAN, title="Fig. 1: position tracking error",
+                                         ylabel="position error e1 = x1 - x1d [m]"), "fig1_position_error"),
+        ("error_figure", (trio, 1), dict(span=SPAN, title="Fig. 2: velocity tracking error",
+                                         ylabel="velocity error e2 = x2 - x2d [m/s]"), "fig2_velocity_error"),
+        ("parameter_figure", (runs["Huang"],), dict(names=PARAM_NAMES, span=SPAN, ylabel=PARAM_LABEL,
+                                                    title="Fig. 3: parameter estimation errors, Huang's method"),
          "fig3_params_huang"),
-        (lambda: plots.parameter_figure(runs["proposed"], names=PARAM_NAMES, span=SPAN, ylabel=PARAM_LABEL,
-                                        title="Fig. 4: parameter estimation errors, proposed method"),
+        ("parameter_figure", (runs["proposed"],), dict(names=PARAM_NAMES, span=SPAN, ylabel=PARAM_LABEL,
+                                                       title="Fig. 4: parameter estimation errors, proposed method"),
          "fig4_params_proposed"),
-        (lambda: plots.overview(list(runs30.values()), title="The same runs over 30 s (beyond the paper's span)"),
+        ("overview", (list(runs30.values()),), dict(title="The same runs over 30 s (beyond the paper's span)"),
          "extended_30s"),
-    )  # fmt: skip
-    figure_files = [out / f"{stem}.{ext}" for _, stem in figures for ext in ("png", "svg")]
+    ]  # fmt: skip
+    figure_files = [out / f"{job[-1]}.{ext}" for job in jobs for ext in ("png", "svg")]
+    helper.submit(_draw_halves, out, jobs, trio)
 
-    def write(part, with_runs=False):  # the runs' npz (CSV too with `adaptcomp run`; kept out of the demo's time)
-        for draw, stem in part:
-            plots.save(draw(), out / stem)
-        for r in trio if with_runs else ():
-            r.save(out / "runs" / f"{r.label}.npz")
-
-    # the figures take half the demo's time: two processes draw them, beside the runs and the report
-    written = [_background(lambda: write(figures[:3]), f"the figures in {out}"),
-               _background(lambda: write(figures[3:], with_runs=True), f"the figures and runs in {out}")]  # fmt: skip
     metric_opts = resolve_options(*SPAN, **{"after": 1.5, **sc.metrics})
     rows = metric_rows(trio, metric_opts)
     write_csv(out / "metrics.csv", rows)
@@ -339,57 +369,7 @@ def reproduce(out: str | Path, *, scenario: str | Path | None = None, quiet: boo
     report = _report(sc, runs, rows, claims, sens, numcheck, bad, metric_opts, runs30)
     write_text(out / "report.md", report)
     files.append(out / "report.md")
-    failed = []
-    for wait in written:  # every child is waited for, then the first failure raised
-        try:
-            wait()
-        except OutputError as exc:
-            failed.append(exc)
-    if failed:
-        raise failed[0]
-    files = figure_files + files
-    seconds = time.perf_counter() - tic
-    return {"claims": claims, "files": files, "seconds": seconds, "metrics": rows}
-
-
-def _background(work, what: str):
-    """Run ``work()`` beside the caller; return the function that waits for it and raises what it raised
-    (an :class:`~adaptcomp.errors.OutputError` about ``what``, the files it writes).
-
-    On Linux, in a process with no other thread (the command; not a notebook's kernel) and no numba
-    (whose thread pool does not survive a fork), it runs in a forked child, so that matplotlib's drawing
-    (half the demo's time, holding the GIL) overlaps the runs and the report on another core
-    (measured: 3.7 -> 2.7 s; the figures split over two children, 2.7-2.8 -> 2.5-2.6 s on the same slow
-    day of the VM); otherwise it runs now.
-    """
-    import threading
-
-    if not sys.platform.startswith("linux") or threading.active_count() > 1 or "numba" in sys.modules:
-        work()
-        return lambda: None
-    sys.stdout.flush()
-    sys.stderr.flush()
-    read, write = os.pipe()
-    pid = os.fork()
-    if pid == 0:  # the child: do the work, report an error through the pipe, leave without cleanup
-        os.close(read)
-        code = 0
-        try:
-            work()
-        except BaseException as exc:  # noqa: BLE001 - every failure is the parent's to raise
-            os.write(write, f"{type(exc).__name__}: {exc}".encode()[:4000])
-            code = 1
-        os._exit(code)
-    os.close(write)
-
-    def wait():
-        with os.fdopen(read, "rb") as fh:
-            why = fh.read().decode(errors="replace")
-        _, status = os.waitpid(pid, 0)
-        if status != 0:
-            raise OutputError(what, why or f"the process that wrote them ended with status {status}")
-
-    return wait
+    return {"claims": claims, "files": figure_files + files, "metrics": rows}
 
 
 def _reading(runs30: dict[str, Result], theta: np.ndarray) -> str:
