@@ -215,3 +215,19 @@ def test_a_slope_far_from_t_0_keeps_its_digits():
     out = run_batch(loop, np.array([[0.5, 0.0]]), loop.pack(values)[None, :], sim=sim, options=opts,
                     metrics=["theta_hat_slope1"])  # fmt: skip
     assert out.metrics["theta_hat_slope1"][0] == pytest.approx(want, rel=1e-10)
+
+
+def test_the_tail_starts_at_its_sample():
+    """max |u| over t >= tail_start holds the sample at tail_start itself (to 1e-12), in the batch and in
+    the recorded run: a tail starting where |u| is largest over the rest is that |u|."""
+    law = ac.laws.SpeedGradient(gamma=120)
+    res = ac.simulate(ac.Plant(2, CASE, THETA), GAINS, law, COS, x0=[0.5, 0.0], t_end=2.0, dt=1e-3)
+    u = np.abs(res.u)
+    k = 1000 + int(np.argmax(u[1000:]))  # the largest |u| after t = 1: nothing after it is as large
+    assert u[k] > u[k + 1 :].max() and u[k] < u[:k].max()
+    opts = {"tail_start": float(res.time[k])}
+    assert res.metrics(**opts)["max_abs_u_tail"] == u[k]
+    loop, values = assemble_with_values(ac.Plant(2, CASE, THETA), GAINS, law, COS)
+    out = run_batch(loop, np.array([[0.5, 0.0]]), loop.pack(values)[None, :], sim=ac.SimulationSettings(t_end=2.0),
+                    options=opts, metrics=["max_abs_u_tail"])  # fmt: skip
+    assert out.metrics["max_abs_u_tail"][0] == u[k]
