@@ -171,7 +171,7 @@ def _assign_lines(items: list[tuple[str, sp.Expr]], cse: bool, roots: set[str] |
     return [f"    {t} = {code(e)}" for t, e in assigned]
 
 
-def kept_outputs(loop: ClosedLoop, options: CodegenOptions) -> set[int] | None:
+def _kept_outputs(loop: ClosedLoop, options: CodegenOptions) -> set[int] | None:
     """The outputs a kernel specialised to ``options.metrics`` computes: those its metrics read, and those
     a sampled-data step reads (the command, the reference); None: every output."""
     if options.metrics is None:
@@ -218,7 +218,7 @@ def loop_source(loop: ClosedLoop, options: CodegenOptions = CodegenOptions()) ->
     inputs = params | refsyms | set(loop.states) | {TIME}
     _check_inputs("rhs", signals + dys + outs, inputs)
     extra = _extra_lines(loop, "dy", loop.n, inputs | {sym for sym, _ in loop.assignments})
-    kept = kept_outputs(loop, options)
+    kept = _kept_outputs(loop, options)
     roots = None if kept is None else {t for t, _ in dys} | {f"o[{i}]" for i in kept} | _extra_symbols(loop)
     for name, args, items, live in (
         ("rhs", "t, y, p, rb, dy", signals + dys, None),
@@ -370,7 +370,7 @@ def sampled_source(loop: ClosedLoop, options: CodegenOptions = CodegenOptions())
     n, nz = loop.n, loop.n_z
     items = controller_items(loop)
     out = _measure_lines(loop)
-    kept = kept_outputs(loop, options)
+    kept = _kept_outputs(loop, options)
     out += ["", "", JIT, "def ctrl(t, ym, y, p, rb, o):"] + _unpack(loop, refs=True, states=None)
     out += _bind_controller(loop, "y")
     out += _assign_lines(items.ctrl, options.cse, None if kept is None else {f"o[{i}]" for i in kept})
