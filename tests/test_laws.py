@@ -187,3 +187,18 @@ def test_the_speed_gradient_law_without_its_proportional_term_is_the_gradient_la
     sg = ac.simulate(law=ac.laws.SpeedGradient(gamma=40.0, gamma_p=0.0), **args)
     gr = ac.simulate(law=ac.laws.Gradient(gamma=40.0), **args)
     assert np.max(np.abs(sg.theta_hat - gr.theta_hat)) < 1e-9 and np.max(np.abs(sg.x - gr.x)) < 1e-9
+
+
+def test_a_laws_named_signals_are_declared_once_each():
+    """LawContext.signal: each name once (asked again, the same symbol), in the order first asked."""
+    import sympy as sp
+
+    from adaptcomp.laws.base import LawContext
+
+    x = list(sp.symbols("x1 x2", real=True))
+    ctx = LawContext(n=2, r=1, t=sp.Symbol("t", real=True), x=x, xd=x, e=x, s=x[0], phi=[x[1]], phi_expr=[x[1]],
+                     u=sp.Symbol("u", real=True), theta_hat=[x[0]], theta=[x[1]], P=sp.eye(2))  # fmt: skip
+    a = ctx.signal("a", x[0] ** 2)
+    b = ctx.signal("b", x[1] + 1)
+    assert ctx.signal("a", x[0] ** 2) == a
+    assert ctx.signals == [(a, x[0] ** 2), (b, x[1] + 1)]
