@@ -190,6 +190,8 @@ def test_option_defaults_and_the_middle_of_a_span_that_does_not_start_at_zero():
     m = res.metrics()
     assert (m["after"], m["tol"], m["theta_tol"]) == (3.5, 0.01, 0.01)  # 1 + (6 - 1) / 2
     assert m["max_abs_e1_after"] == 5.0
+    # the window from after to the end, the tail the last 10 % of the span: 6 - 0.1 (6 - 1)
+    assert (m["window_start"], m["window_end"], m["tail_start"]) == (3.5, 6.0, 5.5)
 
 
 def test_the_relative_V_rise_is_over_V0_and_undefined_when_V0_is_zero():
