@@ -59,3 +59,24 @@ def test_a_bad_object_is_refused_as_a_file_would_be():
     with pytest.raises(InputError, match=r"plant.x0: x0 has 3 values but 2 are needed"):
         Scenario.build(PLANT, ac.LinearizingControl(gains=[10, 5]), [ac.laws.SpeedGradient(gamma=1.0)],
                        ac.Reference("cos(t)"), x0=[0.5, 0.0, 1.0], t_end=1.0)  # fmt: skip
+
+
+@pytest.mark.parametrize(("lines", "says"), [
+    ("after = 0.0", None),  # [t0, t_end): t0 is inside
+    ("after = 10.0", "metrics.after: after = 10.0 is outside the run [t0, t_end) = [0.0, 10.0)"),
+    ("window_start = 2.0\nwindow_end = 2.0", None),  # a window of one instant
+    ("window_start = 3.0\nwindow_end = 2.0", "metrics.window_start: window_start = 3.0 is after window_end = 2.0"),
+])  # fmt: skip
+def test_a_scenarios_metric_options_are_checked_at_their_edges(lines, says):
+    from pathlib import Path
+
+    from adaptcomp.scenario import ScenarioError, loads, packaged
+
+    text = Path(packaged("yoo-yang-2005")).read_text().replace("after = 1.5 ", lines + "\n# ")
+    if says is None:
+        sc = loads(text)
+        assert all(sc.metrics[k] == float(v) for k, v in (line.split(" = ") for line in lines.splitlines()))
+        return
+    with pytest.raises(ScenarioError) as err:
+        loads(text)
+    assert says in str(err.value) and err.value.field == says.split(":")[0]
