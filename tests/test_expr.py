@@ -74,10 +74,23 @@ def test_never_evaluates_code(tmp_path):
 
 
 def test_empty_and_non_text():
-    with pytest.raises(FormulaError, match="is empty"):
+    with pytest.raises(FormulaError, match="is empty") as err:
         parse("  ", S)
-    with pytest.raises(FormulaError, match="must be a text formula"):
+    assert (err.value.formula, err.value.position) == ("  ", 0)
+    with pytest.raises(FormulaError, match="must be a text formula") as err:
         parse(3, S)
+    assert (err.value.formula, err.value.position) == ("3", None)
+    with pytest.raises(FormulaError, match=r"allowed names: pi; allowed functions: abs"):
+        parse("y", {})  # no symbol: the constants are still allowed
+
+
+def test_a_formula_of_the_longest_length_is_taken_and_one_more_character_is_refused():
+    from adaptcomp.expr import MAX_LENGTH
+
+    assert parse("x1" + " " * (MAX_LENGTH - 2), S) == X[0]
+    with pytest.raises(FormulaError, match=f"is {MAX_LENGTH + 1} characters long; at most {MAX_LENGTH}") as err:
+        parse("x1" + " " * (MAX_LENGTH - 1), S)
+    assert err.value.position == MAX_LENGTH
 
 
 # Every construct of Python's expression grammar that the whitelist must refuse, with the
@@ -199,8 +212,12 @@ def test_sgn_is_sign_and_an_unknown_name_gets_a_hint():
 def test_the_nesting_limit_is_100_levels():
     """98 operations, the name and its context: 100 levels of ast's tree of the body; one more is refused."""
     assert parse("-" * 98 + "x1", S) == X[0]
-    with pytest.raises(FormulaError, match=r"nested too deeply \(at most 100 levels\)"):
+    with pytest.raises(FormulaError, match=r"nested too deeply \(at most 100 levels\) at position 100") as err:
         parse("-" * 99 + "x1", S)
+    assert err.value.position == 99  # where it is passed (x1's context, which has no column of its own: x1's)
+    with pytest.raises(FormulaError) as err:
+        parse("x1 + " + "-" * 98 + "x1", S)
+    assert err.value.position == 103
 
 
 @pytest.mark.parametrize("text", ["x1**1000", "x1**-1000", "10**300", "3**600", "0**1000", "1**1000"])

@@ -79,9 +79,9 @@ def _fail(what: str, text: str, pos: int, reason: str, allowed: str = "") -> For
 
 
 def _allowed_names(symbols: Mapping[str, sp.Symbol]) -> str:
-    names = sorted(symbols) + sorted(CONSTANTS)
+    names = sorted(symbols) + sorted(CONSTANTS)  # never empty: the constants (pi) are always allowed
     return (
-        f"allowed names: {', '.join(names) if names else '(none)'}; "
+        f"allowed names: {', '.join(names)}; "
         f"allowed functions: {', '.join(sorted(FUNCTIONS))}; "
         f"operators: + - * / ** and parentheses"
     )
@@ -232,12 +232,13 @@ def _did_you_mean(name: str, known) -> str:
 
 def _check_depth(root: ast.AST, fail) -> None:
     """Refuse a tree nested deeper than MAX_DEPTH (walked without recursion)."""
-    stack = [(root, 1)]
+    stack = [(root, 1, 0)]
     while stack:
-        node, depth = stack.pop()
+        node, depth, where = stack.pop()
+        where = getattr(node, "col_offset", where)  # an operator or a name's context has none: its parent's
         if depth > MAX_DEPTH:
-            raise fail(getattr(node, "col_offset", 0), f"nested too deeply (at most {MAX_DEPTH} levels)")
-        stack.extend((child, depth + 1) for child in ast.iter_child_nodes(node))
+            raise fail(where, f"nested too deeply (at most {MAX_DEPTH} levels)")
+        stack.extend((child, depth + 1, where) for child in ast.iter_child_nodes(node))
 
 
 def _check_power(base: sp.Expr, exponent: sp.Expr, fail) -> None:
