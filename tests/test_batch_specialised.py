@@ -177,10 +177,11 @@ def test_a_single_run_records_only_what_its_result_returns():
     assert {"u_cmd", "y1", "y2", "friction_w", "mem_y1", "mem_ud"} <= set(cols)
 
 
-@pytest.mark.parametrize(("window", "count"), [((0.5004, 0.5008), 0), ((0.5, 0.5), 1), ((0.5, 0.501), 2)])
+@pytest.mark.parametrize(("window", "count"), [((0.5004, 0.5008), 0), ((0.5, 0.5), 1), ((0.5, 0.501), 2),
+                                               ((0.0, 0.5), 501)])  # fmt: skip
 def test_windowed_metrics_of_a_batch_at_0_1_and_2_samples_are_those_of_the_recorded_run(window, count):
-    """RMS over no sample is NaN, over one |e1| there; a slope needs two samples (NaN below): the batch's
-    finish and Result.metrics' series agree at each edge, and the batch's equal its full kernel's."""
+    """RMS over no sample is NaN, over one |e1| there; a slope needs two samples (NaN below); a window from t0
+    holds the first sample: the batch's finish and Result.metrics' series agree at each edge."""
     loop, X0, params, sim = _loop("continuous")
     opts = {"window_start": window[0], "window_end": window[1]}
     keep = ["rms_e1", "theta_hat_slope1", "max_abs_e1_window"]

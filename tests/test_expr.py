@@ -41,6 +41,9 @@ def test_reference_in_t():
         ("foo(x1)", "'foo' is an unknown function", 1),
         ("sin(x1, x2)", "sin() takes 1 argument(s), got 2", 1),
         ("x1 +", "syntax error", None),
+        (")x1", "syntax error", 1),  # at the first character
+        ("x1 + * 2", "syntax error", 6),
+        ("  x1 + * 2", "syntax error", 8),  # leading blanks count
         ("x1 if x2 else 0", "IfExp is not allowed", 1),
         ("x1 < x2", "the character '<' is not allowed", 4),
         ("1/0", "division by zero", 1),
@@ -88,9 +91,10 @@ def test_a_formula_of_the_longest_length_is_taken_and_one_more_character_is_refu
     from adaptcomp.expr import MAX_LENGTH
 
     assert parse("x1" + " " * (MAX_LENGTH - 2), S) == X[0]
+    text = "x1" + " " * (MAX_LENGTH - 1)
     with pytest.raises(FormulaError, match=f"is {MAX_LENGTH + 1} characters long; at most {MAX_LENGTH}") as err:
-        parse("x1" + " " * (MAX_LENGTH - 1), S)
-    assert err.value.position == MAX_LENGTH
+        parse(text, S)
+    assert err.value.position == MAX_LENGTH and err.value.formula == text[:40] + "..."
 
 
 # Every construct of Python's expression grammar that the whitelist must refuse, with the
