@@ -40,10 +40,13 @@ def test_reference_in_t():
         ("(1).__class__", "Attribute is not allowed", 1),
         ("foo(x1)", "'foo' is an unknown function", 1),
         ("sin(x1, x2)", "sin() takes 1 argument(s), got 2", 1),
-        ("x1 +", "syntax error", None),
+        ("x1 +", "syntax error", 4),  # ended too early: at its last character
+        ("x1 +  ", "syntax error", 4),
         (")x1", "syntax error", 1),  # at the first character
         ("x1 + * 2", "syntax error", 6),
         ("  x1 + * 2", "syntax error", 8),  # leading blanks count
+        ("x1 + (", "syntax error", 6),  # the parenthesis never closed
+        ("x1 + 2 3", "syntax error", 8),
         ("x1 if x2 else 0", "IfExp is not allowed", 1),
         ("x1 < x2", "the character '<' is not allowed", 4),
         ("1/0", "division by zero", 1),
@@ -222,6 +225,8 @@ def test_the_nesting_limit_is_100_levels():
     with pytest.raises(FormulaError) as err:
         parse("x1 + " + "-" * 98 + "x1", S)
     assert err.value.position == 103
+    with pytest.raises(FormulaError, match="nested too deeply at position 201") as err:
+        parse("(" * 250 + "x1" + ")" * 250, S)  # Python's own limit on parentheses, 200
 
 
 @pytest.mark.parametrize("text", ["x1**1000", "x1**-1000", "10**300", "3**600", "0**1000", "1**1000"])

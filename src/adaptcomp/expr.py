@@ -121,15 +121,17 @@ def parse(text: str, symbols: Mapping[str, sp.Symbol], *, what: str = "formula")
     for i, ch in enumerate(text):
         if not _ALLOWED_CHARS.fullmatch(ch):
             raise _fail(what, text, i, f"the character {ch!r} is not allowed", allowed)
+    lead = len(text) - len(text.lstrip())
     try:
         tree = ast.parse(text.strip(), mode="eval")
     except SyntaxError as exc:
-        pos = max(0, (exc.offset or 1) - 1 + (len(text) - len(text.lstrip())))
+        # Python's column is 1-based in the stripped text, and 0 where the formula ended too early ("x1 +"):
+        # there, the error is at its last character
+        pos = lead + exc.offset - 1 if exc.offset else len(text.rstrip()) - 1
         reason = "nested too deeply" if "nested" in str(exc.msg) else "syntax error"
-        raise _fail(what, text, min(pos, len(text) - 1), reason, allowed) from None
+        raise _fail(what, text, min(max(pos, 0), len(text) - 1), reason, allowed) from None
     except (RecursionError, MemoryError):
         raise _fail(what, text, 0, f"nested too deeply (at most {MAX_DEPTH} levels)") from None
-    lead = len(text) - len(text.lstrip())
     _check_depth(tree.body, lambda pos, reason: _fail(what, text, lead + pos, reason))
 
     def build(node: ast.AST) -> sp.Expr:
