@@ -254,3 +254,24 @@ def test_a_constant_that_is_not_real_is_refused_wherever_it_stands(text):
     """The imaginary unit itself (im = 1), and a complex constant after a real one in the same formula."""
     with pytest.raises(FormulaError, match="is not real"):
         parse(text, S)
+
+
+@pytest.mark.parametrize("error", [RecursionError, MemoryError])
+def test_a_parser_that_runs_out_of_stack_is_a_formula_error(monkeypatch, error):
+    """Python 3.11's parser meets its own limits within MAX_LENGTH, so this branch is for a parser that does
+    not: its failure is the formula's error, at position 0, not a crash."""
+    import ast
+    import types
+
+    import adaptcomp.expr as expr
+
+    def parse_fails(*args, **kwargs):
+        raise error
+
+    # expr's own view of ast, not the module every importer shares (pytest's assertion rewriting parses too)
+    monkeypatch.setattr(expr, "ast", types.SimpleNamespace(**{**vars(ast), "parse": parse_fails}))
+    with pytest.raises(
+        FormulaError, match=r"basis function 1 'x1\+x2': nested too deeply \(at most 100 levels\)"
+    ) as err:
+        parse("x1+x2", S, what="basis function 1")
+    assert (err.value.formula, err.value.position) == ("x1+x2", 0)
