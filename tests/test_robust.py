@@ -229,3 +229,14 @@ def test_a_bad_bound_of_the_box_is_named():
         assert says in str(err.value) and err.value.field.startswith("projection"), str(err.value)
     res = ac.simulate(PLANT, K, ac.laws.Gradient(projection=(-5.0, [5.0, 5.0, 5.0])), COS, x0=[0.5, 0.0], t_end=1)
     assert res.status == "ok"
+
+
+def test_which_modifications_a_law_has_is_its_structure_and_their_numbers_are_not():
+    """A modification compiled in is part of the kernel's key; its value is a number of the run."""
+    kinds = [dict(), dict(sigma=0.01), dict(e_mod=0.1), dict(dead_zone=1e-3), dict(projection=(-1.0, 1.0)),
+             dict(sigma=0.01, e_mod=0.1)]  # fmt: skip
+    keys = [ac.laws.SpeedGradient(gamma=120, **kw).structure() for kw in kinds]
+    assert len(set(keys)) == len(kinds)
+    again = [dict(), dict(sigma=0.5), dict(e_mod=3.0), dict(dead_zone=0.2), dict(projection=(-5.0, [1, 2, 3])),
+             dict(sigma=0.5, e_mod=3.0)]  # fmt: skip
+    assert [ac.laws.SpeedGradient(gamma=7, **kw).structure() for kw in again] == keys

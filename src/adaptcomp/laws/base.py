@@ -222,8 +222,8 @@ class Law(abc.ABC):
         from .robust import Robust
 
         self.sigma, self.e_mod, self.projection, self.dead_zone = sigma, e_mod, projection, dead_zone
-        self._robust = Robust(sigma=sigma, e_mod=e_mod, projection=projection, dead_zone=dead_zone)
-        self._modified = self._robust.present  # texts: which modifications are compiled in
+        self._robust = Robust(sigma=sigma, e_mod=e_mod, projection=projection, dead_zone=dead_zone)  # its repr, which
+        # names the modifications present, is the structure's part of them (structure() reads every attribute)
 
     @property
     def robust(self):
