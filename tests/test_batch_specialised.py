@@ -232,3 +232,20 @@ def test_the_tail_starts_at_its_sample():
     out = run_batch(loop, np.array([[0.5, 0.0]]), loop.pack(values)[None, :], sim=ac.SimulationSettings(t_end=2.0),
                     options=opts, metrics=["max_abs_u_tail"])  # fmt: skip
     assert out.metrics["max_abs_u_tail"][0] == u[k]
+
+
+def test_the_relative_convergence_of_a_parameter_that_is_zero_is_taken_against_1():
+    """theta_conv_time_rel_i divides theta_tilde_i by |theta_i|, by 1 where theta_i = 0: the same in the batch
+    and in the recorded run."""
+    theta = [0.3, 0.0, 0.3]
+    law = ac.laws.SpeedGradient(gamma=120)
+    res = ac.simulate(ac.Plant(2, CASE, theta), GAINS, law, COS, x0=[0.5, 0.0], t_end=2.0, dt=1e-3)
+    opts = {"theta_rtol": 2.1}  # theta_hat2 is still 2-2.13 from 0 here
+    want = res.metrics(**opts)["theta_conv_time_rel2"]
+    tt = np.abs(res.theta_tilde[:, 1])  # / 1
+    above = np.flatnonzero(~(tt < 2.1))
+    assert want == (res.time[above[-1] + 1] if above.size else res.time[0]) and 0 < want < 2.0
+    loop, values = assemble_with_values(ac.Plant(2, CASE, theta), GAINS, law, COS)
+    out = run_batch(loop, np.array([[0.5, 0.0]]), loop.pack(values)[None, :], sim=ac.SimulationSettings(t_end=2.0),
+                    options=opts, metrics=["theta_conv_time_rel2"])  # fmt: skip
+    assert out.metrics["theta_conv_time_rel2"][0] == want

@@ -223,8 +223,8 @@ def test_the_nesting_limit_is_100_levels():
         parse("-" * 99 + "x1", S)
     assert err.value.position == 99  # where it is passed (x1's context, which has no column of its own: x1's)
     with pytest.raises(FormulaError) as err:
-        parse("x1 + " + "-" * 98 + "x1", S)
-    assert err.value.position == 103
+        parse("x1 + " + "-" * 98 + "x1", S, what="basis function 3")
+    assert err.value.position == 103 and str(err.value).startswith("basis function 3 of 105 characters: nested")
     with pytest.raises(FormulaError, match="nested too deeply at position 201") as err:
         parse("(" * 250 + "x1" + ")" * 250, S)  # Python's own limit on parentheses, 200
 
@@ -275,3 +275,20 @@ def test_a_parser_that_runs_out_of_stack_is_a_formula_error(monkeypatch, error):
     ) as err:
         parse("x1+x2", S, what="basis function 1")
     assert (err.value.formula, err.value.position) == ("x1+x2", 0)
+
+
+def test_a_decimal_is_read_exactly_as_written():
+    """0.30000000000000001 is that decimal, not the double nearest it (whose shortest repr is 0.3)."""
+    assert parse("0.30000000000000001", S) == sp.Rational(30000000000000001, 10**17)
+    assert parse("0.3", S) == sp.Rational(3, 10) and parse("1e-3", S) == sp.Rational(1, 1000)
+
+
+def test_a_constant_that_is_not_a_number_is_refused_with_what_is_allowed():
+    for text, pos in (("x1 + True", 6), ("None", 1)):
+        with pytest.raises(FormulaError) as err:
+            parse(text, S, what="basis function 2")
+        msg = str(err.value)
+        assert (
+            msg.startswith(f"basis function 2 {text!r}: the constant") and f"is not a number at position {pos}" in msg
+        )
+        assert "allowed names: x1, x2, pi" in msg

@@ -131,14 +131,17 @@ def test_a_sign_shaped_psi_and_named_constants_hold_symbolically():
 
 
 def test_bad_designs_are_refused_where_they_are_given():
-    with pytest.raises(ac.FormulaError, match="unknown name 'x1'"):
+    with pytest.raises(ac.FormulaError, match=r"^the aim function Q\(e, t\) 'x1\*\*2': unknown name 'x1'"):
         ac.laws.SpeedGradientDesign(aim="x1**2")
+    with pytest.raises(ac.FormulaError, match=r"^psi 'grad_w\*x1': unknown name 'x1'"):
+        ac.laws.SpeedGradientDesign(psi="grad_w*x1")
     with pytest.raises(ac.InputError, match="aim must be a formula"):
         ac.laws.SpeedGradientDesign(aim=3)
     with pytest.raises(ac.InputError, match="gamma_p must be a number or a list of numbers >= 0"):
         ac.laws.SpeedGradientDesign(gamma_p=-1)
-    with pytest.raises(ac.InputError, match="names e3, but the plant has order 2"):
+    with pytest.raises(ac.InputError, match="names e3, but the plant has order 2") as err:
         ac.simulate(CASE, GAINS, ac.laws.SpeedGradientDesign(aim="e1**2 + e2**2 + e3**2"), COS, x0=[0.5, 0], t_end=1)
+    assert err.value.field == "aim"
     with pytest.raises(ac.InputError, match="check_design takes a SpeedGradientDesign"):
         ac.check_design(ac.laws.SpeedGradient(), CASE, GAINS)
 
