@@ -281,6 +281,15 @@ def test_a_decimal_is_read_exactly_as_written():
     """0.30000000000000001 is that decimal, not the double nearest it (whose shortest repr is 0.3)."""
     assert parse("0.30000000000000001", S) == sp.Rational(30000000000000001, 10**17)
     assert parse("0.3", S) == sp.Rational(3, 10) and parse("1e-3", S) == sp.Rational(1, 1000)
+    forms = {
+        "1.": 1,
+        ".5": sp.Rational(1, 2),
+        "1e5": 100000,
+        "5E+2": 500,
+        "1.5e-3": sp.Rational(3, 2000),
+        "1_0.5": 10.5,
+    }
+    assert {text: parse(text, S) for text in forms} == {k: sp.nsimplify(v) for k, v in forms.items()}
 
 
 def test_a_constant_that_is_not_a_number_is_refused_with_what_is_allowed():

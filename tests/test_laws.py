@@ -202,3 +202,7 @@ def test_a_laws_named_signals_are_declared_once_each():
     b = ctx.signal("b", x[1] + 1)
     assert ctx.signal("a", x[0] ** 2) == a
     assert ctx.signals == [(a, x[0] ** 2), (b, x[1] + 1)]
+    from adaptcomp.errors import ContractError
+
+    with pytest.raises(ContractError, match="the law asked for parameter 'gamma', which its parameters"):
+        ctx.param("gamma")  # a law's own bug: a parameter its parameters() does not return

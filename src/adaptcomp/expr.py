@@ -141,12 +141,10 @@ def parse(text: str, symbols: Mapping[str, sp.Symbol], *, what: str = "formula")
                 raise _fail(what, text, pos, f"the constant {node.value!r} is not a number", allowed)
             if isinstance(node.value, int):
                 return sp.Integer(node.value)
-            # exact decimal reading: "0.3" is 3/10, printed back as the double 0.3
+            # exact decimal reading: "0.3" is 3/10, printed back as the double 0.3 (sympy reads every form of
+            # Python's float literals: 1., .5, 1e5, 5E+2, once the underscores are dropped)
             literal = ast.get_source_segment(text.strip(), node) or repr(node.value)
-            try:
-                return sp.Rational(literal.replace("_", ""))
-            except (TypeError, ValueError):
-                return sp.Float(node.value, 17)
+            return sp.Rational(literal.replace("_", ""))
         if isinstance(node, ast.Name):
             if node.id in symbols:
                 return symbols[node.id]
