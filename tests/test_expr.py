@@ -125,8 +125,10 @@ REFUSED = {
 @pytest.mark.parametrize("text", list(REFUSED))
 def test_every_refused_construct_is_an_error_not_a_formula(text):
     with pytest.raises(FormulaError) as err:
-        parse(text, S)
-    assert REFUSED[text] in str(err.value)
+        parse(text, S, what="basis function 4")
+    msg = str(err.value)
+    assert REFUSED[text] in msg
+    assert msg.startswith(f"basis function 4 {text!r}: ") and "allowed names: x1, x2, pi; allowed functions" in msg
 
 
 @pytest.mark.parametrize(

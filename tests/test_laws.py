@@ -206,3 +206,15 @@ def test_a_laws_named_signals_are_declared_once_each():
 
     with pytest.raises(ContractError, match="the law asked for parameter 'gamma', which its parameters"):
         ctx.param("gamma")  # a law's own bug: a parameter its parameters() does not return
+
+
+def test_a_full_two_by_two_gain_that_is_diagonal_gives_the_diagonal_gains_run():
+    """Each entry of a full gain matrix has its own symbol: with two functions, Gamma = [[2, 0], [0, 1]] given as
+    a matrix is the run of gamma = [2, 1] (to rounding: the full path multiplies by the zeros)."""
+    plant = ac.Plant(2, ["x1", "x2"], [0.1, 0.3])
+    ctl, ref = ac.LinearizingControl(gains=[10.0, 5.0]), ac.Reference("cos(t)")
+    full = ac.simulate(plant, ctl, ac.laws.SpeedGradient(gamma=[[2.0, 0.0], [0.0, 1.0]]), ref, x0=[0.5, 0], t_end=2)
+    diag = ac.simulate(plant, ctl, ac.laws.SpeedGradient(gamma=[2.0, 1.0]), ref, x0=[0.5, 0], t_end=2)
+    assert np.allclose(full.theta_hat, diag.theta_hat, rtol=1e-12, atol=1e-14)
+    mixed = ac.simulate(plant, ctl, ac.laws.SpeedGradient(gamma=[[2.0, 0.5], [0.5, 1.0]]), ref, x0=[0.5, 0], t_end=2)
+    assert not np.allclose(mixed.theta_hat, diag.theta_hat, rtol=1e-3)

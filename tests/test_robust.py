@@ -156,6 +156,10 @@ def test_projection_never_raises_v_when_theta_is_in_the_box():
 def test_bad_modifications_are_refused():
     with pytest.raises(InputError, match="sigma must be >= 0"):
         ac.laws.SpeedGradient(sigma=-1.0)
+    with pytest.raises(InputError, match="e_mod must be >= 0"):
+        ac.laws.SpeedGradient(e_mod=-0.5)
+    with pytest.raises(InputError, match="dead_zone must be >= 0"):
+        ac.laws.SpeedGradient(dead_zone=-1e-3)
     with pytest.raises(InputError, match="every lo must be < hi"):
         ac.laws.Gradient(projection=(1.0, 0.0))
     with pytest.raises(InputError, match="projection must be a box"):
