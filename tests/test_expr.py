@@ -247,8 +247,9 @@ def test_powers_up_to_the_limits_are_accepted(text):
     ],
 )
 def test_powers_beyond_the_limits_are_refused_with_the_reason(text, reason):
-    with pytest.raises(FormulaError, match=re.escape(reason)):
-        parse(text, S)
+    with pytest.raises(FormulaError, match=re.escape(reason)) as err:
+        parse(text, S, what="the reference")
+    assert str(err.value).startswith(f"the reference {text!r}: ")
 
 
 @pytest.mark.parametrize("text", ["sqrt(-1)", "x1*log(2) + sqrt(-3)*x2", "log(-1)*x1"])
