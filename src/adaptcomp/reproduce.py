@@ -298,8 +298,10 @@ def _draw_halves(out: Path, jobs: list, runs: list[Result]) -> None:
     half = (len(jobs) + 1) // 2
     other = Helper(f"the figures in {out}")
     other.submit(_draw, out, jobs[half:], runs)
-    _draw(out, jobs[:half], [])
-    other.wait()
+    try:
+        _draw(out, jobs[:half], [])
+    finally:  # the child is waited for whatever happened here
+        other.wait()
 
 
 def _reproduce(out: Path, scenario, helper: Helper) -> dict:
