@@ -19,19 +19,18 @@ def _run(script: str) -> subprocess.CompletedProcess:
 
 @linux
 def test_the_job_runs_in_the_child_after_its_preparation(tmp_path):
-    """prepare runs at the fork, the job when it is sent; the files it writes are there after wait."""
-    out = tmp_path / "job.txt"
+    """prepare runs in the child at the fork, the job when it is sent; the files it writes are there after wait."""
+    out, who = tmp_path / "job.txt", tmp_path / "prepared.txt"
     proc = _run(
         "import os, pathlib\n"
         "from adaptcomp._helper import Helper\n"
-        "h = Helper('the file', prepare=lambda: print('prepared in', os.getpid(), flush=True))\n"
+        f"h = Helper('the file', prepare=lambda: pathlib.Path({str(who)!r}).write_text(str(os.getpid())))\n"
         f"h.submit(pathlib.Path.write_text, pathlib.Path({str(out)!r}), 'written')\n"
-        "print('parent', os.getpid(), flush=True)\n"
+        "print(os.getpid())\n"
         "h.wait()\n"
     )
     assert proc.returncode == 0, proc.stderr
-    pids = {line.split()[0]: line.split()[-1] for line in proc.stdout.splitlines()}
-    assert pids["prepared"] != pids["parent"] and out.read_text() == "written"
+    assert who.read_text() != proc.stdout.strip() and out.read_text() == "written"
 
 
 @linux
