@@ -57,3 +57,43 @@ def test_a_refused_gain_shows_the_eigenvalues_to_six_digits():
 
     with pytest.raises(InputError, match=r"the eigenvalues of A are \[ 0\.414214 -2\.414214\]; every real part"):
         ac.LinearizingControl(gains=[-1, 2])
+
+
+def _q_for(A, P):
+    """The Q that makes P the exact solution of A^T P + P A = -Q."""
+    return -(A.T @ P + P @ A)
+
+
+def test_each_acceptance_bound_of_a_lyapunov_solution_is_held_at_its_edge():
+    """From the mutation rerun of control.py (9 survivors): the residual bound 1e-8 and the eigenvalue bound
+    1e-12 * max(1, largest), each tested alone. Q is built from a chosen symmetric P, so scipy's P is that P
+    to round-off; a P of scipy's with a wrong residual comes from a solver that is replaced."""
+    from unittest import mock
+
+    from adaptcomp.control import _lyapunov
+
+    A, k = np.array([[0.0, 1.0], [-10.0, -5.0]]), np.array([10.0, 5.0])
+    # eigenvalues 1.5e-12 and 1.2: above 1e-12 * max(1, 1.2) = 1.2e-12, so taken (the bound's max(1, ...) is
+    # of the largest eigenvalue, not 2)
+    V = np.array([[0.6, 0.8], [-0.8, 0.6]])
+    P = V @ np.diag([1.5e-12, 1.2]) @ V.T
+    got = _lyapunov(A, _q_for(A, P), "gains", k)
+    assert np.linalg.eigvalsh(got).min() > 1.2e-12
+    # eigenvalues 1e-11 and 100: below 1e-12 * 100 = 1e-10, refused for them (not 1e-12 / 100)
+    P = V @ np.diag([1e-11, 100.0]) @ V.T
+    with pytest.raises(InputError) as err:
+        _lyapunov(A, _q_for(A, P), "gains", k)
+    assert "its eigenvalues are [" in str(err.value) and "residual" not in str(err.value)
+    assert err.value.field == "gains"
+    # a positive definite P whose relative residual is 1e-6 (a solver's wrong answer): refused for it
+    P = np.array([[1.35, 0.05], [0.05, 0.11]])  # the exact P of k = [10, 5] and Q = I
+    Q = np.eye(2)
+    for scale, taken in ((1 + 1e-6, False), (1 + 1e-12, True)):
+        with mock.patch("scipy.linalg.solve_continuous_lyapunov", return_value=P * scale):
+            if taken:
+                assert np.allclose(_lyapunov(A, Q, "Q", k), P, rtol=1e-11)
+                continue
+            with pytest.raises(InputError) as err:
+                _lyapunov(A, Q, "Q", k)
+        text = str(err.value)
+        assert "its relative residual is 1e-06" in text and "eigenvalues" not in text and err.value.field == "Q"

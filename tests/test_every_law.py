@@ -15,6 +15,7 @@ writing a test.  What is checked (the contract is stated in ``adaptcomp.laws.bas
 
 import numpy as np
 import pytest
+import sympy as sp
 
 import adaptcomp as ac
 from _helpers import crossings
@@ -224,3 +225,80 @@ def test_the_state_names_of_the_laws():
     assert names["sg"] == ["int_phi_s1", "int_phi_s2", "int_phi_s3"]
     assert names["huang"] == ["z1", "z2", "z3"] and names["none"] == []
     assert all(names[n] == ["z1"] for n in ("friedland_park", "yazdizadeh_khorasani", "liao_chien"))
+
+
+def test_a_user_law_may_use_the_time():
+    """From the mutation run of loop.py (_build's t made None survived): ctx.t is the loop's time. A law
+    whose estimate is theta_hat_i = z_i with z_i' = cos(t) and z(t0) = 0 is sin(t) - sin(t0) at every sample."""
+
+    class Clock(Law, register=False):
+        name = "clock_test_law"
+
+        def equations(self, ctx):
+            z = ctx.state("z", ctx.r)
+            return LawEquations(theta_hat=list(z), dz=[sp.cos(ctx.t)] * ctx.r, z0=[sp.Integer(0)] * ctx.r)
+
+    res = ac.simulate(CASE, CONTROL[2], Clock(), ac.Reference("cos(t)"), x0=[0.5, 0.0], t_end=2.0, dt=1e-3, t0=0.5)
+    want = np.sin(res.time) - np.sin(0.5)
+    assert np.allclose(res.theta_hat, want[:, None] * np.ones(3), rtol=0, atol=1e-12)
+
+
+DEFAULTS = {  # each law's settings when none is given (the docstrings and docs/math.md state them)
+    "friedland_park": {"alpha": 1.0, "mu": 1.0, "v_eps": 1e-4, "theta_hat0": None},
+    "gradient": {
+        "gamma": 1.0,
+        "theta_hat0": None,
+        "sigma": None,
+        "e_mod": None,
+        "projection": None,
+        "dead_zone": None,
+    },  # fmt: skip
+    "huang": {
+        "q": "1",
+        "constants": {},
+        "theta_hat0": None,
+        "sigma": None,
+        "e_mod": None,
+        "projection": None,
+        "dead_zone": None,
+    },  # fmt: skip
+    "liao_chien": {"g": "v", "k_min": 0.1, "k_max": 10.0, "v_max": 10.0, "constants": {}, "theta_hat0": None},
+    "none": {"theta_hat0": None},
+    "sg": {
+        "gamma": 120.0,
+        "gamma_p": 1.0,
+        "theta_hat0": None,
+        "sigma": None,
+        "e_mod": None,
+        "projection": None,
+        "dead_zone": None,
+    },  # fmt: skip
+    "sg_design": {
+        "aim": "lyapunov",
+        "psi": "gamma_p*grad_w",
+        "gamma": 120.0,
+        "gamma_p": 1.0,
+        "constants": {},
+        "theta_hat0": None,
+    },  # fmt: skip
+    "yazdizadeh_khorasani": {"g": "v", "k_max": 10.0, "v_max": 10.0, "constants": {}, "theta_hat0": None},
+}
+
+
+def test_each_law_s_defaults_are_the_documented_ones():
+    """From the mutation run of laws/gradient.py (gamma's default 1.0 made 2.0 survived)."""
+    assert set(DEFAULTS) == set(REGISTRY)
+    for name, want in DEFAULTS.items():
+        got = REGISTRY[name]().get_params()
+        assert got == want and all(type(got[k]) is type(v) for k, v in want.items()), name
+
+
+@pytest.mark.parametrize("name", ["gradient", "sg", "huang"])
+def test_a_modified_law_s_V_prime_says_the_modifications_add_terms(name):
+    """From the mutation run of laws/gradient.py: V' names the modifications' terms exactly when some are
+    present."""
+    ref = ac.Reference("cos(t)")
+    plain = assemble(CASE, CONTROL[2], REGISTRY[name](), ref).equations.Vdot
+    modified = assemble(CASE, CONTROL[2], REGISTRY[name](sigma=0.1), ref).equations.Vdot
+    assert "modifications" not in plain and plain.startswith("-")
+    assert modified == plain + " + the modifications' terms (docs/math.md)"

@@ -309,6 +309,12 @@ def test_observer_settings_are_checked_where_they_are_given():
             ac.laws.LiaoChien(**kw)
         assert err.value.field == field and str(err.value) == message
     assert ac.laws.LiaoChien(g="v", k_min=1.0, k_max=1.0).k_min == 1.0  # K_min = K_max is allowed
+    for cls in (ac.laws.LiaoChien, ac.laws.YazdizadehKhorasani):  # a g that is not text shows what it got
+        with pytest.raises(InputError) as err:
+            cls(g=2)
+        assert err.value.field == "g" and str(err.value).endswith(
+            "g must be a formula in v = |x2| such as '2*v', got 2"
+        )
 
 
 def test_friedland_park_mu_of_one_or_more_is_not_continued_below_v_eps():

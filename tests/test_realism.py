@@ -2,6 +2,7 @@
 
 import logging
 import math
+import re
 import warnings
 
 import numpy as np
@@ -347,3 +348,78 @@ def test_a_reference_model_in_a_sampled_loop_with_a_velocity_difference_keeps_it
     assert np.array_equal(measured.xd, diff.xd)  # the reference model does not see the sensors
     assert abs(diff.xd[-1, 0] - 1.0) < 1e-3 and diff.x[-1, 0] > 0.5  # it moved towards the reference
     assert np.max(np.abs(diff.x - measured.x)) < 1e-2  # and a 1 ms difference is close to the true velocity
+
+
+def test_each_realism_axis_reaches_its_number_and_names_what_the_base_lacks(tmp_path):
+    """From the mutation run of sweep/axes.py (27 survivors in _realism_target): which number each realism
+    path varies, its rule at the edge, each part the base scenario lacks named, and the numbers reaching the
+    loop (a sweep of plant.b and model.nominal[1] against simulate, bit for bit)."""
+    from adaptcomp.sweep.axes import SweepError, parse_axis
+
+    sc = loads(NOISY)
+    fields = sc.plant.friction.fields
+    for path, name, index, rule in [
+        ("plant.friction.vs", "friction", fields.index("vs"), "positive"),
+        ("plant.friction.sigma2", "friction", fields.index("sigma2"), "nonnegative"),
+        ("model.nominal[2]", "theta", 2, "real"),
+        ("controller.ts", "ctl_ts", 0, "positive"),
+        ("controller.substeps", "ctl_ts", 1, "count"),
+        ("sensors.noise[1]", "sens_sigma", 1, "nonnegative"),
+        ("sensors.seed", "sens_seed", 0, "integer"),
+        ("sensors.run", "sens_seed", 1, "integer"),
+        ("sensors.quantize.x1", "sens_q_1", 0, "positive"),
+        ("actuator.u_max", "act_u_max", 0, "positive"),
+    ]:
+        ax = parse_axis(path, [1.0], sc)
+        assert (ax.kind, ax.name, ax.index, ax.rule) == ("param", name, index, rule), path
+    assert parse_axis("plant.friction.sigma2", [0.0], sc).values.tolist() == [0.0]  # >= 0 for sigma2
+    with pytest.raises(SweepError, match=r"axis 'plant.friction.vs': the values must be > 0, got 0.0"):
+        parse_axis("plant.friction.vs", [0.0], sc)  # > 0 for vs
+    with pytest.raises(SweepError, match=r"index 3 is out of range: model.nominal has 3 values"):
+        parse_axis("model.nominal[3]", [1.0], sc)
+    with pytest.raises(SweepError, match="the base plant gives no input gain b; set plant.b"):
+        parse_axis("plant.b", [1.0], sc)
+    bare = loads(
+        'name = "bare"\n[plant]\norder = 2\nx0 = [0.5, 0.0]\nbasis = ["sign(x2)"]\ntheta = [0.3]\n'
+        '[reference]\nx1d = "cos(t)"\n[control]\ngains = [10.0, 5.0]\n[simulation]\nt_end = 4.0\n'
+        '[[laws]]\nlaw = "huang"\nq = "1"\n'
+    )  # no friction, model or controller
+    for path, message in [
+        ("plant.friction.Fc", "the base plant has no friction model ([plant.friction])"),
+        ("model.nominal[0]", "the base scenario has no [model]"),
+        ("controller.ts", "the base scenario has no [controller]: it runs in continuous time"),
+    ]:
+        with pytest.raises(SweepError, match=re.escape(f"axis {path!r}: {message}")):
+            parse_axis(path, [1.0], bare)
+    # the numbers reach the loop: b = 2 with b swept to 1.5, and the model's second nominal theta
+    with_b = loads(NOISY.replace("order = 2\n", "order = 2\nb = 2.0\n"))
+    axes = {"plant.b": [1.5], "model.nominal[1]": [0.25]}
+    df = ac.sweep(with_b, axes, laws=["sg"], metrics=EXACT, progress=False)
+    rz = with_b.realism
+    plant = ac.Plant(2, b=1.5, forces=["0.1*x1"], friction=with_b.plant.friction)
+    res = ac.simulate(plant, with_b.control, with_b.laws[0].law, with_b.reference, x0=with_b.x0, t_end=4.0,
+                      model=ac.Model(rz.model.basis, [0.3, 0.25, 0.3]), controller=rz.controller,
+                      sensors=rz.sensors, actuator=rz.actuator)  # fmt: skip
+    m = res.metrics()
+    assert [df.iloc[0][k] for k in EXACT] == [m[k] for k in EXACT]
+
+
+def test_each_axis_rule_holds_at_its_edges():
+    """From the mutation run of sweep/axes.py (rule_violation's bounds): each rule's edge values, taken or
+    refused with the rule's words."""
+    from adaptcomp.sweep.axes import SweepError, parse_axis
+
+    sc = loads(NOISY)
+    with_b = loads(NOISY.replace("order = 2\n", "order = 2\nb = 2.0\n"))
+    for scenario, path, taken, refused, words in [
+        (sc, "sensors.quantize.x1", [1e-300], [0.0], "> 0"),
+        (sc, "actuator.u_max", [1e-300], [0.0], "> 0"),
+        (sc, "sensors.noise[0]", [0.0], [-1e-300], ">= 0"),
+        (with_b, "plant.b", [1.0, -1.0], [0.0], "!= 0"),
+        (sc, "sensors.seed", [0, 1000, 2**53 - 1], [2**53, -1, 0.5], "an integer >= 0"),
+        (sc, "controller.substeps", [1, 2, 1e6], [0, 1.5, 1e6 + 1], "an integer >= 1"),
+    ]:
+        assert parse_axis(path, taken, scenario).values.tolist() == [float(v) for v in taken], path
+        for v in refused:
+            with pytest.raises(SweepError, match=re.escape(f"the values must be {words}, got {float(v)!r}")):
+                parse_axis(path, [v], scenario)

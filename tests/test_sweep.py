@@ -508,3 +508,19 @@ def test_latin_hypercube_and_sobol_sampling_fill_the_space_evenly():
     seeded = {"plant.theta[0]": {"distribution": "uniform", "low": 0.2, "high": 0.4, "seed": 1}}
     with pytest.raises(SweepError, match="remove the axis' own seed"):
         sweep("yoo-yang-2005", seeded, runs=4, sampling="lhs")
+
+
+def test_a_store_makes_its_folder_with_the_parents_and_says_which_extra_it_needs(tmp_path, monkeypatch):
+    """From the mutation run of sweep/store.py: an output folder two levels below what exists is made
+    whole, and without pyarrow the store names its extra and the field out."""
+    from adaptcomp.sweep.store import Store
+
+    out = tmp_path / "new" / "deeper"
+    df = sweep("coulomb-servo", {"plant.theta[0]": [0.3]}, laws=["Huang"], metrics=["iae_e1"], out=out,
+               progress=False)  # fmt: skip
+    assert (out / "chunks").is_dir() and len(list((out / "chunks").glob("*.parquet"))) == 1 and len(df) == 1
+    monkeypatch.setitem(sys.modules, "pyarrow.parquet", None)  # as if pyarrow were not installed
+    with pytest.raises(InputError, match=r"^out needs pyarrow, an optional dependency: pip install "
+                                         r"'adaptcomp\[arrow\]'$") as err:  # fmt: skip
+        Store(tmp_path / "other", None, {})
+    assert err.value.field == "out" and not (tmp_path / "other").exists()

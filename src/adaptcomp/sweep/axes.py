@@ -265,11 +265,11 @@ def rule_violation(ax: Axis, values: np.ndarray, sc: Scenario) -> str | None:
             steps = np.round(span / values)
             ok = ok & (steps >= 1) & (np.abs(steps * values - span) <= 1e-9 * max(1.0, abs(span)))
         if not np.all(ok):
-            v = values[~ok][0]
+            v = float(values[~ok][0])
             return f"{v!r} is not a sample period that divides the run's span t_end - t0 = {span!r}"
     if np.all(ok):
         return None
-    v = values[~ok][0]
+    v = float(values[~ok][0])  # a Python float: numpy's repr would show np.float64(...)
     what = {"positive": "> 0", "nonnegative": ">= 0", "nonzero": "!= 0", "integer": "an integer >= 0",
             "count": "an integer >= 1"}[rule]  # fmt: skip
     return f"the values must be {what}, got {v!r}"
