@@ -262,7 +262,8 @@ q = "1"
 EXACT = ["theta_tilde_final1", "theta_tilde_final2", "max_abs_e1_after", "max_abs_u", "max_abs_theta_hat1"]
 
 
-def test_a_noisy_run_is_the_same_in_simulate_a_batch_a_resumed_sweep_and_on_dask(tmp_path):
+def test_a_noisy_run_is_the_same_in_simulate_a_batch_and_a_resumed_sweep(tmp_path):
+    """(Its Dask half is a test of its own, so that this one runs under mutation, which leaves Dask out.)"""
     sc = loads(NOISY)
     assert loads(sc.to_toml()).to_toml() == sc.to_toml()
     axes = {"sensors.seed": [0, 1, 2, 3], "controller.ts": [0.002, 0.004]}
@@ -283,7 +284,14 @@ def test_a_noisy_run_is_the_same_in_simulate_a_batch_a_resumed_sweep_and_on_dask
     chunks[1].unlink()
     (tmp_path / "a" / "results.parquet").unlink()
     pd.testing.assert_frame_equal(ac.sweep(sc, axes, out=tmp_path / "a", **kw), full)
+
+
+def test_a_noisy_sweep_is_the_same_on_dask(tmp_path):
     distributed = pytest.importorskip("distributed", reason="the optional extra adaptcomp[dask] is not installed")
+    sc = loads(NOISY)
+    axes = {"sensors.seed": [0, 1, 2, 3], "controller.ts": [0.002, 0.004]}
+    kw = dict(metrics=EXACT, chunk_size=3, progress=False)
+    full = ac.sweep(sc, axes, **kw)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
                                   silence_logs=logging.ERROR) as cluster:  # fmt: skip
         remote = ac.sweep(sc, axes, scheduler=cluster.scheduler_address, out=tmp_path / "d", **kw)
