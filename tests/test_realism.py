@@ -431,3 +431,28 @@ def test_each_axis_rule_holds_at_its_edges():
         for v in refused:
             with pytest.raises(SweepError, match=re.escape(f"the values must be {words}, got {float(v)!r}")):
                 parse_axis(path, [v], scenario)
+
+
+def test_a_model_s_own_constants_are_its_own():
+    """From the mutation run of loop.py (_build's model_c_ blocks, 7 survivors: no test gave a model
+    constants). The model's c and the truth's c are two numbers: the model's basis reads its own, as written
+    inline; the truth keeps its c; and a sweep of plant.theta[0] beside a model varies the truth's theta
+    (sweep/axes.py's _target, 38)."""
+    truth = ac.Plant(2, ["sign(x2)", "x1 - c"], [0.3, 0.2], constants={"c": 1.0})
+    args = (CTL, ac.laws.SpeedGradient(gamma=20), ac.Reference("cos(t)"))
+    kw = dict(x0=[0.5, 0.0], t_end=2.0)
+    named = ac.simulate(truth, *args, model=ac.Model(["sign(x2)", "x1 - c"], [0.3, 0.1], constants={"c": 0.5}), **kw)
+    inline = ac.simulate(truth, *args, model=ac.Model(["sign(x2)", "x1 - 0.5"], [0.3, 0.1]), **kw)
+    assert np.array_equal(named.x, inline.x) and np.array_equal(named.theta_hat, inline.theta_hat)
+    other = ac.simulate(truth, *args, model=ac.Model(["sign(x2)", "x1 - c"], [0.3, 0.1], constants={"c": 0.2}), **kw)
+    assert np.abs(other.theta_hat - named.theta_hat).max() > 1e-3
+    sc = loads(
+        'name = "m"\n[plant]\norder = 2\nx0 = [0.5, 0.0]\nbasis = ["sign(x2)", "x1"]\ntheta = [0.3, 0.2]\n'
+        '[model]\nbasis = ["sign(x2)", "x1", "x2"]\nnominal = [0.3, 0.1, 0.3]\n[reference]\nx1d = "cos(t)"\n'
+        '[control]\ngains = [10.0, 5.0]\n[simulation]\nt_end = 2.0\n[[laws]]\nlaw = "sg"\ngamma = 20\n'
+    )
+    df = ac.sweep(sc, {"plant.theta[0]": [0.6]}, metrics=EXACT, progress=False)
+    res = ac.simulate(ac.Plant(2, ["sign(x2)", "x1"], [0.6, 0.2]), sc.control, sc.laws[0].law, sc.reference,
+                      x0=sc.x0, t_end=2.0, model=sc.realism.model)  # fmt: skip
+    m = res.metrics()
+    assert [df.iloc[0][k] for k in EXACT] == [m[k] for k in EXACT]
