@@ -97,3 +97,19 @@ def test_each_acceptance_bound_of_a_lyapunov_solution_is_held_at_its_edge():
                 _lyapunov(A, Q, "Q", k)
         text = str(err.value)
         assert "its relative residual is 1e-06" in text and "eigenvalues" not in text and err.value.field == "Q"
+
+
+def test_a_failed_or_non_finite_lyapunov_solution_is_refused_as_not_finite():
+    """From the mutation rerun of control.py: a solver that raises, or returns NaN, gives the 'not finite'
+    reason (not a residual of inf, nor a crash of the fill)."""
+    from unittest import mock
+
+    import scipy.linalg
+
+    from adaptcomp.control import _lyapunov
+
+    A, k = np.array([[0.0, 1.0], [-10.0, -5.0]]), np.array([10.0, 5.0])
+    for how in ({"side_effect": scipy.linalg.LinAlgError("singular")}, {"return_value": np.full((2, 2), np.nan)}):
+        with mock.patch("scipy.linalg.solve_continuous_lyapunov", **how), pytest.raises(InputError) as err:
+            _lyapunov(A, np.eye(2), "gains", k)
+        assert "(it is not finite)" in str(err.value) and err.value.field == "gains"
