@@ -18,8 +18,11 @@ from __future__ import annotations
 
 import abc
 import functools
+import hashlib
 import inspect
+import marshal
 import numbers
+import types
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -191,7 +194,10 @@ class Law(abc.ABC):
       laws that differ in a formula or a discrete setting never share a kernel, whether or
       not the author declared anything.  A number that changes the *form* of the
       equations (Friedland-Park's mu < 1) must also be kept as a non-numeric attribute
-      (``self._regularized = mu < 1``).
+      (``self._regularized = mu < 1``).  A law written outside adaptcomp also counts its
+      code: the methods of its classes, with the numbers and texts of their closures, of the
+      module constants they read and of the class attributes, so that a class redefined in a
+      notebook with other equations is a new structure, not the kernel of the old one.
     * **Plants.** :meth:`check_plant` raises :class:`NotApplicable` when the law does not
       apply to a plant (the caller adds the laws that do), and :class:`InputError` for a
       setting that is wrong on this plant.
@@ -266,8 +272,10 @@ class Law(abc.ABC):
         """The law's equations in the signals of ``ctx`` (see :class:`LawContext`)."""
 
     def structure(self) -> tuple:
-        """What makes the compiled code: the class, and every non-numeric attribute."""
-        return (type(self).__module__, type(self).__qualname__, structural_part(vars(self)))
+        """What makes the compiled code: the class (its code, for a law outside adaptcomp) and every
+        non-numeric attribute."""
+        cls = type(self)
+        return (cls.__module__, cls.__qualname__, user_code(cls), structural_part(vars(self)))
 
     # -- settings ------------------------------------------------------------
     @classmethod
@@ -294,6 +302,73 @@ def _init_parameters(cls) -> tuple[str, ...]:
 
 
 NUMBER = "#"
+_PLAIN = (int, float, complex, str, bytes, bool, type(None))
+
+
+def user_code(cls: type) -> str:
+    """A digest of the code of ``cls`` and of its bases that are not adaptcomp's ("" for adaptcomp's own
+    laws: the kernel cache already hashes adaptcomp's files).
+
+    Each method's code object counts, with the plain values (numbers, texts, tuples of them) of its
+    closure and of the module globals it names, the user's functions among them (their code, the same
+    way), and the class's own plain attributes: what a notebook changes when it redefines a law.  Read
+    on every call, as a global may change between two runs.
+    """
+    digest, own, seen = hashlib.sha256(), False, set()
+    for k in cls.__mro__:
+        if k.__module__.split(".")[0] in ("adaptcomp", "abc", "builtins"):
+            continue
+        own = True
+        for name, value in sorted(vars(k).items()):
+            func = getattr(value, "__func__", value)  # a staticmethod's or classmethod's function
+            if isinstance(func, types.FunctionType):
+                digest.update(name.encode())
+                _code_digest(func, digest, seen)
+            elif not name.startswith("__") and _plain(value):
+                digest.update(f"{name}={value!r};".encode())
+    return digest.hexdigest()[:16] if own else ""
+
+
+_LIBRARIES = ("adaptcomp", "sympy", "numpy", "scipy", "builtins")
+
+
+def _code_digest(func: types.FunctionType, digest, seen: set) -> None:
+    """A user's function into ``digest``: its code, and the plain values and user functions of its closure
+    and of the globals it names."""
+    if id(func) in seen:
+        return
+    seen.add(id(func))
+    code = func.__code__
+    digest.update(marshal.dumps(code))
+    cells = [c.cell_contents for c in func.__closure__ or () if _filled(c)]
+    named = [(g, func.__globals__[g]) for g in sorted(_names(code)) if g in func.__globals__]
+    digest.update(repr([v for v in cells if _plain(v)] + [(g, v) for g, v in named if _plain(v)]).encode())
+    for v in cells + [v for _, v in named]:
+        if isinstance(v, types.FunctionType) and (v.__module__ or "").split(".")[0] not in _LIBRARIES:
+            _code_digest(v, digest, seen)
+
+
+def _plain(value: Any) -> bool:
+    if isinstance(value, (tuple, list, frozenset)):
+        return all(_plain(v) for v in value)
+    return isinstance(value, _PLAIN)
+
+
+def _filled(cell) -> bool:
+    try:
+        cell.cell_contents  # noqa: B018 - reading it is the test
+    except ValueError:  # an empty cell
+        return False
+    return True
+
+
+def _names(code) -> set[str]:
+    """The global names a code object and its nested code objects read."""
+    out = set(code.co_names)
+    for c in code.co_consts:
+        if hasattr(c, "co_names"):
+            out |= _names(c)
+    return out
 
 
 def structural_part(value: Any) -> Any:
