@@ -13,6 +13,8 @@ writing a test.  What is checked (the contract is stated in ``adaptcomp.laws.bas
   change of x2, where f jumps, plus 1e-9 V(0) + 1e-12.
 """
 
+import re
+
 import numpy as np
 import pytest
 import sympy as sp
@@ -302,3 +304,72 @@ def test_a_modified_law_s_V_prime_says_the_modifications_add_terms(name):
     modified = assemble(CASE, CONTROL[2], REGISTRY[name](sigma=0.1), ref).equations.Vdot
     assert "modifications" not in plain and plain.startswith("-")
     assert modified == plain + " + the modifications' terms (docs/math.md)"
+
+
+RATE = 1  # a module constant a user's law reads (test_a_redefined_user_law_is_a_new_structure changes it)
+
+
+def test_a_redefined_user_law_is_a_new_structure(monkeypatch):
+    """A law class defined again with other equations (a notebook's cell run again) must not run the kernel
+    of the old one: the class's code counts in its structure, with the numbers of its closure, of the module
+    constants it reads and of its class attributes. theta_hat_i = z_i with z_i' = the rate: z(1) = the rate."""
+
+    def law(rate=None, attr=1):
+        class Mine(Law, register=False):
+            name = "mine_test_law"
+            scale = attr
+
+            def equations(self, ctx):
+                k = RATE if rate is None else rate
+                z = ctx.state("z", ctx.r)
+                return LawEquations(theta_hat=list(z), dz=[sp.Integer(k * self.scale)] * ctx.r,
+                                    z0=[sp.Integer(0)] * ctx.r)  # fmt: skip
+
+        return Mine()
+
+    def final(lw):
+        res = ac.simulate(CASE, CONTROL[2], lw, ac.Reference("cos(t)"), x0=[0.5, 0.0], t_end=1.0, dt=1e-3)
+        return round(float(res.theta_hat[-1, 0]), 9)
+
+    assert final(law(rate=1)) == 1.0
+    assert final(law(rate=2)) == 2.0  # the closure's number
+    assert final(law(attr=3)) == 3.0  # a class attribute
+    monkeypatch.setitem(globals(), "RATE", 4)
+    assert final(law()) == 4.0  # a module constant
+    assert law(rate=2).structure() == law(rate=2).structure()  # the same code: one kernel
+    assert ac.laws.SpeedGradient().structure()[2] == ""  # adaptcomp's laws: the cache hashes its files
+
+
+def test_a_user_law_s_initial_state_may_use_what_is_known_at_t0_and_no_more():
+    """From the mutation run of loop.py (the z0 check and ctx.xd, 8 survivors): z0 may use x, x^d, x1d^(n),
+    t, s, e, phi and the parameters; theta_hat, u or the law's own state are refused, named."""
+    from adaptcomp.errors import ContractError
+
+    def law(z0_of):
+        class Start(Law, register=False):
+            name = "start_test_law"
+
+            def equations(self, ctx):
+                z = ctx.state("z", 1)
+                theta_hat = [z[0]] + [sp.Integer(0)] * (ctx.r - 1)
+                return LawEquations(theta_hat=theta_hat, dz=[sp.Integer(0)], z0=[z0_of(ctx)])
+
+        return Start()
+
+    def z0(z0_of):
+        res = ac.simulate(CASE, CONTROL[2], law(z0_of), ac.Reference("cos(t)"), x0=[0.5, 0.25], t_end=0.502,
+                          t0=0.5)  # fmt: skip
+        return float(res.z[0, 0])
+
+    x1, x2, xd1, xd2 = 0.5, 0.25, np.cos(0.5), -np.sin(0.5)
+    e1, e2 = x1 - xd1, x2 - xd2
+    P = CONTROL[2].P(2)
+    assert z0(lambda ctx: ctx.x[0] + 10 * ctx.x[1]) == x1 + 10 * x2
+    assert z0(lambda ctx: ctx.xd[0] + 10 * ctx.xd[1]) == pytest.approx(xd1 + 10 * xd2, abs=1e-15)
+    assert z0(lambda ctx: ctx.e[1]) == pytest.approx(e2, abs=1e-15)
+    assert z0(lambda ctx: ctx.s) == pytest.approx(P[1, 0] * e1 + P[1, 1] * e2, abs=1e-15)
+    assert z0(lambda ctx: ctx.phi[1] + ctx.t) == pytest.approx(x1 + 0.5, abs=1e-15)
+    for bad, names in [(lambda ctx: ctx.u, "['u']"), (lambda ctx: ctx.theta_hat[0] + ctx.u, "['theta_hat1', 'u']")]:
+        with pytest.raises(ContractError, match=re.escape(f"law start_test_law: z0[0] uses {names}, which are not "
+                                                          "known at t0")):  # fmt: skip
+            z0(bad)

@@ -37,8 +37,7 @@ class ParamBlock:
     """One named block of the flat parameter vector."""
 
     name: str
-    symbols: list[sp.Symbol]
-    shape: tuple[int, ...]
+    symbols: list[sp.Symbol]  # a matrix's entries row by row
 
 
 @dataclass
@@ -213,7 +212,7 @@ def _block(name: str, shape: tuple[int, ...]) -> ParamBlock:
         syms = [sp.Symbol(f"{prefix}_{i}_{j}", real=True) for i in range(shape[0]) for j in range(shape[1])]
     else:
         syms = [sp.Symbol(f"{prefix}_{i}", real=True) for i in range(int(np.prod(shape)))]
-    return ParamBlock(name, syms, shape)
+    return ParamBlock(name, syms)
 
 
 def _build(plant, control, law, reference, key, values, realism: Realism = IDEAL) -> ClosedLoop:
@@ -260,9 +259,7 @@ def _build(plant, control, law, reference, key, values, realism: Realism = IDEAL
     # the law's parameter blocks, in the order of law.parameters() (so that pack() matches)
     for name, v in law_values.items():
         if name in ctx.symbols:
-            mat = ctx.symbols[name]
-            shape = (mat.rows, mat.cols) if mat.cols > 1 else (mat.rows,)
-            blocks.append(ParamBlock(f"law_{name}", list(mat), shape))
+            blocks.append(ParamBlock(f"law_{name}", list(ctx.symbols[name])))
         else:  # a parameter the equations did not ask for still gets a slot
             blocks.append(_block(f"law_{name}", np.atleast_1d(v).shape))
 
