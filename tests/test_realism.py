@@ -396,9 +396,36 @@ def test_each_realism_axis_reaches_its_number_and_names_what_the_base_lacks(tmp_
         ("plant.friction.Fc", "the base plant has no friction model ([plant.friction])"),
         ("model.nominal[0]", "the base scenario has no [model]"),
         ("controller.ts", "the base scenario has no [controller]: it runs in continuous time"),
+        ("sensors.seed", "the base scenario has no [sensors]"),
+        ("actuator.u_max", "the base scenario gives no actuator.u_max; set it in the base scenario to vary it"),
     ]:
         with pytest.raises(SweepError, match=re.escape(f"axis {path!r}: {message}")):
             parse_axis(path, [1.0], bare)
+    quiet = loads(NOISY.replace("noise = [1e-4, 0.0]\n", ""))
+    for scenario, path, message in [
+        (
+            quiet,
+            "sensors.noise[0]",
+            "the base sensors have no noise; give sensors.noise in the base scenario to vary it",
+        ),
+        (sc, "sensors.noise[2]", "index 2 is out of range: the plant has 2 channels"),
+        (sc, "sensors.tau", "the base sensors have no filter (velocity = 'filtered', tau)"),
+        (
+            sc,
+            "sensors.quantize.x2",
+            "the base sensors do not quantize x2; give sensors.quantize.x2 in the base scenario",
+        ),
+        (
+            sc,
+            "actuator.rate_max",
+            "the base scenario gives no actuator.rate_max; set it in the base scenario to vary it",
+        ),
+    ]:
+        with pytest.raises(SweepError, match=re.escape(f"axis {path!r}: {message}")):
+            parse_axis(path, [1.0], scenario)
+    filtered = loads(NOISY.replace('velocity = "difference"', 'velocity = "filtered"\ntau = 0.01'))
+    ax = parse_axis("sensors.tau", [0.02], filtered)
+    assert (ax.kind, ax.name, ax.index, ax.rule) == ("param", "sens_tau", 0, "positive")
     # the numbers reach the loop: b = 2 with b swept to 1.5, and the model's second nominal theta
     with_b = loads(NOISY.replace("order = 2\n", "order = 2\nb = 2.0\n"))
     axes = {"plant.b": [1.5], "model.nominal[1]": [0.25]}
@@ -456,3 +483,21 @@ def test_a_model_s_own_constants_are_its_own():
                       x0=sc.x0, t_end=2.0, model=sc.realism.model)  # fmt: skip
     m = res.metrics()
     assert [df.iloc[0][k] for k in EXACT] == [m[k] for k in EXACT]
+
+
+def test_a_sample_period_axis_must_divide_the_span_from_t0_within_its_tolerance():
+    """From the mutation run of sweep/axes.py (rule_violation's sample-period check): the span is t_end - t0,
+    one sample may fill it, and 'divides' is within 1e-9 * max(1, span) of a whole number of samples."""
+    from adaptcomp.sweep.axes import SweepError, parse_axis
+
+    late = loads(NOISY.replace("t_end = 4.0", "t0 = 1.0\nt_end = 5.0"))  # span 4
+    for ts in (4.0, 0.002, 0.002 + 5e-13):  # one sample; 2,000; 2,000 off by 1e-9 in all (below 4e-9)
+        assert parse_axis("controller.ts", [ts], late).values.tolist() == [ts]
+    with pytest.raises(SweepError, match=re.escape("0.003 is not a sample period that divides the run's span "
+                                                   "t_end - t0 = 4.0")):  # fmt: skip
+        parse_axis("controller.ts", [0.003], late)  # 6 / 0.003 is whole: the span is not t_end + t0
+    short = loads(NOISY.replace("t_end = 4.0", "t_end = 1.0"))  # span 1: the tolerance is 1e-9, not 2e-9
+    with pytest.raises(SweepError, match="is not a sample period that divides the run's span t_end - t0 = 1.0"):
+        parse_axis("controller.ts", [0.001 + 1.5e-12], short)
+    with pytest.raises(SweepError, match=r"law 'sg' has no constant 'a' \(its constants: none\)"):
+        parse_axis("laws.sg.constants.a", [1.0], late)  # a law without constants at all
