@@ -373,3 +373,27 @@ def test_a_user_law_s_initial_state_may_use_what_is_known_at_t0_and_no_more():
         with pytest.raises(ContractError, match=re.escape(f"law start_test_law: z0[0] uses {names}, which are not "
                                                           "known at t0")):  # fmt: skip
             z0(bad)
+
+
+def test_a_user_law_that_miscounts_its_equations_is_refused_whichever_it_miscounts():
+    """From the mutation run of loop.py (the `or`s of the count check made `and`): one wrong count alone, of
+    the derivatives, the initial values or the estimates, is refused with all three counts."""
+    from adaptcomp.errors import ContractError
+
+    def law(n_dz, n_z0, n_theta):
+        class Miscount(Law, register=False):
+            name = "miscount_test_law"
+
+            def equations(self, ctx):
+                z = ctx.state("z", 1)
+                return LawEquations(theta_hat=[z[0]] * n_theta, dz=[sp.Integer(0)] * n_dz, z0=[sp.Integer(0)] * n_z0)
+
+        return Miscount()
+
+    for counts in [(2, 1, 3), (1, 0, 3), (1, 1, 2)]:
+        with pytest.raises(ContractError, match=re.escape(
+            f"law miscount_test_law: its equations give {counts[2]} estimates, {counts[0]} derivatives and "
+            f"{counts[1]} initial values, but it declared 1 states and the basis has 3 functions"
+        )):  # fmt: skip
+            assemble(CASE, CONTROL[2], law(*counts), ac.Reference("cos(t)"))
+    assert assemble(CASE, CONTROL[2], law(1, 1, 3), ac.Reference("cos(t)")).n_z == 1

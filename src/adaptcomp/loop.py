@@ -331,7 +331,7 @@ def _build(plant, control, law, reference, key, values, realism: Realism = IDEAL
     n_m = 0
     if realism.sampled:
         block("ctl_ts", (2,))
-        sampled, mem_names = _sampled_parts(realism, n, n_z, len(req.states), len(fric_states), r, dx, eqs, req,
+        sampled, mem_names = _sampled_parts(realism, n, n_z, len(req.states), len(fric_states), dx, req,
                                             fric, assignments, phi, x1d_n, output_names, block)  # fmt: skip
         n_m = len(mem_names)
         state_names += mem_names
@@ -379,7 +379,7 @@ def _truth(plant: Plant, realism: Realism, u, phi, phi_expr, theta, plant_consts
     return applied - fric.force, fric
 
 
-def _sampled_parts(realism, n, n_z, n_w, n_f, r, dx, eqs, req, fric, assignments, phi, x1d_n, output_names, block):
+def _sampled_parts(realism, n, n_z, n_w, n_f, dx, req, fric, assignments, phi, x1d_n, output_names, block):
     """The truth's derivatives between samples and the memory of a sampled-data controller."""
     sens = realism.sensors
     if sens is not None:
