@@ -77,7 +77,6 @@ class ClosedLoop:
         base = self.derivatives[self.n : self.n + self.n_z]
         return base if self.dz_extra is None else [b + x for b, x in zip(base, self.dz_extra)]
 
-    info: dict[str, Any] = field(default_factory=dict)
     kernels: dict[Any, Any] = field(default_factory=dict)
 
     @property
@@ -277,7 +276,6 @@ def _build(plant, control, law, reference, key, values, realism: Realism = IDEAL
 
     if isinstance(reference, ReferenceModel):
         req = reference.loop_equations(n, xd, x1d_n, ref_consts, block)
-        ref = [req.ref_assignments[0][1]]
     else:
         ref = [d.subs(ref_consts) for d in reference.derivatives(n)]
         req = RefEquations(ref_assignments=[(xd[i], ref[i]) for i in range(n)] + [(x1d_n, ref[n])])
@@ -342,13 +340,12 @@ def _build(plant, control, law, reference, key, values, realism: Realism = IDEAL
         outputs += [sp.nan] * n  # the measured y, filled by the kernel's fixed code
         output_names += [f"y{i + 1}" for i in range(n)]
     ref_assignments = _resolve_samples(req.ref_assignments, blocks)
-    info = {"A_eigenvalues": control.eigenvalues, "V": V, "Vdot": eqs.Vdot, "reference_derivatives": ref}
     return ClosedLoop(
         n=n, r=r, n_z=n_z, law_name=law.name, state_names=state_names, output_names=output_names,
         blocks=blocks, states=states, ref_assignments=ref_assignments,
         assignments=assignments, derivatives=derivatives, outputs=outputs, init_assignments=init_assignments,
         z0=z0_all, equations=eqs, structure=key, has_V=V is not None,
-        n_w=len(req.states), n_f=len(fric_states), n_m=n_m, sampled=sampled, info=info,
+        n_w=len(req.states), n_f=len(fric_states), n_m=n_m, sampled=sampled,
         project=None if eqs.project is None else [sp.sympify(v) for v in eqs.project],
         dz_extra=None if eqs.dz_extra is None else [sp.sympify(v) for v in eqs.dz_extra],
     )  # fmt: skip
