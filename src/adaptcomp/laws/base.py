@@ -309,7 +309,7 @@ def user_code(cls: type) -> str:
     """A digest of the code of ``cls`` and of its bases that are not adaptcomp's ("" for adaptcomp's own
     laws: the kernel cache already hashes adaptcomp's files).
 
-    Each method's code object counts, with the plain values (numbers, texts, tuples of them) of its
+    Each method's code object counts, with the plain values (numbers, texts, short tuples of them) of its
     closure and of the module globals it names, the user's functions among them (their code, the same
     way), and the class's own plain attributes: what a notebook changes when it redefines a law.  Read
     on every call, as a global may change between two runs.
@@ -349,8 +349,9 @@ def _code_digest(func: types.FunctionType, digest, seen: set) -> None:
 
 
 def _plain(value: Any) -> bool:
+    """A number, a text or a short sequence of them (a long data table is not read on every call)."""
     if isinstance(value, (tuple, list, frozenset)):
-        return all(_plain(v) for v in value)
+        return len(value) <= 64 and all(_plain(v) for v in value)
     return isinstance(value, _PLAIN)
 
 
