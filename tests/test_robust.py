@@ -162,8 +162,9 @@ def test_bad_modifications_are_refused():
         ac.laws.SpeedGradient(dead_zone=-1e-3)
     with pytest.raises(InputError, match="every lo must be < hi"):
         ac.laws.Gradient(projection=(1.0, 0.0))
-    with pytest.raises(InputError, match="projection must be a box"):
+    with pytest.raises(InputError, match=r"^projection must be a box \(lo, hi\), got 0.5$") as err:
         ac.laws.Huang(projection=0.5)
+    assert err.value.field == "projection"
     with pytest.raises(InputError, match="2 bounds but the basis has 3"):
         ac.simulate(PLANT, K, ac.laws.Gradient(projection=([0, 0], [1, 1])), COS, x0=[0.5, 0.0], t_end=1)
 
