@@ -160,8 +160,9 @@ def test_bad_modifications_are_refused():
         ac.laws.SpeedGradient(e_mod=-0.5)
     with pytest.raises(InputError, match="dead_zone must be >= 0"):
         ac.laws.SpeedGradient(dead_zone=-1e-3)
-    with pytest.raises(InputError, match="every lo must be < hi"):
-        ac.laws.Gradient(projection=(1.0, 0.0))
+    for box in ((1.0, 0.0), ([0.0, -1.0, 0.0], [1.0, -1.0, 1.0])):  # lo > hi, and lo = hi for one parameter
+        with pytest.raises(InputError, match="every lo must be < hi"):
+            ac.laws.Gradient(projection=box)
     with pytest.raises(InputError, match=r"^projection must be a box \(lo, hi\), got 0.5$") as err:
         ac.laws.Huang(projection=0.5)
     assert err.value.field == "projection"
