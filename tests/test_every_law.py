@@ -397,3 +397,35 @@ def test_a_user_law_that_miscounts_its_equations_is_refused_whichever_it_miscoun
         )):  # fmt: skip
             assemble(CASE, CONTROL[2], law(*counts), ac.Reference("cos(t)"))
     assert assemble(CASE, CONTROL[2], law(1, 1, 3), ac.Reference("cos(t)")).n_z == 1
+
+
+def test_a_law_s_structure_counts_its_texts_formulas_and_parts():
+    """From the mutation run of laws/base.py (structural_part): a list of texts, a sympy formula and an object
+    among a law's attributes are structure (their values count), a list of numbers is one number."""
+    from adaptcomp.laws.base import structural_part
+
+    class Part:
+        def __init__(self, text):
+            self.text = text
+
+        def __repr__(self):
+            return "part"
+
+    class OtherPart(Part):
+        pass
+
+    x = sp.Symbol("x")
+    assert structural_part(["x1", "x2"]) == ("x1", "x2") != structural_part(["x1", "x1**2"])
+    assert structural_part(["x1", 2.0]) == ("x1", "#") and structural_part([1.0, 2.0]) == "#"
+    assert structural_part(x**2) == sp.srepr(x**2) != structural_part(x**3)
+    assert structural_part(Part("a")) == ("test_a_law_s_structure_counts_its_texts_formulas_and_parts.<locals>.Part",
+                                          "part") != structural_part(OtherPart("a"))  # fmt: skip
+
+
+def test_assembling_with_something_else_than_a_realism_names_it():
+    """From the mutation run of loop.py (check_parts' realism)."""
+    from adaptcomp.errors import InputError
+
+    with pytest.raises(InputError, match=r"^realism must be an adaptcomp.realism.Realism, got str$") as err:
+        assemble(CASE, CONTROL[2], ac.laws.SpeedGradient(), ac.Reference("cos(t)"), "ideal")
+    assert err.value.field == "realism"
