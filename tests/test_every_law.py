@@ -429,3 +429,15 @@ def test_assembling_with_something_else_than_a_realism_names_it():
     with pytest.raises(InputError, match=r"^realism must be an adaptcomp.realism.Realism, got str$") as err:
         assemble(CASE, CONTROL[2], ac.laws.SpeedGradient(), ac.Reference("cos(t)"), "ideal")
     assert err.value.field == "realism"
+
+
+def test_the_same_structure_is_assembled_once():
+    """From the mutation run of loop.py (the memo of assembled loops disabled survived: it only costs time): a
+    second assembly of the same structure, with other numbers, is the same loop object, whose kernels are
+    kept on it; another structure is another loop."""
+    ref = ac.Reference("cos(t)")
+    first = assemble(CASE, CONTROL[2], ac.laws.SpeedGradient(gamma=120), ref)
+    again = assemble(ac.Plant(2, ["sign(x2)", "x1", "x2"], [0.6, 0.2, 0.1]), CONTROL[2],
+                     ac.laws.SpeedGradient(gamma=5), ref)  # fmt: skip
+    assert again is first
+    assert assemble(CASE, CONTROL[2], ac.laws.SpeedGradient(gamma=120, sigma=0.1), ref) is not first
