@@ -245,36 +245,14 @@ def test_a_user_law_may_use_the_time():
     assert np.allclose(res.theta_hat, want[:, None] * np.ones(3), rtol=0, atol=1e-12)
 
 
+NO_MODIFICATION = {"sigma": None, "e_mod": None, "projection": None, "dead_zone": None}  # robust.py's settings
 DEFAULTS = {  # each law's settings when none is given (the docstrings and docs/math.md state them)
     "friedland_park": {"alpha": 1.0, "mu": 1.0, "v_eps": 1e-4, "theta_hat0": None},
-    "gradient": {
-        "gamma": 1.0,
-        "theta_hat0": None,
-        "sigma": None,
-        "e_mod": None,
-        "projection": None,
-        "dead_zone": None,
-    },  # fmt: skip
-    "huang": {
-        "q": "1",
-        "constants": {},
-        "theta_hat0": None,
-        "sigma": None,
-        "e_mod": None,
-        "projection": None,
-        "dead_zone": None,
-    },  # fmt: skip
+    "gradient": {"gamma": 1.0, "theta_hat0": None, **NO_MODIFICATION},
+    "huang": {"q": "1", "constants": {}, "theta_hat0": None, **NO_MODIFICATION},
     "liao_chien": {"g": "v", "k_min": 0.1, "k_max": 10.0, "v_max": 10.0, "constants": {}, "theta_hat0": None},
     "none": {"theta_hat0": None},
-    "sg": {
-        "gamma": 120.0,
-        "gamma_p": 1.0,
-        "theta_hat0": None,
-        "sigma": None,
-        "e_mod": None,
-        "projection": None,
-        "dead_zone": None,
-    },  # fmt: skip
+    "sg": {"gamma": 120.0, "gamma_p": 1.0, "theta_hat0": None, **NO_MODIFICATION},
     "sg_design": {
         "aim": "lyapunov",
         "psi": "gamma_p*grad_w",
@@ -282,7 +260,7 @@ DEFAULTS = {  # each law's settings when none is given (the docstrings and docs/
         "gamma_p": 1.0,
         "constants": {},
         "theta_hat0": None,
-    },  # fmt: skip
+    },
     "yazdizadeh_khorasani": {"g": "v", "k_max": 10.0, "v_max": 10.0, "constants": {}, "theta_hat0": None},
 }
 
