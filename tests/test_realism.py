@@ -501,3 +501,15 @@ def test_a_sample_period_axis_must_divide_the_span_from_t0_within_its_tolerance(
         parse_axis("controller.ts", [0.001 + 1.5e-12], short)
     with pytest.raises(SweepError, match=r"law 'sg' has no constant 'a' \(its constants: none\)"):
         parse_axis("laws.sg.constants.a", [1.0], late)  # a law without constants at all
+
+
+def test_a_law_constant_axis_names_the_law_s_own_constants():
+    """From the mutation run of sweep/axes.py (_target's law constants): a constant the law does not have is
+    refused with the ones it has; one it has is an axis of the law's constants."""
+    from adaptcomp.sweep.axes import SweepError, parse_axis
+
+    sc = loads(NOISY.replace('law = "huang"\nq = "1"', 'law = "huang"\nq = "1 + a*x1**2"\nconstants = {a = 0.5}'))
+    with pytest.raises(SweepError, match=re.escape("law 'huang' has no constant 'b' (its constants: a)")):
+        parse_axis("laws.huang.constants.b", [1.0], sc)
+    ax = parse_axis("laws.huang.constants.a", [1.0], sc)
+    assert (ax.kind, ax.name, ax.law, ax.key) == ("law", "constants", 1, "a")
