@@ -454,7 +454,8 @@ def test_each_axis_rule_holds_at_its_edges():
         (sc, "sensors.seed", [0, 1000, 2**53 - 1], [2**53, -1, 0.5], "an integer >= 0"),
         (sc, "controller.substeps", [1, 2, 1e6], [0, 1.5, 1e6 + 1], "an integer >= 1"),
     ]:
-        assert parse_axis(path, taken, scenario).values.tolist() == [float(v) for v in taken], path
+        values = parse_axis(path, taken, scenario).values  # floats, however the grid was written
+        assert values.dtype == np.float64 and values.tolist() == [float(v) for v in taken], path
         for v in refused:
             with pytest.raises(SweepError, match=re.escape(f"the values must be {words}, got {float(v)!r}")):
                 parse_axis(path, [v], scenario)

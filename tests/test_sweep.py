@@ -194,7 +194,10 @@ def test_an_unreachable_scheduler_is_a_clear_error(monkeypatch):
         ({"laws[3].gamma": [1]}, "laws[3] does not exist: the base has 3 laws"),
         ({"laws.nobody.gamma": [1]}, "no law labelled 'nobody'"),
         ({"laws.proposed.gama": [1]}, "law 'proposed' has no setting 'gama'"),
-        ({"plant.theta[0]": {"distribution": "cauchy"}}, "distribution must be one of uniform, normal, log-uniform"),
+        (
+            {"plant.theta[0]": {"distribution": "cauchy"}},
+            "distribution must be one of uniform, normal, log-uniform, got 'cauchy'",
+        ),
         ({"plant.theta[0]": {"distribution": "uniform", "low": 1, "high": 0}}, "high must be > low"),
         ({"plant.theta[0]": {"distribution": "log-uniform", "low": 0, "high": 1}}, "needs low > 0"),
         ({"plant.theta[0]": []}, "an empty list"),
