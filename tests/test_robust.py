@@ -246,3 +246,15 @@ def test_which_modifications_a_law_has_is_its_structure_and_their_numbers_are_no
     again = [dict(), dict(sigma=0.5), dict(e_mod=3.0), dict(dead_zone=0.2), dict(projection=(-5.0, [1, 2, 3])),
              dict(sigma=0.5, e_mod=3.0)]  # fmt: skip
     assert [ac.laws.SpeedGradient(gamma=7, **kw).structure() for kw in again] == keys
+
+
+def test_sg_with_a_full_gamma_keeps_its_integral_part_in_the_box():
+    """From the mutation run of laws/sg.py (the projection of a full, non-diagonal Gamma: no test had one, 12
+    survivors): c = theta_hat0 - Gamma z stays in [lo, hi] at every sample and reaches the box's faces."""
+    G = np.array([[120.0, 30.0, 0.0], [30.0, 120.0, 20.0], [0.0, 20.0, 120.0]])
+    lo, hi = np.array([0.2, 0.0, 0.2]), np.array([0.5, 0.3, 0.5])
+    law = ac.laws.SpeedGradient(gamma=G, theta_hat0=[0.3, 0.1, 0.3], projection=(lo.tolist(), hi.tolist()))
+    res = ac.simulate(PLANT, K, law, COS, x0=[0.5, 0.0], t_end=5)
+    c = np.array([0.3, 0.1, 0.3]) - res.z @ G.T
+    assert np.all(c >= lo - 1e-12) and np.all(c <= hi + 1e-12)
+    assert np.any(np.isclose(c, lo, atol=1e-12) | np.isclose(c, hi, atol=1e-12))  # the box is active
