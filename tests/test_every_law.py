@@ -419,3 +419,9 @@ def test_the_same_structure_is_assembled_once():
                      ac.laws.SpeedGradient(gamma=5), ref)  # fmt: skip
     assert again is first
     assert assemble(CASE, CONTROL[2], ac.laws.SpeedGradient(gamma=120, sigma=0.1), ref) is not first
+
+
+def test_sg_shows_its_derived_signals():
+    """From the mutation run of laws/sg.py (its `derived`, what `adaptcomp check` prints, dropped survived)."""
+    eqs = assemble(CASE, CONTROL[2], ac.laws.SpeedGradient(), ac.Reference("cos(t)")).equations
+    assert eqs.derived == {"psi": "Gamma_P phi(x) s", "grad_w": "phi(x) s"}
