@@ -425,3 +425,13 @@ def test_sg_shows_its_derived_signals():
     """From the mutation run of laws/sg.py (its `derived`, what `adaptcomp check` prints, dropped survived)."""
     eqs = assemble(CASE, CONTROL[2], ac.laws.SpeedGradient(), ac.Reference("cos(t)")).equations
     assert eqs.derived == {"psi": "Gamma_P phi(x) s", "grad_w": "phi(x) s"}
+
+
+def test_a_gamma_p_of_the_wrong_size_is_named():
+    """From the mutation run of laws/sg.py (the field of gamma_p's check against the plant)."""
+    from adaptcomp.errors import InputError
+
+    with pytest.raises(InputError) as err:
+        ac.simulate(CASE, CONTROL[2], ac.laws.SpeedGradient(gamma_p=[1.0, 1.0]), ac.Reference("cos(t)"),
+                    x0=[0.5, 0.0], t_end=0.01)  # fmt: skip
+    assert err.value.field == "gamma_p" and str(err.value).startswith("gamma_p")
