@@ -315,6 +315,22 @@ def test_a_redefined_user_law_is_a_new_structure(monkeypatch):
     monkeypatch.setitem(globals(), "RATE", 4)
     assert final(law()) == 4.0  # a module constant
     assert law(rate=2).structure() == law(rate=2).structure()  # the same code: one kernel
+
+    def with_property(k):
+        class Prop(Law, register=False):
+            name = "prop_test_law"
+
+            @property
+            def rate(self):
+                return k
+
+            def equations(self, ctx):
+                z = ctx.state("z", ctx.r)
+                return LawEquations(theta_hat=list(z), dz=[sp.Integer(self.rate)] * ctx.r, z0=[sp.Integer(0)] * ctx.r)
+
+        return Prop()
+
+    assert final(with_property(5)) == 5.0 and final(with_property(6)) == 6.0  # a property's closure
     assert ac.laws.SpeedGradient().structure()[2] == ""  # adaptcomp's laws: the cache hashes its files
 
 

@@ -320,11 +320,12 @@ def user_code(cls: type) -> str:
             continue
         own = True
         for name, value in sorted(vars(k).items()):
-            func = getattr(value, "__func__", value)  # a staticmethod's or classmethod's function
-            if isinstance(func, types.FunctionType):
+            funcs = [value.fget, value.fset] if isinstance(value, property) else [getattr(value, "__func__", value)]
+            funcs = [f for f in funcs if isinstance(f, types.FunctionType)]  # a static/classmethod's function too
+            for func in funcs:
                 digest.update(name.encode())
                 _code_digest(func, digest, seen)
-            elif not name.startswith("__") and _plain(value):
+            if not funcs and not name.startswith("__") and _plain(value):
                 digest.update(f"{name}={value!r};".encode())
     return digest.hexdigest()[:16] if own else ""
 
