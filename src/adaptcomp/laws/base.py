@@ -316,7 +316,7 @@ def user_code(cls: type) -> str:
     """
     digest, own, seen = hashlib.sha256(), False, set()
     for k in cls.__mro__:
-        if k.__module__.split(".")[0] in ("adaptcomp", "abc", "builtins"):
+        if not _users(k):
             continue
         own = True
         for name, value in sorted(vars(k).items()):
@@ -330,7 +330,12 @@ def user_code(cls: type) -> str:
     return digest.hexdigest()[:16] if own else ""
 
 
-_LIBRARIES = ("adaptcomp", "sympy", "numpy", "scipy", "builtins")
+_LIBRARIES = ("adaptcomp", "abc", "builtins", "sympy", "numpy", "scipy")
+
+
+def _users(obj) -> bool:
+    """A class or function of the user's, not of adaptcomp or a library it builds on."""
+    return (getattr(obj, "__module__", None) or "").split(".")[0] not in _LIBRARIES
 
 
 def _code_digest(func: types.FunctionType, digest, seen: set) -> None:
@@ -345,7 +350,7 @@ def _code_digest(func: types.FunctionType, digest, seen: set) -> None:
     named = [(g, func.__globals__[g]) for g in sorted(_names(code)) if g in func.__globals__]
     digest.update(repr([v for v in cells if _plain(v)] + [(g, v) for g, v in named if _plain(v)]).encode())
     for v in cells + [v for _, v in named]:
-        if isinstance(v, types.FunctionType) and (v.__module__ or "").split(".")[0] not in _LIBRARIES:
+        if isinstance(v, types.FunctionType) and _users(v):
             _code_digest(v, digest, seen)
 
 
