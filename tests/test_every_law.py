@@ -22,7 +22,7 @@ import sympy as sp
 import adaptcomp as ac
 from _helpers import crossings
 from adaptcomp import _toml
-from adaptcomp.errors import NotApplicable
+from adaptcomp.errors import ContractError, InputError, NotApplicable
 from adaptcomp.laws import REGISTRY
 from adaptcomp.laws.base import Law, LawEquations, applicable, column
 from adaptcomp.loop import assemble
@@ -337,7 +337,6 @@ def test_a_redefined_user_law_is_a_new_structure(monkeypatch):
 def test_a_user_law_s_initial_state_may_use_what_is_known_at_t0_and_no_more():
     """From the mutation run of loop.py (the z0 check and ctx.xd, 8 survivors): z0 may use x, x^d, x1d^(n),
     t, s, e, phi and the parameters; theta_hat, u or the law's own state are refused, named."""
-    from adaptcomp.errors import ContractError
 
     def law(z0_of):
         class Start(Law, register=False):
@@ -372,7 +371,6 @@ def test_a_user_law_s_initial_state_may_use_what_is_known_at_t0_and_no_more():
 def test_a_user_law_that_miscounts_its_equations_is_refused_whichever_it_miscounts():
     """From the mutation run of loop.py (the `or`s of the count check made `and`): one wrong count alone, of
     the derivatives, the initial values or the estimates, is refused with all three counts."""
-    from adaptcomp.errors import ContractError
 
     def law(n_dz, n_z0, n_theta):
         class Miscount(Law, register=False):
@@ -418,8 +416,6 @@ def test_a_law_s_structure_counts_its_texts_formulas_and_parts():
 
 def test_assembling_with_something_else_than_a_realism_names_it():
     """From the mutation run of loop.py (check_parts' realism)."""
-    from adaptcomp.errors import InputError
-
     with pytest.raises(InputError, match=r"^realism must be an adaptcomp.realism.Realism, got str$") as err:
         assemble(CASE, CONTROL[2], ac.laws.SpeedGradient(), ac.Reference("cos(t)"), "ideal")
     assert err.value.field == "realism"
@@ -445,8 +441,6 @@ def test_sg_shows_its_derived_signals():
 
 def test_a_gamma_p_of_the_wrong_size_is_named():
     """From the mutation run of laws/sg.py (the field of gamma_p's check against the plant)."""
-    from adaptcomp.errors import InputError
-
     with pytest.raises(InputError) as err:
         ac.simulate(CASE, CONTROL[2], ac.laws.SpeedGradient(gamma_p=[1.0, 1.0]), ac.Reference("cos(t)"),
                     x0=[0.5, 0.0], t_end=0.01)  # fmt: skip

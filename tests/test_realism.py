@@ -15,6 +15,7 @@ from _helpers import numpy_rk4
 from adaptcomp.errors import InputError
 from adaptcomp.scenario import Scenario, loads
 from adaptcomp.sensors import standard_normal
+from adaptcomp.sweep.axes import SweepError, parse_axis
 
 CTL = ac.LinearizingControl(gains=[10.0, 5.0])
 REF = ac.Reference("cos(t)")
@@ -362,8 +363,6 @@ def test_each_realism_axis_reaches_its_number_and_names_what_the_base_lacks(tmp_
     """From the mutation run of sweep/axes.py (27 survivors in _realism_target): which number each realism
     path varies, its rule at the edge, each part the base scenario lacks named, and the numbers reaching the
     loop (a sweep of plant.b and model.nominal[1] against simulate, bit for bit)."""
-    from adaptcomp.sweep.axes import SweepError, parse_axis
-
     sc = loads(NOISY)
     fields = sc.plant.friction.fields
     for path, name, index, rule in [
@@ -442,8 +441,6 @@ def test_each_realism_axis_reaches_its_number_and_names_what_the_base_lacks(tmp_
 def test_each_axis_rule_holds_at_its_edges():
     """From the mutation run of sweep/axes.py (rule_violation's bounds): each rule's edge values, taken or
     refused with the rule's words."""
-    from adaptcomp.sweep.axes import SweepError, parse_axis
-
     sc = loads(NOISY)
     with_b = loads(NOISY.replace("order = 2\n", "order = 2\nb = 2.0\n"))
     for scenario, path, taken, refused, words in [
@@ -489,8 +486,6 @@ def test_a_model_s_own_constants_are_its_own():
 def test_a_sample_period_axis_must_divide_the_span_from_t0_within_its_tolerance():
     """From the mutation run of sweep/axes.py (rule_violation's sample-period check): the span is t_end - t0,
     one sample may fill it, and 'divides' is within 1e-9 * max(1, span) of a whole number of samples."""
-    from adaptcomp.sweep.axes import SweepError, parse_axis
-
     late = loads(NOISY.replace("t_end = 4.0", "t0 = 1.0\nt_end = 5.0"))  # span 4
     for ts in (4.0, 0.002, 0.002 + 5e-13):  # one sample; 2,000; 2,000 off by 1e-9 in all (below 4e-9)
         assert parse_axis("controller.ts", [ts], late).values.tolist() == [ts]
@@ -507,8 +502,6 @@ def test_a_sample_period_axis_must_divide_the_span_from_t0_within_its_tolerance(
 def test_a_law_constant_axis_names_the_law_s_own_constants():
     """From the mutation run of sweep/axes.py (_target's law constants): a constant the law does not have is
     refused with the ones it has; one it has is an axis of the law's constants."""
-    from adaptcomp.sweep.axes import SweepError, parse_axis
-
     sc = loads(NOISY.replace('law = "huang"\nq = "1"', 'law = "huang"\nq = "1 + a*x1**2"\nconstants = {a = 0.5}'))
     with pytest.raises(SweepError, match=re.escape("law 'huang' has no constant 'b' (its constants: a)")):
         parse_axis("laws.huang.constants.b", [1.0], sc)
