@@ -18,17 +18,21 @@ CASE_THETA = [0.3, 0.1, 0.3]
 def _fresh_loops_under_mutation_testing(monkeypatch):
     """Under `make mutation` (mutmut sets MUTANT_UNDER_TEST) every test assembles its loops anew.
 
-    The in-process memo of assembled loops and loaded kernels would otherwise hand a mutant the
-    loop that unmutated code built earlier in the same process, and the mutant would survive
-    untested.  A mutant that changes the generated code changes the source's hash, so the kernels
-    on disk are safe; but the C backend's index finds a kernel by the structure of the parts and
-    the hash of adaptcomp's files, which mutmut's trampolines leave the same for every mutant: each
-    mutant gets its own index, so that its kernels are generated from its own code.
+    The in-process memo of assembled loops and loaded kernels (and simulate's kept preparations of
+    its parts) would otherwise hand a mutant the loop that unmutated code built earlier in the same
+    process, and the mutant would survive untested.  A mutant that changes the generated code
+    changes the source's hash, so the kernels on disk are safe; but the C backend's index finds a
+    kernel by the structure of the parts and the hash of adaptcomp's files, which mutmut's
+    trampolines leave the same for every mutant: each mutant gets its own index, so that its
+    kernels are generated from its own code.
     """
     mutant = os.environ.get("MUTANT_UNDER_TEST")
     if mutant:
+        import importlib
+
         from adaptcomp import cbackend, engine, loop
 
+        importlib.import_module("adaptcomp.simulate")._PREPARED.clear()  # simulate's kept preparations, too
         loop._MEMO.clear()
         engine._LOADED.clear()
         engine._BLOCKS.clear()

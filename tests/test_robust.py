@@ -166,6 +166,10 @@ def test_bad_modifications_are_refused():
     with pytest.raises(InputError, match=r"^projection must be a box \(lo, hi\), got 0.5$") as err:
         ac.laws.Huang(projection=0.5)
     assert err.value.field == "projection"
+    for box in ({"lo": 0.0, "hi": 1.0}, {0.0, 1.0}):  # two items, but no first and second bound (was a KeyError)
+        with pytest.raises(InputError, match=r"^projection must be a box \(lo, hi\), got [{]") as err:
+            ac.laws.SpeedGradient(projection=box)
+        assert err.value.field == "projection"
     with pytest.raises(InputError, match="2 bounds but the basis has 3"):
         ac.simulate(PLANT, K, ac.laws.Gradient(projection=([0, 0], [1, 1])), COS, x0=[0.5, 0.0], t_end=1)
 

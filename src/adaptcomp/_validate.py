@@ -132,11 +132,11 @@ def integer(name: str, value: Any, *, minimum: int | None = None, maximum: int =
 @_named
 def vector(name: str, value: Any, length: int | None = None, *, what: str = "") -> np.ndarray:
     """A 1-d array of finite reals; ``length`` is checked when given."""
-    if type(value) in (list, tuple) and value and all(type(v) in (float, int) for v in value):
+    if (type(value) is list or type(value) is tuple) and value and (length is None or len(value) == length):
         # the common case (x0=[0.5, 0.0]), valid: what the general path returns, without its walk of the leaves
-        arr = np.array(value, dtype=float) if all(abs(v) < 1e300 for v in value) else None
-        if arr is not None and (length is None or arr.size == length) and np.isfinite(arr).all():
-            return arr
+        # (a NaN fails the comparisons, a bool or a huge integer its test: they take the general path)
+        if all((type(v) is float or type(v) is int) and -1e300 < v < 1e300 for v in value):
+            return np.array(value, dtype=float)
     if isinstance(value, (str, bytes)):
         raise InputError(f"{name} must be a list of numbers, got the text {_show(value)}")
     if isinstance(value, (bool, np.bool_, dict)) or value is None:

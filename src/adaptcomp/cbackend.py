@@ -335,6 +335,8 @@ class CKernel:
         lib.ac_init_sampled.argtypes = [_d, _d, _V, _V, _V, _V, _V]
         for f in (lib.ac_run, lib.ac_run_sampled):
             f.argtypes = [_d, _d, _i, _i, _i, _i, _d, _i, _V, _V, _V, _V, _V, _i, _V]
+        lib.ac_start_run.argtypes = [_d, _d, _i, _i, _d, _i, _V, _V, _V, _V, _V, _V, _V]
+        lib.ac_start_run.restype = None
         lib.ac_run_batch.argtypes = [_d, _d, _i, _d, _i, _V, _V, _V, _V, _V, _V, _i, _i, _i, _i, _i, _i, _i, _i]
         for f in (lib.ac_refs, lib.ac_init, lib.ac_init_sampled, lib.ac_run, lib.ac_run_sampled, lib.ac_run_batch):
             f.restype = None
@@ -361,6 +363,13 @@ class CKernel:
 
     def run(self, *args):
         return self._run(self.lib.ac_run, *args)
+
+    def start_run(self, t0, dt, nsteps, rec_every, bound, skip, x0, p, y0, T, Y, O):  # noqa: E741
+        """refs, init and run from step 0 to nsteps in one call (y0 receives y(t0)): the figures of run."""
+        out = np.zeros(4, dtype=np.int64)
+        self.lib.ac_start_run(t0, dt, nsteps, rec_every, bound, skip, _addr(x0), _addr(p), _addr(y0), _addr(T),
+                              _addr(Y), _addr(O), out.ctypes.data)  # fmt: skip
+        return int(out[0]), int(out[1]), int(out[2]), int(out[3])
 
     def run_sampled(self, *args):
         return self._run(self.lib.ac_run_sampled, *args)

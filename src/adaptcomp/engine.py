@@ -165,7 +165,12 @@ def heal(k: Kernel, loop: ClosedLoop, why: str) -> Kernel:
 
 def default_options() -> CodegenOptions:
     """The code generation options of this process (CSE unless ``ADAPTCOMP_CSE=0``)."""
-    return CodegenOptions(cse=os.environ.get("ADAPTCOMP_CSE", "1") != "0")
+    return _options(os.environ.get("ADAPTCOMP_CSE", "1") != "0")
+
+
+@functools.cache
+def _options(cse: bool) -> CodegenOptions:
+    return CodegenOptions(cse=cse)  # one object per choice: simulate asks on every call
 
 
 @dataclass
@@ -401,16 +406,20 @@ def integrate(k: Kernel, loop: ClosedLoop, x0: np.ndarray, p: np.ndarray, *, t0:
             m.refs(float(t0), p, rb)
             m.init(t0, x0, p, rb, y0)
 
-    if first:
-        k = guarded(k, loop, start)  # which makes the first calls, start's
-    else:
-        start(k.module)
-    run = k.module.run_sampled if sampled else k.module.run
     nrec = recorded_samples(nsteps, record_every)
     T = np.empty(nrec)
     Y = np.empty((nrec, loop.n_y))
     O = np.empty((nrec, len(loop.outputs)))  # noqa: E741
     skip = -1 if loop.has_V else loop.output_names.index("V")
+    if not first and not sampled and progress is None and k.backend == "c":  # the same calls, made by C in one
+        status, done, index, rec = k.module.start_run(float(t0), float(dt), int(nsteps), int(record_every),
+                                                      float(bound), skip, x0, p, y0, T, Y, O)  # fmt: skip
+        return RunOutput(Status(status), done, index, T[:rec], Y[:rec], O[:rec], y0)
+    if first:
+        k = guarded(k, loop, start)  # which makes the first calls, start's
+    else:
+        start(k.module)
+    run = k.module.run_sampled if sampled else k.module.run
     y = y0.copy()
     step = nsteps if progress is None else SEGMENT
     i0, rec = 0, 0

@@ -4,14 +4,18 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import math
 import sys
 import time as _time
 from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from . import _validate as check
 from . import stiffness
+from ._fingerprint import Snapshot, snapshot
 from .actuator import Actuator
 from .control import LinearizingControl
 from .engine import SEGMENT, integrate, kernel_for
@@ -49,7 +53,7 @@ def versions() -> dict[str, str]:
 def initial_state(x0, n: int, bound: float) -> np.ndarray:
     """x0 checked: n finite numbers, each of magnitude below the divergence bound."""
     x0 = check.vector("x0", x0, n, what=f"one per state x1..x{n}")
-    if np.any(np.abs(x0) >= bound):
+    if max(map(abs, x0.tolist())) >= bound:  # n numbers: Python's max is 5 times numpy's on so few
         i = int(np.flatnonzero(np.abs(x0) >= bound)[0])
         raise InputError(
             f"x0[{i}] = {float(x0[i])!r} is beyond the divergence bound {bound:g}: the run would stop at once; "
@@ -87,6 +91,55 @@ def realism_parts(realism: Realism) -> dict[str, str]:
             ("sensors", realism.sensors), ("actuator", realism.actuator)) if part is not None}  # fmt: skip
 
 
+@dataclass
+class _Prepared:
+    """What :func:`simulate` derives from its parts and settings before a run: validated, assembled, packed."""
+
+    state: Snapshot | None  # the state of the parts and settings it was derived from
+    keep: tuple  # the parts themselves, so that their ids stay theirs while this is kept
+    realism: Realism
+    sim: SimulationSettings
+    loop: Any
+    lawp: Plant
+    p: np.ndarray
+    settings: dict
+    parts: dict
+
+
+_PREPARED: dict[tuple, _Prepared] = {}  # by the ids of the parts: the last preparation of each combination
+_KEEP = 16  # combinations kept: a notebook's few loops, not a sweep's every row
+
+
+def _prepare(plant, control, law, reference, model, controller, sensors, actuator, settings) -> _Prepared:
+    """Every check of the parts and settings, the loop assembled and the numbers packed, kept by the parts'
+    ids for the next call with the same parts in the same state (:mod:`adaptcomp._fingerprint`)."""
+    t_end, dt, method, record_every, bound, t0, memory_limit_mb = settings
+    realism = Realism(model=model, controller=controller, sensors=sensors, actuator=actuator)
+    sim = settings_for(realism, t_end=t_end, dt=dt, method=method, record_every=record_every, bound=bound, t0=t0,
+                       memory_limit_mb=memory_limit_mb)  # fmt: skip
+    loop, values = assemble_with_values(plant, control, law, reference, realism)
+    sim.check_memory(1 + loop.n_y + len(loop.outputs))
+    given = (plant, control, law, reference, model, controller, sensors, actuator)
+    return _Prepared(state=None, keep=given, realism=realism, sim=sim, loop=loop,
+                     lawp=realism.law_plant(plant), p=loop.pack(values), settings=sim.asdict(),
+                     parts={"plant": repr(plant), "control": repr(control), "law": repr(law),
+                            "reference": repr(reference), **realism_parts(realism)})  # fmt: skip
+
+
+def _keep(ids: tuple, prep: _Prepared, settings: tuple) -> None:
+    """Keep a preparation under a snapshot of its parts as the run's checks left them (a reference remembers
+    the spans it has checked), unless a part cannot be pictured."""
+    prep.state = snapshot(*prep.keep, settings)
+    if prep.state is not None:
+        _PREPARED.pop(ids, None)
+        _PREPARED[ids] = prep
+        while len(_PREPARED) > _KEEP:  # the oldest out (another thread may be at it too)
+            try:
+                _PREPARED.pop(next(iter(_PREPARED)), None)
+            except (StopIteration, RuntimeError):
+                break
+
+
 def _progress(progress, nsteps: int, label: str):
     """The progress callback of a run: the user's, a tqdm bar (progress=True, long runs), or None."""
     if callable(progress):
@@ -113,8 +166,10 @@ def simulate(plant: Plant, control: LinearizingControl, law: Law, reference: Ref
     """Simulate the closed loop of a plant, a linearizing control, an update law and a reference.
 
     The loop is assembled symbolically, compiled once per structure into a
-    numba kernel (cached on disk), and integrated with a fixed step
-    (``docs/math.md`` states every equation).
+    kernel (C where a compiler is, else numba; cached on disk), and integrated
+    with a fixed step (``docs/math.md`` states every equation).  A call with
+    the same parts in the same state as a recent one reuses that call's checks
+    and assembly; a part changed in any way, even in place, is checked again.
 
     Parameters
     ----------
@@ -189,24 +244,26 @@ def simulate(plant: Plant, control: LinearizingControl, law: Law, reference: Ref
         raise InputError(
             f"on_divergence must be 'raise' or 'return', got {check.show(on_divergence)}", field="on_divergence"
         )
-    realism = Realism(model=model, controller=controller, sensors=sensors, actuator=actuator)
-    sim = settings_for(realism, t_end=t_end, dt=dt, method=method, record_every=record_every, bound=bound, t0=t0,
-                       memory_limit_mb=memory_limit_mb)  # fmt: skip
-    loop, values = assemble_with_values(plant, control, law, reference, realism)
-    lawp = realism.law_plant(plant)
+    given = (plant, control, law, reference, model, controller, sensors, actuator)
+    settings = (t_end, dt, method, record_every, bound, t0, memory_limit_mb)
+    ids = tuple(map(id, given))
+    prep = _PREPARED.get(ids)
+    if prep is None or not prep.state.holds(*given, settings):
+        prep = _prepare(*given, settings)
+    realism, sim, loop, lawp, p = prep.realism, prep.sim, prep.loop, prep.lawp, prep.p
     x0 = initial_state(x0, plant.n, sim.bound)
     law.check_initial(lawp, x0)
     reference.check_span(sim.t0, sim.t_end, plant.n)
+    if prep.state is None:
+        _keep(ids, prep, settings)
     warned = stiffness.check_before(plant, reference, realism, sim, x0)
-    sim.check_memory(1 + loop.n_y + len(loop.outputs))
-    p = loop.pack(values)
     k = kernel_for(loop, sim.method)
     tic = _time.perf_counter()
     with _progress(progress, sim.nsteps, label or law.name) as report:
         run = integrate(k, loop, x0, p, t0=sim.t0, dt=sim.dt, nsteps=sim.nsteps, record_every=sim.record_every,
                         bound=sim.bound, progress=report)  # fmt: skip
     seconds = _time.perf_counter() - tic
-    if not np.all(np.isfinite(run.y0)):
+    if not all(map(math.isfinite, run.y0.tolist())):
         name = loop.state_names[int(np.flatnonzero(~np.isfinite(run.y0))[0])]
         raise InputError(f"the initial state of {name} is not finite at x0 = {x0.tolist()}: check the law's "
                          "settings and the basis at x0", field="x0")  # fmt: skip
@@ -214,9 +271,8 @@ def simulate(plant: Plant, control: LinearizingControl, law: Law, reference: Ref
                           nsteps=sim.nsteps, record_every=sim.record_every, seconds=seconds, kernel=k.digest,
                           backend=k.backend, kernel_load_seconds=k.load_seconds,
                           first_call_seconds=k.first_call_seconds,
-                          settings=sim.asdict(), x0=x0.tolist(), versions=versions(),
-                          parts={"plant": repr(plant), "control": repr(control), "law": repr(law),
-                                 "reference": repr(reference), **realism_parts(realism)})  # fmt: skip
+                          settings=dict(prep.settings), x0=x0.tolist(), versions=versions(),
+                          parts=dict(prep.parts))  # fmt: skip
     warned += stiffness.check_after(plant, loop, run)
     if warned:
         res.info["warnings"] = warned

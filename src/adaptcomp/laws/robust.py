@@ -38,7 +38,11 @@ class Robust:
         self.dead_zone = None if dead_zone is None else check.real("dead_zone", dead_zone, nonnegative=True)
         self.projection = None
         if projection is not None:
-            if isinstance(projection, (str, bytes)) or not hasattr(projection, "__len__") or len(projection) != 2:
+            if (
+                isinstance(projection, (str, bytes, dict, set, frozenset))
+                or not hasattr(projection, "__len__")
+                or len(projection) != 2
+            ):  # a mapping or a set of two has no first and second bound
                 raise InputError(f"projection must be a box (lo, hi), got {check.show(projection)}",
                                  field="projection")  # fmt: skip
             lo, hi = _bound("projection[0]", projection[0]), _bound("projection[1]", projection[1])
