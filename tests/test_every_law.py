@@ -24,7 +24,7 @@ from _helpers import crossings
 from adaptcomp import _toml
 from adaptcomp.errors import ContractError, InputError, NotApplicable
 from adaptcomp.laws import REGISTRY
-from adaptcomp.laws.base import Law, LawEquations, applicable, column
+from adaptcomp.laws.base import Law, LawEquations, applicable, column, user_code
 from adaptcomp.loop import assemble
 from adaptcomp.scenario import loads
 
@@ -332,6 +332,90 @@ def test_a_redefined_user_law_is_a_new_structure(monkeypatch):
 
     assert final(with_property(5)) == 5.0 and final(with_property(6)) == 6.0  # a property's closure
     assert ac.laws.SpeedGradient().structure()[2] == ""  # adaptcomp's laws: the cache hashes its files
+
+
+OUTER, INNER, TABLE, THING = 1.0, 2.0, tuple(range(64)), object()  # what _reads' law reads (test below)
+
+
+def _countdown(k):  # a user's helper that calls itself: its code is read once
+    return 0 if k <= 0 else _countdown(k - 1)
+
+
+def _reads():
+    class Reads(Law, register=False):
+        name = "reads_test_law"
+
+        def equations(self, ctx):
+            z = ctx.state("z", ctx.r)
+            rates = [sp.Float(INNER * (i + 1)) for i in range(ctx.r)]  # INNER only in a nested code object
+            return LawEquations(theta_hat=list(z), dz=[OUTER * r + _countdown(2) + len(TABLE) * 0 for r in rates],
+                                z0=[sp.Integer(0)] * ctx.r, derived={"thing": str(THING)})  # fmt: skip
+
+    return Reads
+
+
+def test_a_user_law_s_structure_counts_what_its_code_reads_and_no_more(monkeypatch):
+    """user_code: the module constants a method reads, in its body or in a comprehension in it (a nested code
+    object), the code of the user's helpers it calls (read once each, a recursive one too), and short
+    sequences of numbers (64 at most: a long data table is not read on every call); not the objects that are
+    not plain values (an object made anew, whose repr is its address, would make every call a new kernel)."""
+    base = user_code(_reads())
+    assert base == user_code(_reads()) != ""
+    for name, value in [("OUTER", 1.5), ("INNER", 2.5), ("TABLE", tuple(range(1, 65)))]:
+        with monkeypatch.context() as m:
+            m.setitem(globals(), name, value)
+            assert user_code(_reads()) != base, name
+    with monkeypatch.context() as m:
+        m.setitem(globals(), "THING", object())  # not a plain value: not read
+        assert user_code(_reads()) == base
+    with monkeypatch.context() as m:
+        m.setitem(globals(), "TABLE", tuple(range(65)))  # 65 numbers: a data table, not read
+        long = user_code(_reads())
+        m.setitem(globals(), "TABLE", tuple(range(1, 66)))
+        assert user_code(_reads()) == long
+    with monkeypatch.context() as m:
+        m.setitem(globals(), "TABLE", (1.0, object()))  # a sequence that holds an object: not a plain value
+        mixed = user_code(_reads())
+        m.setitem(globals(), "TABLE", (1.0, object()))
+        assert user_code(_reads()) == mixed
+
+    def _countdown_changed(k):
+        return 0 if k <= 1 else _countdown_changed(k - 1)
+
+    with monkeypatch.context() as m:
+        m.setitem(globals(), "_countdown", _countdown_changed)  # the helper redefined: its code counts
+        assert user_code(_reads()) != base
+
+    def factory(k, fill=False):
+        class Late(Law, register=False):
+            name = "late_test_law"
+
+            def equations(self, ctx):
+                return later * k  # a closure cell still empty when the structure is read
+
+        if fill:
+            later = 1
+        return Late
+
+    assert factory.__code__.co_cellvars == ("k", "later")
+    assert user_code(factory(1)) != user_code(factory(2))  # an empty cell is passed over, the filled one counts
+    assert user_code(factory(1)) != user_code(factory(1, fill=True))
+    holder = [object()]
+
+    def with_object():
+        obj = holder[0]
+
+        class Holds(Law, register=False):
+            name = "holds_test_law"
+
+            def equations(self, ctx):
+                return obj
+
+        return Holds
+
+    first = user_code(with_object())
+    holder[0] = object()
+    assert user_code(with_object()) == first  # a closure's object that is not a plain value: not read
 
 
 def test_a_user_law_s_initial_state_may_use_what_is_known_at_t0_and_no_more():
