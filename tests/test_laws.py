@@ -35,12 +35,13 @@ def test_huang_g_derivative_is_q_phi_for_another_q():
 
 def test_huang_without_closed_form_is_a_clear_error():
     plant = ac.Plant(order=2, basis=["sin(x2**3)*log(x2 + 2)**x2"], theta=[1])
-    with pytest.raises(DerivationError, match="g1 = integral from 0 to x2 of q\\*phi1 .* has no closed form"):
+    with pytest.raises(DerivationError, match="g1 = integral from 0 to x2 of q\\*phi1 .* has no closed form") as err:
         assemble(plant, ac.LinearizingControl(gains=[10, 5]), ac.laws.Huang(), ac.Reference("cos(t)"))
+    assert err.value.field == "q"
 
 
 def test_huang_q_must_be_positive(case):
-    with pytest.raises(InputError, match="huang gain q must be > 0 .*, got q = -1"):
+    with pytest.raises(InputError, match="huang gain q must be > 0 .*, got q = -1$"):
         assemble(case["plant"], case["control"], ac.laws.Huang(q="-1"), case["reference"])
     with pytest.raises(InputError, match=r"huang gain q\(x\) = 'x1' must be > 0 for every x"):
         assemble(case["plant"], case["control"], ac.laws.Huang(q="x1"), case["reference"])
@@ -170,6 +171,123 @@ def test_huang_q_at_x0_uses_its_constants():
     with pytest.raises(InputError, match=re.escape("at x0 = [0.75, 0.0] it is 0")):
         law.check_initial(plant, np.array([0.75, 0.0]))
     law.check_initial(plant, np.array([0.5, 0.0]))  # 2 * 0.0625 > 0
+
+
+LEVELS = [0.0, 1e-6, 1e-3, 0.1, 0.5, 1.0, 2.0, 10.0, 100.0, 1e3]
+AXIS_POINTS = [(v, 0.0) for v in LEVELS + [-v for v in LEVELS[1:]]] + [(0.0, -1e3), (0.0, 0.1)]
+
+
+@pytest.mark.parametrize("point", AXIS_POINTS + [(0.5, -2.0), (-0.1, 1e3)], ids=str)
+def test_huang_q_is_checked_at_every_point_of_its_axes_and_grid(point):
+    """_points: q is checked at the origin, on each axis at 0, +-1e-6, +-1e-3, +-0.1, +-0.5, +-1, +-2, +-10,
+    +-100 and +-1e3, and on the grid of those levels (every level for n <= 2). This q is negative only within
+    1e-10 of the point, which no random point comes near."""
+    plant = ac.Plant(2, ["sign(x2)", "x1", "x2"], [0.3, 0.1, 0.3])
+    a, b = point
+    law = ac.laws.Huang(q=f"(x1 - ({a!r}))**2 + (x2 - ({b!r}))**2 - 1e-20")
+    with pytest.raises(InputError, match=re.escape(f"at x = {[float(f'{a:.6g}'), float(f'{b:.6g}')]} it is -1e-20")):
+        law.check_plant(plant)
+
+
+def test_huang_q_on_a_third_order_plant_is_checked_on_a_coarser_grid():
+    """For n = 3 the grid takes every third level: 0, 0.1, 2, 1e3, -0.1, -2, -1e3 in each coordinate."""
+    plant = ac.Plant(3, ["x1"], [0.1])
+    for point, found in [((2.0, -0.1, 1e3), True), ((0.5, -2.0, 0.1), False)]:  # (0.5, ...) is not on that grid
+        q = "(x1 - {!r})**2 + (x2 - ({!r}))**2 + (x3 - {!r})**2 - 1e-20".format(*point)
+        law = ac.laws.Huang(q=q)
+        if found:
+            with pytest.raises(InputError, match=re.escape(f"at x = {list(point)} it is -1e-20")):
+                law.check_plant(plant)
+        else:
+            law.check_plant(plant)
+
+
+def test_huang_q_below_one_with_a_dip_only_random_points_see_is_found():
+    """Every point where doubles say q <= 0 is checked exactly (200 at most): q is in (0, 0.9] wherever it
+    is positive, and negative only for |x1 - 5| < 0.64, which only random points reach."""
+    plant = ac.Plant(2, ["sign(x2)", "x1", "x2"], [0.3, 0.1, 0.3])
+    law = ac.laws.Huang(q="0.9 - 1.35*exp(-(x1 - 5)**2)")
+    with pytest.raises(InputError, match=r"at x = \[(4\.[4-9]|5\.[0-6])\d*, -?\d\.?\d*\] it is -0\.") as err:
+        law.check_plant(plant)
+    assert err.value.field == "q"
+
+
+def test_huang_q_that_doubles_cannot_evaluate_is_checked_exactly_at_every_point(monkeypatch):
+    """When numpy cannot evaluate q (a function it lacks), every point goes to the exact check."""
+    plant = ac.Plant(2, ["sign(x2)", "x1", "x2"], [0.3, 0.1, 0.3])
+    lambdify = sp.lambdify
+
+    def without_numpy(args, expr, modules=None, **kw):
+        if modules == "numpy":
+            return lambda *a: (_ for _ in ()).throw(NameError("name 'f' is not defined"))
+        return lambdify(args, expr, modules=modules, **kw)
+
+    monkeypatch.setattr(sp, "lambdify", without_numpy)
+    ac.laws.Huang(q="2 + sin(x1)*cos(x2)").check_plant(plant)  # > 0 at the 200 points it checks
+    with pytest.raises(InputError, match=re.escape("at x = [-0.1, 0.0] it is -0.05")):
+        ac.laws.Huang(q="x1 + 0.05").check_plant(plant)  # the 13th point: every point is a suspect
+
+
+def test_huang_q_messages_say_the_value_real_complex_or_not_finite():
+    plant = ac.Plant(2, ["sign(x2)", "x1", "x2"], [0.3, 0.1, 0.3])
+    for q, shown in [("-2", "-2"), ("0", "0")]:  # a constant that is not real is refused by the parser
+        with pytest.raises(InputError, match=re.escape(f"got q = {shown}") + "$") as err:
+            ac.laws.Huang(q=q).check_plant(plant)
+        assert err.value.field == "q"
+    with pytest.raises(InputError, match=re.escape("at x = [0.0, 0.0] it is not finite") + "$"):
+        ac.laws.Huang(q="1 - 1/x1**2").check_plant(plant)  # -inf in doubles, complex infinity exactly
+    with pytest.raises(InputError, match=re.escape("at x = [0.0, 0.0] it is 0+1j (not real)") + "$"):
+        ac.laws.Huang(q="sqrt(x1 - 1)").check_plant(plant)
+
+
+def test_huang_q_that_is_not_a_formula_is_named_and_a_first_order_plant_frees_the_name_x2():
+    with pytest.raises(InputError, match=re.escape("q must be a formula such as '1' or '1 + x1**2', got [1]")) as err:
+        ac.laws.Huang(q=[1])
+    assert err.value.field == "q"
+    law = ac.laws.Huang(q="x2 + x1**2", constants={"x2": 2.0})  # q names no state beyond x1: x2 may be a constant
+    law.check_plant(ac.Plant(1, ["x1"], [0.5]))
+    with pytest.raises(InputError, match="x2"):
+        law.check_plant(ac.Plant(2, ["x1"], [0.5]))  # but not on a plant that has a state x2
+
+
+def test_huang_q_at_x0_is_checked_exactly_where_doubles_overflow_or_divide_by_zero():
+    """q(x0) in doubles raises (exp(800) overflows; 1/0): the exact value decides, and says so."""
+    plant = ac.Plant(2, ["sign(x2)", "x1", "x2"], [0.3, 0.1, 0.3])
+    law = ac.laws.Huang(q="exp(x1)*(2 + sin(x2))")
+    law.check_initial(plant, np.array([800.0, 0.3]))  # e^800 (2 + sin 0.3) > 0: accepted
+    law = ac.laws.Huang(q="1 + 1/(x1 - 0.75)**2")
+    law.check_plant(plant)
+    with pytest.raises(InputError, match=re.escape("at x0 = [0.75, 0.0] it is not finite") + "$") as err:
+        law.check_initial(plant, np.array([0.75, 0.0]))
+    assert err.value.field == "q"
+    law.check_initial(plant, np.array([0.5, 0.0]))  # 1 + 16 > 0
+
+
+def test_huang_g_of_sign_and_abs_is_written_with_sign_and_abs():
+    """_fold_sign: sympy integrates sign and |.| piecewise; g is written back as sign(x) b or |x| q (the same
+    function, in the form the derived signals show and the kernel computes), and only an odd split at 0 or two
+    equal pieces are folded."""
+    from adaptcomp.laws.huang import _fold_sign
+
+    x, y = sp.Symbol("x", real=True), sp.Symbol("y", real=True)
+    cases = [
+        (sp.Piecewise((-x, x < 0), (x, True)), sp.Abs(x)),
+        (sp.Piecewise((-x, x <= 0), (x, True)), sp.Abs(x)),
+        (sp.Piecewise((-x * y, x < 0), (x * y, True)), y * sp.Abs(x)),
+        (sp.Piecewise((-(x + y), x < 0), (x + y, True)), sp.sign(x) * x + sp.sign(x) * y),  # x + y: not x q
+        (sp.Piecewise((-sp.cos(y), x < 0), (sp.cos(y), True)), sp.sign(x) * sp.cos(y)),  # not a polynomial in x
+        (sp.Piecewise((x * (x + 1), x < 0), (x**2 + x, True)), x**2 + x),  # two equal pieces, written apart
+        (sp.Piecewise((x + 1, x < 0), (x, True)), None),  # neither: kept
+        (sp.Piecewise((-x, x < 1), (x, True)), None),  # split elsewhere than at 0: kept
+        (sp.Piecewise((-x, y < 0), (x, True)), None),  # split on another variable: kept
+        (sp.Piecewise((-x, x < 0), (x, x > 0), (0, True)), None),  # three pieces: kept
+    ]
+    for pw, folded in cases:
+        out = _fold_sign(pw, x)
+        assert out == (pw if folded is None else sp.expand(folded)), pw
+        for xv, yv in [(-1.5, 0.7), (2.0, -0.3), (0.25, 2.0)]:  # the same function, folded or not
+            assert float(out.subs({x: xv, y: yv})) == pytest.approx(float(pw.subs({x: xv, y: yv})), abs=1e-14)
+    assert _fold_sign(x * (y + 1), x) == x * (y + 1)  # no Piecewise: as it is, not expanded
 
 
 def test_huang_on_a_third_order_plant_uses_the_drift_of_every_state():

@@ -1,7 +1,7 @@
 """simulate() reuses what it derived from its parts only while they are in the same state.
 
 A repeated call with the same parts skips their checks, the assembly and the packing
-(``adaptcomp._fingerprint``): these tests hold that a part changed in place between two calls --
+(``adaptcomp._snapshot``): these tests hold that a part changed in place between two calls --
 an array entry, an attribute, a list, a dict -- is seen by the next call exactly as a fresh part
 would be, that a part made invalid in place is refused as before, and that every shipped part
 is pictured (so the reuse applies to them), while a user's class is not (so it takes the full path).
@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import adaptcomp as ac
-from adaptcomp._fingerprint import snapshot
+from adaptcomp._snapshot import snapshot
 from adaptcomp.errors import InputError
 from adaptcomp.laws import REGISTRY
 

@@ -15,7 +15,7 @@ import numpy as np
 
 from . import _validate as check
 from . import stiffness
-from ._fingerprint import Snapshot, snapshot
+from ._snapshot import Snapshot, snapshot
 from .actuator import Actuator
 from .control import LinearizingControl
 from .engine import SEGMENT, integrate, kernel_for
@@ -112,7 +112,7 @@ _KEEP = 16  # combinations kept: a notebook's few loops, not a sweep's every row
 
 def _prepare(plant, control, law, reference, model, controller, sensors, actuator, settings) -> _Prepared:
     """Every check of the parts and settings, the loop assembled and the numbers packed, kept by the parts'
-    ids for the next call with the same parts in the same state (:mod:`adaptcomp._fingerprint`)."""
+    ids for the next call with the same parts in the same state (:mod:`adaptcomp._snapshot`)."""
     t_end, dt, method, record_every, bound, t0, memory_limit_mb = settings
     realism = Realism(model=model, controller=controller, sensors=sensors, actuator=actuator)
     sim = settings_for(realism, t_end=t_end, dt=dt, method=method, record_every=record_every, bound=bound, t0=t0,
