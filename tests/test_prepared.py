@@ -9,6 +9,7 @@ is pictured (so the reuse applies to them), while a user's class is not (so it t
 
 import importlib
 import math
+import sys
 
 import numpy as np
 import pytest
@@ -189,3 +190,33 @@ def test_every_shipped_part_is_pictured(name, part):
     s = snapshot(part)
     assert s is not None, f"{name}: simulate would check and assemble it again on every call"
     assert s.holds(part)
+
+
+def test_snapshot_compares_items_by_type_and_value_and_looks_inside_what_holds_arrays(monkeypatch):
+    """Equal items that are other objects still hold (a list rebuilt with equal numbers); 1 for 1.0 does not;
+    an array inside a tuple, a tuple of tuples or a list is compared by its bytes, not taken as immutable; a key
+    missing is a change even where the value was None; the same NaN object is the same state."""
+    values = [1.5, 2.0, "a"]
+    s = snapshot(values)
+    assert s.holds([float("1.5"), 2.0, "a"])  # equal, not the same objects
+    assert not s.holds([1.5, 2, "a"])  # 2 for 2.0: another type
+    assert snapshot([1]).holds([1]) and not snapshot([1]).holds([1.0]) and not snapshot([1]).holds([True])
+    for box in [lambda a: (a, a.copy()), lambda a: ((a,),), lambda a: [a], lambda a: {"lo": a}]:
+        arr = np.array([0.0, 1.0])
+        held = box(arr)
+        t = snapshot(held)
+        assert t.holds(held)
+        arr[0] = -5.0  # changed in place inside a tuple, a tuple of tuples, a list, a dict
+        assert not t.holds(held)
+    law = ac.laws.SpeedGradient(projection=([0, 0, 0], [1, 1, 1]))
+    u = snapshot(law)
+    law._robust.projection[0][1] = 0.5  # the box's lo, an array in a tuple of a nested part
+    assert not u.holds(law)
+    assert not snapshot({"a": None}).holds({"b": None})
+    nan = [math.nan]
+    assert snapshot(nan).holds(nan)
+    assert snapshot(snapshot(1.0)) is None  # a class of adaptcomp's without a __dict__ (slots): not pictured
+    with monkeypatch.context() as m:
+        m.delitem(sys.modules, "sympy")  # a process that has not imported sympy: no expression can be in it
+        v = snapshot(1.0, [2, "b"], {"c": (3.0,)})
+    assert v is not None and v.holds(1.0, [2, "b"], {"c": (3.0,)})
