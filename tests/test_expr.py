@@ -304,3 +304,30 @@ def test_a_constant_that_is_not_a_number_is_refused_with_what_is_allowed():
             msg.startswith(f"basis function 2 {text!r}: the constant") and f"is not a number at position {pos}" in msg
         )
         assert "allowed names: x1, x2, pi" in msg
+
+
+@pytest.mark.parametrize(
+    "text, needle, position",
+    [
+        ("sin(**x1)", "sin() takes no keyword arguments", 1),  # '=' is refused as a character; '**' is a keyword
+        ("sin(*x1)", "'*' arguments are not allowed", 5),
+        ("  x1**100000", "the exponent 100000 is too large (at most 1000 in magnitude)", 5),  # after the base
+    ],
+)
+def test_a_refused_call_or_power_names_its_reason_position_and_what_is_allowed(text, needle, position):
+    with pytest.raises(FormulaError) as err:
+        parse(text, {"x1": X[0]}, what="basis function 1")
+    first, _caret, *rest = str(err.value).splitlines()
+    assert first == f"basis function 1 {text!r}: {needle} at position {position}"
+    assert err.value.position == position - 1
+    if "exponent" not in needle:
+        assert rest[-1].startswith("allowed names: x1, pi; allowed functions: abs, acos")
+
+
+@pytest.mark.parametrize("text", ["log(0)", "abs(log(0))", "-abs(log(0))", "log(0) - log(0)"])
+def test_a_formula_that_is_infinite_or_nan_is_refused(text):
+    """log(0) is complex infinity; its absolute value +infinity, negated -infinity; their difference NaN."""
+    with pytest.raises(
+        FormulaError, match=re.escape(f"formula {text!r} is undefined (it evaluates to infinity or NaN)")
+    ):
+        parse(text, {"x1": X[0]})

@@ -257,7 +257,14 @@ def test_huang_q_at_x0_is_checked_exactly_where_doubles_overflow_or_divide_by_ze
     law.check_initial(plant, np.array([800.0, 0.3]))  # e^800 (2 + sin 0.3) > 0: accepted
     law = ac.laws.Huang(q="1 + 1/(x1 - 0.75)**2")
     law.check_plant(plant)
-    with pytest.raises(InputError, match=re.escape("at x0 = [0.75, 0.0] it is not finite") + "$") as err:
+    with pytest.raises(
+        InputError,
+        match=re.escape(
+            "huang gain q(x) = '1 + 1/(x1 - 0.75)**2' must be > 0 (condition "
+            "(18)); at x0 = [0.75, 0.0] it is not finite"
+        )
+        + "$",
+    ) as err:
         law.check_initial(plant, np.array([0.75, 0.0]))
     assert err.value.field == "q"
     law.check_initial(plant, np.array([0.5, 0.0]))  # 1 + 16 > 0
