@@ -18,6 +18,9 @@ and 0 (sigma, e_mod, dead_zone) gives the unmodified law's trajectory bit for bi
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from collections.abc import Set as AbstractSet
+
 import numpy as np
 import sympy as sp
 
@@ -39,7 +42,7 @@ class Robust:
         self.projection = None
         if projection is not None:
             if (
-                isinstance(projection, (str, bytes, dict, set, frozenset))
+                isinstance(projection, (str, bytes, Mapping, AbstractSet))
                 or not hasattr(projection, "__len__")
                 or len(projection) != 2
             ):  # a mapping or a set of two has no first and second bound
