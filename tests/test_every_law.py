@@ -213,8 +213,9 @@ def test_a_law_starts_from_its_theta_hat0(name):
     cls = REGISTRY[name]
     plant = CASE if applies(cls, CASE) else COULOMB
     theta_hat0 = [0.2, -0.1, 0.4][: plant.r]
-    # x(0) = x^d(0) = [1, 0]: e(0) = 0, so s(0) = 0 and sg's psi(0) = 0 too
-    res = ac.simulate(plant, CONTROL[2], cls(theta_hat0=theta_hat0), ac.Reference("cos(t)"), x0=[1.0, 0.0], t_end=0.01)
+    # x(0) = x^d(0) = [1, 0.4]: e(0) = 0, so s(0) = 0 and sg's psi(0) = 0 too; x2(0) != 0, so Huang's g(x0) != 0
+    ref = ac.Reference("cos(t) + 0.4*sin(t)")
+    res = ac.simulate(plant, CONTROL[2], cls(theta_hat0=theta_hat0), ref, x0=[1.0, 0.4], t_end=0.01)
     assert np.allclose(res.theta_hat[0], theta_hat0, rtol=0, atol=1e-15)
 
 

@@ -35,7 +35,8 @@ def test_huang_g_derivative_is_q_phi_for_another_q():
 
 def test_huang_without_closed_form_is_a_clear_error():
     plant = ac.Plant(order=2, basis=["sin(x2**3)*log(x2 + 2)**x2"], theta=[1])
-    with pytest.raises(DerivationError, match="g1 = integral from 0 to x2 of q\\*phi1 .* has no closed form") as err:
+    msg = r"g1 = integral from 0 to x2 of q\*phi1 = log\(x2 \+ 2\)\*\*x2\*sin\(x2\*\*3\) dx2 has no closed form"
+    with pytest.raises(DerivationError, match=msg) as err:
         assemble(plant, ac.LinearizingControl(gains=[10, 5]), ac.laws.Huang(), ac.Reference("cos(t)"))
     assert err.value.field == "q"
 
@@ -244,10 +245,24 @@ def test_huang_q_that_is_not_a_formula_is_named_and_a_first_order_plant_frees_th
     with pytest.raises(InputError, match=re.escape("q must be a formula such as '1' or '1 + x1**2', got [1]")) as err:
         ac.laws.Huang(q=[1])
     assert err.value.field == "q"
-    law = ac.laws.Huang(q="x2 + x1**2", constants={"x2": 2.0})  # q names no state beyond x1: x2 may be a constant
-    law.check_plant(ac.Plant(1, ["x1"], [0.5]))
-    with pytest.raises(InputError, match="x2"):
-        law.check_plant(ac.Plant(2, ["x1"], [0.5]))  # but not on a plant that has a state x2
+    with pytest.raises(FormulaError, match="x1") as err:
+        ac.laws.Huang(q="x1 + 1", constants={"x1": 1.0})  # a constant may not take a state's name
+    assert err.value.field == "constants.x1"
+    for q in ("x2 + x1**2", "1 + x2**2"):  # q names no state beyond x1, or none: x2 may be a constant
+        law = ac.laws.Huang(q=q, constants={"x2": 2.0})
+        law.check_plant(ac.Plant(1, ["x1"], [0.5]))
+        with pytest.raises(InputError, match="x2"):
+            law.check_plant(ac.Plant(2, ["x1"], [0.5]))  # but not on a plant that has a state x2
+
+
+def test_huang_s_constants_reach_the_kernel_as_their_numbers():
+    plant = ac.Plant(2, ["sign(x2)", "x1", "x2"], [0.3, 0.1, 0.3])
+    run = dict(x0=[0.5, 0.2], t_end=1.0, dt=1e-3)
+    a = ac.simulate(plant, ac.LinearizingControl(gains=[10, 5]), ac.laws.Huang(q="a*(1 + x1**2)", constants={"a": 2.0}),
+                    ac.Reference("cos(t)"), **run)  # fmt: skip
+    b = ac.simulate(plant, ac.LinearizingControl(gains=[10, 5]), ac.laws.Huang(q="2*(1 + x1**2)"),
+                    ac.Reference("cos(t)"), **run)  # fmt: skip
+    assert np.allclose(a.theta_hat, b.theta_hat, rtol=0, atol=1e-12) and np.allclose(a.x, b.x, rtol=0, atol=1e-12)
 
 
 def test_huang_q_at_x0_is_checked_exactly_where_doubles_overflow_or_divide_by_zero():
@@ -284,6 +299,7 @@ def test_huang_g_of_sign_and_abs_is_written_with_sign_and_abs():
         (sp.Piecewise((-(x + y), x < 0), (x + y, True)), sp.sign(x) * x + sp.sign(x) * y),  # x + y: not x q
         (sp.Piecewise((-sp.cos(y), x < 0), (sp.cos(y), True)), sp.sign(x) * sp.cos(y)),  # not a polynomial in x
         (sp.Piecewise((x * (x + 1), x < 0), (x**2 + x, True)), x**2 + x),  # two equal pieces, written apart
+        (sp.Piecewise((sp.sin(y) ** 2 + sp.cos(y) ** 2, x < 0), (1, True)), sp.Integer(1)),  # equal: simplify says
         (sp.Piecewise((x + 1, x < 0), (x, True)), None),  # neither: kept
         (sp.Piecewise((-x, x < 1), (x, True)), None),  # split elsewhere than at 0: kept
         (sp.Piecewise((-x, y < 0), (x, True)), None),  # split on another variable: kept

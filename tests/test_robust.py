@@ -262,3 +262,38 @@ def test_sg_with_a_full_gamma_keeps_its_integral_part_in_the_box():
     c = np.array([0.3, 0.1, 0.3]) - res.z @ G.T
     assert np.all(c >= lo - 1e-12) and np.all(c <= hi + 1e-12)
     assert np.any(np.isclose(c, lo, atol=1e-12) | np.isclose(c, hi, atol=1e-12))  # the box is active
+
+
+@pytest.mark.parametrize("mod", [{"sigma": 0.5}, {"e_mod": 2.0}], ids=["sigma", "e_mod"])
+def test_huang_s_z_rate_is_its_equation_with_the_leakage(mod):
+    """Huang (17) with the leakage of docs/math.md, from the recorded signals: for q = 1 and phi = [sign(x2),
+    x1, x2], g = [|x2|, x1 x2, x2^2/2], so z' = phi (u - theta_hat^T phi) + [0, x2^2, 0] - s phi
+    - lambda theta_hat, lambda = sigma or e_mod |s|. Checked against z's central differences."""
+    res = ac.simulate(PLANT, K, ac.laws.Huang(q="1", **mod), COS, x0=[0.5, 0.3], t_end=2.0, dt=1e-3)
+    x1, x2 = res.x[:, 0], res.x[:, 1]
+    th, phi, u, s = res.theta_hat, res.phi, res.u, res.s
+    assert np.allclose(th, res.z - np.stack([np.abs(x2), x1 * x2, x2**2 / 2], axis=1), rtol=0, atol=1e-12)
+    lam = mod["sigma"] if "sigma" in mod else mod["e_mod"] * np.abs(s)
+    drift = np.stack([0 * x2, x2**2, 0 * x2], axis=1)
+    rate = phi * (u - np.sum(th * phi, axis=1))[:, None] + drift - s[:, None] * phi - np.atleast_1d(lam)[:, None] * th
+    numeric = np.gradient(res.z, res.time, axis=0)
+    jumps = np.flatnonzero(np.diff(np.sign(x2)))  # sign(x2) jumps there, and z' with it: those samples left out
+    smooth = np.ones(res.time.size, dtype=bool)
+    smooth[:3] = smooth[-3:] = False  # and the one-sided differences of the ends
+    for j in jumps:
+        smooth[max(j - 2, 0) : j + 3] = False
+    assert 0 < jumps.size < 20 and smooth.sum() > 0.9 * smooth.size
+    err = np.abs(numeric - rate)[smooth]
+    assert np.max(err) < 1e-4 * max(1.0, np.max(np.abs(rate)))
+    assert np.max(np.abs(np.atleast_1d(lam)[:, None] * th)[smooth]) > 1e-2  # the leakage is felt
+
+
+def test_huang_s_projection_puts_theta_hat_on_the_box_from_the_first_sample():
+    """theta_hat0 outside the box, with g(x0) != 0 (x2(0) = -0.8: g2 = x1 x2 = -0.4): the projection at t0
+    puts theta_hat on the bound it left by, theta_hat = clip(z - g), and keeps it in the box."""
+    box = ([-1.0, -1.0, -1.0], [1.0, 1.0, 1.0])
+    law = ac.laws.Huang(q="1", theta_hat0=[0.2, 1.3, -0.1], projection=box)
+    ref = ac.Reference("0.5*cos(t) - 0.8*sin(t)")  # x(0) = x^d(0): e(0) = 0
+    res = ac.simulate(PLANT, K, law, ref, x0=[0.5, -0.8], t_end=1.0, dt=1e-3)
+    assert res.theta_hat[0].tolist() == pytest.approx([0.2, 1.0, -0.1], abs=1e-15)
+    assert np.all(res.theta_hat >= -1.0 - 1e-12) and np.all(res.theta_hat <= 1.0 + 1e-12)
