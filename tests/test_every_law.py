@@ -419,6 +419,52 @@ def test_a_user_law_s_structure_counts_what_its_code_reads_and_no_more(monkeypat
     assert user_code(with_object()) == first  # a closure's object that is not a plain value: not read
 
 
+def test_a_user_law_s_structure_counts_its_class_attributes_static_methods_and_mixins():
+    """Two user classes that differ only in a class attribute, a static method's code, or a method of a
+    user's mixin that comes after adaptcomp's classes in the MRO, are two structures."""
+
+    def with_attr(k):
+        class Attr(Law, register=False):
+            name = "attr_test_law"
+            scale = k
+
+        return Attr
+
+    assert user_code(with_attr(1)) != user_code(with_attr(3)) and user_code(with_attr(2)) == user_code(with_attr(2))
+
+    def with_static(k):
+        if k == 1:
+
+            class Static(Law, register=False):
+                @staticmethod
+                def rate():
+                    return 1
+
+        else:
+
+            class Static(Law, register=False):
+                @staticmethod
+                def rate():
+                    return 2
+
+        return Static
+
+    assert user_code(with_static(1)) != user_code(with_static(2))
+
+    def with_mixin(k):
+        class Helper:
+            def rate(self):
+                return k if k == 1 else -k
+
+        class Mixed(ac.laws.SpeedGradient, Helper, register=False):
+            pass
+
+        assert Mixed.__mro__.index(Helper) > Mixed.__mro__.index(Law)  # after adaptcomp's classes
+        return Mixed
+
+    assert user_code(with_mixin(1)) != user_code(with_mixin(2))
+
+
 def test_a_user_law_s_initial_state_may_use_what_is_known_at_t0_and_no_more():
     """From the mutation run of loop.py (the z0 check and ctx.xd, 8 survivors): z0 may use x, x^d, x1d^(n),
     t, s, e, phi and the parameters; theta_hat, u or the law's own state are refused, named."""

@@ -331,3 +331,38 @@ def test_a_formula_that_is_infinite_or_nan_is_refused(text):
         FormulaError, match=re.escape(f"formula {text!r} is undefined (it evaluates to infinity or NaN)")
     ):
         parse(text, {"x1": X[0]})
+
+
+def test_each_refusal_of_a_value_carries_the_formula_and_shows_it():
+    """The FormulaError of a formula that is undefined, too large or not real carries the formula as written
+    (its ``formula``) and shows it, with the offending value to 6 digits; 1e300 is the largest number taken."""
+    cases = [
+        ("log(0)*x1", "formula 'log(0)*x1' is undefined (it evaluates to infinity or NaN)"),
+        ("1.0000001e300*x1", "formula '1.0000001e300*x1' holds a number beyond 1e+300, which a double cannot hold"),
+        ("sqrt(-2) + x1", "formula 'sqrt(-2) + x1' is not real: sqrt(2)*I = 1.41421*I; formulas must have real values"),
+    ]
+    for text, msg in cases:
+        with pytest.raises(FormulaError) as err:
+            parse(text, {"x1": X[0]})
+        assert str(err.value) == msg and err.value.formula == text
+    assert parse("1e300*x1", {"x1": X[0]}) == sp.Rational(10) ** 300 * X[0]
+    edge = int(1e300)  # the double 1e300 written out, 301 digits: the largest number taken, exactly
+    assert parse(f"{edge}*x1", {"x1": X[0]}) == edge * X[0]
+    with pytest.raises(FormulaError, match="holds a number beyond 1e[+]300"):
+        parse(f"{edge + 10**285}*x1", {"x1": X[0]})
+
+
+def test_each_refused_constant_carries_its_name_and_field():
+    from adaptcomp.expr import constant_symbols
+
+    for constants, formula, field, msg in [
+        ([("a", 1.0)], "[('a', 1.0)]", "constants", "constants must be a table of named numbers such as {a = 1.0}, "
+         "got [('a', 1.0)]"),
+        ({"1a": 1.0}, "1a", "constants.1a", "the constant name '1a' is not a valid name (a letter, then letters, "
+         "digits or '_')"),
+        ({"x1": 1.0}, "x1", "constants.x1", "the constant name 'x1' is reserved (reserved: pi, t, x1 and the "
+         "function names)"),
+    ]:  # fmt: skip
+        with pytest.raises(FormulaError) as err:
+            constant_symbols(constants, field="constants", reserved={"x1", "t"})
+        assert (str(err.value), err.value.formula, err.value.field) == (msg, formula, field)
