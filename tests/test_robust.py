@@ -161,8 +161,9 @@ def test_bad_modifications_are_refused():
     with pytest.raises(InputError, match="dead_zone must be >= 0"):
         ac.laws.SpeedGradient(dead_zone=-1e-3)
     for box in ((1.0, 0.0), ([0.0, -1.0, 0.0], [1.0, -1.0, 1.0])):  # lo > hi, and lo = hi for one parameter
-        with pytest.raises(InputError, match="every lo must be < hi"):
+        with pytest.raises(InputError, match="every lo must be < hi") as err:
             ac.laws.Gradient(projection=box)
+        assert err.value.field == "projection"
     with pytest.raises(InputError, match=r"^projection must be a box \(lo, hi\), got 0.5$") as err:
         ac.laws.Huang(projection=0.5)
     assert err.value.field == "projection"
