@@ -27,7 +27,6 @@ _ATOMS = frozenset({type(None), bool, int, float, complex, str, bytes, np.float6
                     np.bool_})  # fmt: skip
 _DEPTH = 12  # deeper than any part's attributes go: a cycle, or something that is not a part
 _OBJ, _SEQ, _MAP, _ARR = range(4)
-_MISSING = object()
 
 
 class _Opaque(Exception):
@@ -37,23 +36,14 @@ class _Opaque(Exception):
 class Snapshot:
     """The state of some objects when it was taken; :meth:`holds` tells whether they are still in it."""
 
-    __slots__ = ("_nodes",)
+    __slots__ = ("_root",)
 
     def __init__(self, nodes: list):
-        self._nodes = nodes
+        self._root = (_SEQ, tuple, len(nodes), [(i, *n) for i, n in enumerate(nodes)])  # the objects as one tuple
 
     def holds(self, *objs) -> bool:
         """Whether ``objs`` (the objects it was taken of, in that order) are in the same state."""
-        nodes = self._nodes
-        if len(objs) != len(nodes):
-            return False
-        for (exp, atom), v in zip(nodes, objs):
-            if atom:
-                if v is not exp and (type(v) is not type(exp) or v != exp):
-                    return False
-            elif not _same(exp, v):
-                return False
-        return True
+        return _same(self._root, objs)
 
 
 def snapshot(*objs) -> Snapshot | None:
@@ -80,7 +70,7 @@ def _node(v, basic, depth: int) -> tuple:
             raise _Opaque
         return ((_ARR, v.dtype, v.shape, v.tobytes()), False)
     if t is list or t is tuple:
-        return ((_SEQ, t, len(v), [_node(x, basic, depth) for x in v]), False)
+        return ((_SEQ, t, len(v), [(i, *_node(x, basic, depth)) for i, x in enumerate(v)]), False)
     if t is dict:
         return ((_MAP, dict, len(v), [(k, *_node(x, basic, depth)) for k, x in v.items() if _key(k, basic)]), False)
     if t is set or t is frozenset:
@@ -110,28 +100,21 @@ def _same(node: tuple, v) -> bool:
     kind = node[0]
     if kind is _ARR:
         return type(v) is np.ndarray and v.dtype == node[1] and v.shape == node[2] and v.tobytes() == node[3]
-    if kind is _SEQ:
-        if type(v) is not node[1] or len(v) != node[2]:
-            return False
-        for (exp, atom), x in zip(node[3], v):
+    if type(v) is not node[1]:
+        return False
+    d = v if kind is not _OBJ else v.__dict__  # a sequence by index, a dict or an object's attributes by key
+    if len(d) != node[2]:
+        return False
+    try:
+        for k, exp, atom in node[3]:
+            x = d[k]
             if atom:
                 if x is not exp and (type(x) is not type(exp) or x != exp):
                     return False
             elif not _same(exp, x):
                 return False
-        return True
-    if type(v) is not node[1]:
+    except KeyError:  # a key gone (and another come: the lengths are equal)
         return False
-    d = v if kind is _MAP else v.__dict__
-    if len(d) != node[2]:
-        return False
-    for k, exp, atom in node[3]:
-        x = d.get(k, _MISSING)
-        if atom:
-            if x is not exp and (type(x) is not type(exp) or x != exp):
-                return False
-        elif not _same(exp, x):
-            return False
     return True
 
 
