@@ -70,9 +70,9 @@ def _node(v, basic, depth: int) -> tuple:
             raise _Opaque
         return ((_ARR, v.dtype, v.shape, v.tobytes()), False)
     if t is list or t is tuple:
-        return ((_SEQ, t, len(v), [(i, *_node(x, basic, depth)) for i, x in enumerate(v)]), False)
+        return ((_SEQ, t, len(v), _items(enumerate(v), basic, depth)), False)
     if t is dict:
-        return ((_MAP, dict, len(v), [(k, *_node(x, basic, depth)) for k, x in v.items() if _key(k, basic)]), False)
+        return ((_MAP, dict, len(v), _items([(k, x) for k, x in v.items() if _key(k, basic)], basic, depth)), False)
     if t is set or t is frozenset:
         if not all(_immutable(x, basic) for x in v):
             raise _Opaque
@@ -81,8 +81,13 @@ def _node(v, basic, depth: int) -> tuple:
         d = getattr(v, "__dict__", None)
         if d is None:
             raise _Opaque
-        return ((_OBJ, t, len(d), [(k, *_node(x, basic, depth)) for k, x in d.items()]), False)
+        return ((_OBJ, t, len(d), _items(d.items(), basic, depth)), False)
     raise _Opaque
+
+
+def _items(items, basic, depth: int) -> list:
+    """(key, value, True) or (key, description, False) per item; the atoms, most items, without a call each."""
+    return [(k, x, True) if type(x) in _ATOMS else (k, *_node(x, basic, depth)) for k, x in items]
 
 
 def _immutable(v, basic) -> bool:
