@@ -411,10 +411,10 @@ def integrate(k: Kernel, loop: ClosedLoop, x0: np.ndarray, p: np.ndarray, *, t0:
     Y = np.empty((nrec, loop.n_y))
     O = np.empty((nrec, len(loop.outputs)))  # noqa: E741
     skip = -1 if loop.has_V else loop.output_names.index("V")
-    if not first and not sampled and progress is None and k.backend == "c":  # the same calls, made by C in one
+    if not first and not sampled and progress is None:  # start's calls and the run's in one (C: one ctypes call)
         status, done, index, rec = k.module.start_run(float(t0), float(dt), int(nsteps), int(record_every),
                                                       float(bound), skip, x0, p, y0, T, Y, O)  # fmt: skip
-        return RunOutput(Status(status), done, index, T[:rec], Y[:rec], O[:rec], y0)
+        return RunOutput(Status(int(status)), int(done), int(index), T[:rec], Y[:rec], O[:rec], y0)
     if first:
         k = guarded(k, loop, start)  # which makes the first calls, start's
     else:

@@ -131,9 +131,8 @@ void ac_run(double t0, double dt, i64 nsteps, i64 i0, i64 i1, i64 rec_every, dou
     report(out, OK, i1, -1, rec);
 }
 
-/* A whole continuous run in one call: ac_refs, ac_init and ac_run from step 0 to nsteps, as
- * engine.integrate makes them (C only: a ctypes call costs microseconds, a tenth of a short run's
- * overhead, and numba's three calls stay as they are).  y0 receives y(t0). */
+/* kernel_template.py's start_run: ac_refs, ac_init and ac_run from step 0 to nsteps in one call (a
+ * ctypes call costs microseconds, a tenth of a short run's overhead).  y0 receives y(t0). */
 void ac_start_run(double t0, double dt, i64 nsteps, i64 rec_every, double bound, i64 skip, const double *x0,
                   const double *p, double *y0, double *T, double *Y, double *O, i64 *out) {
     double rb[NR + 1], y[NY];

@@ -6,7 +6,8 @@ every block must be filled, and nothing is inserted anywhere else.  The
 placeholders below only say what each block defines.  Outside the blocks is the
 fixed part, which knows no law, no metric and no integration method:
 
-* ``run``: one run, every m-th step recorded (``simulate``);
+* ``run``: one run, every m-th step recorded (``simulate``), and ``start_run``, its start and the run in
+  one call;
 * ``one_run``/``run_batch``: many runs in parallel, keeping only the raw slots of
   the metrics (and optionally a decimated trace) (sweeps);
 * ``run_sampled``, ``one_run_sampled``, ``run_batch_sampled``: the same for a
@@ -217,6 +218,15 @@ def run(t0, dt, nsteps, i0, i1, rec_every, bound, skip, y, p, T, Y, O, rec):
             if bad >= 0:
                 return SIGNAL_NONFINITE, i + 1, bad, rec
     return OK, i1, -1, rec
+
+
+def start_run(t0, dt, nsteps, rec_every, bound, skip, x0, p, y0, T, Y, O):  # noqa: E741
+    """refs, init and run from step 0 to nsteps, as one call (the C kernel's ac_start_run does them in
+    one ctypes call); y0 receives y(t0). Returns run's figures. Plain Python: numba compiles nothing more."""
+    rb = np.empty(NR)
+    refs(t0, p, rb)
+    init(t0, x0, p, rb, y0)
+    return run(t0, dt, nsteps, 0, nsteps, rec_every, bound, skip, y0.copy(), p, T, Y, O, 0)
 
 
 @njit(cache=True, error_model="numpy", nogil=True)

@@ -9,7 +9,6 @@ import sys
 import time as _time
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
@@ -21,7 +20,7 @@ from .control import LinearizingControl
 from .engine import SEGMENT, integrate, kernel_for
 from .errors import DivergenceError, InputError, NotApplicable
 from .laws.base import Law
-from .loop import assemble_with_values
+from .loop import ClosedLoop, assemble_with_values
 from .model import Model
 from .plant import Plant
 from .realism import Realism
@@ -99,7 +98,7 @@ class _Prepared:
     keep: tuple  # the parts themselves, so that their ids stay theirs while this is kept
     realism: Realism
     sim: SimulationSettings
-    loop: Any
+    loop: ClosedLoop
     lawp: Plant
     p: np.ndarray
     settings: dict
