@@ -10,6 +10,7 @@ import numpy as np
 
 from . import _validate as check
 from .errors import InputError
+from .program import Clip
 
 __all__ = ["Actuator"]
 
@@ -36,6 +37,21 @@ class Actuator:
         self.rate_max = None if rate_max is None else check.real("rate_max", rate_max, positive=True)
         if u_max is None and rate_max is None:
             raise InputError("an Actuator needs u_max or rate_max (or both)", field="u_max")
+
+    def sample_equations(self, ctx) -> None:
+        """The actuate stage (:mod:`adaptcomp.program`): the rate limit, on the u applied so far."""
+        if self.rate_max is None:
+            return
+        up = ctx.memory("u_prev", "mem_u", "the applied u at the previous sample (the rate limit)")
+        rate = ctx.param("act_rate_max", 1, "the rate limit [1/s]: |u_k - u_{k-1}| <= rate_max Ts")[0]
+        lim = ctx.assign("lim", rate * ctx.ts)
+        ctx.remember(up, ctx.apply("u_rated", Clip(ctx.u, up - lim, up + lim)))
+
+    PATHS = ("u_max", "rate_max")  # the paths of a sweep below ``actuator.``
+
+    def sweep_paths(self, n: int) -> dict[str, tuple[str, int, str]]:
+        """The numbers a sweep can vary: path -> (parameter block, index in it, rule of its values)."""
+        return {k: (f"act_{k}", 0, "positive") for k in self.PATHS if getattr(self, k) is not None}
 
     def structure(self) -> tuple:
         return ("actuator", self.u_max is not None, self.rate_max is not None)

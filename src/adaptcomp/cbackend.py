@@ -45,7 +45,7 @@ CFLAGS = ("-O2", "-ffp-contract=off", "-fPIC", "-shared", "-std=c99", "-fno-math
 # the kernel's arrays: K holds a stage per row of NY, RB a reference buffer per row of NR
 _MATRIX = {"K": "NY", "RB": "NR"}
 _INT_PARAMS = {"k", "nsub", "off", "m", "hold", "ch"}
-_ARRAYS = {"y", "p", "rb", "dy", "o", "x0", "y0", "ym", "dz", "yt", "x", "raw", "opts"}
+_ARRAYS = {"y", "p", "rb", "dy", "o", "x0", "y0", "ym", "dz", "yt", "x", "raw", "opts", "mn"}
 _CONST = {"p", "opts", "x0", "x"}  # read, never written: const, as the fixed part passes them
 
 _CALLS = {  # Python (as codegen prints it) -> C
@@ -341,9 +341,10 @@ class CKernel:
         for f in (lib.ac_refs, lib.ac_init, lib.ac_init_sampled, lib.ac_run, lib.ac_run_sampled, lib.ac_run_batch):
             f.restype = None
         lib.ac_ctl_reset.argtypes = [_d, _d, _V, _V, _V, _V, _V, _i]
-        lib.ac_ctl_step.argtypes = [_d, _i, _d, _V, _V, _V, _V, _V, _V, _V, _i, _i]
+        lib.ac_ctl_step.argtypes = [_d, _i, _d, _V, _V, _V, _V, _V, _V, _V, _V, _i, _i]
         lib.ac_ctl_reset.restype = lib.ac_ctl_step.restype = _i
-        lib.ac_ctl_run.argtypes = [_V, _i, _i, _d, _V, _V, _i, _V, _V, _V, _V, _V, _V, _i, _i, _i, _i, _V, _V, _V]
+        lib.ac_ctl_run.argtypes = [_V, _i, _i, _d, _V, _V, _i, _V, _V, _V, _V, _V, _V, _V, _i, _i, _i, _i, _i, _V, _V,
+                                   _V]  # fmt: skip
         lib.ac_ctl_run.restype = None
 
     def refs(self, t, p, rb):
@@ -406,20 +407,20 @@ class CKernel:
     def ctl_reset(self, t0, ts, yin, y, p, rb, ym, given):
         return self.lib.ac_ctl_reset(t0, ts, _addr(yin), _addr(y), _addr(p), _addr(rb), _addr(ym), int(given))
 
-    def ctl_step(self, t, k, ts, yin, y, p, rb, ym, o, dz, given, skip):
+    def ctl_step(self, t, k, ts, yin, y, p, rb, ym, o, dz, mn, given, skip):
         return self.lib.ac_ctl_step(t, k, ts, _addr(yin), _addr(y), _addr(p), _addr(rb), _addr(ym), _addr(o),
-                                    _addr(dz), int(given), skip)  # fmt: skip
+                                    _addr(dz), _addr(mn), int(given), skip)  # fmt: skip
 
-    def ctl_stepper(self, yin, y, p, rb, ym, o, dz):
+    def ctl_stepper(self, yin, y, p, rb, ym, o, dz, mn):
         """ctl_step on these arrays for good: ``f(t, k, ts, given, skip)``, with their addresses bound once."""
-        f, a = self.lib.ac_ctl_step, [_addr(x) for x in (yin, y, p, rb, ym, o, dz)]
+        f, a = self.lib.ac_ctl_step, [_addr(x) for x in (yin, y, p, rb, ym, o, dz, mn)]
         return lambda t, k, ts, given, skip: f(t, k, ts, *a, given, skip)
 
-    def ctl_run(self, T, k0, ts, Yin, R, y, p, rb, ym, o, dz, given, skip, ith, U, TH):
+    def ctl_run(self, T, k0, ts, Yin, R, y, p, rb, ym, o, dz, mn, given, skip, iu, ith, U, TH):
         out = np.zeros(2, dtype=np.int64)
         self.lib.ac_ctl_run(_addr(T), T.shape[0], k0, ts, _addr(Yin), _addr(R), R.shape[1], _addr(y), _addr(p),
-                            _addr(rb), _addr(ym), _addr(o), _addr(dz), int(given), skip, ith, TH.shape[1], _addr(U),
-                            _addr(TH), out.ctypes.data)  # fmt: skip
+                            _addr(rb), _addr(ym), _addr(o), _addr(dz), _addr(mn), int(given), skip, iu, ith,
+                            TH.shape[1], _addr(U), _addr(TH), out.ctypes.data)  # fmt: skip
         return int(out[0]), int(out[1])
 
 

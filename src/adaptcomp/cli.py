@@ -201,7 +201,7 @@ def cmd_check(args) -> int:
     for spec, loop in zip(sc.laws, loops):
         eq = loop.equations
         print(f"law {spec.label!r} ({spec.law!r}):")
-        print(f"  internal states: {', '.join(loop.state_names[pl.n : pl.n + loop.n_z]) or '(none)'}")
+        print(f"  internal states: {', '.join(loop.names_of('law')) or '(none)'}")
         for name, val in eq.derived.items():
             print(f"  {name} = {val if isinstance(val, str) else sp.sstr(user_names(val))}")
         if eq.V is not None:

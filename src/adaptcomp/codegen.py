@@ -35,7 +35,7 @@ from sympy.printing.pycode import PythonCodePrinter
 from .errors import ContractError
 from .expr import TIME
 from .integrators import ButcherTableau
-from .loop import ClosedLoop
+from .loop import CONTROLLER, TRUTH, ClosedLoop
 from .metrics import OPTIONS, layout
 from .settings import CodegenOptions
 from .status import Status
@@ -74,6 +74,17 @@ class _Printer(PythonCodePrinter):
     def _print_Abs(self, expr):
         return f"abs({self._print(expr.args[0])})"
 
+    def _print_Rint(self, expr):
+        return f"np.rint({self._print(expr.args[0])})"
+
+    def _print_Normal(self, expr):
+        seed, run, k, ch = (self._print(a) for a in expr.args)
+        return f"normal(int({seed}), int({run}), {k}, {ch})"
+
+    def _print_Clip(self, expr):
+        x, lo, hi = (self._print(a) for a in expr.args)
+        return f"min(max({x}, {lo}), {hi})"
+
     def _print_NaN(self, expr):
         return "math.nan"
 
@@ -107,7 +118,7 @@ def _unpack(loop: ClosedLoop, *, refs: bool, states: str | None) -> list[str]:
     if states == "y":
         lines += [f"    {sym.name} = y[{i}]" for i, sym in enumerate(loop.states)]
     elif states == "x0":
-        lines += [f"    {sym.name} = x0[{i}]" for i, sym in enumerate(loop.states[: loop.n])]
+        lines += [f"    {sym.name} = x0[{i}]" for i, sym in enumerate(loop.symbols_of("plant"))]
     lines += [f"    {sym.name} = p[{i}]" for i, sym in enumerate(_param_symbols(loop))]
     return lines
 
@@ -229,7 +240,7 @@ def loop_source(loop: ClosedLoop, options: CodegenOptions = CodegenOptions()) ->
 
     init_items = [(sym.name, e) for sym, e in loop.init_assignments]
     y0s = [(f"y0[{loop.n + i}]", z0) for i, z0 in enumerate(loop.z0)]
-    _check_inputs("init", init_items + y0s, params | refsyms | set(loop.states[: loop.n]) | {TIME})
+    _check_inputs("init", init_items + y0s, params | refsyms | set(loop.symbols_of("plant")) | {TIME})
     out += ["", "", JIT, "def init(t, x0, p, rb, y0):"] + _unpack(loop, refs=True, states="x0")
     out += _assign_lines(init_items + y0s, cse=False)
     out += [f"    y0[{i}] = x0[{i}]" for i in range(loop.n)]
@@ -242,7 +253,12 @@ def loop_source(loop: ClosedLoop, options: CodegenOptions = CodegenOptions()) ->
 
 _STUBS = """
 @njit
-def measure(k, ts, y, p, ym):
+def measure(k, ts, y, p, ym, mn):
+    pass
+
+
+@njit
+def start(ts, y, p, ym):
     pass
 
 
@@ -252,7 +268,12 @@ def ctrl(t, ym, y, p, rb, o):
 
 
 @njit
-def law_rate(t, ym, y, u, p, rb, dz):
+def actuate(ts, y, p, ym, o, mn):
+    pass
+
+
+@njit
+def law_rate(t, ym, y, p, rb, o, dz):
     pass
 
 
@@ -262,12 +283,17 @@ def plant_rhs(t, y, u, p, rb, dy):
 
 
 @njit
-def plant_substeps(t, h, nsub, y, u, p, rb, K, yt):
+def plant_substeps(t, h, nsub, y, p, rb, o, K, yt):
     pass
 
 
 @njit
 def init_law(t, ym, y0, p, rb):
+    pass
+
+
+@njit
+def remember(y, mn):
     pass
 """
 
@@ -277,41 +303,55 @@ def _bind_controller(loop: ClosedLoop, y: str) -> list[str]:
 
     The truth's friction states and memory are not bound: the controller cannot see them.
     """
-    n, nz, nw = loop.n, loop.n_z, loop.n_w
-    lines = [f"    {sym.name} = ym[{i}]" for i, sym in enumerate(loop.states[:n])]
-    lines += [f"    {sym.name} = {y}[{i}]" for i, sym in enumerate(loop.states[: n + nz + nw]) if i >= n]
+    lines = [f"    {sym.name} = ym[{i}]" for i, sym in enumerate(loop.symbols_of("plant"))]
+    lines += [f"    {loop.states[i].name} = {y}[{i}]" for i in loop.indices(*CONTROLLER)]
     return lines
 
 
-def _measure_lines(loop: ClosedLoop) -> list[str]:
-    sp_ = loop.sampled
-    sens = sp_.sensors
-    off = loop.offsets()
-    lay = sp_.layout
-    n = loop.n
-    lines = ["", JIT, "def measure(k, ts, y, p, ym):",
-             '    """y_k: additive noise, quantization, the velocity from a difference."""']  # fmt: skip
-    noisy = sens is not None and sens.noise is not None
-    if noisy:
-        so = off["sens_seed"][0]
-        lines += [f"    seed = int(p[{so}])", f"    run = int(p[{so + 1}])"]
-    velocity = sens.velocity if sens is not None else "measured"
-    for i in range(n):
-        if i == 1 and velocity != "measured":
-            continue
-        if noisy:
-            lines.append(f"    ym[{i}] = y[{i}] + p[{off['sens_sigma'][0] + i}] * normal(seed, run, k, {i})")
-        else:
-            lines.append(f"    ym[{i}] = y[{i}]")
-        if sens is not None and f"x{i + 1}" in sens.quantize:
-            q = f"p[{off[f'sens_q_{i + 1}'][0]}]"
-            lines.append(f"    ym[{i}] = {q} * np.rint(ym[{i}] / {q})")
-    if velocity == "difference":
-        lines.append(f"    ym[1] = (ym[0] - y[{lay['mem_y1']}]) / ts")
-    elif velocity == "filtered":
-        tau = f"p[{off['sens_tau'][0]}]"
-        lines += [f"    a = math.exp(-ts / {tau})",
-                  f"    ym[1] = a * y[{lay['mem_v']}] + (1.0 - a) * (ym[0] - y[{lay['mem_y1']}]) / ts"]  # fmt: skip
+def memory_slot(loop: ClosedLoop, j: int) -> int:
+    """The index in y of the program's j-th memory (the memories are the last states)."""
+    return loop.indices("memory")[j]
+
+
+def program_stage(loop: ClosedLoop, stage: str) -> list[tuple[str, sp.Expr]]:
+    """The assignments of a stage of the loop's sample program (:mod:`adaptcomp.program`), checked against its inputs:
+    the true state (``measure``), the measurement (``start``, ``actuate``), the command (``actuate``), the memories,
+    ``k``, ``ts`` and the parameters."""
+    prog = loop.sampled.program
+    known = set(_param_symbols(loop)) | {prog.k, prog.ts} | {m.symbol for m in prog.memories}
+    known |= set(prog.x) if stage == "measure" else set(prog.y)
+    if stage == "actuate":
+        known.add(prog.u)
+    items = [(sym.name, e) for sym, e in prog.stage(stage)]
+    _check_inputs(f"the sample's {stage} stage", items, known)
+    return items
+
+
+def _stage_lines(loop: ClosedLoop, stage: str) -> list[str]:
+    """A stage's function body: its inputs bound, its assignments, its outputs written to their arrays."""
+    prog = loop.sampled.program
+    mems = prog.memories
+    lines = [f"    {sym.name} = p[{i}]" for i, sym in enumerate(_param_symbols(loop))]
+    assigned = {sym for sym, _ in prog.stage(stage)}
+    if stage == "measure":
+        lines += [f"    {sym.name} = y[{i}]" for i, sym in enumerate(prog.x)]
+    else:
+        lines += [f"    {sym.name} = ym[{i}]" for i, sym in enumerate(prog.y) if sym not in assigned]
+    if stage == "actuate":
+        lines.append(f"    {prog.u.name} = o[{loop.sampled.columns['u']}]")
+    lines += [f"    {m.symbol.name} = y[{memory_slot(loop, j)}]" for j, m in enumerate(mems) if stage != "start"]
+    lines += _assign_lines(program_stage(loop, stage), cse=False)
+    if stage == "measure":
+        lines += [f"    ym[{i}] = {sym.name}" for i, sym in enumerate(prog.y)]
+    if stage == "start":
+        lines += [f"    y[{memory_slot(loop, j)}] = {m.symbol.name}" for j, m in enumerate(mems)]
+        lines += [f"    ym[{i}] = {sym.name}" for i, sym in enumerate(prog.y) if sym in assigned]
+    if stage == "actuate":
+        col = loop.sampled.columns
+        lines.append(f"    o[{col['u']}] = {prog.applied.name}")
+        for i in range(loop.n):
+            lines += [f"    o[{col['e1'] + i}] = y[{i}] - o[{col['xd1'] + i}]", f"    o[{col['y1'] + i}] = ym[{i}]"]
+    lines += [f"    mn[{j}] = {m.next.name}" for j, m in enumerate(mems) if m.next in assigned]
     return lines
 
 
@@ -334,7 +374,7 @@ def controller_items(loop: ClosedLoop) -> ControllerItems:
     params = set(_param_symbols(loop))
     refsyms = {sym for sym, _ in loop.ref_assignments}
     n, nz = loop.n, loop.n_z
-    seen = params | refsyms | set(loop.states[: n + nz + loop.n_w]) | {TIME}
+    seen = params | refsyms | set(loop.symbols_of("plant", *CONTROLLER)) | {TIME}
     hidden = loop.sampled.truth_only
     signals = [(sym.name, e) for sym, e in loop.assignments if sym not in hidden]
     n_out = len(loop.outputs) - n  # the measured y are written by the fixed code
@@ -343,7 +383,7 @@ def controller_items(loop: ClosedLoop) -> ControllerItems:
 
     u = sp.Symbol("u", real=True)
     law_signals = [(sym.name, e) for sym, e in loop.assignments if sym.name not in ("u", "u_cmd") and sym not in hidden]
-    dzs = [(f"dz[{j}]", d) for j, d in enumerate(loop.derivatives[n : n + nz])]
+    dzs = [(f"dz[{j}]", d) for j, d in enumerate(loop.derivatives[loop.part("law")])]
     _check_inputs("law_rate", law_signals + dzs, seen | {u})
     extra = []
     if loop.dz_extra is not None:
@@ -352,40 +392,45 @@ def controller_items(loop: ClosedLoop) -> ControllerItems:
 
     init_items = [(sym.name, e) for sym, e in loop.init_assignments]
     z0s = [(f"y0[{n + j}]", z0) for j, z0 in enumerate(loop.z0[:nz])]
-    _check_inputs("init_law", init_items + z0s, params | refsyms | set(loop.states[:n]) | {TIME})
+    _check_inputs("init_law", init_items + z0s, params | refsyms | set(loop.symbols_of("plant")) | {TIME})
     project = None
     if loop.project is not None:
         project = [(f"new{j}", e) for j, e in enumerate(loop.project)]
-        _check_inputs("project", project, params | set(loop.states[: n + nz]) | {TIME})
+        _check_inputs("project", project, params | set(loop.symbols_of("plant", "law")) | {TIME})
     return ControllerItems(ctrl=signals + outs, law_rate=law_signals + dzs, extra=extra, init_law=init_items + z0s,
                            project=project)  # fmt: skip
 
 
 def sampled_source(loop: ClosedLoop, options: CodegenOptions = CodegenOptions()) -> str:
-    """The ``sampled`` block: measure, ctrl, law_rate, plant_rhs and init_law (stubs for a continuous loop)."""
+    """The ``sampled`` block: the sample program's stages (measure, start, actuate, remember), ctrl, law_rate,
+    plant_rhs, plant_substeps and init_law (stubs for a continuous loop)."""
     if loop.sampled is None:
         return _STUBS
     params = set(_param_symbols(loop))
     refsyms = {sym for sym, _ in loop.ref_assignments}
-    n, nz = loop.n, loop.n_z
+    nz = loop.n_z
     items = controller_items(loop)
-    out = _measure_lines(loop)
+    out = []
+    for name, args in (("measure", "k, ts, y, p, ym, mn"), ("start", "ts, y, p, ym"),
+                       ("actuate", "ts, y, p, ym, o, mn")):  # fmt: skip
+        out += ["", "", JIT, f"def {name}({args}):", *_stage_lines(loop, name)]
+    out += ["", "", JIT, "def remember(y, mn):"]
+    out += [f"    y[{memory_slot(loop, j)}] = mn[{j}]" for j in range(loop.n_m)] or ["    pass"]
     kept = _kept_outputs(loop, options)
     out += ["", "", JIT, "def ctrl(t, ym, y, p, rb, o):"] + _unpack(loop, refs=True, states=None)
     out += _bind_controller(loop, "y")
     out += _assign_lines(items.ctrl, options.cse, None if kept is None else {f"o[{i}]" for i in kept})
 
     u = sp.Symbol("u", real=True)
-    out += ["", "", JIT, "def law_rate(t, ym, y, u, p, rb, dz):"] + _unpack(loop, refs=True, states=None)
-    out += _bind_controller(loop, "y") + _assign_lines(items.law_rate, options.cse)
+    out += ["", "", JIT, "def law_rate(t, ym, y, p, rb, o, dz):"] + _unpack(loop, refs=True, states=None)
+    out += _bind_controller(loop, "y") + [f"    u = o[{loop.sampled.columns['u']}]"]
+    out += _assign_lines(items.law_rate, options.cse)
     out += [f"    {t} = {t} + ({code(e)})" for t, e in items.extra]
-    if nz == 0:
-        out.append("    pass")
 
     plant_items = [(sym.name, e) for sym, e in loop.sampled.plant_items]
     dys = [(f"dy[{i}]", d) for i, d in enumerate(loop.sampled.plant_derivatives)]
     dys += [(f"dy[{i}]", sp.Integer(0)) for i in range(len(dys), loop.n_y)]
-    plant_states = set(loop.states[:n]) | set(loop.states[n + nz : n + nz + loop.n_w + loop.n_f])
+    plant_states = set(loop.symbols_of(*TRUTH))
     uses_refs = any(sp.sympify(e).free_symbols & refsyms for _, e in plant_items + dys)
     _check_inputs("plant_rhs", plant_items + dys,
                   params | plant_states | {TIME, u} | (refsyms if uses_refs else set()))  # fmt: skip
@@ -399,7 +444,7 @@ def sampled_source(loop: ClosedLoop, options: CodegenOptions = CodegenOptions())
     out += _substeps(loop)
 
     out += ["", "", JIT, "def init_law(t, ym, y0, p, rb):"] + _unpack(loop, refs=True, states=None)
-    out += [f"    {sym.name} = ym[{i}]" for i, sym in enumerate(loop.states[:n])]
+    out += [f"    {sym.name} = ym[{i}]" for i, sym in enumerate(loop.symbols_of("plant"))]
     out += _assign_lines(items.init_law, cse=False)
     if nz == 0:
         out.append("    pass")
@@ -408,11 +453,17 @@ def sampled_source(loop: ClosedLoop, options: CodegenOptions = CodegenOptions())
 
 def _substeps(loop: ClosedLoop) -> list[str]:
     """plant_substeps: nsub RK4 steps of the truth with u held, over the plant's states only."""
-    n, nz = loop.n, loop.n_z
-    ranges = [(0, n)] + ([(n + nz, n + nz + loop.n_w + loop.n_f)] if loop.n_w + loop.n_f else [])
-    lines = ["", "", JIT, "def plant_substeps(t, h, nsub, y, u, p, rb, K, yt):",
-             '    """nsub classical RK4 steps of h from t with u held (ZOH); the law and the memory do not move."""',
-             "    for j in range(NY):", "        yt[j] = y[j]", "    h2 = 0.5 * h", "    h6 = h / 6.0",
+    ranges: list[list[int]] = []
+    for i in loop.indices(*TRUTH):  # runs of consecutive indices: one loop each
+        if ranges and ranges[-1][1] == i:
+            ranges[-1][1] = i + 1
+        else:
+            ranges.append([i, i + 1])
+    lines = ["", "", JIT, "def plant_substeps(t, h, nsub, y, p, rb, o, K, yt):",
+             '    """nsub classical RK4 steps of h from t with the applied u held (ZOH); the law and the memory do not '
+             'move."""',
+             f"    u = o[{loop.sampled.columns['u']}]", "    for j in range(NY):", "        yt[j] = y[j]",
+             "    h2 = 0.5 * h", "    h6 = h / 6.0",
              "    for i in range(nsub):", "        tc = t + i * h"]  # fmt: skip
 
     def each(body):
@@ -432,37 +483,26 @@ def _substeps(loop: ClosedLoop) -> list[str]:
 def project_source(loop: ClosedLoop) -> str:
     """The ``project`` block: the law's state after its projection onto the box (a stub without one)."""
     if loop.project is None:
-        return "\n@njit\ndef project(t, x, y, p):\n    pass\n"
-    n = loop.n
-    z = loop.states[n : n + loop.n_z]
+        return f"\n{JIT}\ndef project(t, x, y, p):\n    pass\n"
+    slots = loop.indices("law")
+    z = loop.symbols_of("law")
     items = [(f"new{j}", e) for j, e in enumerate(loop.project)]
-    _check_inputs("project", items, set(_param_symbols(loop)) | set(loop.states[:n]) | set(z) | {TIME})
+    _check_inputs("project", items, set(_param_symbols(loop)) | set(loop.symbols_of("plant")) | set(z) | {TIME})
     lines = ["", JIT, "def project(t, x, y, p):", '    """The law\'s state after its projection onto the box."""']
     lines += [f"    {sym.name} = p[{i}]" for i, sym in enumerate(_param_symbols(loop))
               if any(sym in sp.sympify(e).free_symbols for e in loop.project)]  # fmt: skip
-    lines += [f"    {sym.name} = x[{i}]" for i, sym in enumerate(loop.states[:n])]
-    lines += [f"    {sym.name} = y[{n + j}]" for j, sym in enumerate(z)]
+    lines += [f"    {sym.name} = x[{i}]" for i, sym in enumerate(loop.symbols_of("plant"))]
+    lines += [f"    {sym.name} = y[{i}]" for i, sym in zip(slots, z)]
     lines += _assign_lines(items, cse=True)
-    lines += [f"    y[{n + j}] = new{j}" for j in range(len(items))]
+    lines += [f"    y[{i}] = new{j}" for j, i in enumerate(slots)]
     return "\n".join(lines) + "\n"
 
 
 def sampled_constants(loop: ClosedLoop) -> list[str]:
-    """The constants of the sampled-data fixed code (defaults for a continuous loop)."""
-    flag = f"PROJECT = {int(loop.project is not None)}"
-    if loop.sampled is None:
-        return ["N, NZ, IU, IXD, IE, IY = 1, 0, 0, 0, 0, 0", "MEM_Y1, MEM_V, MEM_U, MEM_UD = -1, -1, -1, -1",
-                "TS_OFF, RATE_OFF = 0, -1", flag]  # fmt: skip
-    lay = loop.sampled.layout
-    off = loop.offsets()
-    mem = [str(lay.get(k, -1)) for k in ("mem_y1", "mem_v", "mem_u", "mem_ud")]
-    rate = off["act_rate_max"][0] if "act_rate_max" in off else -1
-    return [
-        f"N, NZ, IU, IXD, IE, IY = {loop.n}, {loop.n_z}, {lay['u']}, {lay['xd1']}, {lay['e1']}, {lay['y1']}",
-        f"MEM_Y1, MEM_V, MEM_U, MEM_UD = {', '.join(mem)}",
-        f"TS_OFF, RATE_OFF = {off['ctl_ts'][0]}, {rate}",
-        flag,
-    ]
+    """The sizes of the sampled-data fixed code: the order, the law's states and the program's memories; where
+    the sample period and the substeps are in p."""
+    ts = loop.offsets()["ctl_ts"][0] if loop.sampled is not None else 0
+    return [f"N, NZ, NM = {loop.n}, {loop.n_z}, {loop.n_m}", f"TS_OFF = {ts}"]
 
 
 # -- the step block ------------------------------------------------------------------------

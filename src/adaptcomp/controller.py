@@ -44,12 +44,26 @@ from .sensors import Sensors
 
 __all__ = ["Controller", "controller_loop"]
 
-VELOCITY = ("measured", "difference", "filtered")
+
+def estimator_of(sensors: Sensors | None, velocity: str, tau: float | None) -> Sensors | None:
+    """A controller's velocity estimator: ``sensors`` (its estimator part), or the shorthand velocity and tau."""
+    if sensors is None:
+        return Sensors(velocity=velocity, tau=tau).estimator()
+    if not isinstance(sensors, Sensors):
+        raise InputError(f"sensors must be an adaptcomp.Sensors (the controller's velocity estimator), got "
+                         f"{check.show(sensors)}", field="sensors")  # fmt: skip
+    if velocity != "measured" or tau is not None:
+        raise InputError("give the velocity estimator once: sensors=Sensors(velocity=..., ...) or velocity=/tau=",
+                         field="velocity")  # fmt: skip
+    if sensors.noise is not None or sensors.quantize:
+        raise InputError(f"sensors={sensors!r}: a controller computes only the velocity estimate; noise and "
+                         "quantization happen before it sees y", field="sensors")  # fmt: skip
+    return sensors.estimator()
 
 
 def controller_loop(control: LinearizingControl, law: Law, reference: Reference | None, model: Model | Plant, *,
                     ts: float, delay: bool = False, actuator: Actuator | None = None, velocity: str = "measured",
-                    tau: float | None = None):  # fmt: skip
+                    tau: float | None = None, sensors: Sensors | None = None):  # fmt: skip
     """The sampled-data loop a controller is the controller of, and its numbers (an :class:`Assembled`).
 
     The truth of this loop is the model itself; only its controller's functions are used.
@@ -78,10 +92,7 @@ def controller_loop(control: LinearizingControl, law: Law, reference: Reference 
             f"adaptcomp.Plant with a basis, got {check.show(model)}",
             field="model",
         )
-    if velocity not in VELOCITY:
-        raise InputError(f"velocity must be one of {', '.join(VELOCITY)}, got {check.show(velocity)}",
-                         field="velocity")  # fmt: skip
-    sensors = None if velocity == "measured" and tau is None else Sensors(velocity=velocity, tau=tau)
+    sensors = estimator_of(sensors, velocity, tau)
     realism = Realism(model=realism_model, controller=Sampled(ts=ts, delay=delay), sensors=sensors,
                       actuator=actuator)  # fmt: skip
     return assemble_with_values(plant, control, law, reference or Reference("0"), realism), realism
@@ -115,6 +126,10 @@ class Controller:
         (y2_0 = 0) or that difference filtered with time constant ``tau``; then y[1] is ignored.
     tau : float, optional
         The velocity filter's time constant [s] (``velocity="filtered"``).
+    sensors : Sensors, optional
+        The velocity estimator, with its gains (any of :data:`adaptcomp.sensors.VELOCITY`, e.g.
+        ``Sensors(velocity="alpha-beta", alpha=0.5, beta=0.1)``), instead of ``velocity``/``tau``;
+        it may not hold noise or quantization, which happen before the controller sees y.
 
     Examples
     --------
@@ -129,14 +144,17 @@ class Controller:
 
     def __init__(self, control: LinearizingControl, law: Law, reference: Reference | None = None, *,
                  model: Model | Plant, ts: float, delay: bool = False, actuator: Actuator | None = None,
-                 velocity: str = "measured", tau: float | None = None):  # fmt: skip
+                 velocity: str = "measured", tau: float | None = None, sensors: Sensors | None = None):  # fmt: skip
         from .engine import guarded, kernel_for, seal
 
         (loop, values), realism = controller_loop(control, law, reference, model, ts=ts, delay=delay,
-                                                  actuator=actuator, velocity=velocity, tau=tau)  # fmt: skip
+                                                  actuator=actuator, velocity=velocity, tau=tau,
+                                                  sensors=sensors)  # fmt: skip
         self.control, self.law, self.reference, self.model = control, law, reference, model
         self.ts = realism.controller.ts
-        self.delay, self.actuator, self.velocity, self.tau = delay, actuator, velocity, tau
+        self.delay, self.actuator, self.sensors = delay, actuator, realism.sensors
+        self.velocity = "measured" if realism.sensors is None else realism.sensors.velocity
+        self.tau = None if realism.sensors is None else realism.sensors.tau
         self.loop: ClosedLoop = loop
         self.n, self.r = loop.n, loop.r
         self._p = loop.pack(values)
@@ -151,6 +169,7 @@ class Controller:
         self._ym = np.empty(loop.n)
         self._o = np.full(len(loop.outputs), math.nan)
         self._dz = np.empty(max(loop.n_z, 1))
+        self._mn = np.empty(max(loop.n_m, 1))
         self._yin = np.empty(loop.n)
         self._k = -1  # samples done; -1: not reset
         k = kernel_for(loop, "rk4")
@@ -160,15 +179,15 @@ class Controller:
                         np.empty(self.n), True)  # fmt: skip
             y, o = np.zeros(loop.n_y), np.empty(len(loop.outputs))
             m.ctl_run(np.zeros(0), 0, self.ts, np.zeros((0, self.n)), np.zeros((0, self._rb.size)), y, self._p,
-                      np.zeros(self._rb.size), np.empty(self.n), o, np.empty(self._dz.size), True, self._skip,
-                      self._ith, np.empty(0), np.empty((0, self.r)))  # fmt: skip
+                      np.zeros(self._rb.size), np.empty(self.n), o, np.empty(self._dz.size), np.empty(self._mn.size),
+                      True, self._skip, self._iu, self._ith, np.empty(0), np.empty((0, self.r)))  # fmt: skip
 
         k = guarded(k, loop, first)
         seal(k)  # the checksums of the machine code just compiled (or loaded), for the next process
         self._kernel = k
         m = k.module
         self._reset_fn, self._run_fn = m.ctl_reset, m.ctl_run
-        arrays = (self._yin, self._y, self._p, self._rb, self._ym, self._o, self._dz)  # allocated once, for good
+        arrays = (self._yin, self._y, self._p, self._rb, self._ym, self._o, self._dz, self._mn)  # allocated once
         if k.backend == "c":  # the arrays' addresses bound once: a ctypes call converts nothing else
             self._step_fn = m.ctl_stepper(*arrays)
         else:
@@ -205,11 +224,11 @@ class Controller:
     @property
     def state(self) -> np.ndarray:
         """The law's state for the next sample (its names: :attr:`state_names`)."""
-        return self._y[self.n : self.n + self.loop.n_z].copy()
+        return self._y[self.loop.part("law")].copy()
 
     @property
     def state_names(self) -> list[str]:
-        return self.loop.state_names[self.n : self.n + self.loop.n_z]
+        return self.loop.names_of("law")
 
     @property
     def samples(self) -> int:
@@ -320,7 +339,7 @@ class Controller:
         if self._k < 0:
             self.reset(Yin[0], T[0], R[0] if self._given else None)
         done, bad = self._run_fn(T, self._k, self.ts, Yin, R, self._y, self._p, self._rb, self._ym, self._o,
-                                 self._dz, self._given, self._skip, self._ith, U, TH)  # fmt: skip
+                                 self._dz, self._mn, self._given, self._skip, self._iu, self._ith, U, TH)  # fmt: skip
         self._k += int(done)
         if bad >= 0:
             self._refuse(int(bad), Yin[done], T[done])
@@ -332,10 +351,9 @@ class Controller:
             for k, v in (
                 ("delay", self.delay),
                 ("actuator", self.actuator),
-                ("velocity", self.velocity),
-                ("tau", self.tau),
+                ("sensors", self.sensors),
             )
-            if v not in (False, None, "measured")
+            if v not in (False, None)
         )
         return (f"Controller({self.control!r}, {self.law!r}, {self.reference!r}, model={self.model!r}, "
                 f"ts={self.ts!r}{extra})")  # fmt: skip
@@ -343,7 +361,7 @@ class Controller:
 
 def scenario_settings(scenario, ts: float | None) -> dict:
     """A controller's keyword arguments from a scenario: its model (or plant), ts (by default its
-    ``[controller] ts``), delay, actuator, and the velocity (and tau) of its ``[sensors]``."""
+    ``[controller] ts``), delay, actuator, and the velocity estimator of its ``[sensors]``."""
     rz = scenario.realism
     if ts is None:
         if rz.controller is None:
@@ -353,7 +371,7 @@ def scenario_settings(scenario, ts: float | None) -> dict:
     sens = rz.sensors
     return {"model": rz.model or scenario.plant, "ts": check.real("ts", ts, positive=True),
             "delay": rz.controller.delay if rz.controller is not None else False, "actuator": rz.actuator,
-            "velocity": sens.velocity if sens else "measured", "tau": sens.tau if sens else None}  # fmt: skip
+            "sensors": sens.estimator() if sens else None}  # fmt: skip
 
 
 def pick_law(scenario, label: str | None):

@@ -44,6 +44,7 @@ class _CPrinter(C99CodePrinter):
     def __init__(self, single: bool):
         super().__init__({"type_aliases": {real: float32}} if single else {})
         self.single = single
+        self.clips = False  # a Clip was printed: the source defines clip_
 
     def lit(self, v: float) -> str:
         r = repr(float(v))
@@ -78,6 +79,17 @@ class _CPrinter(C99CodePrinter):
         at0 = self._print(expr.args[1]) if len(expr.args) > 1 else self.lit(0.5)
         return f"(({a}) > 0 ? {self.lit(1.0)} : (({a}) < 0 ? {self.lit(0.0)} : {at0}))"
 
+    def _print_Rint(self, expr):
+        return f"{self.fn('rint')}({self._print(expr.args[0])})"
+
+    def _print_Clip(self, expr):
+        self.clips = True
+        return f"clip_({', '.join(self._print(a) for a in expr.args)})"
+
+    def _print_Normal(self, expr):
+        raise NotApplicable("a controller's measurement has no simulated noise: the drive's sensor has its own",
+                            field="sensors.noise")  # fmt: skip
+
     def _print_Interpolated(self, expr):
         raise NotApplicable("a reference from samples cannot be printed as C: export with reference = 'input'",
                             field="reference")  # fmt: skip
@@ -96,6 +108,8 @@ class CExport:
     generated_reference: bool
     params: list[tuple[str, int, list[float], str]]  # field, size, default values, what it is
     state_names: list[str]
+    memories: list[tuple[str, str]] = field(default_factory=list)  # the sample program's memories: field, doc
+    notes: list[str] = field(default_factory=list)  # what the header says of the measurement and the actuator
     files: dict[str, str] = field(default_factory=dict)
 
     def write(self, out: str | Path) -> list[Path]:
@@ -125,11 +139,10 @@ class _Emitter:
 
     def __init__(self, loop: ClosedLoop, pr: _CPrinter, prefix: str, fields: dict[sp.Symbol, str]):
         self.loop, self.pr, self.prefix, self.fields = loop, pr, prefix, fields
-        n, nz = loop.n, loop.n_z
         self.bind: dict[sp.Symbol, str] = {}
-        for i, sym in enumerate(loop.states[:n]):
+        for i, sym in enumerate(loop.symbols_of("plant")):
             self.bind[sym] = f"ym[{i}]"
-        for j, sym in enumerate(loop.states[n : n + nz]):
+        for j, sym in enumerate(loop.symbols_of("law")):
             self.bind[sym] = f"z[{j}]"
         for k, (sym, _) in enumerate(loop.ref_assignments):
             self.bind[sym] = f"rb[{k}]"
@@ -179,17 +192,17 @@ _DOC = {
     "P": "the Lyapunov matrix P (row-major), A^T P + P A = -Q; s = B^T P e uses its last row",
     "theta": "the nominal theta of the model (theta_tilde = theta_hat - theta)",
     "act_u_max": "the saturation level u_max: |u| <= u_max",
-    "act_rate_max": "the rate limit [1/s]: |u_k - u_{k-1}| <= rate_max Ts",
-    "sens_tau": "the velocity filter's time constant [s]",
     "ts": "the sample period Ts [s] (the law's Euler step, the velocity difference, the rate limit)",
 }
 
 
-def _doc(name: str, law_name: str) -> str:
+def _doc(name: str, loop: ClosedLoop) -> str:
     if name in _DOC:
         return _DOC[name]
+    if name in loop.sampled.program.docs:
+        return loop.sampled.program.docs[name]
     if name.startswith("law_"):
-        return f"the law's {name[4:]} ({law_name})"
+        return f"the law's {name[4:]} ({loop.law_name})"
     for pre, what in (("ref_c_", "the reference's constant"), ("plant_c_", "the basis' constant"),
                       ("model_c_", "the model's constant")):  # fmt: skip
         if name.startswith(pre):
@@ -198,7 +211,8 @@ def _doc(name: str, law_name: str) -> str:
 
 
 def export_c(control, law, reference=None, *, model, ts: float, delay: bool = False, actuator=None,
-             velocity: str = "measured", tau: float | None = None, precision: str = "double", prefix: str = "fc_",
+             velocity: str = "measured", tau: float | None = None, sensors=None, precision: str = "double",
+             prefix: str = "fc_",
              example: dict | None = None) -> CExport:  # fmt: skip
     """The C files of a discrete controller (the arguments of :class:`adaptcomp.Controller`).
 
@@ -227,7 +241,7 @@ def export_c(control, law, reference=None, *, model, ts: float, delay: bool = Fa
         raise InputError(f"prefix must be a C identifier (letters, digits and _, not starting with a digit), got "
                          f"{check.show(prefix)}", field="prefix")  # fmt: skip
     (loop, values), realism = controller_loop(control, law, reference, model, ts=ts, delay=delay, actuator=actuator,
-                                              velocity=velocity, tau=tau)  # fmt: skip
+                                              velocity=velocity, tau=tau, sensors=sensors)  # fmt: skip
     pr = _CPrinter(precision == "float")
     P = prefix
     n, nz, r = loop.n, loop.n_z, loop.r
@@ -302,14 +316,8 @@ def export_c(control, law, reference=None, *, model, ts: float, delay: bool = Fa
         fn_ref += em.body(refs, rt, set()) + ["}"]
         em.bind.update(saved)
 
-    # the fixed part's parameters
-    sens = realism.sensors
-    vel = sens.velocity if sens is not None else "measured"
+    fn_prog = _program_functions(loop, pr, P, em)
     used_blocks = {"ctl_ts"}
-    if vel == "filtered":
-        used_blocks.add("sens_tau")
-    if actuator is not None and actuator.rate_max is not None:
-        used_blocks.add("act_rate_max")
     sym_block = {sym: b.name for b in loop.blocks for sym in b.symbols}
     used_blocks |= {sym_block[s] for s in em.used_params}
     params = []
@@ -319,11 +327,18 @@ def export_c(control, law, reference=None, *, model, ts: float, delay: bool = Fa
             vals = p_vec[off : off + size].tolist()
             if b.name == "ctl_ts":
                 size, vals = 1, vals[:1]
-            params.append((_field_of(b.name), size, vals, _doc(_field_of(b.name), loop.law_name)))
+            params.append((_field_of(b.name), size, vals, _doc(_field_of(b.name), loop)))
+    prog = loop.sampled.program
+    read = {sym for _, e in prog.measure for sym in e.free_symbols}
+    notes = [f"y[{i}] is not read: the sensors compute x{i + 1} ({realism.sensors!r})"
+             for i, x in enumerate(prog.x) if x not in read]  # fmt: skip
+    notes.append(f"{'; '.join(repr(x) for x in (realism.controller, realism.actuator) if x is not None)}: the laws "
+                 "see the applied u")  # fmt: skip
     ex = CExport(prefix=P, precision=precision, n=n, r=r, n_z=nz, ts=realism.controller.ts,
-                 generated_reference=generated, params=params, state_names=loop.state_names[n : n + nz])  # fmt: skip
-    header = _header(ex, loop, vel, delay, actuator)
-    source = _source(ex, loop, pr, vel, delay, actuator, fn_ctrl, fn_law, fn_init, fn_proj, fn_ref)
+                 generated_reference=generated, params=params, state_names=loop.names_of("law"),
+                 memories=[(m.name, m.doc) for m in prog.memories], notes=notes)  # fmt: skip
+    header = _header(ex, loop)
+    source = _source(ex, loop, pr, fn_ctrl, fn_law, fn_init, fn_proj, fn_ref, fn_prog)
     ex.files[f"{P}controller.h"] = header
     ex.files[f"{P}controller.c"] = source
     if example is not None:
@@ -332,10 +347,47 @@ def export_c(control, law, reference=None, *, model, ts: float, delay: bool = Fa
     return ex
 
 
+def _program_functions(loop: ClosedLoop, pr: _CPrinter, P: str, em: _Emitter) -> dict[str, list[str]]:
+    """The sample program's stages (:mod:`adaptcomp.program`) as C functions: measure, start, actuate, remember.
+
+    The memories are fields of the state struct, named as the parts declare them.
+    """
+    prog = loop.sampled.program
+    R = "fc_real"
+    bind = {**{x: f"y[{i}]" for i, x in enumerate(prog.x)}, **{y: f"ym[{i}]" for i, y in enumerate(prog.y)},
+            **{m.symbol: f"s->{m.name}" for m in prog.memories}, prog.ts: "p->ts", **em.fields}  # fmt: skip
+    why = "the sampled-data controller does not have"
+
+    def body(stage: str) -> list[str]:
+        items = [(sym.name, sp.sympify(e)) for sym, e in prog.stage(stage)]
+        lines, used = _c_lines(items, {}, bind, pr, R, {prog.u.name}, why)
+        em.used_params |= used & set(em.fields)
+        return lines
+
+    def nexts(stage: str) -> list[str]:
+        return [f"    mn[{j}] = {m.next.name};" for j, m in enumerate(prog.memories) if prog.assigns(stage, m.next)]
+
+    assigned_start = {sym for sym, _ in prog.start}
+    return {
+        "measure": [f"static void {P}measure(const {P}params *p, const {P}state *s, const {R} *y, {R} *ym, {R} *mn)",
+                    "{", "    (void)p; (void)s; (void)y; (void)mn;", *body("measure"),
+                    *[f"    ym[{i}] = {y.name};" for i, y in enumerate(prog.y)], *nexts("measure"), "}"],
+        "start": [f"static void {P}start(const {P}params *p, {P}state *s, {R} *ym)", "{",
+                  "    (void)p; (void)s; (void)ym;", *body("start"),
+                  *[f"    s->{m.name} = {m.symbol.name};" for m in prog.memories],
+                  *[f"    ym[{i}] = {y.name};" for i, y in enumerate(prog.y) if y in assigned_start], "}"],
+        "actuate": [f"static void {P}actuate(const {P}params *p, const {P}state *s, const {R} *ym, {R} {prog.u.name}, "
+                    f"{R} *ua, {R} *mn)", "{", f"    (void)p; (void)s; (void)ym; (void){prog.u.name}; (void)mn;",
+                    *body("actuate"), f"    *ua = {prog.applied.name};", *nexts("actuate"), "}"],
+        "remember": [f"static void {P}remember({P}state *s, const {R} *mn)", "{", "    (void)s; (void)mn;",
+                     *[f"    s->{m.name} = mn[{j}];" for j, m in enumerate(prog.memories)], "}"],
+    }  # fmt: skip
+
+
 # -- the files ------------------------------------------------------------------------------------
 
 
-def _header(ex: CExport, loop: ClosedLoop, vel: str, delay: bool, actuator) -> str:
+def _header(ex: CExport, loop: ClosedLoop) -> str:
     P, G = ex.prefix, ex.prefix.upper()
     R = "float" if ex.precision == "float" else "double"
     n, r, nz = ex.n, ex.r, ex.n_z
@@ -347,17 +399,8 @@ def _header(ex: CExport, loop: ClosedLoop, vel: str, delay: bool, actuator) -> s
         if ex.generated_reference
         else f"x1d, x1d', ..., x1d^({n}) ({n + 1} values; never NULL)"
     )
-    extras = []
-    if vel != "measured":
-        extras.append(
-            f"y[1] is ignored: the velocity is the {'filtered ' if vel == 'filtered' else ''}backward "
-            "difference of y[0] (0 at the reset)"
-        )
-    if delay:
-        extras.append("a one-sample delay: the command computed at k is applied at k + 1 (u_0 = 0)")
-    if actuator is not None:
-        extras.append(f"the actuator's limits ({actuator!r}) are applied; the laws see the applied u")
-    extra = "".join(f"\n *   - {e}" for e in extras)
+    extra = "".join(f"\n *   - {e}" for e in ex.notes)
+    mfields = "".join(f"\n    {P}real {name};  /* memory: {doc} */" for name, doc in ex.memories)
     return f"""/* {P}controller.h: an adaptive compensator ({loop.law_name}) as a discrete controller.
  *
  * Generated by adaptcomp from the expressions of its simulation kernel; do not edit.
@@ -396,11 +439,7 @@ typedef struct {{
     {P}real z[{max(nz, 1)}];          /* the law's state for the next sample: {znames} */
     {P}real theta_hat[{r}];  /* the estimate that produced the last u */
     {P}real u;             /* the last applied u */
-    {P}real u_cmd;         /* the last command before saturation (= u without one) */
-    {P}real y1_prev;       /* memory: the previous y1 (velocity difference) */
-    {P}real v_prev;        /* memory: the previous velocity estimate (filtered difference) */
-    {P}real u_prev;        /* memory: the previous applied u (rate limit) */
-    {P}real u_delayed;     /* memory: the command computed at the previous sample (delay) */
+    {P}real u_cmd;         /* the last command before saturation (= u without one) */{mfields}
     long k;                /* samples since the reset */
 }} {P}state;
 
@@ -412,35 +451,25 @@ int {P}step({P}state *s, const {P}params *p, {P}real t, const {P}real *y, const 
 """.replace("fc_real", f"{P}real")
 
 
-def _source(ex, loop, pr, vel, delay, actuator, fn_ctrl, fn_law, fn_init, fn_proj, fn_ref) -> str:
+def _source(ex, loop, pr, fn_ctrl, fn_law, fn_init, fn_proj, fn_ref, fn_prog) -> str:
     P, G = ex.prefix, ex.prefix.upper()
-    n, nz = ex.n, ex.n_z
+    nz = ex.n_z
     lit = pr.lit
+    nm = max(len(ex.memories), 1)
     defaults = []
     for f, size, vals, _ in ex.params:
         if f == "ts" and size == 1:
             defaults.append(f"    p->ts = {lit(vals[0])};")
         else:
             defaults += [f"    p->{f}[{i}] = {lit(v)};" for i, v in enumerate(vals)]
-    measure = []
-    if vel == "difference":
-        measure.append("    ym[1] = (ym[0] - s->y1_prev) / p->ts;")
-    elif vel == "filtered":
-        measure += [f"    a = {pr.fn('exp')}(-p->ts / p->sens_tau[0]);",
-                    f"    ym[1] = a * s->v_prev + ({lit(1.0)} - a) * (ym[0] - s->y1_prev) / p->ts;"]  # fmt: skip
-    act = []
-    if delay:
-        act.append("    ua = s->u_delayed;")
-    if actuator is not None and actuator.rate_max is not None:
-        act += ["    lim = p->act_rate_max[0] * p->ts;",
-                f"    ua = {pr.fn('fmin')}({pr.fn('fmax')}(ua, s->u_prev - lim), s->u_prev + lim);"]  # fmt: skip
     proj = f"    {P}project(p, ym, s->z);" if fn_proj else ""
     ref_fallback = f"    {P}reference(p, t, rb);\n    return 1;" if ex.generated_reference else "    return 0;"
-    locals_ = f"    {P}real ym[{G}N], rb[{G}NREF], th[{G}R], dz[{max(nz, 1)}], unew, ucmd, ua;"
-    if vel == "filtered":
-        locals_ += f"\n    {P}real a;"
-    if actuator is not None and actuator.rate_max is not None:
-        locals_ += f"\n    {P}real lim;"
+    clip = ""
+    if pr.clips:  # Python's min(max(x, lo), hi), as the kernel computes it: a NaN x stays NaN
+        clip = (f"static {P}real clip_({P}real x, {P}real lo, {P}real hi)\n{{\n    const {P}real m = lo > x ? lo : x;\n"
+                "    return hi < m ? hi : m;\n}\n")  # fmt: skip
+    programs = "\n\n".join("\n".join(fn_prog[k]) for k in ("measure", "start", "actuate", "remember"))
+    clear = "\n".join(f"    s->{name} = {lit(0.0)};" for name, _ in ex.memories)
     zero = lit(0.0)
     text = f"""/* {P}controller.c: see {P}controller.h.  Generated by adaptcomp; do not edit. */
 #include <math.h>
@@ -463,6 +492,9 @@ void {P}default_params({P}params *p)
 
 {chr(10).join(fn_proj)}
 
+{clip}
+{programs}
+
 static int {P}ref_at(const {P}params *p, {P}real t, const {P}real *ref, {P}real *rb)
 {{
     int i;
@@ -480,16 +512,17 @@ static int {P}ref_at(const {P}params *p, {P}real t, const {P}real *ref, {P}real 
 
 int {P}reset({P}state *s, const {P}params *p, {P}real t, const {P}real *y, const {P}real *ref)
 {{
-    {P}real ym[{G}N], rb[{G}NREF], z[{max(nz, 1)}];
+    {P}real ym[{G}N], rb[{G}NREF], z[{max(nz, 1)}], mn[{nm}];
+    {P}state w;
     int i;
     for (i = 0; i < {G}N; ++i)
         if (!isfinite(y[i]))
             return {G}ERR_MEASUREMENT;
     if (!{P}ref_at(p, t, ref, rb))
         return {G}ERR_REFERENCE;
-    for (i = 0; i < {G}N; ++i)
-        ym[i] = y[i];
-{"    ym[1] = " + zero + ";  /* no difference yet */" if vel != "measured" else ""}
+{clear.replace("s->", "w.")}
+    {P}measure(p, &w, y, ym, mn);
+    {P}start(p, &w, ym);
     for (i = 0; i < {max(nz, 1)}; ++i)
         z[i] = {zero};
     {P}init_law(p, t, ym, rb, z);
@@ -502,28 +535,24 @@ int {P}reset({P}state *s, const {P}params *p, {P}real t, const {P}real *y, const
     for (i = 0; i < {G}R; ++i)
         s->theta_hat[i] = {zero};
     s->u = s->u_cmd = {zero};
-    s->y1_prev = ym[0];
-    s->v_prev = s->u_prev = s->u_delayed = {zero};
+{chr(10).join(f"    s->{name} = w.{name};" for name, _ in ex.memories)}
     s->k = 0;
     return {G}OK;
 }}
 
 int {P}step({P}state *s, const {P}params *p, {P}real t, const {P}real *y, const {P}real *ref, {P}real *u)
 {{
-{locals_}
+    {P}real ym[{G}N], rb[{G}NREF], th[{G}R], dz[{max(nz, 1)}], mn[{nm}], unew, ucmd, ua;
     int i;
-    for (i = 0; i < {G}N; ++i) {{
+    for (i = 0; i < {G}N; ++i)
         if (!isfinite(y[i]))
             return {G}ERR_MEASUREMENT;
-        ym[i] = y[i];
-    }}
     if (!{P}ref_at(p, t, ref, rb))
         return {G}ERR_REFERENCE;
-{chr(10).join(measure)}
+    {P}measure(p, s, y, ym, mn);
 {proj}
     {P}ctrl(p, t, ym, s->z, rb, th, &unew, &ucmd);
-    ua = unew;
-{chr(10).join(act)}
+    {P}actuate(p, s, ym, unew, &ua, mn);
     for (i = 0; i < {G}R; ++i)
         if (!isfinite(th[i]))
             return {G}ERR_SIGNAL;
@@ -532,10 +561,7 @@ int {P}step({P}state *s, const {P}params *p, {P}real t, const {P}real *y, const 
     {P}law_rate(p, t, ym, s->z, ua, rb, dz);
     for (i = 0; i < {G}NZ; ++i)
         s->z[i] += p->ts * dz[i];
-    s->y1_prev = ym[0];
-    s->v_prev = ym[{1 if n > 1 else 0}];
-    s->u_prev = ua;
-    s->u_delayed = unew;
+    {P}remember(s, mn);
     for (i = 0; i < {G}R; ++i)
         s->theta_hat[i] = th[i];
     s->u = ua;
@@ -563,8 +589,8 @@ def _example(ex: CExport, pr: _CPrinter, *, loop: ClosedLoop, p: np.ndarray, x0,
     """example_main.c: the controller closing the loop around the plant (in double, RK4 substeps, ZOH)."""
     P, G = ex.prefix, ex.prefix.upper()
     dpr = _CPrinter(False)
-    n, nz = loop.n, loop.n_z
-    plant_states = list(loop.states[:n]) + list(loop.states[n + nz + loop.n_w : n + nz + loop.n_w + loop.n_f])
+    n = loop.n
+    plant_states = loop.symbols_of("plant", "friction")
     idx = {sym: i for i, sym in enumerate(loop.states)}
     pos = [idx[s] for s in plant_states]
     items = [(sym.name, sp.sympify(e)) for sym, e in loop.sampled.plant_items]
@@ -771,7 +797,6 @@ def ctypes_structs(ex: CExport):
 
     class State(ctypes.Structure):
         _fields_ = [("z", real_t * max(ex.n_z, 1)), ("theta_hat", real_t * ex.r), ("u", real_t), ("u_cmd", real_t),
-                    ("y1_prev", real_t), ("v_prev", real_t), ("u_prev", real_t), ("u_delayed", real_t),
-                    ("k", ctypes.c_long)]  # fmt: skip
+                    *[(name, real_t) for name, _ in ex.memories], ("k", ctypes.c_long)]  # fmt: skip
 
     return Params, State

@@ -123,7 +123,7 @@ def closed_loop_system(plant, control, law, reference, x0, *, name: str = "close
     outputs = [loop.outputs[i] for i in keep]
     out_names = [loop.output_names[i] for i in keep]
     derivs = list(loop.derivatives)
-    derivs[loop.n : loop.n + loop.n_z] = loop.law_rates()
+    derivs[loop.part("law")] = loop.law_rates()
     rhs = _Evaluator(loop, values, inputs=y, ordered=ordered, targets=derivs + list(outputs))
     ny = len(y)
     at_t0 = list(loop.ref_assignments) + list(loop.init_assignments)
@@ -219,7 +219,7 @@ def controller_system(plant, control, law, *, name: str = "controller"):
     loop, values = assemble_with_values(plant, control, law, Reference("0"))  # x^d comes in as inputs
     n, m = loop.n, loop.n_z
     xd = [sym for sym, _ in loop.ref_assignments]  # xd1..xdn, x1d_n
-    x, z = loop.states[:n], loop.states[n : n + m]
+    x, z = loop.symbols_of("plant"), loop.symbols_of("law")
     names = dict(zip(loop.output_names, loop.outputs))
     u_and_theta = [names["u"]] + [names[f"theta_hat{i + 1}"] for i in range(loop.r)]
     ev = _Evaluator(loop, values, inputs=[*x, *z, *xd], ordered=loop.assignments,
@@ -234,7 +234,7 @@ def controller_system(plant, control, law, *, name: str = "controller"):
 
     system = ct.nlsys(upd, out, inputs=[f"x{i + 1}" for i in range(n)] + [f"xd{i + 1}" for i in range(n)] + ["x1d_n"],
                       outputs=["u"] + [f"theta_hat{i + 1}" for i in range(loop.r)],
-                      states=loop.state_names[n : n + m], name=name)  # fmt: skip
+                      states=loop.names_of("law"), name=name)  # fmt: skip
     system.initial_state = lambda x0, xd0: init(0.0, [*np.asarray(x0, float), *np.asarray(xd0, float)])
     return system
 

@@ -145,39 +145,24 @@ void ac_start_run(double t0, double dt, i64 nsteps, i64 rec_every, double bound,
 /* -- the sampled-data loop -------------------------------------------------------------------- */
 
 void ac_init_sampled(double t0, double ts, const double *x0, const double *p, double *rb, double *ym, double *y0) {
+    double mn[NM + 1];
     refs(t0, p, rb);
     init(t0, x0, p, rb, y0);
-    measure(0, ts, y0, p, ym);
-    if (MEM_Y1 >= 0) {
-        y0[MEM_Y1 < 0 ? 0 : MEM_Y1] = ym[0];
-        ym[1] = 0.0;
-    }
+    measure(0, ts, y0, p, ym, mn);
+    start(ts, y0, p, ym);
     init_law(t0, ym, y0, p, rb);
-    if (PROJECT) project(t0, ym, y0, p);
+    project(t0, ym, y0, p);
 }
 
 /* given: rb already holds the reference at t (a controller fed by its own trajectory) */
-static double sample(double t, i64 k, double ts, double *y, const double *p, double *rb, double *ym, double *o,
-                     double *dz, int given) {
-    measure(k, ts, y, p, ym);
-    if (PROJECT) project(t, ym, y, p);
+static void sample(double t, i64 k, double ts, double *y, const double *p, double *rb, double *ym, double *o,
+                   double *dz, double *mn, int given) {
+    measure(k, ts, y, p, ym, mn);
+    project(t, ym, y, p);
     if (!given) refs(t, p, rb);
     ctrl(t, ym, y, p, rb, o);
-    double unew = o[IU];
-    double ua = unew;
-    if (MEM_UD >= 0) ua = y[MEM_UD < 0 ? 0 : MEM_UD];
-    if (MEM_U >= 0) {
-        double lim = p[RATE_OFF < 0 ? 0 : RATE_OFF] * ts;
-        double last = y[MEM_U < 0 ? 0 : MEM_U];
-        ua = pymin(pymax(ua, last - lim), last + lim); /* Python's min and max, as numba: a NaN stays */
-    }
-    o[IU] = ua;
-    for (i64 i = 0; i < N; i++) {
-        o[IE + i] = y[i] - o[IXD + i];
-        o[IY + i] = ym[i];
-    }
-    law_rate(t, ym, y, ua, p, rb, dz);
-    return unew;
+    actuate(ts, y, p, ym, o, mn);
+    law_rate(t, ym, y, p, rb, o, dz);
 }
 
 /* the law's state from sample k to k + 1: c_{k+1} = c_k + Ts rate_k (forward Euler) */
@@ -185,19 +170,11 @@ static void law_euler(double ts, double *y, const double *dz) {
     for (i64 j = 0; j < NZ; j++) y[N + j] += ts * dz[j];
 }
 
-/* the controller's memory for the next sample: y1 and the velocity estimate, the applied u, the command */
-static void remember(double *y, const double *ym, double ua, double unew) {
-    if (MEM_Y1 >= 0) y[MEM_Y1 < 0 ? 0 : MEM_Y1] = ym[0];
-    if (MEM_V >= 0) y[MEM_V < 0 ? 0 : MEM_V] = ym[1];
-    if (MEM_U >= 0) y[MEM_U < 0 ? 0 : MEM_U] = ua;
-    if (MEM_UD >= 0) y[MEM_UD < 0 ? 0 : MEM_UD] = unew;
-}
-
 static void advance(double t, double ts, double h, i64 nsub, double *y, const double *p, double *rb,
-                    const double *ym, double ua, double unew, const double *dz, double *K, double *yt) {
+                    const double *o, const double *dz, const double *mn, double *K, double *yt) {
     law_euler(ts, y, dz);
-    plant_substeps(t, h, nsub, y, ua, p, rb, K, yt);
-    remember(y, ym, ua, unew);
+    plant_substeps(t, h, nsub, y, p, rb, o, K, yt);
+    remember(y, mn);
 }
 
 void ac_run_sampled(double t0, double dt, i64 nsteps, i64 i0, i64 i1, i64 rec_every, double bound, i64 skip,
@@ -205,10 +182,10 @@ void ac_run_sampled(double t0, double dt, i64 nsteps, i64 i0, i64 i1, i64 rec_ev
     double ts = dt;
     i64 nsub = (i64)p[TS_OFF + 1];
     double h = ts / nsub;
-    double K[4 * NY], yt[NY], rb[NR + 1], ym[N], o[NO], dz[NZ + 1];
+    double K[4 * NY], yt[NY], rb[NR + 1], ym[N], o[NO], dz[NZ + 1], mn[NM + 1];
     double t = t0 + i0 * ts;
     i64 bad;
-    double unew = sample(t, i0, ts, y, p, rb, ym, o, dz, 0);
+    sample(t, i0, ts, y, p, rb, ym, o, dz, mn, 0);
     out[3] = rec;
     if (i0 == 0) {
         T[0] = t0;
@@ -221,14 +198,14 @@ void ac_run_sampled(double t0, double dt, i64 nsteps, i64 i0, i64 i1, i64 rec_ev
         rec = 1;
     }
     for (i64 i = i0; i < i1; i++) {
-        advance(t, ts, h, nsub, y, p, rb, ym, o[IU], unew, dz, K, yt);
+        advance(t, ts, h, nsub, y, p, rb, o, dz, mn, K, yt);
         t = t0 + (i + 1) * ts;
         bad = check_state(y, bound);
         if (bad >= 0) {
             report(out, STATE_BOUND, i + 1, bad, rec);
             return;
         }
-        unew = sample(t, i + 1, ts, y, p, rb, ym, o, dz, 0);
+        sample(t, i + 1, ts, y, p, rb, ym, o, dz, mn, 0);
         if ((i + 1) % rec_every == 0 || i + 1 == nsteps) {
             T[rec] = t;
             record(Y, O, rec, y, o);
@@ -308,7 +285,7 @@ static void one_run_sampled(double t0, double dt, i64 nsteps, double bound, i64 
     i64 nsub = (i64)p[TS_OFF + 1];
     double h = ts / nsub;
     i64 ns = (i64)rint(dt * nsteps / ts);
-    double y[NY], rb[NR + 1], ym[N], K[4 * NY], yt[NY], dz[NZ + 1];
+    double y[NY], rb[NR + 1], ym[N], K[4 * NY], yt[NY], dz[NZ + 1], mn[NM + 1];
     double o[NO] = {0};
     i64 bad;
     ac_init_sampled(t0, ts, x0, p, rb, ym, y);
@@ -317,7 +294,7 @@ static void one_run_sampled(double t0, double dt, i64 nsteps, double bound, i64 
             stop(status, INITIAL_NONFINITE, 0, j);
             return;
         }
-    double unew = sample(t0, 0, ts, y, p, rb, ym, o, dz, 0);
+    sample(t0, 0, ts, y, p, rb, ym, o, dz, mn, 0);
     bad = check_outputs(o, skip);
     if (bad >= 0) {
         stop(status, SIGNAL_NONFINITE, 0, bad);
@@ -331,13 +308,13 @@ static void one_run_sampled(double t0, double dt, i64 nsteps, double bound, i64 
     }
     for (i64 i = 0; i < ns; i++) {
         double t = t0 + i * ts, tn = t0 + (i + 1) * ts;
-        advance(t, ts, h, nsub, y, p, rb, ym, o[IU], unew, dz, K, yt);
+        advance(t, ts, h, nsub, y, p, rb, o, dz, mn, K, yt);
         bad = check_state(y, bound);
         if (bad >= 0) {
             stop(status, STATE_BOUND, i + 1, bad);
             return;
         }
-        unew = sample(tn, i + 1, ts, y, p, rb, ym, o, dz, 0);
+        sample(tn, i + 1, ts, y, p, rb, ym, o, dz, mn, 0);
         bad = check_outputs(o, skip);
         if (bad >= 0) {
             stop(status, SIGNAL_NONFINITE, i + 1, bad);
@@ -367,50 +344,48 @@ void ac_run_batch(double t0, double dt, i64 nsteps, double bound, i64 skip, cons
 
 i64 ac_ctl_reset(double t0, double ts, const double *yin, double *y, const double *p, double *rb, double *ym,
                  i64 given) {
+    double mn[NM + 1];
     for (i64 j = 0; j < N; j++)
         if (!isfinite(yin[j])) return j;
     for (i64 j = 0; j < NY; j++) y[j] = 0.0;
     for (i64 j = 0; j < N; j++) y[j] = yin[j];
     if (!given) refs(t0, p, rb);
-    measure(0, ts, y, p, ym);
-    if (MEM_Y1 >= 0) {
-        y[MEM_Y1 < 0 ? 0 : MEM_Y1] = ym[0];
-        ym[1] = 0.0;
-    }
+    measure(0, ts, y, p, ym, mn);
+    start(ts, y, p, ym);
     init_law(t0, ym, y, p, rb);
-    if (PROJECT) project(t0, ym, y, p);
+    project(t0, ym, y, p);
     for (i64 j = N; j < N + NZ; j++)
         if (!isfinite(y[j])) return j;
     return -1;
 }
 
 i64 ac_ctl_step(double t, i64 k, double ts, const double *yin, double *y, const double *p, double *rb, double *ym,
-                double *o, double *dz, i64 given, i64 skip) {
+                double *o, double *dz, double *mn, i64 given, i64 skip) {
     for (i64 j = 0; j < N; j++) {
         if (!isfinite(yin[j])) return j;
         y[j] = yin[j];
     }
-    double unew = sample(t, k, ts, y, p, rb, ym, o, dz, (int)given);
+    sample(t, k, ts, y, p, rb, ym, o, dz, mn, (int)given);
     i64 bad = check_outputs(o, skip);
     if (bad >= 0) return N + bad;
     law_euler(ts, y, dz);
-    remember(y, ym, o[IU], unew);
+    remember(y, mn);
     return -1;
 }
 
 /* out: the number of samples done, the code of ctl_step that stopped it or -1 */
 void ac_ctl_run(const double *T, i64 m, i64 k0, double ts, const double *Yin, const double *R, i64 nr, double *y,
-                const double *p, double *rb, double *ym, double *o, double *dz, i64 given, i64 skip, i64 ith, i64 r,
-                double *U, double *TH, i64 *out) {
+                const double *p, double *rb, double *ym, double *o, double *dz, double *mn, i64 given, i64 skip,
+                i64 iu, i64 ith, i64 r, double *U, double *TH, i64 *out) {
     for (i64 i = 0; i < m; i++) {
         if (given)
             for (i64 j = 0; j < nr; j++) rb[j] = R[i * nr + j];
-        i64 bad = ac_ctl_step(T[i], k0 + i, ts, Yin + i * N, y, p, rb, ym, o, dz, given, skip);
+        i64 bad = ac_ctl_step(T[i], k0 + i, ts, Yin + i * N, y, p, rb, ym, o, dz, mn, given, skip);
         if (bad >= 0) {
             out[0] = i, out[1] = bad;
             return;
         }
-        U[i] = o[IU];
+        U[i] = o[iu];
         for (i64 j = 0; j < r; j++) TH[i * r + j] = o[ith + j];
     }
     out[0] = m, out[1] = -1;

@@ -32,11 +32,10 @@ NR = 1  # number of reference values (x^d and x1d^(n))
 NS = 1  # stages of the integration method
 NRB = 1  # reference buffers of a step (one per distinct time of a stage)
 OK, STATE_BOUND, SIGNAL_NONFINITE, INITIAL_NONFINITE = 0, 1, 2, 3
-# the sampled-data loop (docs/realism.md): order, law states, output columns, memory slots, offsets in p
-N, NZ, IU, IXD, IE, IY = 1, 0, 0, 0, 0, 0
-MEM_Y1, MEM_V, MEM_U, MEM_UD = -1, -1, -1, -1  # -1: not kept
-TS_OFF, RATE_OFF = 0, -1  # p[TS_OFF] = Ts, p[TS_OFF + 1] = substeps; p[RATE_OFF] = the rate limit
-PROJECT = 0  # 1: the law has a projection (robust modifications), applied by project()
+# the sampled-data loop (docs/realism.md): the order, the law's states, the sample program's memories (the last
+# NM states of y)
+N, NZ, NM = 1, 0, 0
+TS_OFF = 0  # p[TS_OFF] = Ts, p[TS_OFF + 1] = the plant's substeps
 # constants>>
 
 # <<loop
@@ -75,11 +74,17 @@ def project(t, x, y, p):
 # project>>
 
 # <<sampled
+# the sample program's stages (adaptcomp.program) and the controller's and the truth's functions around them
 
 
 @njit
-def measure(k, ts, y, p, ym):
-    """The measurement y_k of the true state in y (noise, quantization, velocity from a difference)."""
+def measure(k, ts, y, p, ym, mn):
+    """The measurement y_k of the true state in y into ym; the sensors' memories for the next sample into mn."""
+
+
+@njit
+def start(ts, y, p, ym):
+    """At a reset, after measure: the memories' first values into y, the measurement's overrides into ym."""
 
 
 @njit
@@ -88,8 +93,14 @@ def ctrl(t, ym, y, p, rb, o):
 
 
 @njit
-def law_rate(t, ym, y, u, p, rb, dz):
-    """The law's state derivative at a sample, given the applied u."""
+def actuate(ts, y, p, ym, o, mn):
+    """The applied u from the command in o (the delay, the rate limit), the true error and the measurement in o;
+    the actuator's memories for the next sample into mn."""
+
+
+@njit
+def law_rate(t, ym, y, p, rb, o, dz):
+    """The law's state derivative at a sample, given the applied u in o."""
 
 
 @njit
@@ -98,13 +109,19 @@ def plant_rhs(t, y, u, p, rb, dy):
 
 
 @njit
-def plant_substeps(t, h, nsub, y, u, p, rb, K, yt):
-    """nsub RK4 steps of the truth from t with u held (the law's states and the memory do not move)."""
+def plant_substeps(t, h, nsub, y, p, rb, o, K, yt):
+    """nsub RK4 steps of the truth from t with the applied u in o held (the law's states and the memory do not
+    move)."""
 
 
 @njit
 def init_law(t, ym, y0, p, rb):
     """The law's initial state from the first measurement ym."""
+
+
+@njit
+def remember(y, mn):
+    """The memories for the next sample, from mn into y."""
 
 
 # sampled>>
@@ -313,42 +330,29 @@ def init_sampled(t0, ts, x0, p, rb, ym, y0):
     """y(0): the plant's and the reference's initial states, the memory, then the law's from y_0."""
     refs(t0, p, rb)
     init(t0, x0, p, rb, y0)
-    measure(0, ts, y0, p, ym)
-    if MEM_Y1 >= 0:
-        y0[MEM_Y1] = ym[0]
-        ym[1] = 0.0  # y2_0 = 0: no difference yet
+    mn = np.empty(max(NM, 1))
+    measure(0, ts, y0, p, ym, mn)
+    start(ts, y0, p, ym)
     init_law(t0, ym, y0, p, rb)
-    if PROJECT:
-        project(t0, ym, y0, p)
+    project(t0, ym, y0, p)
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
-def sample(t, k, ts, y, p, rb, ym, o, dz, given):
-    """Sample k at t: measure, control, the actuator's rate limit and delay, the law's rate.
+def sample(t, k, ts, y, p, rb, ym, o, dz, mn, given):
+    """Sample k at t: the sample program (measure, project, control, actuate) and the law's rate.
 
     On return o holds the recorded signals (u the applied control, e the true error, y the
-    measurement) and dz the law's rate; returns the command just computed (for the delay).
-    ``given``: rb already holds the reference at t (a controller fed by its own trajectory).
+    measurement), dz the law's rate and mn the memories for the next sample; y is unchanged
+    but for the projection (idempotent: a repeated sample is the same).  ``given``: rb
+    already holds the reference at t (a controller fed by its own trajectory).
     """
-    measure(k, ts, y, p, ym)
-    if PROJECT:  # the law's state is clipped before its use (idempotent: a repeated sample is the same)
-        project(t, ym, y, p)
+    measure(k, ts, y, p, ym, mn)
+    project(t, ym, y, p)  # the law's state is clipped before its use
     if not given:
         refs(t, p, rb)
     ctrl(t, ym, y, p, rb, o)
-    unew = o[IU]
-    ua = unew
-    if MEM_UD >= 0:
-        ua = y[MEM_UD]
-    if MEM_U >= 0:
-        lim = p[RATE_OFF] * ts
-        ua = min(max(ua, y[MEM_U] - lim), y[MEM_U] + lim)
-    o[IU] = ua
-    for i in range(N):
-        o[IE + i] = y[i] - o[IXD + i]
-        o[IY + i] = ym[i]
-    law_rate(t, ym, y, ua, p, rb, dz)
-    return unew
+    actuate(ts, y, p, ym, o, mn)
+    law_rate(t, ym, y, p, rb, o, dz)
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
@@ -359,24 +363,12 @@ def law_euler(ts, y, dz):
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
-def remember(y, ym, ua, unew):
-    """The controller's memory for the next sample: y1 and the velocity estimate, the applied u, the command."""
-    if MEM_Y1 >= 0:
-        y[MEM_Y1] = ym[0]
-    if MEM_V >= 0:
-        y[MEM_V] = ym[1]
-    if MEM_U >= 0:
-        y[MEM_U] = ua
-    if MEM_UD >= 0:
-        y[MEM_UD] = unew
-
-
-@njit(cache=True, error_model="numpy", nogil=True)
-def advance(t, ts, h, nsub, y, p, rb, ym, ua, unew, dz, K, yt):
-    """From sample k to k + 1: the law by forward Euler, the plant by nsub RK4 steps with ua held."""
+def advance(t, ts, h, nsub, y, p, rb, o, dz, mn, K, yt):
+    """From sample k to k + 1: the law by forward Euler, the plant by nsub RK4 steps with the applied u held, the
+    memories."""
     law_euler(ts, y, dz)
-    plant_substeps(t, h, nsub, y, ua, p, rb, K, yt)
-    remember(y, ym, ua, unew)
+    plant_substeps(t, h, nsub, y, p, rb, o, K, yt)
+    remember(y, mn)
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
@@ -391,8 +383,9 @@ def run_sampled(t0, dt, nsteps, i0, i1, rec_every, bound, skip, y, p, T, Y, O, r
     ym = np.empty(N)
     o = np.empty(NO)
     dz = np.empty(max(NZ, 1))
+    mn = np.empty(max(NM, 1))
     t = t0 + i0 * ts
-    unew = sample(t, i0, ts, y, p, rb, ym, o, dz, False)
+    sample(t, i0, ts, y, p, rb, ym, o, dz, mn, False)
     if i0 == 0:
         T[0] = t0
         _record(Y, O, 0, y, o)
@@ -401,12 +394,12 @@ def run_sampled(t0, dt, nsteps, i0, i1, rec_every, bound, skip, y, p, T, Y, O, r
             return SIGNAL_NONFINITE, 0, bad, 1
         rec = 1
     for i in range(i0, i1):
-        advance(t, ts, h, nsub, y, p, rb, ym, o[IU], unew, dz, K, yt)
+        advance(t, ts, h, nsub, y, p, rb, o, dz, mn, K, yt)
         t = t0 + (i + 1) * ts
         bad = check_state(y, bound)
         if bad >= 0:
             return STATE_BOUND, i + 1, bad, rec
-        unew = sample(t, i + 1, ts, y, p, rb, ym, o, dz, False)
+        sample(t, i + 1, ts, y, p, rb, ym, o, dz, mn, False)
         if (i + 1) % rec_every == 0 or i + 1 == nsteps:
             T[rec] = t
             _record(Y, O, rec, y, o)
@@ -435,7 +428,8 @@ def one_run_sampled(t0, dt, nsteps, bound, skip, opts, x0, p, raw, trace, trace_
     yt = np.empty(NY)
     o = np.zeros(NO)
     dz = np.empty(max(NZ, 1))
-    unew = sample(t0, 0, ts, y, p, rb, ym, o, dz, False)
+    mn = np.empty(max(NM, 1))
+    sample(t0, 0, ts, y, p, rb, ym, o, dz, mn, False)
     bad = check_outputs(o, skip)
     if bad >= 0:
         return SIGNAL_NONFINITE, 0, bad
@@ -447,11 +441,11 @@ def one_run_sampled(t0, dt, nsteps, bound, skip, opts, x0, p, raw, trace, trace_
     for i in range(ns):
         t = t0 + i * ts
         tn = t0 + (i + 1) * ts
-        advance(t, ts, h, nsub, y, p, rb, ym, o[IU], unew, dz, K, yt)
+        advance(t, ts, h, nsub, y, p, rb, o, dz, mn, K, yt)
         bad = check_state(y, bound)
         if bad >= 0:
             return STATE_BOUND, i + 1, bad
-        unew = sample(tn, i + 1, ts, y, p, rb, ym, o, dz, False)
+        sample(tn, i + 1, ts, y, p, rb, ym, o, dz, mn, False)
         bad = check_outputs(o, skip)
         if bad >= 0:
             return SIGNAL_NONFINITE, i + 1, bad
@@ -477,7 +471,7 @@ def run_batch_sampled(t0, dt, nsteps, bound, skip, opts, X0, params, RAW, STATUS
 
 @njit(cache=True, error_model="numpy", nogil=True)
 def ctl_reset(t0, ts, yin, y, p, rb, ym, given):
-    """The controller's state in y from the first measurement yin at t0: the law's, then the memory's.
+    """The controller's state in y from the first measurement yin at t0: the memory's, then the law's.
 
     The same as :func:`init_sampled` for the controller's part of y (the plant's slots hold the
     measurement, the others are zero).  Returns the index of a non-finite measurement or state, or -1.
@@ -491,13 +485,11 @@ def ctl_reset(t0, ts, yin, y, p, rb, ym, given):
         y[j] = yin[j]
     if not given:
         refs(t0, p, rb)
-    measure(0, ts, y, p, ym)
-    if MEM_Y1 >= 0:
-        y[MEM_Y1] = ym[0]
-        ym[1] = 0.0
+    mn = np.empty(max(NM, 1))
+    measure(0, ts, y, p, ym, mn)
+    start(ts, y, p, ym)
     init_law(t0, ym, y, p, rb)
-    if PROJECT:
-        project(t0, ym, y, p)
+    project(t0, ym, y, p)
     for j in range(N, N + NZ):
         if not math.isfinite(y[j]):
             return j
@@ -505,8 +497,8 @@ def ctl_reset(t0, ts, yin, y, p, rb, ym, given):
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
-def ctl_step(t, k, ts, yin, y, p, rb, ym, o, dz, given, skip):
-    """One sample of the controller: the measurement yin at t in, o[IU] (the applied u) out.
+def ctl_step(t, k, ts, yin, y, p, rb, ym, o, dz, mn, given, skip):
+    """One sample of the controller: the measurement yin at t in, the applied u (in o) out.
 
     Exactly the controller of a sampled-data run (:func:`sample`, then the law's Euler step and
     the memory), so that its u_k and theta_hat_k are the run's, bit for bit.  Returns -1, or
@@ -516,18 +508,18 @@ def ctl_step(t, k, ts, yin, y, p, rb, ym, o, dz, given, skip):
         if not math.isfinite(yin[j]):
             return j
         y[j] = yin[j]
-    unew = sample(t, k, ts, y, p, rb, ym, o, dz, given)
+    sample(t, k, ts, y, p, rb, ym, o, dz, mn, given)
     bad = check_outputs(o, skip)
     if bad >= 0:
         return N + bad
     law_euler(ts, y, dz)
-    remember(y, ym, o[IU], unew)
+    remember(y, mn)
     return -1
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
-def ctl_run(T, k0, ts, Yin, R, y, p, rb, ym, o, dz, given, skip, ith, U, TH):
-    """ctl_step over the samples of a log: U[i] and TH[i] from T[i], Yin[i] (and R[i] if given).
+def ctl_run(T, k0, ts, Yin, R, y, p, rb, ym, o, dz, mn, given, skip, iu, ith, U, TH):
+    """ctl_step over the samples of a log: U[i] (o[iu]) and TH[i] (o[ith:]) from T[i], Yin[i] (and R[i] if given).
 
     Returns (the number of samples done, the code of ctl_step that stopped it or -1).
     """
@@ -535,10 +527,10 @@ def ctl_run(T, k0, ts, Yin, R, y, p, rb, ym, o, dz, given, skip, ith, U, TH):
         if given:
             for j in range(R.shape[1]):
                 rb[j] = R[i, j]
-        bad = ctl_step(T[i], k0 + i, ts, Yin[i], y, p, rb, ym, o, dz, given, skip)
+        bad = ctl_step(T[i], k0 + i, ts, Yin[i], y, p, rb, ym, o, dz, mn, given, skip)
         if bad >= 0:
             return i, bad
-        U[i] = o[IU]
+        U[i] = o[iu]
         for j in range(TH.shape[1]):
             TH[i, j] = o[ith + j]
     return T.shape[0], -1

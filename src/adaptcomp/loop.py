@@ -26,10 +26,11 @@ from .errors import ContractError, InputError, NotApplicable
 from .expr import TIME
 from .laws.base import Law, LawContext, LawEquations, applicable, state_symbols
 from .plant import Plant
+from .program import SampleProgram
+from .program import build as build_program
 from .realism import IDEAL, Realism
 from .reference import Reference
 from .reference_model import Interpolated, RefEquations, ReferenceModel
-from .sensors import Sensors
 
 
 @dataclass
@@ -38,6 +39,13 @@ class ParamBlock:
 
     name: str
     symbols: list[sp.Symbol]  # a matrix's entries row by row
+
+
+# the parts of the integrated state, in order: y = [x, z, w, w_f, m]
+STATE_PARTS = ("plant", "law", "reference", "friction", "memory")
+# what the truth integrates between samples, and what a controller sees of y
+TRUTH = ("plant", "reference", "friction")
+CONTROLLER = ("law", "reference")
 
 
 @dataclass
@@ -74,10 +82,37 @@ class ClosedLoop:
 
     def law_rates(self) -> list[sp.Expr]:
         """The law's z' in full (with dz_extra added): for evaluators outside the kernel."""
-        base = self.derivatives[self.n : self.n + self.n_z]
+        base = self.derivatives[self.part("law")]
         return base if self.dz_extra is None else [b + x for b, x in zip(base, self.dz_extra)]
 
     kernels: dict[Any, Any] = field(default_factory=dict)
+
+    # -- the layout of y, by name: every consumer slices the state through these
+
+    def part(self, name: str) -> slice:
+        """The slice of y = [x, z, w, w_f, m] that a part of :data:`STATE_PARTS` takes."""
+        start = 0
+        for part, size in self.state_sizes():
+            if part == name:
+                return slice(start, start + size)
+            start += size
+        raise KeyError(f"no part {name!r} of the state; the parts: {', '.join(STATE_PARTS)}")
+
+    def state_sizes(self) -> list[tuple[str, int]]:
+        """(part, number of states) in the order of y."""
+        return list(zip(STATE_PARTS, (self.n, self.n_z, self.n_w, self.n_f, self.n_m)))
+
+    def indices(self, *names: str) -> list[int]:
+        """The indices in y of the states of these parts, in the order of y."""
+        return [i for name, _ in self.state_sizes() if name in names for i in range(self.n_y)[self.part(name)]]
+
+    def symbols_of(self, *names: str) -> list[sp.Symbol]:
+        """The state symbols of these parts, in the order of y."""
+        return [self.states[i] for i in self.indices(*names)]
+
+    def names_of(self, *names: str) -> list[str]:
+        """The state names of these parts, in the order of y."""
+        return [self.state_names[i] for i in self.indices(*names)]
 
     @property
     def n_params(self) -> int:
@@ -119,14 +154,14 @@ class SampledParts:
 
     ``plant_items``: the signals the truth's derivatives use (phi of the true x, a reference
     model's x1d^(n)); ``plant_derivatives``: y' between samples (zero for the law's states
-    and the memory); ``layout``: the indices of the signals and memory slots the fixed
-    code of the sampled template reads.
+    and the memory); ``program``: the controller's sample (:mod:`adaptcomp.program`), whose
+    memories are the last states of y; ``columns``: the output columns its stages write.
     """
 
     plant_items: list[tuple[sp.Symbol, sp.Expr]]
     plant_derivatives: list[sp.Expr]
-    sensors: Sensors | None
-    layout: dict[str, int]
+    program: SampleProgram
+    columns: dict[str, int]  # "u", "xd1", "e1", "y1": the first column of each
     truth_only: set = field(default_factory=set)  # signals of the truth the controller cannot compute
 
 
@@ -328,16 +363,14 @@ def _build(plant, control, law, reference, key, values, realism: Realism = IDEAL
     sampled = None
     n_m = 0
     if realism.sampled:
-        block("ctl_ts", (2,))
-        sampled, mem_names = _sampled_parts(realism, n, n_z, len(req.states), len(fric_states), dx, req,
-                                            fric, assignments, phi, x1d_n, output_names, block)  # fmt: skip
-        n_m = len(mem_names)
-        state_names += mem_names
-        mem = [sp.Symbol(nm, real=True) for nm in mem_names]
-        states += mem
+        sampled = _sampled_parts(realism, n, n_z, dx, req, fric, assignments, phi, x1d_n, output_names, block)
+        mems = sampled.program.memories
+        n_m = len(mems)
+        state_names += [m.state for m in mems]
+        states += [sp.Symbol(m.state, real=True) for m in mems]
         z0_all += [sp.Integer(0)] * n_m
         derivatives += [sp.Integer(0)] * n_m
-        outputs += [sp.nan] * n  # the measured y, filled by the kernel's fixed code
+        outputs += [sp.nan] * n  # the measured y, written by the program's actuate stage
         output_names += [f"y{i + 1}" for i in range(n)]
     ref_assignments = _resolve_samples(req.ref_assignments, blocks)
     return ClosedLoop(
@@ -376,37 +409,17 @@ def _truth(plant: Plant, realism: Realism, u, phi, phi_expr, theta, plant_consts
     return applied - fric.force, fric
 
 
-def _sampled_parts(realism, n, n_z, n_w, n_f, dx, req, fric, assignments, phi, x1d_n, output_names, block):
-    """The truth's derivatives between samples and the memory of a sampled-data controller."""
-    sens = realism.sensors
-    if sens is not None:
-        for name in sens.parameters(n):
-            if name != "sens_seed":
-                block(name, (n,) if name == "sens_sigma" else (1,))
-        block("sens_seed", (2,))
-    if realism.actuator is not None and realism.actuator.rate_max is not None:
-        block("act_rate_max", (1,))
+def _sampled_parts(realism, n, n_z, dx, req, fric, assignments, phi, x1d_n, output_names, block) -> SampledParts:
+    """The truth's derivatives between samples and the controller's sample program."""
     truth_only = {sym for sym, _ in (fric.signals if fric else [])}
     plant_items = [(sym, ex) for sym, ex in assignments if sym in set(phi) | {x1d_n} | truth_only]
-    zero = [sp.Integer(0)] * n_z
-    derivs = list(dx) + zero + list(req.derivatives) + (fric.derivatives if fric else [])
-    mem_names = []
-    velocity = sens.velocity if sens is not None else "measured"
-    if velocity != "measured":
-        mem_names.append("mem_y1")
-    if velocity == "filtered":
-        mem_names.append("mem_v")
-    if realism.actuator is not None and realism.actuator.rate_max is not None:
-        mem_names.append("mem_u")
-    if realism.controller.delay:
-        mem_names.append("mem_ud")
-    n_y = n + n_z + n_w + n_f
+    derivs = list(dx) + [sp.Integer(0)] * n_z + list(req.derivatives) + (fric.derivatives if fric else [])
+    actuators = [realism.controller] + ([realism.actuator] if realism.actuator is not None else [])
+    program = build_program(n, realism.sensors, actuators, block)
     col = {nm: i for i, nm in enumerate(output_names)}
-    lay = {"u": col["u"], "xd1": col["xd1"], "e1": col["e1"], "y1": len(output_names),
-           **{nm: n_y + i for i, nm in enumerate(mem_names)}}  # fmt: skip
-    parts = SampledParts(plant_items=plant_items, plant_derivatives=derivs, sensors=sens, layout=lay,
-                         truth_only=truth_only)  # fmt: skip
-    return parts, mem_names
+    columns = {"u": col["u"], "xd1": col["xd1"], "e1": col["e1"], "y1": len(output_names)}
+    return SampledParts(plant_items=plant_items, plant_derivatives=derivs, program=program, columns=columns,
+                        truth_only=truth_only)  # fmt: skip
 
 
 def _resolve_samples(items: list[tuple[sp.Symbol, sp.Expr]], blocks: list[ParamBlock]) -> list:

@@ -93,13 +93,14 @@ class Result:
         def block(first: str, size: int) -> np.ndarray:
             return O[:, col[first] : col[first] + size]
 
-        m = loop.n_z
         extra = {name: O[:, i] for i, name in enumerate(loop.output_names) if i > col["V"]}
-        extra.update({name: run.Y[:, j] for j, name in enumerate(loop.state_names) if j >= n + m})
-        return cls(extra=extra, time=run.T, x=run.Y[:, :n], z=run.Y[:, n : n + m], xd=block("xd1", n), e=block("e1", n),
+        others = loop.indices("reference", "friction", "memory")
+        extra.update({loop.state_names[j]: run.Y[:, j] for j in others})
+        x, z = run.Y[:, loop.part("plant")], run.Y[:, loop.part("law")]
+        return cls(extra=extra, time=run.T, x=x, z=z, xd=block("xd1", n), e=block("e1", n),
                    s=O[:, col["s"]], phi=block("phi1", r), theta_hat=block("theta_hat1", r), u=O[:, col["u"]],
                    V=O[:, col["V"]] if loop.has_V else None, theta=plant.theta.copy(), law=law.name, label=label,
-                   z_names=loop.state_names[n : n + m], info=info,
+                   z_names=loop.names_of("law"), info=info,
                    theta_names=plant.parameter_names)  # fmt: skip
 
     @property

@@ -46,6 +46,21 @@ class Sampled:
         """The plant's integration step ts / substeps."""
         return self.ts / self.substeps
 
+    def sample_equations(self, ctx) -> None:
+        """The actuate stage (:mod:`adaptcomp.program`): the one-sample delay, first."""
+        ctx.param("ctl_ts", 2, "the sample period Ts [s] (the law's Euler step, the velocity difference, the rate "
+                  "limit)")  # fmt: skip
+        if self.delay:
+            ud = ctx.memory("u_delayed", "mem_ud", "the command computed at the previous sample (the delay)")
+            ctx.apply("u_delay", ud)
+            ctx.remember(ud, ctx.command)
+
+    PATHS = ("ts", "substeps")  # the paths of a sweep below ``controller.``
+
+    def sweep_paths(self, n: int) -> dict[str, tuple[str, int, str]]:
+        """The numbers a sweep can vary: path -> (parameter block, index in it, rule of its values)."""
+        return {"ts": ("ctl_ts", 0, "positive"), "substeps": ("ctl_ts", 1, "count")}
+
     def structure(self) -> tuple:
         return ("sampled", self.delay)
 

@@ -91,8 +91,7 @@ def check_after(plant, loop, run) -> list[str]:
     fr = plant.friction
     if fr is None or loop.n_f == 0 or run.Y.size == 0:
         return []
-    first = loop.n + loop.n_z + loop.n_w
-    w = run.Y[:, first : first + loop.n_f]
+    w = run.Y[:, loop.part("friction")]
     bound = fr.state_range()
     with np.errstate(invalid="ignore"):
         peak = float(np.nanmax(np.abs(w))) if w.size else 0.0

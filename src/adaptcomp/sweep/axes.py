@@ -18,8 +18,11 @@ from typing import Any
 import numpy as np
 
 from .._validate import show
+from ..actuator import Actuator
 from ..errors import FileError
+from ..sampled import Sampled
 from ..scenario import Scenario
+from ..sensors import Sensors
 
 __all__ = ["Axis", "SweepError", "DISTRIBUTIONS", "ALLOWED", "parse_axis", "sample"]
 
@@ -62,23 +65,20 @@ _PATHS = [
     (re.compile(r"^laws(?:\[(\d+)\]|\.([^\[\]]+?))\.([A-Za-z]\w*)(?:\[(\d+)\])?$"), "law"),
     (
         re.compile(
-            r"^(plant\.friction\.\w+|plant\.b|model\.nominal\[\d+\]|controller\.(?:ts|substeps)|"
-            r"sensors\.(?:noise\[\d+\]|seed|run|tau|quantize\.x\d+)|actuator\.(?:u_max|rate_max))$"
+            r"^(plant\.friction\.\w+|plant\.b|model\.nominal\[\d+\]|(?:controller|sensors|actuator)\.[\w.\[\]]+)$"
         ),
         "realism",
     ),
 ]
+# the realism parts a sweep reaches by their table's name, and the paths each declares
+_PARTS = {"controller": Sampled, "sensors": Sensors, "actuator": Actuator}
 ALLOWED = ("plant.theta[i], plant.x0[i], plant.constants.NAME, reference.constants.NAME, control.gains[i], "
            "control.poles[i], laws.LABEL.SETTING or laws[j].SETTING (SETTING[i] for a vector setting), "
-           "laws.LABEL.constants.NAME, "
-           "plant.friction.FIELD, plant.b, model.nominal[i], controller.ts, controller.substeps, sensors.noise[i], "
-           "sensors.seed, sensors.run, sensors.tau, sensors.quantize.xI, actuator.u_max, "
-           "actuator.rate_max")  # fmt: skip
+           "laws.LABEL.constants.NAME, plant.friction.FIELD, plant.b, model.nominal[i], "
+           + ", ".join(f"{name}.{path}" for name, cls in _PARTS.items() for path in cls.PATHS))  # fmt: skip
 
 # what a realism axis' values must be: "positive", "nonnegative", "real", "integer" (>= 0), "count" (>= 1)
-RULES = {"plant_b": "nonzero", "theta": "real", "ctl_ts": "positive", "sens_sigma": "nonnegative",
-         "sens_seed": "integer", "sens_tau": "positive", "act_u_max": "positive", "act_rate_max": "positive",
-         "friction": "nonnegative"}  # fmt: skip
+RULES = {"plant_b": "nonzero", "theta": "real", "friction": "nonnegative"}
 
 
 def _realism_target(path: str, sc: Scenario, ax: Axis, fail) -> None:
@@ -105,39 +105,19 @@ def _realism_target(path: str, sc: Scenario, ax: Axis, fail) -> None:
         if i >= rz.model.r:
             raise fail(f"index {i} is out of range: model.nominal has {rz.model.r} values")
         ax.name, ax.index = "theta", i
-    elif head == "controller":
-        if rz.controller is None:
-            raise fail("the base scenario has no [controller]: it runs in continuous time")
-        ax.name, ax.index = "ctl_ts", 0 if rest == "ts" else 1
-        ax.rule = "positive" if rest == "ts" else "count"
-    elif head == "sensors":
-        sens = rz.sensors
-        if sens is None:
-            raise fail("the base scenario has no [sensors]")
-        if rest.startswith("noise"):
-            if sens.noise is None:
-                raise fail("the base sensors have no noise; give sensors.noise in the base scenario to vary it")
-            i = int(re.search(r"\[(\d+)\]", rest).group(1))
-            if i >= pl.n:
-                raise fail(f"index {i} is out of range: the plant has {pl.n} channels")
-            ax.name, ax.index = "sens_sigma", i
-        elif rest in ("seed", "run"):
-            ax.name, ax.index = "sens_seed", 0 if rest == "seed" else 1
-        elif rest == "tau":
-            if sens.tau is None:
-                raise fail("the base sensors have no filter (velocity = 'filtered', tau)")
-            ax.name, ax.index = "sens_tau", 0
-        else:
-            ch = rest.split(".", 1)[1]
-            if ch not in sens.quantize:
-                raise fail(f"the base sensors do not quantize {ch}; give sensors.quantize.{ch} in the base scenario")
-            ax.name, ax.index, ax.rule = f"sens_q_{ch[1:]}", 0, "positive"
     else:
-        act = rz.actuator
-        what = rest
-        if act is None or getattr(act, what) is None:
-            raise fail(f"the base scenario gives no actuator.{what}; set it in the base scenario to vary it")
-        ax.name, ax.index = f"act_{what}", 0
+        part = getattr(rz, head)
+        if part is None:
+            raise fail(f"the base scenario has no [{head}]" + (": it runs in continuous time" if head == "controller"
+                                                                else ""))  # fmt: skip
+        paths = part.sweep_paths(pl.n)
+        if rest not in paths:
+            shape = re.sub(r"\[\d+\]", "[i]", re.sub(r"\.x\d+$", ".xI", rest))
+            if shape not in _PARTS[head].PATHS:
+                raise fail(f"{head} has no number {rest!r}; its numbers: {', '.join(_PARTS[head].PATHS)}")
+            raise fail(f"the base scenario gives no {head}.{rest}; set it in the base scenario to vary it "
+                       f"(it can vary: {', '.join(paths)})")  # fmt: skip
+        ax.name, ax.index, ax.rule = paths[rest]
     ax.rule = ax.rule or RULES.get(ax.name, "real")
 
 
