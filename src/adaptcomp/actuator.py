@@ -10,12 +10,13 @@ import numpy as np
 
 from . import _validate as check
 from .errors import InputError
+from .part import Part
 from .program import Clip
 
 __all__ = ["Actuator"]
 
 
-class Actuator:
+class Actuator(Part):
     """Limits of the applied control.
 
     Parameters
@@ -52,9 +53,6 @@ class Actuator:
     def sweep_paths(self, n: int) -> dict[str, tuple[str, int, str]]:
         """The numbers a sweep can vary: path -> (parameter block, index in it, rule of its values)."""
         return {k: (f"act_{k}", 0, "positive") for k in self.PATHS if getattr(self, k) is not None}
-
-    def structure(self) -> tuple:
-        return ("actuator", self.u_max is not None, self.rate_max is not None)
 
     def parameters(self) -> dict:
         out = {}

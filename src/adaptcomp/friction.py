@@ -26,6 +26,7 @@ import sympy as sp
 
 from . import _validate as check
 from .errors import InputError
+from .part import Part
 
 __all__ = ["FrictionModel", "Coulomb", "Stribeck", "LuGre", "Karnopp", "MODELS", "RK4_STABILITY"]
 
@@ -45,7 +46,7 @@ class FrictionEquations:
     signals: list[tuple[sp.Symbol, sp.Expr]] = field(default_factory=list)  # computed once, before the force
 
 
-class FrictionModel:
+class FrictionModel(Part):
     """Base class: the numbers (``fields``, in order) and the equations of a friction force."""
 
     name = ""
@@ -61,9 +62,6 @@ class FrictionModel:
     @property
     def n_states(self) -> int:
         return 0
-
-    def structure(self) -> tuple:
-        return ("friction", type(self).__name__)
 
     def parameters(self) -> dict[str, np.ndarray]:
         return {"friction": np.array([getattr(self, k) for k in self.fields], dtype=float)}

@@ -10,13 +10,14 @@ from __future__ import annotations
 
 from . import _validate as check
 from .errors import InputError
+from .part import Part
 
 __all__ = ["Sampled"]
 
 MAX_SUBSTEPS = 1_000_000
 
 
-class Sampled:
+class Sampled(Part):
     """A sampled-data controller: sample period, plant substeps and a computational delay.
 
     Parameters
@@ -60,9 +61,6 @@ class Sampled:
     def sweep_paths(self, n: int) -> dict[str, tuple[str, int, str]]:
         """The numbers a sweep can vary: path -> (parameter block, index in it, rule of its values)."""
         return {"ts": ("ctl_ts", 0, "positive"), "substeps": ("ctl_ts", 1, "count")}
-
-    def structure(self) -> tuple:
-        return ("sampled", self.delay)
 
     def parameters(self) -> dict:
         import numpy as np

@@ -28,6 +28,7 @@ import sympy as sp
 
 from . import _validate as check
 from .errors import InputError
+from .part import Part
 from .program import Normal, Rint
 
 __all__ = ["Sensors", "VELOCITY", "ESTIMATORS", "standard_normal"]
@@ -81,7 +82,7 @@ VELOCITY = tuple(ESTIMATORS)
 GAINS = ("tau", "alpha", "beta")  # every estimator's gain, a keyword of Sensors
 
 
-class Sensors:
+class Sensors(Part):
     """What the controller measures of the true state.
 
     Parameters
@@ -207,10 +208,6 @@ class Sensors:
         out.update({f"quantize.{ch}": (f"sens_q_{ch[1:]}", 0, "positive") for ch in self.quantize})
         out.update({name: (f"sens_{name}", 0, "positive") for name in GAINS if getattr(self, name) is not None})
         return out
-
-    def structure(self, n: int) -> tuple:
-        quantized = tuple(i for i in range(n) if f"x{i + 1}" in self.quantize)
-        return ("sensors", self.noise is not None, quantized, self.velocity)
 
     def parameters(self, n: int) -> dict:
         out = {"sens_seed": np.array([float(self.seed), float(self.run)])}
