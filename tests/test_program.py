@@ -136,7 +136,7 @@ def test_the_alpha_beta_gains_are_a_sweep_axis_whose_runs_are_single_runs():
         row = table[table["sensors.alpha"] == a].iloc[0]
         assert row["iae_e1"] == pytest.approx(m["iae_e1"], rel=1e-12)
         assert row["rms_e1"] == pytest.approx(m["rms_e1"], rel=1e-12)
-    with pytest.raises(SweepError, match="gives no sensors.tau; set it in the base scenario"):
+    with pytest.raises(SweepError, match="the base sensors have no filter \\(velocity = 'filtered', tau\\)"):
         ac.sweep(loads(_SCENARIO), {"sensors.tau": [0.01]})
     with pytest.raises(SweepError, match="sensors has no number 'gain'; its numbers: noise"):
         ac.sweep(loads(_SCENARIO), {"sensors.gain": [0.01]})

@@ -396,7 +396,8 @@ def test_each_realism_axis_reaches_its_number_and_names_what_the_base_lacks(tmp_
         ("model.nominal[0]", "the base scenario has no [model]"),
         ("controller.ts", "the base scenario has no [controller]: it runs in continuous time"),
         ("sensors.seed", "the base scenario has no [sensors]"),
-        ("actuator.u_max", "the base scenario gives no actuator.u_max; set it in the base scenario to vary it"),
+        ("actuator.u_max", "the base scenario has no [actuator]"),
+        ("sensors.tau", "the base scenario has no [sensors]"),
     ]:
         with pytest.raises(SweepError, match=re.escape(f"axis {path!r}: {message}")):
             parse_axis(path, [1.0], bare)

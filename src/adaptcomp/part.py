@@ -52,3 +52,7 @@ class Part:
     def structure(self, *_) -> tuple:
         """What changes the compiled code: the class and every setting, numbers replaced by a marker."""
         return (type(self).__module__, type(self).__qualname__, structural(vars(self)))
+
+    def missing(self, path: str, n: int) -> str | None:
+        """Why a sweep path of the part's ``PATHS`` is not a number of this part (None: no particular reason)."""
+        return None

@@ -71,12 +71,12 @@ def _alpha_beta(ctx, sens) -> None:
     ctx.at_start(1, 0)
 
 
-# name -> (its equations, its gains: the keyword arguments it needs); "measured": x2 as it is measured
+# name -> (its equations, its gains: the keyword arguments it needs, what it is); "measured": x2 as measured
 ESTIMATORS = {
-    "measured": (None, ()),
-    "difference": (_difference, ()),
-    "filtered": (_filtered, ("tau",)),
-    "alpha-beta": (_alpha_beta, ("alpha", "beta")),
+    "measured": (None, (), "velocity estimator"),
+    "difference": (_difference, (), "difference"),
+    "filtered": (_filtered, ("tau",), "filter"),
+    "alpha-beta": (_alpha_beta, ("alpha", "beta"), "alpha-beta filter"),
 }
 VELOCITY = tuple(ESTIMATORS)
 GAINS = ("tau", "alpha", "beta")  # every estimator's gain, a keyword of Sensors
@@ -142,7 +142,7 @@ class Sensors(Part):
             if name in needs and value is None:
                 raise InputError(f"velocity = {velocity!r} needs {' and '.join(needs)}", field=name)
             if name not in needs and value is not None:
-                owner = next(k for k, (_, g) in ESTIMATORS.items() if name in g)
+                owner = next(k for k, (_, g, _) in ESTIMATORS.items() if name in g)
                 raise InputError(f"{name} is a gain of velocity = {owner!r}, not of {velocity!r}", field=name)
         if velocity == "alpha-beta" and not 2 * self.alpha + self.beta < 4:
             raise InputError(f"alpha = {self.alpha!r} and beta = {self.beta!r} make the alpha-beta filter unstable: "
@@ -208,6 +208,21 @@ class Sensors(Part):
         out.update({f"quantize.{ch}": (f"sens_q_{ch[1:]}", 0, "positive") for ch in self.quantize})
         out.update({name: (f"sens_{name}", 0, "positive") for name in GAINS if getattr(self, name) is not None})
         return out
+
+    def missing(self, path: str, n: int) -> str | None:
+        """Why a path of :attr:`PATHS` is not a number of these sensors (None: no particular reason)."""
+        if path.startswith("noise["):
+            i = int(path[6:-1])
+            if self.noise is None:
+                return "the base sensors have no noise; give sensors.noise in the base scenario to vary it"
+            return f"index {i} is out of range: the plant has {n} channels"
+        if path.startswith("quantize."):
+            ch = path.split(".", 1)[1]
+            return f"the base sensors do not quantize {ch}; give sensors.quantize.{ch} in the base scenario"
+        for name, (_, gains, what) in ESTIMATORS.items():
+            if path in gains:
+                return f"the base sensors have no {what} (velocity = {name!r}, {', '.join(gains)})"
+        return None
 
     def parameters(self, n: int) -> dict:
         out = {"sens_seed": np.array([float(self.seed), float(self.run)])}

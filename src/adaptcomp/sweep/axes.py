@@ -115,8 +115,8 @@ def _realism_target(path: str, sc: Scenario, ax: Axis, fail) -> None:
             shape = re.sub(r"\[\d+\]", "[i]", re.sub(r"\.x\d+$", ".xI", rest))
             if shape not in _PARTS[head].PATHS:
                 raise fail(f"{head} has no number {rest!r}; its numbers: {', '.join(_PARTS[head].PATHS)}")
-            raise fail(f"the base scenario gives no {head}.{rest}; set it in the base scenario to vary it "
-                       f"(it can vary: {', '.join(paths)})")  # fmt: skip
+            why = part.missing(rest, pl.n)
+            raise fail(why or f"the base scenario gives no {head}.{rest}; set it in the base scenario to vary it")
         ax.name, ax.index, ax.rule = paths[rest]
     ax.rule = ax.rule or RULES.get(ax.name, "real")
 
