@@ -78,8 +78,8 @@ def main() -> None:
     args = ap.parse_args()
 
     import adaptcomp as ac
-    from adaptcomp.engine import integrate, kernel_for
-    from adaptcomp.loop import assemble_with_values
+    from adaptcomp.kernel.engine import integrate, kernel_for
+    from adaptcomp.kernel.loop import assemble_with_values
 
     exe = build_c()
     c = json.loads(subprocess.run([str(exe), str(args.repeats)], capture_output=True, text=True, check=True).stdout)

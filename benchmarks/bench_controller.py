@@ -23,8 +23,8 @@ from pathlib import Path
 import numpy as np
 
 import adaptcomp as ac
-from adaptcomp.export import export_scenario
-from adaptcomp.scenario import load, packaged
+from adaptcomp.deploy.export import export_scenario
+from adaptcomp.files.scenario import load, packaged
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "bench" / "case_study_rk4.c"
 

@@ -22,8 +22,8 @@ CHILD = textwrap.dedent("""
     import json, sys, time
     import numpy as np
     import adaptcomp as ac
-    from adaptcomp.engine import integrate, kernel_for, source_of
-    from adaptcomp.loop import assemble_with_values
+    from adaptcomp.kernel.engine import integrate, kernel_for, source_of
+    from adaptcomp.kernel.loop import assemble_with_values
 
     repeats = int(sys.argv[1])
     plant = ac.Plant(order=2, basis=["sign(x2)", "x1", "x2"], theta=[0.3, 0.1, 0.3])

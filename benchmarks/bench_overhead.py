@@ -18,8 +18,8 @@ import time
 import numpy as np
 
 import adaptcomp as ac
-from adaptcomp.engine import integrate, kernel_for
-from adaptcomp.loop import assemble_with_values
+from adaptcomp.kernel.engine import integrate, kernel_for
+from adaptcomp.kernel.loop import assemble_with_values
 
 
 def per_call(f, n: int = 2000, rounds: int = 7) -> tuple[float, float]:

@@ -58,9 +58,9 @@ def main() -> None:
     def c_loop():  # measured before and after each adaptcomp measurement: the VM's speed drifts
         c_runs.append(json.loads(subprocess.run([str(exe), "300"], capture_output=True, text=True, check=True).stdout))
 
-    from adaptcomp.batch import run_batch
-    from adaptcomp.loop import assemble_with_values
-    from adaptcomp.scenario import load, packaged
+    from adaptcomp.files.scenario import load, packaged
+    from adaptcomp.kernel.batch import run_batch
+    from adaptcomp.kernel.loop import assemble_with_values
     from adaptcomp.settings import SimulationSettings
     from adaptcomp.sweep import sweep
 

@@ -31,9 +31,9 @@ from bench_case_study import best_median, build_c  # noqa: E402 - the benchmarks
 BATCH = textwrap.dedent("""
     import json, sys, time
     import numpy as np
-    from adaptcomp.batch import run_batch
-    from adaptcomp.loop import assemble_with_values
-    from adaptcomp.scenario import load, packaged
+    from adaptcomp.kernel.batch import run_batch
+    from adaptcomp.kernel.loop import assemble_with_values
+    from adaptcomp.files.scenario import load, packaged
     from adaptcomp.settings import SimulationSettings
     sc = load(packaged("yoo-yang-2005"))
     spec = next(s for s in sc.laws if s.label == "proposed")
@@ -71,8 +71,8 @@ def main() -> None:
     args.batch = args.batch or str(build_c("batch_metrics"))
     same = str(build_c("case_study_rk4_same"))  # the same loop recording what simulate records (19 doubles a step)
     import adaptcomp as ac
-    from adaptcomp.engine import integrate, kernel_for
-    from adaptcomp.loop import assemble_with_values
+    from adaptcomp.kernel.engine import integrate, kernel_for
+    from adaptcomp.kernel.loop import assemble_with_values
 
     plant = ac.Plant(order=2, basis=["sign(x2)", "x1", "x2"], theta=[0.3, 0.1, 0.3])
     parts = (plant, ac.LinearizingControl(gains=[10, 5]), ac.laws.SpeedGradient(gamma=120), ac.Reference("cos(t)"))

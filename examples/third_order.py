@@ -4,7 +4,7 @@ Huang's g_i are derived for you; `adaptcomp check` prints them for a scenario fi
 """
 
 import adaptcomp as ac
-from adaptcomp.loop import assemble
+from adaptcomp.kernel.loop import assemble
 
 plant = ac.Plant(order=3, basis=["sign(x3)", "x1*x3", "tanh(x2)"], theta=[0.2, -0.5, 1.0])
 control = ac.LinearizingControl(poles=[-2, -2.5, -3])

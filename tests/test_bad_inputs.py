@@ -10,8 +10,8 @@ import pytest
 import adaptcomp as ac
 from adaptcomp.errors import FormulaError, InputError, NotApplicable
 from adaptcomp.expr import constant_symbols, parse, state_symbols
-from adaptcomp.loop import assemble, assemble_with_values
-from adaptcomp.metrics import resolve_options
+from adaptcomp.kernel.loop import assemble, assemble_with_values
+from adaptcomp.kernel.metrics import resolve_options
 
 CASE = ac.Plant(order=2, basis=["sign(x2)", "x1", "x2"], theta=[0.3, 0.1, 0.3])
 COULOMB = ac.Plant(order=2, basis=["sign(x2)"], theta=[0.3])

@@ -15,11 +15,11 @@ import pytest
 
 import adaptcomp as ac
 from adaptcomp import cbackend, engine
-from adaptcomp.batch import run_batch
 from adaptcomp.errors import InputError
-from adaptcomp.loop import assemble_with_values
-from adaptcomp.metrics import layout, metric_names
-from adaptcomp.realism import Realism
+from adaptcomp.kernel.batch import run_batch
+from adaptcomp.kernel.loop import assemble_with_values
+from adaptcomp.kernel.metrics import layout, metric_names
+from adaptcomp.parts.realism import Realism
 from adaptcomp.simulate import settings_for
 from adaptcomp.sweep.plan import DEFAULT_METRICS
 
@@ -157,8 +157,8 @@ def test_on_numba_a_specialised_batch_is_the_c_one(monkeypatch):
 def test_a_single_run_records_only_what_its_result_returns():
     """The other half of part 2: every state and signal a run records is a column of its Result, with the
     recorded values (so nothing is recorded that is not returned)."""
-    from adaptcomp.engine import integrate, kernel_for
-    from adaptcomp.loop import assemble_with_values
+    from adaptcomp.kernel.engine import integrate, kernel_for
+    from adaptcomp.kernel.loop import assemble_with_values
 
     plant = ac.Plant(2, friction=ac.friction.LuGre(sigma0=1e3, sigma1=30.0, sigma2=0.3, Fc=0.3, Fs=0.45, vs=0.1))
     law = ac.laws.SpeedGradient(gamma=120)

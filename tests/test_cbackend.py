@@ -193,7 +193,7 @@ def test_a_new_process_loads_the_c_kernel_from_disk_and_a_damaged_one_heals(tmp_
 
 
 def _batch(monkeypatch, backend, loop, values, sim, n=24, **kw):
-    from adaptcomp.batch import run_batch
+    from adaptcomp.kernel.batch import run_batch
 
     monkeypatch.setenv("ADAPTCOMP_BACKEND", backend)
     rng = np.random.default_rng(3)
@@ -206,8 +206,8 @@ def _batch(monkeypatch, backend, loop, values, sim, n=24, **kw):
 @needs_cc
 @pytest.mark.parametrize("sampled", [False, True])
 def test_a_c_batch_equals_the_numba_batch_and_does_not_depend_on_the_threads(monkeypatch, sampled):
-    from adaptcomp.loop import assemble_with_values
-    from adaptcomp.realism import Realism
+    from adaptcomp.kernel.loop import assemble_with_values
+    from adaptcomp.parts.realism import Realism
     from adaptcomp.simulate import settings_for
 
     plant = ac.Plant(2, CASE, THETA)
@@ -260,7 +260,7 @@ def test_the_controller_is_the_same_on_both_backends(monkeypatch):
 def test_the_one_call_run_equals_the_three_calls(monkeypatch, diverging, backend):
     """start_run (refs, init and run in one call, one ctypes call in C: simulate's path once a kernel has run)
     gives the run that the three calls give (the path of a first call, or with progress reports), bit for bit."""
-    from adaptcomp.loop import assemble_with_values
+    from adaptcomp.kernel.loop import assemble_with_values
 
     monkeypatch.setenv("ADAPTCOMP_BACKEND", backend)
     plant = ac.Plant(2, ["x1**2"], [5.0]) if diverging else ac.Plant(2, CASE, THETA)

@@ -12,7 +12,7 @@ import pytest
 
 import adaptcomp as ac
 from adaptcomp.cli import main
-from adaptcomp.scenario import ScenarioError, load, loads, packaged
+from adaptcomp.files.scenario import ScenarioError, load, loads, packaged
 
 FIGURES = ["fig1_position_error", "fig2_velocity_error", "fig3_params_huang", "fig4_params_proposed"]
 FINITE = [

@@ -70,7 +70,7 @@ def test_each_acceptance_bound_of_a_lyapunov_solution_is_held_at_its_edge():
     to round-off; a P of scipy's with a wrong residual comes from a solver that is replaced."""
     from unittest import mock
 
-    from adaptcomp.control import _lyapunov
+    from adaptcomp.parts.control import _lyapunov
 
     A, k = np.array([[0.0, 1.0], [-10.0, -5.0]]), np.array([10.0, 5.0])
     # eigenvalues 1.5e-12 and 1.2: above 1e-12 * max(1, 1.2) = 1.2e-12, so taken (the bound's max(1, ...) is
@@ -106,7 +106,7 @@ def test_a_failed_or_non_finite_lyapunov_solution_is_refused_as_not_finite():
 
     import scipy.linalg
 
-    from adaptcomp.control import _lyapunov
+    from adaptcomp.parts.control import _lyapunov
 
     A, k = np.array([[0.0, 1.0], [-10.0, -5.0]]), np.array([10.0, 5.0])
     for how in ({"side_effect": scipy.linalg.LinAlgError("singular")}, {"return_value": np.full((2, 2), np.nan)}):

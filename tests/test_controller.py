@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 
 import adaptcomp as ac
+from adaptcomp.deploy.export import ctypes_structs, export_c, export_scenario
 from adaptcomp.errors import NotApplicable
-from adaptcomp.export import ctypes_structs, export_c, export_scenario
-from adaptcomp.scenario import find, load, loads
+from adaptcomp.files.scenario import find, load, loads
 
 CC = shutil.which("cc")
 needs_cc = pytest.mark.skipif(CC is None, reason="no C compiler (cc) on this machine: the exported C is not compiled")
@@ -374,6 +374,6 @@ def test_example_main_of_a_lugre_truth_is_the_simulated_loop(tmp_path):
 def test_the_controller_docstring_example_holds():
     import doctest
 
-    import adaptcomp.controller
+    import adaptcomp.deploy.controller
 
     assert doctest.testmod(adaptcomp.controller).failed == 0

@@ -13,7 +13,7 @@ from scipy.integrate import solve_ivp
 import adaptcomp as ac
 from _helpers import numpy_rk4
 from adaptcomp.errors import DivergenceError
-from adaptcomp.integrators import METHODS
+from adaptcomp.kernel.integrators import METHODS
 
 P = np.array([[1.35, 0.05], [0.05, 0.11]])
 K = np.array([10.0, 5.0])
@@ -109,8 +109,8 @@ def test_compiled_engine_matches_numpy_rk4(name, case):
 @pytest.fixture(scope="module")
 def smooth_reference():
     """A smooth loop (no sign in phi) and its solution at t = 2 from its generated rhs, by scipy at rtol 1e-12."""
-    from adaptcomp.engine import kernel
-    from adaptcomp.loop import assemble_with_values
+    from adaptcomp.kernel.engine import kernel
+    from adaptcomp.kernel.loop import assemble_with_values
 
     plant = ac.Plant(order=2, basis=["x1", "x2", "sin(x1)"], theta=[0.1, 0.3, 0.5])
     parts = (plant, ac.LinearizingControl(gains=[10, 5]), ac.laws.SpeedGradient(gamma=20), ac.Reference("cos(t)"))
@@ -205,7 +205,7 @@ def test_a_new_process_loads_the_kernel_from_disk(tmp_path):
         plant = ac.Plant(order=2, basis=["sign(x2)", "x1", "x2"], theta=[theta, 0.1, 0.3])
         res = ac.simulate(plant, ac.LinearizingControl(gains=[10, 5]), ac.laws.SpeedGradient(gamma=120),
                           ac.Reference("cos(t)"), x0=[0.5, 0], t_end=1, dt=1e-3)
-        from adaptcomp.engine import _LOADED
+        from adaptcomp.kernel.engine import _LOADED
         k = next(iter(_LOADED.values()))
         print(json.dumps({"hits": sum(k.module.run.stats.cache_hits.values()),
                           "misses": sum(k.module.run.stats.cache_misses.values()),
@@ -231,7 +231,7 @@ def test_a_butcher_tableau_is_checked_when_it_is_made():
     from fractions import Fraction as F
 
     from adaptcomp.errors import ContractError
-    from adaptcomp.integrators import ButcherTableau
+    from adaptcomp.kernel.integrators import ButcherTableau
 
     h, t = F(1, 2), F(1, 3)
     valid = [  # consistent, and each with stages the checks must not mistake: c = 0 again, c = 1 twice
@@ -261,7 +261,7 @@ def test_a_butcher_tableau_is_checked_when_it_is_made():
 
 def test_a_run_in_segments_for_progress_is_the_same_to_the_bit(case, monkeypatch):
     """A long run reports progress by running in segments; the arithmetic is that of one piece."""
-    import adaptcomp.engine as engine
+    import adaptcomp.kernel.engine as engine
 
     args = dict(plant=case["plant"], control=case["control"], law=ac.laws.SpeedGradient(), reference=case["reference"],
                 x0=case["x0"], t_end=10.0, record_every=7)  # fmt: skip

@@ -10,7 +10,7 @@ import ast
 from pathlib import Path
 
 import adaptcomp as ac
-from adaptcomp.scenario import ScenarioError, loads, packaged
+from adaptcomp.files.scenario import ScenarioError, loads, packaged
 
 SRC = Path(ac.__file__).parent
 ERRORS = {"InputError", "FormulaError", "DerivationError", "NotApplicable"}

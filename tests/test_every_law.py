@@ -23,10 +23,10 @@ import adaptcomp as ac
 from _helpers import crossings
 from adaptcomp import _toml
 from adaptcomp.errors import ContractError, InputError, NotApplicable
+from adaptcomp.files.scenario import loads
+from adaptcomp.kernel.loop import assemble
 from adaptcomp.laws import REGISTRY
 from adaptcomp.laws.base import Law, LawEquations, applicable, column, user_code
-from adaptcomp.loop import assemble
-from adaptcomp.scenario import loads
 
 CASE = ac.Plant(order=2, basis=["sign(x2)", "x1", "x2"], theta=[0.3, 0.1, 0.3])
 COULOMB = ac.Plant(order=2, basis=["sign(x2)"], theta=[0.3])
@@ -152,7 +152,7 @@ class _Scaled(Law, register=False):
 
 
 def test_laws_that_differ_in_a_formula_or_a_discrete_setting_never_share_a_kernel():
-    from adaptcomp.engine import kernel
+    from adaptcomp.kernel.engine import kernel
 
     ref = ac.Reference("cos(t)")
     base = _Scaled()

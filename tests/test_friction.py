@@ -16,9 +16,9 @@ import pytest
 import adaptcomp as ac
 from _helpers import crossings, numpy_rk4
 from adaptcomp.cli import main
-from adaptcomp.compare import behaviour
 from adaptcomp.errors import InputError
-from adaptcomp.scenario import load, packaged
+from adaptcomp.files.scenario import load, packaged
+from adaptcomp.studies.compare import behaviour
 
 
 @pytest.fixture(scope="module")
@@ -296,7 +296,7 @@ def test_an_observer_g_may_use_named_constants(cls, servo):
     plain = cls(g="2*v", **({"k_min": 0.5} if cls is ac.laws.LiaoChien else {}))
     run = lambda w: ac.simulate(servo.plant, servo.control, w, servo.reference, x0=servo.x0, t_end=2)
     assert np.max(np.abs(run(law).theta_hat - run(plain).theta_hat)) < 1e-12
-    from adaptcomp.loop import assemble
+    from adaptcomp.kernel.loop import assemble
 
     assert assemble(servo.plant, servo.control, law, servo.reference).equations.derived["g(v)"] == "a*v"
 

@@ -75,7 +75,7 @@ def nothing_runs(monkeypatch):
     """Fail when anything is integrated: a bad input is refused before any run."""
     import sys
 
-    import adaptcomp.batch
+    import adaptcomp.kernel.batch
     import adaptcomp.simulate
     import adaptcomp.sweep.fill  # noqa: F401 - imported lazily by the package: here, before the patches
 
@@ -86,7 +86,7 @@ def nothing_runs(monkeypatch):
         raise AssertionError("a run was started for a bad input")
 
     monkeypatch.setattr(sys.modules["adaptcomp.simulate"], "integrate", refuse)
-    monkeypatch.setattr(sys.modules["adaptcomp.batch"], "run_batch", refuse)
+    monkeypatch.setattr(sys.modules["adaptcomp.kernel.batch"], "run_batch", refuse)
     monkeypatch.setattr(sys.modules["adaptcomp.sweep.fill"], "run_batch", refuse)
     return calls
 

@@ -7,8 +7,8 @@ import sympy as sp
 import adaptcomp as ac
 from adaptcomp.errors import DerivationError, FormulaError, InputError
 from adaptcomp.expr import state_symbols
+from adaptcomp.kernel.loop import assemble
 from adaptcomp.laws.huang import huang_g
-from adaptcomp.loop import assemble
 
 
 def test_huang_g_for_the_case_study(case):
@@ -94,8 +94,8 @@ def test_changing_numbers_reuses_the_compiled_kernel(case, monkeypatch):
     )
     assert r1.info["kernel"] == r2.info["kernel"]
     assert not np.allclose(r1.x, r2.x)
-    from adaptcomp.engine import kernel
-    from adaptcomp.loop import assemble as asm
+    from adaptcomp.kernel.engine import kernel
+    from adaptcomp.kernel.loop import assemble as asm
 
     k = kernel(asm(case["plant"], case["control"], law1, case["reference"]))
     assert len(k.module.run.signatures) == 1  # compiled once, for one signature

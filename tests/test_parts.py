@@ -117,7 +117,7 @@ def test_simulate_defaults_to_a_1_ms_step_with_rk4(case):
 
 
 def test_a_scenario_reads_Q_with_gains_and_with_poles():
-    from adaptcomp.scenario import loads, packaged
+    from adaptcomp.files.scenario import loads, packaged
 
     base = packaged("yoo-yang-2005").read_text()
     for old, new in (
@@ -137,7 +137,7 @@ def test_a_scenario_reads_Q_with_gains_and_with_poles():
 def test_forces_are_in_the_truth_and_not_in_the_model(case):
     """x2' = u - theta^T phi - f(x) with f = c x1^3: the loop equals a hand-written NumPy RK4, and no law sees f."""
     from _helpers import numpy_rk4
-    from adaptcomp.scenario import loads, packaged
+    from adaptcomp.files.scenario import loads, packaged
 
     plant = ac.Plant(order=2, basis=["x1", "x2"], theta=[0.1, 0.3], constants={"c": 0.5}, forces=["c*x1**3"])
     control, ref, law = case["control"], case["reference"], ac.laws.NoCompensation()

@@ -63,7 +63,7 @@ def test_a_long_line_is_thinned_to_the_same_envelope():
 
 
 def test_parameter_names_with_units_reach_the_legends_and_the_files(tmp_path):
-    from adaptcomp.scenario import loads
+    from adaptcomp.files.scenario import loads
 
     plant = ac.Plant(2, ["sign(x2)", "x1", "x2"], [0.3, 0.1, 0.3], names=["Coulomb [N]", "spring [N/m]", "damping"])
     res = ac.simulate(plant, ac.LinearizingControl(gains=[10, 5]), ac.laws.Huang(), ac.Reference("cos(t)"),

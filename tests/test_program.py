@@ -17,11 +17,11 @@ import numpy as np
 import pytest
 
 import adaptcomp as ac
-from adaptcomp.export import ctypes_structs, export_c
-from adaptcomp.loop import STATE_PARTS, assemble_with_values
-from adaptcomp.program import Clip, ContractError, build
-from adaptcomp.realism import Realism
-from adaptcomp.scenario import loads
+from adaptcomp.deploy.export import ctypes_structs, export_c
+from adaptcomp.files.scenario import loads
+from adaptcomp.kernel.loop import STATE_PARTS, assemble_with_values
+from adaptcomp.kernel.program import Clip, ContractError, build
+from adaptcomp.parts.realism import Realism
 from adaptcomp.sweep import SweepError
 
 CC = shutil.which("cc")
@@ -233,7 +233,7 @@ def test_a_program_part_that_measures_a_channel_twice_or_forgets_a_memory_is_ref
     blocks = []
 
     def block(name, shape):
-        from adaptcomp.loop import _block
+        from adaptcomp.kernel.loop import _block
 
         blocks.append(_block(name, shape))
         return blocks[-1]
@@ -249,10 +249,13 @@ def test_no_printer_knows_a_feature_by_name():
     import adaptcomp
 
     root = os.path.dirname(adaptcomp.__file__)
-    fixed = open(os.path.join(root, "kernel_template.py")).read() + open(os.path.join(root, "kernel_template.c")).read()
+    kernel = os.path.join(root, "kernel")
+    fixed = (
+        open(os.path.join(kernel, "kernel_template.py")).read() + open(os.path.join(kernel, "kernel_template.c")).read()
+    )
     for word in ("MEM_", "RATE_OFF", "IU", "IXD", "u_delayed", "y1_prev", "rate_max", "velocity", "tau", "PROJECT"):
         assert word not in fixed, word
-    export = open(os.path.join(root, "export.py")).read()
+    export = open(os.path.join(root, "deploy", "export.py")).read()
     for word in ("y1_prev", "u_delayed", "u_prev", "v_prev", "rate_max", '"filtered"', '"difference"'):
         assert word not in export, word
 

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from adaptcomp.scenario import loads
+from adaptcomp.files.scenario import loads
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 

@@ -13,8 +13,8 @@ import scipy.signal as ss
 import adaptcomp as ac
 from _helpers import numpy_rk4
 from adaptcomp.errors import InputError
-from adaptcomp.scenario import Scenario, loads
-from adaptcomp.sensors import standard_normal
+from adaptcomp.files.scenario import Scenario, loads
+from adaptcomp.parts.sensors import standard_normal
 from adaptcomp.sweep.axes import SweepError, parse_axis
 
 CTL = ac.LinearizingControl(gains=[10.0, 5.0])

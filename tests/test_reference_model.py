@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 import adaptcomp as ac
-from adaptcomp.engine import kernel
 from adaptcomp.errors import InputError
-from adaptcomp.loop import assemble
-from adaptcomp.reference_model import ReferenceModel, sample_values
-from adaptcomp.scenario import loads
+from adaptcomp.files.scenario import loads
+from adaptcomp.kernel.engine import kernel
+from adaptcomp.kernel.loop import assemble
+from adaptcomp.parts.reference_model import ReferenceModel, sample_values
 
 PLANT = ac.Plant(2, ["sign(x2)", "x1", "x2"], [0.3, 0.1, 0.3])
 K = ac.LinearizingControl(gains=[10, 5])

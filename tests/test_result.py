@@ -5,7 +5,7 @@ import pytest
 
 import adaptcomp as ac
 from adaptcomp.errors import InputError
-from adaptcomp.metrics import largest_increase, stays_below_after
+from adaptcomp.kernel.metrics import largest_increase, stays_below_after
 
 
 @pytest.fixture(scope="module")
@@ -87,7 +87,7 @@ def test_metrics_numbers(res):
 
 # -- each accumulator on known data: the NumPy reduction and the kernel's on-the-fly code ------------
 
-from adaptcomp.metrics import OPTIONS, Final, Initial, Integral, LargestRise, MaxAbs, StaysBelow  # noqa: E402
+from adaptcomp.kernel.metrics import OPTIONS, Final, Initial, Integral, LargestRise, MaxAbs, StaysBelow  # noqa: E402
 
 
 def on_the_fly(acc, t, s, opts):

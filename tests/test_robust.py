@@ -195,7 +195,7 @@ def test_the_sg_law_with_sigma_has_its_derived_v_decreasing_outside_the_residual
 
 
 def test_the_modifications_are_scenario_keys_and_sweep_axes():
-    from adaptcomp.scenario import loads
+    from adaptcomp.files.scenario import loads
 
     text = """
 [plant]

@@ -7,7 +7,7 @@ import pytest
 
 import adaptcomp as ac
 from adaptcomp.errors import InputError
-from adaptcomp.scenario import Scenario, load, loads, packaged, shipped
+from adaptcomp.files.scenario import Scenario, load, loads, packaged, shipped
 
 PLANT = ac.Plant(2, ["sign(x2)", "x1", "x2"], [0.3, 0.1, 0.3])
 
@@ -70,7 +70,7 @@ def test_a_bad_object_is_refused_as_a_file_would_be():
 def test_a_scenarios_metric_options_are_checked_at_their_edges(lines, says):
     from pathlib import Path
 
-    from adaptcomp.scenario import ScenarioError, loads, packaged
+    from adaptcomp.files.scenario import ScenarioError, loads, packaged
 
     text = Path(packaged("yoo-yang-2005")).read_text().replace("after = 1.5 ", lines + "\n# ")
     if says is None:

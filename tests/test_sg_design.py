@@ -10,8 +10,8 @@ from hypothesis import strategies as st
 
 import adaptcomp as ac
 from adaptcomp.cli import main
-from adaptcomp.design import FAILS, HOLDS, UNDECIDED
-from adaptcomp.scenario import find, load, loads
+from adaptcomp.files.scenario import find, load, loads
+from adaptcomp.studies.design import FAILS, HOLDS, UNDECIDED
 
 CASE = ac.Plant(2, ["sign(x2)", "x1", "x2"], [0.3, 0.1, 0.3])
 SMOOTH = ac.Plant(2, ["x1", "x2"], [0.1, 0.3])  # no sign: V's rise is RK4's error alone
@@ -166,7 +166,7 @@ def test_the_shipped_study_and_a_scenario_of_designs(tmp_path, capsys):
 def test_the_docstring_example_of_check_design_holds():
     import doctest
 
-    import adaptcomp.design
+    import adaptcomp.studies.design
 
     assert doctest.testmod(adaptcomp.design).failed == 0
 
@@ -191,7 +191,7 @@ def test_a_third_order_design_and_a_sweep_over_its_constants():
     )  # fmt: skip  (c is printed to 6 digits)
     res = ac.simulate(plant, control, law, ac.Reference("sin(t)"), x0=[0.2, 0.0, 0.0], t_end=5)
     assert res.V[-1] < res.V[0]
-    from adaptcomp.scenario import Scenario
+    from adaptcomp.files.scenario import Scenario
 
     sc = Scenario.build(plant, control, {"design": law}, ac.Reference("sin(t)"), x0=[0.2, 0.0, 0.0], t_end=2.0)
     table = ac.sweep(sc, {"laws.design.constants.a": [0.5, 1.0, 2.0]}, metrics=["iae_e1", "V_max_increase"])
@@ -205,7 +205,7 @@ def test_a_third_order_design_and_a_sweep_over_its_constants():
 def test_what_a_design_derived_is_shown_as_derived_and_its_state_is_named():
     """`adaptcomp check` prints a law's derived quantities, V and V' from its equations: for the Lyapunov aim
     and for a user's aim (where B^T grad_e Q is dQ/de_n, here of Q = (1/2)(4 e1^2 + 2 e1 e2 + e2^2): e1 + e2)."""
-    from adaptcomp.loop import assemble
+    from adaptcomp.kernel.loop import assemble
 
     lyap = assemble(CASE, GAINS, ac.laws.SpeedGradientDesign(), COS)
     assert lyap.equations.derived == {"Q": "(1/2) e^T P e", "B^T grad_e Q": "s = B^T P e",

@@ -15,10 +15,10 @@ import pytest
 
 import adaptcomp as ac
 from adaptcomp import stiffness
-from adaptcomp.engine import kernel_for
-from adaptcomp.loop import assemble_with_values
-from adaptcomp.part import NUMBER, structural
-from adaptcomp.realism import Realism
+from adaptcomp.kernel.engine import kernel_for
+from adaptcomp.kernel.loop import assemble_with_values
+from adaptcomp.parts.part import NUMBER, structural
+from adaptcomp.parts.realism import Realism
 
 CASE = ["sign(x2)", "x1", "x2"]
 THETA = [0.3, 0.1, 0.3]

@@ -16,8 +16,8 @@ import pytest
 
 import adaptcomp as ac
 from adaptcomp.errors import InputError
-from adaptcomp.metrics import metric_names
-from adaptcomp.scenario import load, packaged
+from adaptcomp.files.scenario import load, packaged
+from adaptcomp.kernel.metrics import metric_names
 from adaptcomp.sweep import Progress, SweepError, load_spec, sweep
 
 METRICS = metric_names(2, 3)  # every declared metric of the case study

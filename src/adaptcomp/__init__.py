@@ -13,39 +13,75 @@ True
 """
 
 import importlib
+import importlib.abc
+import importlib.util
 import sys
 import types
 
 from ._version import __version__
 from .errors import DerivationError, DivergenceError, FormulaError, InputError, NotApplicable
 
+# The modules by what they are (the package's layout): the kernel, the loop's parts, the studies, the
+# controller outside the simulation, and what is read and written; the laws and the sweeps have their own.
+LAYOUT = {
+    "kernel": ("program", "codegen", "kernel_template", "cbackend", "engine", "integrators", "metrics", "batch",
+               "loop", "_memo"),
+    "parts": ("part", "plant", "friction", "sensors", "actuator", "sampled", "model", "reference", "reference_model",
+              "realism", "control", "stiffness"),
+    "studies": ("reproduce", "realism_study", "robust_study", "compare", "design", "tables", "plots"),
+    "deploy": ("controller", "export", "interop"),
+    "files": ("scenario", "result"),
+}  # fmt: skip
+_MOVED = {name: f"{group}.{name}" for group, names in LAYOUT.items() for name in names}
+
 # Everything else is imported when first used (PEP 562), so that `import adaptcomp` is light: numpy,
 # sympy, scipy and numba are loaded by the first Plant, simulate or command that needs them.
 _LAZY = {
-    "Actuator": "actuator",
-    "LinearizingControl": "control",
-    "gains_from_poles": "control",
-    "Controller": "controller",
-    "DesignWarning": "design",
-    "check_design": "design",
-    "Model": "model",
-    "Plant": "plant",
-    "Reference": "reference",
-    "ReferenceModel": "reference_model",
-    "Result": "result",
-    "Sampled": "sampled",
-    "Sensors": "sensors",
+    "Actuator": "parts.actuator",
+    "LinearizingControl": "parts.control",
+    "gains_from_poles": "parts.control",
+    "Controller": "deploy.controller",
+    "DesignWarning": "studies.design",
+    "check_design": "studies.design",
+    "Model": "parts.model",
+    "Plant": "parts.plant",
+    "Reference": "parts.reference",
+    "ReferenceModel": "parts.reference_model",
+    "Result": "files.result",
+    "Sampled": "parts.sampled",
+    "Sensors": "parts.sensors",
     "SimulationSettings": "settings",
-    "StiffnessWarning": "stiffness",
+    "StiffnessWarning": "parts.stiffness",
 }
 _SUBMODULES = {"friction", "laws", "scenario", "plots", "interop", "export", "design", "metrics", "engine"}
+
+
+class _Moved(importlib.abc.MetaPathFinder, importlib.abc.Loader):
+    """``import adaptcomp.export`` (any module of :data:`LAYOUT` by its name alone, as the flat layout had it)
+    gives the module where it lives (``adaptcomp.deploy.export``): the same object, so user code, notebooks and
+    pickles need no change."""
+
+    def find_spec(self, fullname, path=None, target=None):
+        head, _, name = fullname.partition(".")
+        if head == __name__ and name in _MOVED:
+            return importlib.util.spec_from_loader(fullname, self)
+        return None
+
+    def create_module(self, spec):
+        return importlib.import_module(f"{__name__}.{_MOVED[spec.name.partition('.')[2]]}")
+
+    def exec_module(self, module):
+        pass
+
+
+sys.meta_path.append(_Moved())
 
 
 def __getattr__(name: str):
     if name in _LAZY:
         value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
     elif name in _SUBMODULES:
-        value = importlib.import_module(f".{name}", __name__)
+        value = importlib.import_module(f".{_MOVED.get(name, name)}", __name__)
     else:
         raise AttributeError(f"module 'adaptcomp' has no attribute {name!r}")
     globals()[name] = value

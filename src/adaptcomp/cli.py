@@ -28,7 +28,7 @@ from ._validate import show
 from ._version import __version__
 from .errors import ContractError, DivergenceError, InputError, OutputError
 from .settings import human_bytes
-from .tables import print_table
+from .studies.tables import print_table
 
 # The commands import what they use when they run, so that `adaptcomp --help` and a bad
 # argument answer at once (numba, sympy and matplotlib take a second to import).
@@ -65,9 +65,9 @@ def _failures(results) -> int:
 
 def cmd_run(args) -> int:
     """adaptcomp run: every law of a scenario, its files, figures and metrics."""
-    from . import plots
-    from .scenario import find, load
-    from .tables import metric_rows, write_csv
+    from .files.scenario import find, load
+    from .studies import plots
+    from .studies.tables import metric_rows, write_csv
 
     formats = _formats(args.formats)
     path = find(args.file)
@@ -124,7 +124,7 @@ CSV_BYTES, NPZ_BYTES = 22, 8
 
 def check_output_size(sc, limit_mb: float, formats=("npz", "csv")) -> int:
     """The estimated size of the files `adaptcomp run` writes; refused beyond ``limit_mb`` before anything runs."""
-    from .loop import assemble
+    from .kernel.loop import assemble
 
     sim = sc.simulation
     per_number = sum({"csv": CSV_BYTES, "npz": NPZ_BYTES, "parquet": NPZ_BYTES}[f] for f in formats)
@@ -149,7 +149,7 @@ def cmd_check(args) -> int:
     import numpy as np
     import sympy as sp
 
-    from .scenario import find, load
+    from .files.scenario import find, load
 
     sc = load(find(args.file))
     loops = sc.loops()
@@ -175,7 +175,7 @@ def cmd_check(args) -> int:
             print(f"{name}: {part!r}" + (f" (plant step h = {part.h:g})" if name == "controller" else ""))
     import warnings
 
-    from . import stiffness
+    from .parts import stiffness
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", stiffness.StiffnessWarning)
@@ -246,7 +246,7 @@ def user_names(expr):
 
 def cmd_reproduce(args) -> int:
     """adaptcomp reproduce: the paper's case study, its figures and report."""
-    from .reproduce import reproduce
+    from .studies.reproduce import reproduce
 
     out = _output(args.out)
     result = reproduce(out)
@@ -275,7 +275,7 @@ def _study_options(args, conditions: list[str]) -> list[str] | None:
 
 def cmd_realism(args) -> int:
     """adaptcomp realism: the paper's laws under sampling, noise, quantization, saturation and real friction."""
-    from .realism_study import CONDITIONS, run_study
+    from .studies.realism_study import CONDITIONS, run_study
 
     only = _study_options(args, CONDITIONS)
     if not 1 <= args.jobs <= 64:
@@ -289,7 +289,7 @@ def cmd_realism(args) -> int:
 
 def cmd_robust(args) -> int:
     """adaptcomp robust: the drift of the laws under noise and saturation, and the modifications that cure it."""
-    from .robust_study import CONDITIONS, run_study
+    from .studies.robust_study import CONDITIONS, run_study
 
     only = _study_options(args, CONDITIONS)
     out = _output(args.out)
@@ -301,12 +301,12 @@ def cmd_robust(args) -> int:
 
 def cmd_compare(args) -> int:
     """adaptcomp compare: every law of a scenario on one ranked table."""
-    from . import plots
-    from .compare import COLUMNS as COMPARE_COLUMNS
-    from .compare import HEAD as COMPARE_HEAD
-    from .compare import table as compare_table
-    from .compare import write as compare_write
-    from .scenario import find, load
+    from .files.scenario import find, load
+    from .studies import plots
+    from .studies.compare import COLUMNS as COMPARE_COLUMNS
+    from .studies.compare import HEAD as COMPARE_HEAD
+    from .studies.compare import table as compare_table
+    from .studies.compare import write as compare_write
 
     if args.by not in COMPARE_COLUMNS:
         raise InputError(f"--by must be one of {', '.join(COMPARE_COLUMNS)}, got {show(args.by)}", field="--by")
@@ -325,7 +325,7 @@ def cmd_compare(args) -> int:
 
 def cmd_sweep(args) -> int:
     """adaptcomp sweep: a resumable Monte-Carlo study or parameter sweep."""
-    from . import plots
+    from .studies import plots
     from .sweep import load_spec, sweep
 
     spec = load_spec(args.spec)  # validated before anything is written
@@ -378,8 +378,8 @@ def cmd_sweep(args) -> int:
 
 def cmd_export(args) -> int:
     """adaptcomp export: one law of a scenario as C (header, source, example_main.c, README.md)."""
-    from .export import export_scenario
-    from .scenario import find, load
+    from .deploy.export import export_scenario
+    from .files.scenario import find, load
 
     sc = load(find(args.file))
     ts = None
@@ -406,7 +406,7 @@ def cmd_export(args) -> int:
 
 def _output(path) -> Path:
     """The output folder, made and probed after the kernel cache was checked: no folder is left for a refusal."""
-    from .engine import cache_dir
+    from .kernel.engine import cache_dir
 
     cache_dir()
     return prepare_out(path)
@@ -414,7 +414,7 @@ def _output(path) -> Path:
 
 def cmd_list(args) -> int:
     """adaptcomp list: the shipped scenarios, by name, with what each studies."""
-    from .scenario import shipped
+    from .files.scenario import shipped
 
     for name, description in shipped().items():
         print(f"{name:22s} {description}")
@@ -424,7 +424,7 @@ def cmd_list(args) -> int:
 
 def cmd_init(args) -> int:
     """adaptcomp init NAME: write a commented scenario to start from (never over an existing file)."""
-    from .scenario import find, template
+    from .files.scenario import find, template
 
     path = Path(args.name if args.name.endswith(".toml") else f"{args.name}.toml")
     if path.exists():
@@ -446,7 +446,7 @@ def cmd_init(args) -> int:
 
 def cmd_cache(args) -> int:
     """adaptcomp cache info|clear: where the compiled kernels are, how many and how large; or remove them."""
-    from .engine import cache_dir
+    from .kernel.engine import cache_dir
 
     folder = cache_dir()
     files = [p for p in folder.rglob("*") if p.is_file()]

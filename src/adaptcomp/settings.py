@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 from . import _validate as check
 from .errors import InputError
-from .integrators import METHODS, method
+from .kernel.integrators import METHODS, method
 
 MAX_STEPS = 2**53  # beyond, t0 + i*dt no longer tells the steps apart
 

@@ -13,21 +13,21 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _validate as check
-from . import stiffness
 from ._snapshot import Snapshot, snapshot
-from .actuator import Actuator
-from .control import LinearizingControl
-from .engine import SEGMENT, integrate, kernel_for
 from .errors import DivergenceError, InputError, NotApplicable
+from .files.result import Result
+from .kernel.engine import SEGMENT, integrate, kernel_for
+from .kernel.loop import ClosedLoop, assemble_with_values
 from .laws.base import Law
-from .loop import ClosedLoop, assemble_with_values
-from .model import Model
-from .plant import Plant
-from .realism import Realism
-from .reference import Reference
-from .result import Result
-from .sampled import Sampled
-from .sensors import Sensors
+from .parts import stiffness
+from .parts.actuator import Actuator
+from .parts.control import LinearizingControl
+from .parts.model import Model
+from .parts.plant import Plant
+from .parts.realism import Realism
+from .parts.reference import Reference
+from .parts.sampled import Sampled
+from .parts.sensors import Sensors
 from .settings import SimulationSettings, steps_of
 from .status import Status
 

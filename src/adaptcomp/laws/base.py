@@ -33,7 +33,7 @@ from .. import _validate as check
 from ..errors import ContractError, InputError, NotApplicable
 
 if TYPE_CHECKING:
-    from ..plant import Plant
+    from ..parts.plant import Plant
 
 #: name (as written in scenario files) -> law class, in the order the classes were defined
 REGISTRY: dict[str, type[Law]] = {}

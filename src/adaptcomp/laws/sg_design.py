@@ -22,9 +22,9 @@ import numpy as np
 import sympy as sp
 
 from .. import _validate as check
-from ..design import GAMMA_P, GRAD_W, check_design, enforce, error_symbols
 from ..errors import InputError
 from ..expr import TIME, constant_symbols, parse
+from ..studies.design import GAMMA_P, GRAD_W, check_design, enforce, error_symbols
 from .base import Law, LawContext, LawEquations, column, gain, gain_and_inverse
 
 LYAPUNOV = "lyapunov"

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
-from ..scenario import Scenario, load, packaged
+from ..files.scenario import Scenario, load, packaged
 from .axes import SweepError
 from .fill import Template
 from .plan import Plan, make_plan, payload_of
@@ -90,7 +90,7 @@ def sweep(base: Scenario | str | Path, axes: Mapping[str, Any], *, laws: Sequenc
         ("ok", "diverged at t = ... (signal)", "rejected: reason") and the metrics.
     """
     sc, text = _base(base)
-    from ..stiffness import check_before
+    from ..parts.stiffness import check_before
 
     check_before(sc.plant, sc.reference, sc.realism, sc.simulation, sc.x0)  # the base's step, before any run
     plan = make_plan(sc, text, axes, laws=laws, runs=runs, seed=seed, metrics=metrics, chunk_size=chunk_size,
@@ -103,7 +103,7 @@ def sweep(base: Scenario | str | Path, axes: Mapping[str, Any], *, laws: Sequenc
             most = numba.config.NUMBA_NUM_THREADS
             raise InputError(f"n_jobs must be an integer from 1 to {most}, got {str(n_jobs)[:40]}", field="n_jobs")
         numba.set_num_threads(n_jobs)
-        from ..cbackend import set_threads
+        from ..kernel.cbackend import set_threads
 
         set_threads(n_jobs)
     store = Store(Path(out), plan, payload) if out is not None else None

@@ -18,11 +18,11 @@ from typing import Any
 import numpy as np
 
 from .._validate import show
-from ..actuator import Actuator
 from ..errors import FileError
-from ..sampled import Sampled
-from ..scenario import Scenario
-from ..sensors import Sensors
+from ..files.scenario import Scenario
+from ..parts.actuator import Actuator
+from ..parts.sampled import Sampled
+from ..parts.sensors import Sensors
 
 __all__ = ["Axis", "SweepError", "DISTRIBUTIONS", "ALLOWED", "parse_axis", "sample"]
 

@@ -9,11 +9,11 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ..batch import run_batch
-from ..control import LinearizingControl
 from ..errors import InputError
-from ..loop import assemble_with_values
-from ..scenario import LawSpec
+from ..files.scenario import LawSpec
+from ..kernel.batch import run_batch
+from ..kernel.loop import assemble_with_values
+from ..parts.control import LinearizingControl
 from ..status import Status
 from .plan import Plan
 

@@ -14,8 +14,8 @@ import numpy as np
 
 from .._validate import MAX_INTEGER, show
 from .._version import __version__
-from ..metrics import metric_names
-from ..scenario import Scenario, loads
+from ..files.scenario import Scenario, loads
+from ..kernel.metrics import metric_names
 from ..settings import human_bytes
 from .axes import Axis, SweepError, parse_axis, rule_violation, sample
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import InputError
-from ..scenario import ScenarioError, load, packaged, parse_toml, read_text
+from ..files.scenario import ScenarioError, load, packaged, parse_toml, read_text
 from .axes import SweepError
 from .plan import make_plan
 

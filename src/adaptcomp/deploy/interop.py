@@ -1,0 +1,243 @@
+"""python-control interop: results as ``TimeResponseData``, and the parts as nonlinear I/O systems.
+
+* :func:`to_timeresponse` turns a :class:`~adaptcomp.Result` into ``control.TimeResponseData``
+  (``Result.to_timeresponse()``).
+* :func:`plant_system` is the plant: input ``u``, states and outputs ``x1..xn``.
+* :func:`controller_system` is the adaptive controller: inputs ``x1..xn``, ``xd1..xdn`` and
+  ``x1d_n`` (the feed-forward x1d^(n)), states the law's z, outputs ``u`` and ``theta_hat1..r``.
+  Interconnected with :func:`plant_system` by ``control.interconnect`` (the signal names match),
+  it is the closed loop, so users can add their own filters, saturations or observers between.
+* :func:`closed_loop_system` is the whole loop with its reference: no inputs, states
+  [x, z, (the reference model's states)], outputs x, x^d, e, theta_hat and u.
+
+The systems evaluate the same symbolic equations the compiled kernels are generated from, with
+NumPy, so python-control's integrators (``input_output_response``, adaptive steps) give an
+independent check of adaptcomp's fixed-step runs. python-control is an optional extra
+(``pip install adaptcomp[control]``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import sympy as sp
+
+from ..errors import InputError
+from ..expr import TIME
+from ..kernel.loop import ClosedLoop, assemble_with_values
+from ..parts.reference import Reference
+from ..parts.reference_model import Interpolated, sample_values
+
+__all__ = ["to_timeresponse", "plant_system", "controller_system", "closed_loop_system"]
+
+
+def _control():
+    try:
+        import control
+    except ImportError:  # pragma: no cover - the test extras install it
+        raise InputError("python-control is not installed: pip install 'adaptcomp[control]'", field="control") from None
+    return control
+
+
+def to_timeresponse(res):
+    """A run as ``control.TimeResponseData``.
+
+    Parameters
+    ----------
+    res : Result
+        The run.
+
+    Returns
+    -------
+    control.TimeResponseData
+        Time ``res.time``; outputs x1..xn, e1..en, theta_hat1..r (and V); input u; states the
+        plant's x and the law's z.
+    """
+    ct = _control()
+    outputs = [res.x, res.e, res.theta_hat] + ([res.V[:, None]] if res.V is not None else [])
+    labels = ([f"x{i + 1}" for i in range(res.n)] + [f"e{i + 1}" for i in range(res.n)]
+              + [f"theta_hat{i + 1}" for i in range(res.r)] + (["V"] if res.V is not None else []))  # fmt: skip
+    states = np.hstack([res.x, res.z]).T
+    return ct.TimeResponseData(
+        res.time, np.hstack(outputs).T, states=states, inputs=res.u[None, :], output_labels=labels,
+        state_labels=[f"x{i + 1}" for i in range(res.n)] + [f"z_{nm}" for nm in res.z_names], input_labels=["u"],
+        title=f"{res.label} ({res.law})", sysname=res.label, success=res.status == "ok", message=res.message or None,
+    )  # fmt: skip
+
+
+class _Evaluator:
+    """The loop's signals in order, with the numbers substituted, as one NumPy function."""
+
+    def __init__(self, loop: ClosedLoop, values: dict, *, inputs: Sequence[sp.Symbol], ordered, targets):
+        p = loop.pack(values)
+        numbers = {sym: float(p[i]) for i, sym in enumerate(s for b in loop.blocks for s in b.symbols)}
+        env: dict[sp.Symbol, sp.Expr] = {}
+        for sym, expr in ordered:
+            env[sym] = sp.sympify(expr).xreplace(numbers).xreplace(env)
+        exprs = [sp.sympify(e).xreplace(numbers).xreplace(env) for e in targets]
+        sampled = {}
+        for e in exprs:
+            for f in e.atoms(Interpolated):
+                off, m, hold = (int(a) for a in f.args[1:])
+                table = np.column_stack([p[off : off + m], p[off + m : off + 2 * m]])
+                sampled[(off, m, hold)] = table
+
+        def sampled_fn(t, off, m, hold):
+            return sample_values(sampled[(int(off), int(m), int(hold))], np.atleast_1d(t), bool(hold))[0]
+
+        self.f = sp.lambdify([TIME, *inputs], exprs, modules=[{"Interpolated": sampled_fn}, "numpy"], cse=True)
+
+    def __call__(self, t, values) -> np.ndarray:
+        return np.array(self.f(t, *values), dtype=float).reshape(-1)
+
+
+def closed_loop_system(plant, control, law, reference, x0, *, name: str = "closed_loop", model=None,
+                       actuator=None):  # fmt: skip
+    """The whole loop as a ``control.NonlinearIOSystem``, and its initial state for x(t0) = x0.
+
+    Parameters
+    ----------
+    plant, control, law, reference
+        The parts, as for :func:`adaptcomp.simulate`.
+    x0 : sequence of float
+        The plant's initial state (the law's and the reference model's follow from it).
+    name : str
+        The system's name.
+    model, actuator : optional
+        The compensator's :class:`~adaptcomp.Model` and a saturating :class:`~adaptcomp.Actuator`,
+        as for :func:`adaptcomp.simulate` (a continuous-time loop: no sampled-data controller).
+
+    Returns
+    -------
+    (control.NonlinearIOSystem, numpy.ndarray)
+        The system (no inputs; outputs x, xd, e, theta_hat, u; states y = [x, z, w, w_f]) and y(t0).
+    """
+    from ..parts.realism import Realism
+
+    ct = _control()
+    loop, values = assemble_with_values(plant, control, law, reference, Realism(model=model, actuator=actuator))
+    y = list(loop.states)
+    ordered = list(loop.ref_assignments) + list(loop.assignments)
+    keep = [i for i, nm in enumerate(loop.output_names) if nm != "V"]  # V uses the true theta: not an output
+    outputs = [loop.outputs[i] for i in keep]
+    out_names = [loop.output_names[i] for i in keep]
+    derivs = list(loop.derivatives)
+    derivs[loop.part("law")] = loop.law_rates()
+    rhs = _Evaluator(loop, values, inputs=y, ordered=ordered, targets=derivs + list(outputs))
+    ny = len(y)
+    at_t0 = list(loop.ref_assignments) + list(loop.init_assignments)
+    init = _Evaluator(loop, values, inputs=y[: loop.n], ordered=at_t0, targets=list(loop.z0))
+    if loop.sampled is not None:  # pragma: no cover - Realism refuses a rate limit without a controller
+        raise InputError("closed_loop_system is a continuous-time loop", field="controller")
+    x0 = np.asarray(x0, dtype=float)
+    y0 = np.concatenate([x0, init(0.0, x0)])
+    system = ct.nlsys(
+        lambda t, x, u, params: rhs(t, x)[:ny], lambda t, x, u, params: rhs(t, x)[ny:], inputs=0,
+        outputs=[_name(o) for o in out_names], states=loop.state_names, name=name,
+    )  # fmt: skip
+    return system, y0
+
+
+def plant_system(plant, *, name: str = "plant"):
+    """The plant x_n' = u - theta^T phi(x) - f(x) as a ``control.NonlinearIOSystem``.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant (its true theta and constants).
+    name : str
+        The system's name.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        Input ``u``; states and outputs ``x1..xn``.
+    """
+    ct = _control()
+    consts = {sym: float(plant.constants[n]) for n, sym in plant.constant_symbols.items()}
+    u = sp.Symbol("u", real=True)
+    n = plant.n
+    names = [f"x{i + 1}" for i in range(n)]
+    if plant.is_ideal:
+        accel = plant.acceleration(u, [float(v) for v in plant.theta], [p.xreplace(consts) for p in plant.phi], consts)
+        f = sp.lambdify([u, *plant.x], sp.sympify(accel).xreplace(consts), modules="numpy")
+        return ct.nlsys(lambda t, x, u_, params: np.array([*x[1:], f(u_[0], *x)], dtype=float),
+                        lambda t, x, u_, params: x, inputs=["u"], outputs=names, states=names, name=name)  # fmt: skip
+    # a truth with friction states, an input gain or a disturbance: states [x, w], outputs x
+    from ..kernel.loop import _block, _truth
+    from ..parts.realism import IDEAL
+
+    numbers: dict[sp.Symbol, float] = {}
+    values = plant.parameters()
+
+    def block(bname, shape):
+        b = _block(bname, shape)
+        numbers.update(zip(b.symbols, np.asarray(values[bname], dtype=float).reshape(-1)))
+        return b
+
+    accel, fric = _truth(plant, IDEAL, u, [], [], [float(v) for v in plant.theta], consts, block)
+    w = fric.states if fric else []
+    derivs = [accel] + (fric.derivatives if fric else [])
+    signals = dict(fric.signals) if fric else {}
+    exprs = [sp.sympify(d).xreplace(signals).xreplace(signals).xreplace(numbers) for d in derivs]
+    f = sp.lambdify([TIME, u, *plant.x, *w], exprs, modules="numpy")
+    states = names + (fric.state_names if fric else [])
+
+    def upd(t, y, u_, params):
+        return np.array([*y[1:n], *f(t, u_[0], *y)], dtype=float)
+
+    system = ct.nlsys(upd, lambda t, y, u_, params: y[:n], inputs=["u"], outputs=names, states=states, name=name)
+    system.initial_state = lambda x0: np.concatenate([np.asarray(x0, dtype=float), np.zeros(len(w))])
+    return system
+
+
+def controller_system(plant, control, law, *, name: str = "controller"):
+    """The adaptive controller (the linearizing control and the law) as a ``control.NonlinearIOSystem``.
+
+    It uses the plant's basis and order, never its true theta.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant whose basis the law uses.
+    control : LinearizingControl
+        The gains.
+    law : adaptcomp.laws.Law
+        The update law.
+    name : str
+        The system's name.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        Inputs ``x1..xn``, ``xd1..xdn`` and ``x1d_n``; states the law's z; outputs ``u`` and
+        ``theta_hat1..r``. Its ``initial_state(x0, xd0)`` gives z(t0) from x(t0) and
+        xd0 = [xd1..xdn, x1d_n] at t0.
+    """
+    ct = _control()
+    loop, values = assemble_with_values(plant, control, law, Reference("0"))  # x^d comes in as inputs
+    n, m = loop.n, loop.n_z
+    xd = [sym for sym, _ in loop.ref_assignments]  # xd1..xdn, x1d_n
+    x, z = loop.symbols_of("plant"), loop.symbols_of("law")
+    names = dict(zip(loop.output_names, loop.outputs))
+    u_and_theta = [names["u"]] + [names[f"theta_hat{i + 1}"] for i in range(loop.r)]
+    ev = _Evaluator(loop, values, inputs=[*x, *z, *xd], ordered=loop.assignments,
+                    targets=list(loop.law_rates()) + u_and_theta)  # fmt: skip
+    init = _Evaluator(loop, values, inputs=[*x, *xd], ordered=loop.init_assignments, targets=list(loop.z0))
+
+    def upd(t, zz, inp, params):
+        return ev(t, [*inp[:n], *zz, *inp[n:]])[:m]
+
+    def out(t, zz, inp, params):
+        return ev(t, [*inp[:n], *zz, *inp[n:]])[m:]
+
+    system = ct.nlsys(upd, out, inputs=[f"x{i + 1}" for i in range(n)] + [f"xd{i + 1}" for i in range(n)] + ["x1d_n"],
+                      outputs=["u"] + [f"theta_hat{i + 1}" for i in range(loop.r)],
+                      states=loop.names_of("law"), name=name)  # fmt: skip
+    system.initial_state = lambda x0, xd0: init(0.0, [*np.asarray(x0, float), *np.asarray(xd0, float)])
+    return system
+
+
+def _name(output: str) -> str:
+    return output

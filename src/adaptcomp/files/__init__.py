@@ -1,0 +1,1 @@
+"""What is read and written: scenario files and results."""

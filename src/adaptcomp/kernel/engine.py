@@ -1,0 +1,438 @@
+"""Compiled kernels: generate, cache on disk, load, and run.
+
+A kernel module's source depends only on the closed loop's structure, the
+integration method and the code generation options; its SHA-256 names the file
+``kernel_<hash>.py`` in the cache directory, and numba (``cache=True``) keeps the
+machine code beside it in ``__pycache__``.  A new process running the same
+structure imports that file and loads the machine code without compiling;
+changing any number only changes the parameter vector.
+
+The cache directory is ``$ADAPTCOMP_CACHE_DIR`` if set, else
+``kernels`` in the platform's cache folder (platformdirs; ``~/.cache/adaptcomp/kernels``
+on Linux).  The generated code computes common subexpressions
+once (:class:`~adaptcomp.settings.CodegenOptions`, measured faster by
+``benchmarks/bench_cse.py``); ``ADAPTCOMP_CSE=0`` turns that off.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+import hashlib
+import importlib.metadata
+import importlib.util
+import json
+import os
+import pickle
+import re
+import stat
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from types import ModuleType
+
+import numpy as np
+
+from .._io import warn as _warn
+from .._io import write_text
+from .._version import __version__
+from ..errors import DerivationError, InputError, OutputError
+from ..settings import CodegenOptions
+from ..status import Status
+from .integrators import method as get_method
+from .loop import ClosedLoop
+
+
+def cache_dir() -> Path:
+    """The folder of the kernel cache: made private (mode 0700) if missing, refused if others can write it.
+
+    numba keeps the machine code as pickles, and loading a pickle can run code: a folder that
+    another user can write is refused (:class:`~adaptcomp.errors.InputError` on
+    ``ADAPTCOMP_CACHE_DIR``, saying why), so nobody else can plant code in it.
+    """
+    env = os.environ.get("ADAPTCOMP_CACHE_DIR")
+    if env:
+        path = Path(env)
+    else:
+        import platformdirs  # the platform's cache folder: ~/.cache on Linux, ~/Library/Caches on macOS, ...
+
+        path = Path(platformdirs.user_cache_dir("adaptcomp")) / "kernels"
+    field = "ADAPTCOMP_CACHE_DIR"
+    try:
+        path.mkdir(parents=True, exist_ok=True, mode=0o700)
+        (path / "__pycache__").mkdir(exist_ok=True, mode=0o700)
+        for folder in (path, path / "__pycache__"):
+            st = folder.stat()
+            if st.st_mode & (stat.S_IWGRP | stat.S_IWOTH) or (hasattr(os, "getuid") and st.st_uid != os.getuid()):
+                raise InputError(
+                    f"the kernel cache {folder} can be written by other users (mode {stat.filemode(st.st_mode)}, "
+                    f"owner uid {st.st_uid}); its files are pickles that run code when loaded, so it is refused: "
+                    f"run `chmod 700 {folder}` or set ADAPTCOMP_CACHE_DIR to a private folder",
+                    field=field,
+                )
+    except OSError as exc:
+        raise InputError(f"the kernel cache {path} cannot be made: {exc.strerror or exc}", field=field) from None
+    return path
+
+
+def _numba_files(folder: Path, digest: str) -> list[Path]:
+    """numba's index and data files of one kernel module."""
+    return sorted((folder / "__pycache__").glob(f"kernel_{digest}.*.nb[ic]"))
+
+
+def _sums_path(folder: Path, digest: str) -> Path:
+    return folder / f"kernel_{digest}.sums.json"
+
+
+def _sha(p: Path) -> str:
+    return hashlib.sha256(p.read_bytes()).hexdigest()
+
+
+def _verify(folder: Path, digest: str) -> str | None:
+    """Why numba's files of a kernel cannot be trusted (and are removed), or None.
+
+    The checksums are written by :func:`seal` after each compile; files without them, changed
+    since, or unreadable are removed before numba would unpickle them.
+    """
+    files = _numba_files(folder, digest)
+    if not files:
+        return None
+    try:
+        sums = json.loads(_sums_path(folder, digest).read_text())
+        bad = next((p.name for p in files if sums.get(p.name) != _sha(p)), None)
+    except FileNotFoundError:
+        bad, sums = "no checksums", None
+    except (OSError, ValueError, AttributeError):
+        bad = "its checksums are unreadable"
+    if bad is None:
+        return None
+    for p in [*files, _sums_path(folder, digest)]:
+        with contextlib.suppress(OSError):
+            p.unlink()
+    return None if sums is None and bad == "no checksums" else bad
+
+
+def seal(k: Kernel) -> None:
+    """Record the checksums of numba's files of a kernel (after it compiled something new); a C kernel's
+    checksum was recorded when it was compiled."""
+    if k.backend != "numba":
+        return
+    folder = k.path.parent
+    sums = {p.name: _sha(p) for p in _numba_files(folder, k.digest)}
+    with contextlib.suppress(OSError, OutputError):  # without checksums the entry is rebuilt next time
+        write_text(_sums_path(folder, k.digest), json.dumps(sums))
+
+
+# what numba raises when a cache entry cannot be loaded
+_LOAD_ERRORS = (pickle.UnpicklingError, EOFError, ValueError, TypeError, AttributeError, ImportError, OSError,
+                IndexError, KeyError)  # fmt: skip
+
+
+def guarded(k: Kernel, loop: ClosedLoop, first_calls) -> Kernel:
+    """Make the first calls of a kernel; if numba cannot load its cached machine code, heal and retry once.
+
+    On the first call of a kernel function numba loads its machine code from the cache; if
+    that fails (a corrupt entry that the checksums did not catch), the entry is removed, the
+    module is loaded again and compiles anew, with one warning line.  A C kernel was loaded whole
+    (its library's checksum held), so its first calls are plain calls.
+    """
+    if k.backend != "numba":
+        first_calls(k.module)
+        return k
+    try:
+        first_calls(k.module)
+        return k
+    except _LOAD_ERRORS as exc:
+        k = heal(k, loop, f"{type(exc).__name__}: {str(exc)[:100]}")
+        first_calls(k.module)
+        return k
+
+
+def heal(k: Kernel, loop: ClosedLoop, why: str) -> Kernel:
+    """Remove a kernel's cache entry, warn once, and load the kernel again (it compiles anew)."""
+    _warn(f"the cached kernel {k.path.name} could not be loaded ({why}); removed it and compiling again")
+    folder = k.path.parent
+    for p in [*_numba_files(folder, k.digest), _sums_path(folder, k.digest), k.path]:
+        with contextlib.suppress(OSError):
+            p.unlink()
+    _LOADED.pop(k.digest, None)
+    for key in [key for key, v in loop.kernels.items() if v is k]:
+        del loop.kernels[key]
+    return kernel(loop, k.method, k.options)
+
+
+def default_options() -> CodegenOptions:
+    """The code generation options of this process (CSE unless ``ADAPTCOMP_CSE=0``)."""
+    return _options(os.environ.get("ADAPTCOMP_CSE", "1") != "0")
+
+
+@functools.cache
+def _options(cse: bool) -> CodegenOptions:
+    return CodegenOptions(cse=cse)  # one object per choice: simulate asks on every call
+
+
+@dataclass
+class Kernel:
+    """A loaded kernel module and what it took to get it."""
+
+    module: ModuleType
+    path: Path
+    digest: str
+    method: str
+    options: CodegenOptions | None = None
+    load_seconds: float = 0.0  # import + (first call) compile or cache load
+    first_call_seconds: float | None = None
+    batch_loaded: bool = False
+    backend: str = "numba"  # or "c": module is then a :class:`~adaptcomp.cbackend.CKernel`
+
+
+_LOADED: dict[str, Kernel] = {}
+
+
+_BLOCKS: dict[tuple, tuple[ClosedLoop, dict[str, str]]] = {}
+
+
+def blocks_of(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | None = None) -> dict[str, str]:
+    """The generated blocks of the kernel of ``loop`` integrated by ``method`` (generated once per loop).
+
+    Both backends are made of them: the numba module (:func:`source_of`) and the C kernel
+    (:mod:`adaptcomp.cbackend`).
+
+    Raises
+    ------
+    DerivationError
+        When the loop holds a function the code printer cannot print (an impulse DiracDelta
+        from differentiating a jump, say): the message names it.
+    """
+    options = options or default_options()
+    key = (id(loop), method, options)
+    cached = _BLOCKS.get(key)
+    if cached is not None and cached[0] is loop:
+        return cached[1]
+    from sympy.printing.codeprinter import PrintMethodNotImplementedError
+
+    from .codegen import kernel_blocks  # sympy's printers: imported when a kernel is generated, not loaded
+
+    try:
+        blocks = kernel_blocks(loop, get_method(method), options)
+    except PrintMethodNotImplementedError as exc:
+        what = re.search(r": (\w+)", str(exc))
+        raise DerivationError(
+            f"the closed loop of law {loop.law_name!r} holds {what.group(1) if what else 'a function'}, which "
+            "cannot be compiled (an impulse from differentiating a jump or a kink?); make every formula "
+            "differentiable as often as the loop needs",
+            field="law",
+        ) from None
+    _BLOCKS[key] = (loop, blocks)
+    return blocks
+
+
+def check_printable(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | None = None) -> None:
+    """Raise :class:`~adaptcomp.errors.DerivationError` (see :func:`blocks_of`) if the kernel of ``loop`` cannot
+    be generated; a structure whose C kernel is in the cache's index was generated before, so it is not again."""
+    from . import cbackend
+
+    options = options or default_options()
+    if cbackend.backend() != "numba" and cbackend.compiler() is not None:
+        with contextlib.suppress(OSError, InputError):
+            if cbackend.index(loop.structure, method, options, cache_dir()).exists():
+                return
+    blocks_of(loop, method, options)
+
+
+def _header(loop: ClosedLoop, method: str, options: CodegenOptions, tool: str, comment: str = "#") -> str:
+    return (
+        f"{comment} Generated by adaptcomp {__version__} ({tool}); do not edit.\n"
+        f"{comment} law: {loop.law_name}; method: {method}; cse: {options.cse}; states: {', '.join(loop.state_names)}\n"
+        f"{comment} outputs: {', '.join(loop.output_names)}\n"
+        + (f"{comment} specialised to the metrics: {', '.join(options.metrics)}\n" if options.metrics else "")
+    )
+
+
+def source_of(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | None = None) -> str:
+    """The source of the numba kernel module of ``loop`` integrated by ``method``."""
+    from .codegen import fill, template
+
+    options = options or default_options()
+    body = fill(template(), blocks_of(loop, method, options))
+    doc_end = body.index('"""', 3) + 3  # the template's own docstring is not the kernel's
+    return _header(loop, method, options, f"numba {_numba_version()}") + body[doc_end:].lstrip("\n")
+
+
+@functools.cache
+def _numba_version() -> str:
+    """numba's version, read from its metadata (importing numba costs 0.2 s that a check does not need)."""
+    return importlib.metadata.version("numba")
+
+
+def kernel(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | None = None) -> Kernel:
+    """The compiled kernel of a closed loop and a method (generated and cached on first use)."""
+    options = options or default_options()
+    key = (method, options)
+    cached = loop.kernels.get(key)
+    if cached is not None:
+        return cached
+    src = source_of(loop, method, options)
+    digest = hashlib.sha256(src.encode()).hexdigest()[:20]
+    k = _LOADED.get(digest)
+    if k is None:
+        t0 = time.perf_counter()
+        folder = cache_dir()
+        path = folder / f"kernel_{digest}.py"
+        try:
+            same = path.read_bytes() == src.encode()
+        except OSError:
+            same = False
+        if not same:
+            if path.exists():
+                _warn(f"the cached kernel {path.name} was changed or damaged; writing it again")
+            for p in [*_numba_files(folder, digest), _sums_path(folder, digest)]:
+                with contextlib.suppress(OSError):
+                    p.unlink()
+            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp_kernel_", suffix=".py")
+            with os.fdopen(fd, "w") as fh:
+                fh.write(src)
+            os.replace(tmp, path)  # atomic: parallel processes never see half a file
+        why = _verify(folder, digest)
+        if why:
+            _warn(f"the cached machine code of {path.name} was damaged ({why}); removed it, compiling again")
+        name = f"adaptcomp_kernel_{digest}"
+        spec = importlib.util.spec_from_file_location(name, path)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+        k = Kernel(module=module, path=path, digest=digest, method=method, options=options,
+                   load_seconds=time.perf_counter() - t0)  # fmt: skip
+        _LOADED[digest] = k
+    loop.kernels[key] = k
+    return k
+
+
+_FELL_BACK: set[str] = set()
+
+
+def kernel_for(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | None = None) -> Kernel:
+    """The kernel of a loop on the backend of this process: C where a compiler is, else numba.
+
+    :func:`adaptcomp.simulate`, :func:`adaptcomp.batch.run_batch` and :class:`adaptcomp.Controller`
+    run on it; :func:`kernel` is always numba's.
+
+    ``ADAPTCOMP_BACKEND`` (:func:`adaptcomp.cbackend.backend`) chooses.  With ``auto``, a C
+    kernel that cannot be built (which would be a bug of the translator) falls back to numba with one
+    warning line; with ``c`` it raises :class:`~adaptcomp.cbackend.CompileError`.
+    """
+    from . import cbackend
+
+    choice = cbackend.backend()
+    if choice == "numba" or (choice == "auto" and cbackend.compiler() is None):
+        return kernel(loop, method, options)
+    options = options or default_options()
+    key = (method, options, "c")
+    cached = loop.kernels.get(key)
+    if cached is not None:
+        return cached
+    t0 = time.perf_counter()
+    folder = cache_dir()
+    index = cbackend.index(loop.structure, method, options, folder)
+    try:
+        ck = cbackend.loaded(index.read_text().strip(), folder)
+    except OSError:
+        ck = None
+    try:
+        if ck is None:
+            src = cbackend.c_source(blocks_of(loop, method, options), _header(loop, method, options, "C", "//"))
+            ck = cbackend.load(src, folder)
+            with contextlib.suppress(OSError, OutputError):  # without it the next process generates the source
+                write_text(index, ck.digest)
+    except (cbackend.CompileError, cbackend.Untranslatable, OSError) as exc:
+        if choice == "c":
+            raise cbackend.CompileError(
+                f"the C backend cannot build the kernel of law {loop.law_name!r}: {exc}"
+            ) from None
+        if loop.law_name not in _FELL_BACK:
+            _FELL_BACK.add(loop.law_name)
+            _warn(f"the C backend cannot build the kernel of law {loop.law_name!r} ({exc}); running it on numba")
+        return kernel(loop, method, options)
+    k = Kernel(module=ck, path=ck.path, digest=ck.digest, method=method, options=options,
+               load_seconds=time.perf_counter() - t0, backend="c")  # fmt: skip
+    loop.kernels[key] = k
+    return k
+
+
+@dataclass
+class RunOutput:
+    """What one recorded run returns: how it ended, and the recorded arrays.
+
+    ``index`` is the state (``status.is_state``) or signal the status is about, -1 if none;
+    ``T``, ``Y`` (states) and ``O`` (signals) are cut to what was recorded; ``y0`` is y(0).
+    """
+
+    status: Status
+    steps_done: int
+    index: int
+    T: np.ndarray
+    Y: np.ndarray
+    O: np.ndarray  # noqa: E741 - the outputs, as the kernel names them
+    y0: np.ndarray
+
+
+def recorded_samples(nsteps: int, record_every: int) -> int:
+    """How many samples a run of nsteps records: x(t0), every m-th step and the last."""
+    return nsteps // record_every + 1 + (1 if nsteps % record_every else 0)
+
+
+SEGMENT = 1_000_000  # steps between two reports of progress
+
+
+def integrate(k: Kernel, loop: ClosedLoop, x0: np.ndarray, p: np.ndarray, *, t0: float, dt: float, nsteps: int,
+              record_every: int, bound: float, progress=None) -> RunOutput:  # fmt: skip
+    """Run the kernel from x(t0) = x0 with parameters p for nsteps steps of dt.
+
+    ``progress``, if given, is called with the number of steps done after every
+    :data:`SEGMENT` steps; the run is then done in segments, with the same result.
+    """
+    y0 = np.empty(loop.n_y)
+    first = k.first_call_seconds is None
+    tic = time.perf_counter()
+    rb = np.empty(len(loop.ref_assignments))
+    sampled = loop.sampled is not None
+
+    def start(m):
+        if sampled:  # the first measurement initialises the law (and the difference's memory)
+            m.init_sampled(float(t0), float(dt), x0, p, rb, np.empty(loop.n), y0)
+        else:
+            m.refs(float(t0), p, rb)
+            m.init(t0, x0, p, rb, y0)
+
+    nrec = recorded_samples(nsteps, record_every)
+    T = np.empty(nrec)
+    Y = np.empty((nrec, loop.n_y))
+    O = np.empty((nrec, len(loop.outputs)))  # noqa: E741
+    skip = -1 if loop.has_V else loop.output_names.index("V")
+    if not first and not sampled and progress is None:  # start's calls and the run's in one (C: one ctypes call)
+        status, done, index, rec = k.module.start_run(float(t0), float(dt), int(nsteps), int(record_every),
+                                                      float(bound), skip, x0, p, y0, T, Y, O)  # fmt: skip
+        return RunOutput(Status(int(status)), int(done), int(index), T[:rec], Y[:rec], O[:rec], y0)
+    if first:
+        k = guarded(k, loop, start)  # which makes the first calls, start's
+    else:
+        start(k.module)
+    run = k.module.run_sampled if sampled else k.module.run
+    y = y0.copy()
+    step = nsteps if progress is None else SEGMENT
+    i0, rec = 0, 0
+    while True:
+        i1 = min(nsteps, i0 + step)
+        status, done, index, rec = run(float(t0), float(dt), int(nsteps), i0, i1, int(record_every),
+                                                float(bound), skip, y, p, T, Y, O, rec)  # fmt: skip
+        if first:
+            k.first_call_seconds, first = time.perf_counter() - tic, False
+            seal(k)
+        if progress is not None:
+            progress(int(done))
+        if status != 0 or i1 == nsteps:
+            break
+        i0 = i1
+    return RunOutput(Status(int(status)), int(done), int(index), T[:rec], Y[:rec], O[:rec], y0)

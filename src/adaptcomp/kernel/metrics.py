@@ -1,0 +1,543 @@
+"""The figures of merit of a run, each declared once.
+
+A metric is one entry of :data:`METRICS`: its name, the signal it reads and the
+accumulator that reduces the signal to a number (an integral, a maximum, the
+time after which it stays small, ...).  From that one declaration come
+
+* :meth:`adaptcomp.Result.metrics`, over a recorded run (NumPy, :meth:`Accumulator.series`);
+* the batched kernel of sweeps, which accumulates the same metrics on the fly,
+  storing no trajectory (numba code from :meth:`Accumulator.start_code` and
+  :meth:`Accumulator.step_code`, unrolled by :func:`adaptcomp.codegen.metrics_source`);
+* the columns of the sweep table (:func:`metric_names`).
+
+Each accumulator class holds both of its implementations side by side, so they
+cannot drift apart; ``tests/test_sweep.py`` checks that a sweep equals
+``simulate`` for every declared metric.  Adding a metric of an existing kind is
+one entry; a ``[metrics]`` option is one entry of :data:`OPTIONS`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import numpy as np
+
+from .. import _validate as check
+
+# numpy 2 names it trapezoid, numpy 1.26 trapz (scipy.integrate would cost 0.15 s of import)
+trapezoid = getattr(np, "trapezoid", None) or getattr(np, "trapz")  # noqa: B009
+
+# -- options ------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Option:
+    """A setting of the metrics (a ``[metrics]`` key of a scenario)."""
+
+    default: float | None
+    description: str
+    positive: bool = False
+
+
+OPTIONS: dict[str, Option] = {
+    "after": Option(None, "the time from which errors count as steady state (default: the middle of the run)"),
+    "tol": Option(0.01, "a number > 0, the tolerance of the settling time of e1", positive=True),
+    "theta_tol": Option(0.01, "a number > 0, the tolerance of parameter convergence", positive=True),
+    "theta_rtol": Option(
+        0.05, "a number > 0, the relative tolerance of parameter convergence (of |theta_i|)", positive=True
+    ),  # fmt: skip
+    "window_start": Option(None, "the start of the window of the *_window, rms and slope metrics (default: after)"),
+    "window_end": Option(None, "the end of that window, both ends included (default: t_end)"),
+    "tail_start": Option(None, "the start of the tail of the *_tail metrics (default: the last 10 % of the run)"),
+}
+
+
+def resolve_options(t0: float, t_end: float, *, strict: bool = False, **given: Any) -> dict[str, float]:
+    """The options with their defaults, validated; ``after`` defaults to the middle of [t0, t_end].
+
+    ``strict``: ``after`` must lie in [t0, t_end) (a study's settings; a run that stopped early
+    may end before it).
+    """
+    out = {}
+    for key in given:
+        if key not in OPTIONS:
+            raise check.InputError(f"unknown metric option {key!r}; the options are: {', '.join(OPTIONS)}", field=key)
+    for key, opt in OPTIONS.items():
+        value = given.get(key)
+        if value is None:
+            defaults = {"window_start": out.get("after"), "window_end": t_end, "tail_start": t_end - 0.1 * (t_end - t0)}
+            value = opt.default if opt.default is not None else defaults.get(key, t0 + 0.5 * (t_end - t0))
+        out[key] = check.real(key, value, positive=opt.positive)
+    if strict and not t0 <= out["after"] < t_end:
+        raise check.InputError(
+            f"after = {out['after']!r} is outside the run [t0, t_end) = [{t0!r}, {t_end!r}): the steady state of "
+            "max_abs_e*_after starts inside the run",
+            field="after",
+        )
+    if strict and not out["window_start"] <= out["window_end"]:
+        raise check.InputError(f"window_start = {out['window_start']!r} is after window_end = {out['window_end']!r}",
+                               field="window_start")  # fmt: skip
+    return out
+
+
+# -- signals ------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Signal:
+    """What a metric reads: a recorded output, less a parameter where one is named.
+
+    ``count`` says how many there are: one per error (``"n"``), one per basis
+    function (``"r"``) or one.  ``{i}`` in the names is 1-based.
+    """
+
+    output: str
+    count: str = "1"
+    minus: str | None = None  # a parameter block, e.g. theta for theta_tilde = theta_hat - theta
+    needs_V: bool = False
+    relative: bool = False  # divided by |the minus parameter| (by 1 where it is 0)
+
+
+SIGNALS: dict[str, Signal] = {
+    "e{i}": Signal("e{i}", count="n"),
+    "u": Signal("u"),
+    "V": Signal("V", needs_V=True),
+    "theta_tilde{i}": Signal("theta_hat{i}", count="r", minus="theta"),
+    "theta_rel{i}": Signal("theta_hat{i}", count="r", minus="theta", relative=True),
+    "theta_hat{i}": Signal("theta_hat{i}", count="r"),
+}
+
+
+def in_window(t: np.ndarray, opts: dict[str, float]) -> np.ndarray:
+    """The samples in [window_start, window_end], both ends included (to 1e-12)."""
+    return (t >= opts["window_start"] - 1e-12) & (t <= opts["window_end"] + 1e-12)
+
+
+# -- accumulators --------------------------------------------------------------------------
+
+
+class Accumulator:
+    """How a metric reduces its signal s(t) to a number, written twice side by side.
+
+    ``series`` reduces a recorded signal (NumPy).  ``start_code``/``step_code`` are the
+    numba lines that do the same on the fly: they read ``s`` (the signal now), ``t``
+    (the time now), ``h`` (the step just taken), ``late`` (t >= after) and ``opts``
+    (the options in the order of :data:`OPTIONS`), and keep their state in
+    ``raw[k], raw[k + 1], ...`` (``slots`` of them).  ``finish`` turns those slots
+    into the metric.
+    """
+
+    slots: ClassVar[int] = 1
+
+    def series(self, t: np.ndarray, s: np.ndarray, opts: dict[str, float]) -> float:
+        raise NotImplementedError
+
+    def start_code(self, k: int) -> list[str]:
+        raise NotImplementedError
+
+    def step_code(self, k: int) -> list[str]:
+        raise NotImplementedError
+
+    def finish(self, raw: np.ndarray, opts: dict[str, float]) -> np.ndarray:
+        return raw[:, 0]
+
+
+@dataclass(frozen=True)
+class Integral(Accumulator):
+    """The trapezoidal integral of |s| (``square=False``) or of s^2 over the run."""
+
+    square: bool = False
+    slots: ClassVar[int] = 2  # the integral, the previous integrand
+
+    def _f(self, s: str) -> str:
+        return f"{s} * {s}" if self.square else f"abs({s})"
+
+    def series(self, t, s, opts):
+        return float(trapezoid(s * s if self.square else np.abs(s), t))
+
+    def start_code(self, k):
+        return [f"raw[{k}] = 0.0", f"raw[{k + 1}] = {self._f('s')}"]
+
+    def step_code(self, k):
+        return [f"a = {self._f('s')}", f"raw[{k}] += 0.5 * h * (a + raw[{k + 1}])", f"raw[{k + 1}] = a"]
+
+
+@dataclass(frozen=True)
+class MaxAbs(Accumulator):
+    """The largest |s|, over the whole run, over t >= after (``after=True``) or over the window
+    (``window=True``); NaN if no sample is."""
+
+    after: bool = False
+    window: bool = False
+    tail: bool = False
+
+    def series(self, t, s, opts):
+        w = t >= opts["after"] - 1e-12 if self.after else np.ones(t.size, dtype=bool)
+        if self.window:
+            w = in_window(t, opts)
+        if self.tail:
+            w = t >= opts["tail_start"] - 1e-12
+        return float(np.max(np.abs(s[w]))) if w.any() else math.nan
+
+    def _cond(self) -> str | None:
+        return "intail" if self.tail else "inwin" if self.window else ("late" if self.after else None)
+
+    def start_code(self, k):
+        return [f"raw[{k}] = abs(s) if {self._cond() or 'True'} else -1.0"]
+
+    def step_code(self, k):
+        cond = f"{self._cond()} and " if self._cond() else ""
+        return [f"if {cond}abs(s) > raw[{k}]:", f"    raw[{k}] = abs(s)"]
+
+    def finish(self, raw, opts):
+        return np.where(raw[:, 0] < 0, math.nan, raw[:, 0])
+
+
+@dataclass(frozen=True)
+class StaysBelow(Accumulator):
+    """The time after which |s| < tol for good (the option named ``tol``); inf if it never does."""
+
+    tol: str = "tol"
+
+    def _tol(self) -> str:
+        return f"opts[{list(OPTIONS).index(self.tol)}]"
+
+    def series(self, t, s, opts):
+        return stays_below_after(t, s, opts[self.tol])
+
+    def start_code(self, k):
+        return [f"raw[{k}] = t if abs(s) < {self._tol()} else math.inf"]
+
+    def step_code(self, k):
+        return [f"if not (abs(s) < {self._tol()}):", f"    raw[{k}] = math.inf",
+                f"elif raw[{k}] == math.inf:", f"    raw[{k}] = t"]  # fmt: skip
+
+
+@dataclass(frozen=True)
+class RMS(Accumulator):
+    """The root mean square of s over the samples in the window (NaN if none is)."""
+
+    slots: ClassVar[int] = 2  # the sum of squares, the count
+
+    def series(self, t, s, opts):
+        w = in_window(t, opts)
+        return float(np.sqrt(np.mean(s[w] ** 2))) if w.any() else math.nan
+
+    def start_code(self, k):
+        return [f"raw[{k}] = s * s if inwin else 0.0", f"raw[{k + 1}] = 1.0 if inwin else 0.0"]
+
+    def step_code(self, k):
+        return ["if inwin:", f"    raw[{k}] += s * s", f"    raw[{k + 1}] += 1.0"]
+
+    def finish(self, raw, opts):
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(raw[:, 1] > 0, np.sqrt(raw[:, 0] / np.where(raw[:, 1] > 0, raw[:, 1], 1.0)), math.nan)
+
+
+@dataclass(frozen=True)
+class Slope(Accumulator):
+    """The least-squares slope of s over the samples in the window (a drift rate; NaN with < 2 samples).
+
+    Times are taken from window_start, so that the sums do not lose the slope to rounding.
+    """
+
+    slots: ClassVar[int] = 5  # n, sum tau, sum s, sum tau^2, sum tau s
+
+    def series(self, t, s, opts):
+        w = in_window(t, opts)
+        return _slope(t[w] - opts["window_start"], s[w])
+
+    def _add(self, k):
+        ws = f"opts[{list(OPTIONS).index('window_start')}]"
+        return [f"tau = t - {ws}", f"raw[{k}] += 1.0", f"raw[{k + 1}] += tau", f"raw[{k + 2}] += s",
+                f"raw[{k + 3}] += tau * tau", f"raw[{k + 4}] += tau * s"]  # fmt: skip
+
+    def start_code(self, k):
+        return [f"raw[{k + j}] = 0.0" for j in range(5)] + ["if inwin:"] + [f"    {x}" for x in self._add(k)]
+
+    def step_code(self, k):
+        return ["if inwin:"] + [f"    {x}" for x in self._add(k)]
+
+    def finish(self, raw, opts):
+        n, st, ss, stt, sts = (raw[:, j] for j in range(5))
+        den = n * stt - st * st
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where((n >= 2) & (den > 0), (n * sts - st * ss) / np.where(den > 0, den, 1.0), math.nan)
+
+
+def _slope(tau: np.ndarray, s: np.ndarray) -> float:
+    if tau.size < 2:
+        return math.nan
+    n, st, ss, stt, sts = tau.size, tau.sum(), s.sum(), (tau * tau).sum(), (tau * s).sum()
+    den = n * stt - st * st
+    return float((n * sts - st * ss) / den) if den > 0 else math.nan
+
+
+@dataclass(frozen=True)
+class Final(Accumulator):
+    """The last value of s."""
+
+    def series(self, t, s, opts):
+        return float(s[-1])
+
+    def start_code(self, k):
+        return [f"raw[{k}] = s"]
+
+    def step_code(self, k):
+        return [f"raw[{k}] = s"]
+
+
+@dataclass(frozen=True)
+class Initial(Accumulator):
+    """The first value of s."""
+
+    def series(self, t, s, opts):
+        return float(s[0])
+
+    def start_code(self, k):
+        return [f"raw[{k}] = s"]
+
+    def step_code(self, k):
+        return []
+
+
+@dataclass(frozen=True)
+class LargestRise(Accumulator):
+    """max over t2 >= t1 of s(t2) - s(t1): how far s ever rose above an earlier value."""
+
+    slots: ClassVar[int] = 2  # the rise, the running minimum
+
+    def series(self, t, s, opts):
+        return largest_increase(s)
+
+    def start_code(self, k):
+        return [f"raw[{k}] = 0.0", f"raw[{k + 1}] = s"]
+
+    def step_code(self, k):
+        return [f"if s < raw[{k + 1}]:", f"    raw[{k + 1}] = s",
+                f"if s - raw[{k + 1}] > raw[{k}]:", f"    raw[{k}] = s - raw[{k + 1}]"]  # fmt: skip
+
+
+# -- the metrics ------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Metric:
+    """A metric: a name (``{i}`` expands like the signal's), a signal and an accumulator."""
+
+    name: str
+    signal: str
+    accumulate: Accumulator
+    doc: str = ""
+    public: bool = True
+
+
+@dataclass(frozen=True)
+class Derived:
+    """A metric finished from others: ``combine`` maps their (N,)-arrays to one (N,)-array."""
+
+    name: str
+    inputs: str  # a metric name, with {i} for all of them
+    combine: Any
+    doc: str = ""
+    public: bool = True
+
+
+def _norm(*cols):
+    return np.linalg.norm(np.column_stack(cols), axis=1)
+
+
+def _max(*cols):
+    return np.max(np.column_stack(cols), axis=1)
+
+
+def _rel(rise, v0):
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(v0 > 0, rise / np.where(v0 > 0, v0, 1.0), math.nan)
+
+
+METRICS: list[Metric | Derived] = [
+    Metric("iae_e{i}", "e{i}", Integral(), "integral of |e_i| dt"),
+    Metric("ise_e{i}", "e{i}", Integral(square=True), "integral of e_i^2 dt"),
+    Metric("max_abs_e{i}_after", "e{i}", MaxAbs(after=True), "max |e_i| over t >= after"),
+    Metric("settling_time_e1", "e{i}", StaysBelow("tol"), "the time after which |e1| < tol for good (inf: never)"),
+    Metric("theta_tilde_final{i}", "theta_tilde{i}", Final(), "theta_hat_i - theta_i at the end"),
+    Derived("theta_tilde_final_norm", "theta_tilde_final{i}", _norm, "the norm of the final theta_tilde"),
+    Metric("theta_conv_time{i}", "theta_tilde{i}", StaysBelow("theta_tol"),
+           "the time after which |theta_tilde_i| < theta_tol for good (inf: never)"),
+    Derived("theta_conv_time", "theta_conv_time{i}", _max, "the largest theta_conv_time_i"),
+    Metric("theta_conv_time_rel{i}", "theta_rel{i}", StaysBelow("theta_rtol"),
+           "the time after which |theta_tilde_i| < theta_rtol |theta_i| for good (inf: never)"),
+    Derived("theta_conv_time_rel", "theta_conv_time_rel{i}", _max, "the largest theta_conv_time_rel_i"),
+    Metric("control_effort", "u", Integral(square=True), "integral of u^2 dt"),
+    Metric("max_abs_u", "u", MaxAbs(), "max |u| over the run (the actuator's peak)"),
+    Metric("max_abs_u_window", "u", MaxAbs(window=True), "max |u| over the window (chattering)"),
+    Metric("max_abs_u_tail", "u", MaxAbs(tail=True), "max |u| over t >= tail_start (the last 10 % by default)"),
+    Metric("theta_hat_final{i}", "theta_hat{i}", Final(), "theta_hat_i at the end"),
+    Metric("max_abs_e{i}_window", "e{i}", MaxAbs(window=True), "max |e_i| over the window"),
+    Metric("rms_e{i}", "e{i}", RMS(), "the RMS of e_i over the samples in the window"),
+    Metric("max_abs_theta_hat{i}", "theta_hat{i}", MaxAbs(), "max |theta_hat_i| over the run"),
+    Metric("theta_hat_slope{i}", "theta_hat{i}", Slope(), "the least-squares slope of theta_hat_i over the window "
+           "(drift, per second)"),
+    Metric("V_max_increase", "V", LargestRise(), "the largest rise of the law's V (NaN without a V)"),
+    Metric("V_initial", "V", Initial(), "V(0)", public=False),
+    Derived("V_max_increase_rel", "V_max_increase V_initial", _rel, "V_max_increase / V(0)"),
+]  # fmt: skip
+
+
+@dataclass
+class Instance:
+    """One concrete metric of a loop of order n with r parameters (``{i}`` filled in)."""
+
+    name: str
+    signal: str  # the concrete signal, e.g. "e1" or "theta_tilde2"
+    spec: Signal
+    index: int  # the 1-based i of the signal (0 if it has none)
+    accumulate: Accumulator
+    public: bool
+    slot: int = 0  # its first raw slot in the batched kernel
+
+
+@dataclass
+class Layout:
+    """The concrete metrics of a loop (order n, r parameters, with or without V) and their raw slots.
+
+    ``names`` lists the public metrics in declaration order; ``derived`` holds each
+    derived metric with the concrete names of its inputs.
+    """
+
+    n: int
+    r: int
+    has_V: bool
+    instances: list[Instance] = field(default_factory=list)
+    derived: list[tuple[str, list[str], Any, bool]] = field(default_factory=list)
+    names: list[str] = field(default_factory=list)
+    n_raw: int = 0
+
+
+def layout(n: int, r: int, has_V: bool, keep: frozenset[str] | None = None) -> Layout:
+    """The metrics of a loop, with the raw slots the batched kernel keeps them in (one pass over METRICS).
+
+    ``keep``: only these public metrics and what they are finished from (a derived metric's inputs),
+    so that a batch kernel accumulates nothing else; None: every declared metric.  The names must
+    be among :func:`metric_names` (:func:`check_keep`).
+    """
+    lay = Layout(n=n, r=r, has_V=has_V)
+    count = {"n": n, "r": r, "1": 1}
+    expanded: dict[str, list[str]] = {}  # a declared name -> its concrete names
+    instances: list[Instance] = []
+    for m in METRICS:
+        if isinstance(m, Derived):
+            inputs = [name for part in m.inputs.split() for name in expanded[part]]
+            lay.derived.append((m.name, inputs, m.combine, m.public))
+            concrete = [m.name]
+        else:
+            sig = SIGNALS[m.signal]
+            concrete = []
+            for i in range(1, (count[sig.count] if "{i}" in m.name else 1) + 1):
+                idx = i if "{i}" in m.signal else 0
+                instances.append(Instance(m.name.format(i=i), m.signal.format(i=i), sig, idx, m.accumulate, m.public))
+                concrete.append(instances[-1].name)
+        expanded[m.name] = concrete
+        if m.public:
+            lay.names += concrete
+    if keep is not None:
+        need = set(keep)
+        for name, inputs, _combine, _public in reversed(lay.derived):  # a derived metric's inputs come before it
+            if name in need:
+                need.update(inputs)
+        instances = [i for i in instances if i.name in need]
+        lay.derived = [d for d in lay.derived if d[0] in need]
+        lay.names = [m for m in lay.names if m in keep]
+    slot = 0
+    for inst in instances:
+        inst.slot = slot
+        slot += inst.accumulate.slots
+    lay.instances = instances
+    lay.n_raw = slot
+    return lay
+
+
+def check_keep(metrics, n: int, r: int, where: str = "metrics") -> frozenset[str]:
+    """``metrics`` (names of :func:`metric_names`) as the ``keep`` of :func:`layout`; InputError otherwise."""
+    names = metric_names(n, r)
+    if isinstance(metrics, str) or not hasattr(metrics, "__iter__"):
+        raise check.InputError(f"{where} must be a list of metric names, got {metrics!r}", field=where)
+    metrics = list(metrics)
+    bad = [m for m in metrics if m not in names]
+    if bad or not metrics:
+        what = f"unknown metric {bad[0]!r}" if bad else "no metric was named"
+        raise check.InputError(f"{where}: {what}; the metrics are: {', '.join(names)}", field=where)
+    return frozenset(metrics)
+
+
+def metric_names(n: int, r: int) -> list[str]:
+    """The names of the metrics of a loop of order n with r parameters (the sweep table's columns)."""
+    return layout(n, r, True).names
+
+
+def finish(lay: Layout, raw: np.ndarray, opts: dict[str, float]) -> dict[str, np.ndarray]:
+    """The metrics from the raw slots of N runs ((N, n_raw) array), public ones only."""
+    values: dict[str, np.ndarray] = {}
+    for inst in lay.instances:
+        k = inst.slot
+        v = inst.accumulate.finish(raw[:, k : k + inst.accumulate.slots], opts)
+        if inst.spec.needs_V and not lay.has_V:
+            v = np.full(raw.shape[0], math.nan)
+        values[inst.name] = np.asarray(v, dtype=float)
+    for name, inputs, combine, _public in lay.derived:
+        values[name] = np.asarray(combine(*[values[i] for i in inputs]), dtype=float)
+    public = {i.name for i in lay.instances if i.public} | {d[0] for d in lay.derived if d[3]}
+    return {k: v for k, v in values.items() if k in public}
+
+
+def compute(res, *, partial: bool = False, **options) -> dict[str, float]:
+    """The metrics of :meth:`adaptcomp.Result.metrics` over a recorded run; see there.
+
+    A run that did not end "ok" gets NaN for every metric (numbers of a cut-off run look valid
+    and are not), unless ``partial``: then they are those of the part that was recorded.
+    """
+    t = res.time
+    opts = resolve_options(float(t[0]), float(t[-1]), **options)
+    if res.status != "ok" and not partial:
+        names = layout(res.n, res.r, res.V is not None).names
+        return {**dict.fromkeys(names, math.nan), **opts}
+    lay = layout(res.n, res.r, res.V is not None)
+    cols = res.columns()
+    values: dict[str, float] = {}
+    for inst in lay.instances:
+        if inst.spec.needs_V and res.V is None:
+            values[inst.name] = math.nan
+            continue
+        if inst.spec.relative:
+            scale = abs(float(res.theta[inst.index - 1])) or 1.0
+            s = np.asarray(cols[f"theta_tilde{inst.index}"], dtype=float) / scale
+        else:
+            s = np.asarray(cols[inst.signal], dtype=float)
+        values[inst.name] = inst.accumulate.series(t, s, opts)
+    for name, inputs, combine, _public in lay.derived:
+        values[name] = float(combine(*[np.array([values[i]]) for i in inputs])[0])
+    out = {k: values[k] for k in lay.names}
+    out.update(opts)
+    return out
+
+
+# -- helpers on recorded signals ---------------------------------------------------------------
+
+
+def stays_below_after(time: np.ndarray, y: np.ndarray, tol: float) -> float:
+    """The first time after which |y| stays below ``tol`` (inf if it never does)."""
+    above = np.flatnonzero(~(np.abs(y) < tol))
+    if above.size == 0:
+        return float(time[0])
+    last = above[-1]
+    return float(time[last + 1]) if last + 1 < time.size else math.inf
+
+
+def largest_increase(v: np.ndarray) -> float:
+    """max over t2 >= t1 of V(t2) - V(t1): how far V ever rose above an earlier value."""
+    if v.size == 0:
+        return math.nan
+    return float(np.max(v - np.minimum.accumulate(v)))
