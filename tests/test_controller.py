@@ -376,4 +376,4 @@ def test_the_controller_docstring_example_holds():
 
     import adaptcomp.deploy.controller
 
-    assert doctest.testmod(adaptcomp.controller).failed == 0
+    assert doctest.testmod(adaptcomp.deploy.controller).failed == 0

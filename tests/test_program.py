@@ -255,7 +255,7 @@ def test_no_printer_knows_a_feature_by_name():
     )
     for word in ("MEM_", "RATE_OFF", "IU", "IXD", "u_delayed", "y1_prev", "rate_max", "velocity", "tau", "PROJECT"):
         assert word not in fixed, word
-    export = open(os.path.join(root, "deploy", "export.py")).read()
+    export = "".join(open(os.path.join(root, "deploy", f)).read() for f in ("export.py", "cprint.py", "cfiles.py"))
     for word in ("y1_prev", "u_delayed", "u_prev", "v_prev", "rate_max", '"filtered"', '"difference"'):
         assert word not in export, word
 
