@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import sympy as sp
 
-from ..kernel.codegen import assignments
 from ..kernel.loop import ClosedLoop
+from ..kernel.printing import assignments
 from .cprint import _c_lines, _CPrinter, _prune
 
 

@@ -1,5 +1,5 @@
 """The C printer of the exported controller: sympy's C99 printer with the kernel's semantics, and the C
-lines of each function of the controller -- its assignments (:func:`adaptcomp.kernel.codegen.controller_items`)
+lines of each function of the controller -- its assignments (:func:`adaptcomp.kernel.sampled_code.controller_items`)
 and the sample program's stages (:mod:`adaptcomp.kernel.program`), each input bound once."""
 
 from __future__ import annotations

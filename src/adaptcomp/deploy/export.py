@@ -2,7 +2,7 @@
 
 :func:`export_c` prints the controller of a sampled-data loop -- the same
 :class:`~adaptcomp.loop.ClosedLoop` and the same assignments
-(:func:`adaptcomp.codegen.controller_items`, common subexpressions included) as the
+(:func:`adaptcomp.kernel.sampled_code.controller_items`, common subexpressions included) as the
 numba kernel that :func:`adaptcomp.simulate` and :class:`adaptcomp.Controller` run -- as
 C99 with no dynamic memory, no globals and only ``<math.h>``: a parameter struct and a
 state struct that the caller owns, ``reset`` from the first measurement and ``step`` once
@@ -25,8 +25,9 @@ import sympy as sp
 
 from .. import _validate as check
 from ..errors import InputError, NotApplicable
-from ..kernel.codegen import assignments, controller_items
 from ..kernel.loop import ClosedLoop
+from ..kernel.printing import assignments
+from ..kernel.sampled_code import controller_items
 from .cfiles import CExport, _example, _header, _readme, _source
 from .cprint import _CPrinter, _Emitter, _program_functions, _prune
 
