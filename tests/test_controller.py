@@ -156,6 +156,47 @@ def test_controller_from_a_scenario_takes_its_law_ts_model_and_actuator():
         ac.Controller.from_scenario(sc, "sg")
 
 
+def test_controller_from_a_shipped_scenario_s_name_or_a_file(tmp_path):
+    by_name = ac.Controller.from_scenario("yoo-yang-2005", "proposed", ts=1e-3)
+    path = tmp_path / "s.toml"
+    path.write_text(find("yoo-yang-2005").read_text())
+    by_path = ac.Controller.from_scenario(str(path), "proposed", ts=1e-3)
+    assert by_name.law.name == by_path.law.name == "sg" and by_name.ts == 1e-3
+    assert by_name.step(0.0, [0.5, 0.0]) == by_path.step(0.0, [0.5, 0.0])
+    with pytest.raises(ac.InputError, match="no such file, nor a shipped scenario"):
+        ac.Controller.from_scenario("no-such-scenario", "proposed", ts=1e-3)
+
+
+def test_controller_time_must_increase_and_a_refusal_changes_nothing():
+    """A repeated or earlier t is refused naming t and the previous t; the sample after it runs as if it had not
+    been given, and a reset starts the times again (its first sample may be at the reset's t)."""
+    plant = ac.Plant(2, CASE, THETA)
+    ctl = ac.Controller(GAINS, ac.laws.SpeedGradient(gamma=120), COS, model=plant, ts=1e-3)
+    ref = ac.Controller(GAINS, ac.laws.SpeedGradient(gamma=120), COS, model=plant, ts=1e-3)
+    ctl.reset([0.5, 0.0], 0.0)
+    ref.reset([0.5, 0.0], 0.0)
+    assert ctl.step(0.0, [0.5, 0.0]) == ref.step(0.0, [0.5, 0.0])
+    assert ctl.step(1e-3, [0.5, 0.01]) == ref.step(1e-3, [0.5, 0.01])
+    with pytest.raises(ac.InputError, match=r"t = 0.001 is not after the previous sample's t = 0.001") as exc:
+        ctl.step(1e-3, [0.5, 0.01])
+    assert exc.value.field == "t"
+    with pytest.raises(ac.InputError, match=r"t = 0.0005 is not after the previous sample's t = 0.001"):
+        ctl.step(5e-4, [0.5, 0.01])
+    with pytest.raises(ac.InputError, match=r"t\[1\] = 0.001 is not after t\[0\] = 0.002"):
+        ctl.run([2e-3, 1e-3], np.zeros((2, 2)))
+    with pytest.raises(ac.InputError, match=r"y has 1 values, the controller measures 2"):
+        ctl.step(2e-3, [0.5])  # once broadcast to [0.5, 0.5]
+    assert ctl.samples == 2 and np.array_equal(ctl.state, ref.state)
+    U, _ = ctl.run([2e-3, 3e-3], [[0.5, 0.02], [0.5, 0.03]])
+    assert U.tolist() == [ref.step(2e-3, [0.5, 0.02]), ref.step(3e-3, [0.5, 0.03])]
+    with pytest.raises(ac.InputError, match=r"t = 0.003 is not after the previous sample's t = 0.003"):
+        ctl.step(3e-3, [0.5, 0.03])  # run's last sample counts
+    ctl.reset([0.5, 0.0], 0.0)  # a new start: its first sample at the reset's t
+    ref.reset([0.5, 0.0], 0.0)
+    assert ctl.step(0.0, [0.5, 0.0]) == ref.step(0, [0.5, 0.0])  # an integer time is a time
+    assert ctl.step(np.float64(1e-3), np.array([0.5, 0.01])) == ref.step(1e-3, (0.5, 0.01))
+
+
 # -- the exported C ------------------------------------------------------------------------------------
 
 

@@ -61,7 +61,9 @@ def _leaves(name: str, value: Any, *, complex_ok: bool = False, what: str = "a n
         if kind in "iuf" or (complex_ok and kind == "c"):
             return
         if kind != "O":
-            raise InputError(f"{name} must hold {what}s, got an array of {value.dtype} values", field=name)
+            raise InputError(
+                f"{name} must hold {what.removeprefix('a ')}s, got an array of {value.dtype} values", field=name
+            )
         value = value.tolist()
     stack = [(name, value)]
     while stack:

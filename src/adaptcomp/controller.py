@@ -24,6 +24,7 @@ prints the same expressions as C.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Sequence
 
 import numpy as np
@@ -45,6 +46,7 @@ from .sensors import Sensors
 __all__ = ["Controller", "controller_loop"]
 
 VELOCITY = ("measured", "difference", "filtered")
+_F64 = np.dtype(float)
 
 
 def controller_loop(control: LinearizingControl, law: Law, reference: Reference | None, model: Model | Plant, *,
@@ -152,7 +154,9 @@ class Controller:
         self._o = np.full(len(loop.outputs), math.nan)
         self._dz = np.empty(max(loop.n_z, 1))
         self._yin = np.empty(loop.n)
+        self._shape = (loop.n,)
         self._k = -1  # samples done; -1: not reset
+        self._t_prev = -math.inf  # the time of the last sample (of the reset, before the first)
         k = kernel_for(loop, "rk4")
 
         def first(m):  # compile (or load) the controller's functions, healing a damaged cache entry
@@ -178,10 +182,22 @@ class Controller:
     def from_scenario(cls, scenario, law: str | None = None, *, ts: float | None = None) -> Controller:
         """The controller of one law of a scenario (by its label; the only law if there is one).
 
-        The scenario's model (or its plant, when truth = model), control, reference and
-        actuator are taken; ``ts`` defaults to its ``[controller] ts``, and its ``[sensors]
-        velocity`` (and ``tau``) to the controller's velocity.
+        ``scenario`` is a :class:`~adaptcomp.scenario.Scenario`, the path of a scenario file or
+        the name of a shipped scenario (``"yoo-yang-2005"``).  The scenario's model (or its
+        plant, when truth = model), control, reference and actuator are taken; ``ts`` defaults
+        to its ``[controller] ts``, and its ``[sensors] velocity`` (and ``tau``) to the
+        controller's velocity.
         """
+        from .scenario import Scenario, find, load
+
+        if isinstance(scenario, (str, os.PathLike)):
+            scenario = load(find(scenario))
+        elif not isinstance(scenario, Scenario):
+            raise InputError(f"scenario must be a Scenario, the path of a scenario file or the name of a shipped "
+                             f"scenario, got {check.show(scenario)}", field="scenario")  # fmt: skip
+        if law is not None and not isinstance(law, str):
+            raise InputError(f"law must be the label of one of the scenario's laws, got {check.show(law)}",
+                             field="law")  # fmt: skip
         return cls(scenario.control, pick_law(scenario, law).law, scenario.reference,
                    **scenario_settings(scenario, ts))  # fmt: skip
 
@@ -230,24 +246,36 @@ class Controller:
                              "reference=None to give the reference at each step", field="ref")  # fmt: skip
         self._rb[:] = r
 
-    def _measurement(self, y) -> np.ndarray:
-        try:
-            arr = np.asarray(y, dtype=float).reshape(-1)
-        except (TypeError, ValueError):
-            raise InputError(f"y must be {self.n} numbers (the measured x1..x{self.n}), got {check.show(y)}",
-                             field="y") from None  # fmt: skip
+    def _measurement(self, y, name: str = "y") -> np.ndarray:
+        """y checked: n real numbers (no text, boolean or complex is converted; a NaN is the kernel's to refuse)."""
+        arr = check.numbers_array(name, y, kind=f"{self.n} numbers (the measured x1..x{self.n})").reshape(-1)
         if arr.size != self.n:
-            raise InputError(f"y has {arr.size} values, the controller measures {self.n} (x1..x{self.n})", field="y")
+            raise InputError(f"{name} has {arr.size} values, the controller measures {self.n} (x1..x{self.n})",
+                             field=name)  # fmt: skip
         return arr
+
+    def _time(self, t, where: str) -> float:
+        """t checked: a finite real number after the previous sample's (at or after the reset's, for sample 0)."""
+        if (type(t) is not float and type(t) is not np.float64) or not math.isfinite(t):
+            t = check.real("t", t)
+        t = float(t)
+        if self._k > 0 and not t > self._t_prev:
+            raise InputError(f"{where}: t = {t!r} is not after the previous sample's t = {self._t_prev!r}; the "
+                             "samples' times must increase (reset() to start again)", field="t")  # fmt: skip
+        if self._k == 0 and not t >= self._t_prev:
+            raise InputError(f"{where}: t = {t!r} is before the reset's t = {self._t_prev!r}; the first sample is "
+                             "at or after it", field="t")  # fmt: skip
+        return t
 
     def reset(self, y0: Sequence[float], t: float = 0.0, ref: Sequence[float] | None = None) -> Controller:
         """Start again: the law's state from the first measurement y0 at t (as a sampled-data run at k = 0).
 
         The next :meth:`step` is sample 0 (call it with the same y0 and t for a run's first u).
         """
+        t = check.real("t", t)
         self._ref(ref, "reset")
         yin = self._measurement(y0)
-        bad = self._reset_fn(float(t), self.ts, yin, self._y, self._p, self._rb, self._ym, self._given)
+        bad = self._reset_fn(t, self.ts, yin, self._y, self._p, self._rb, self._ym, self._given)
         if bad >= 0:
             if bad < self.n:
                 raise InputError(f"y[{bad}] = {float(yin[bad])!r} is not finite", field="y")
@@ -255,6 +283,7 @@ class Controller:
                              f"{yin.tolist()}: check the law's settings and the basis there", field="y")  # fmt: skip
         self._o[:] = math.nan
         self._k = 0
+        self._t_prev = t  # the first sample is at or after it
         return self
 
     def step(self, t: float, y: Sequence[float], ref: Sequence[float] | None = None) -> float:
@@ -266,15 +295,23 @@ class Controller:
             self.reset(y, t, ref)
         else:
             self._ref(ref, "step")
+        kind = type(t)
+        t = float(t) if kind is float or kind is np.float64 else self._time(t, "step")  # refuses text, a NaN
+        if not (self._t_prev < t < math.inf if self._k else self._t_prev <= t < math.inf):
+            self._time(t, "step")  # which says why: t is not after the previous sample's
         yin = self._yin
-        try:
+        if type(y) is np.ndarray and y.dtype is _F64 and y.shape == self._shape:  # a row of a log: the common case
             yin[:] = y
-        except (TypeError, ValueError):
-            yin[:] = self._measurement(y)  # which refuses what is not n numbers
-        bad = self._step_fn(float(t), self._k, self.ts, self._given, self._skip)
+        elif (type(y) is list or type(y) is tuple) and len(y) == self.n and all(type(v) is float or type(v) is int
+                                                                                for v in y):  # fmt: skip
+            yin[:] = y
+        else:
+            yin[:] = self._measurement(y)  # which refuses what is not n numbers (a boolean, a shorter list)
+        bad = self._step_fn(t, self._k, self.ts, self._given, self._skip)
         if bad >= 0:
             self._refuse(bad, yin, t)
         self._k += 1
+        self._t_prev = t
         return float(self._o[self._iu])
 
     def _refuse(self, bad: int, yin: np.ndarray, t) -> None:
@@ -293,11 +330,7 @@ class Controller:
         Returns U (m,) and Theta_hat (m, r): the applied u and the estimate of each sample.
         """
         T = check.vector("t", t)
-        try:
-            Yin = np.ascontiguousarray(np.asarray(Y, dtype=float))
-        except (TypeError, ValueError):
-            raise InputError(f"Y must be an array of shape ({T.size}, {self.n}), got {check.show(Y)}",
-                             field="Y") from None  # fmt: skip
+        Yin = np.ascontiguousarray(check.numbers_array("Y", Y, kind=f"an array of shape ({T.size}, {self.n})"))
         if Yin.shape != (T.size, self.n):
             raise InputError(f"Y has shape {Yin.shape}, expected ({T.size}, {self.n}): one row of x1..x{self.n} per "
                              "time", field="Y")  # fmt: skip
@@ -305,7 +338,7 @@ class Controller:
             if ref is None:
                 raise InputError(f"this controller has no reference formula: give ref of shape ({T.size}, "
                                  f"{self.n + 1})", field="ref")  # fmt: skip
-            R = np.ascontiguousarray(np.asarray(ref, dtype=float))
+            R = np.ascontiguousarray(check.numbers_array("ref", ref))
             if R.shape != (T.size, self.n + 1) or not np.all(np.isfinite(R)):
                 raise InputError(f"ref must be {T.size} rows of {self.n + 1} finite numbers (x1d and its "
                                  f"{self.n} derivatives), got shape {R.shape}", field="ref")  # fmt: skip
@@ -313,6 +346,12 @@ class Controller:
             raise InputError("ref: this controller computes its reference from its formula", field="ref")
         else:
             R = np.zeros((0, self.n + 1))
+        if T.size > 1 and not np.all(T[1:] > T[:-1]):
+            i = int(np.flatnonzero(~(T[1:] > T[:-1]))[0]) + 1
+            raise InputError(f"run: t[{i}] = {float(T[i])!r} is not after t[{i - 1}] = {float(T[i - 1])!r}; the "
+                             "samples' times must increase", field="t")  # fmt: skip
+        if T.size and self._k >= 0:
+            self._time(T[0], "run")
         U = np.full(T.size, math.nan)
         TH = np.full((T.size, self.r), math.nan)
         if T.size == 0:
@@ -322,6 +361,8 @@ class Controller:
         done, bad = self._run_fn(T, self._k, self.ts, Yin, R, self._y, self._p, self._rb, self._ym, self._o,
                                  self._dz, self._given, self._skip, self._ith, U, TH)  # fmt: skip
         self._k += int(done)
+        if done:
+            self._t_prev = float(T[int(done) - 1])
         if bad >= 0:
             self._refuse(int(bad), Yin[done], T[done])
         return U, TH

@@ -12,6 +12,14 @@ K = ac.LinearizingControl(gains=[10, 5])
 REF = ac.Reference("cos(t)")
 
 
+def controller(steps: int = 0):
+    """The case study's controller at 1 kHz, after ``steps`` samples of a still measurement."""
+    ctl = ac.Controller(K, ac.laws.SpeedGradient(gamma=120), REF, model=ac.Model(BASIS, [0.3, 0.1, 0.3]), ts=1e-3)
+    for k in range(steps):
+        ctl.step(k * 1e-3, [0.5, 0.0])
+    return ctl
+
+
 def run(**kw):
     args = dict(plant=PLANT, control=K, law=ac.laws.SpeedGradient(), reference=REF, x0=[0.5, 0.0], t_end=0.1)
     args.update(kw)
@@ -118,4 +126,31 @@ CALLS = {
     "sg sigma NaN": (lambda: ac.laws.SpeedGradient(sigma=float("nan")), "sigma"),
     "gradient projection text": (lambda: ac.laws.Gradient(projection="0,1"), "projection"),
     "huang dead zone negative": (lambda: ac.laws.Huang(dead_zone=-1.0), "dead_zone"),
+    # Controller: a measurement of the wrong length or kind, a time out of order, is refused
+    "Controller step short after the first": (lambda: controller(1).step(1e-3, [0.5]), "y"),
+    "Controller step short array": (lambda: controller(1).step(1e-3, np.array([0.5])), "y"),
+    "Controller step long": (lambda: controller(1).step(1e-3, [0.5, 0.0, 0.0]), "y"),
+    "Controller step booleans": (lambda: controller(1).step(1e-3, [True, False]), "y[0]"),
+    "Controller step boolean array": (lambda: controller(1).step(1e-3, np.array([True, False])), "y"),
+    "Controller first step booleans": (lambda: controller().step(0.0, [True, 0.0]), "y[0]"),
+    "Controller step text": (lambda: controller(1).step(1e-3, ["0.5", "0"]), "y[0]"),
+    "Controller reset short": (lambda: controller().reset([0.5]), "y"),
+    "Controller reset booleans": (lambda: controller().reset(np.array([True, False])), "y"),
+    "Controller run booleans": (lambda: controller().run([0.0, 1e-3], np.ones((2, 2), dtype=bool)), "Y"),
+    "Controller run short rows": (lambda: controller(1).run([1e-3, 2e-3], [[0.5], [0.5]]), "Y"),
+    "Controller step t repeated": (lambda: controller(2).step(1e-3, [0.5, 0.0]), "t"),
+    "Controller step t backwards": (lambda: controller(3).step(1e-3, [0.5, 0.0]), "t"),
+    "Controller step before the reset": (lambda: controller().reset([0.5, 0.0], t=1.0).step(0.5, [0.5, 0.0]), "t"),
+    "Controller step t text": (lambda: controller().step("0.1", [0.5, 0.0]), "t"),
+    "Controller step t text later": (lambda: controller(1).step("0.1", [0.5, 0.0]), "t"),
+    "Controller step t nan": (lambda: controller(1).step(float("nan"), [0.5, 0.0]), "t"),
+    "Controller step t inf": (lambda: controller(1).step(float("inf"), [0.5, 0.0]), "t"),
+    "Controller step t boolean": (lambda: controller(1).step(True, [0.5, 0.0]), "t"),
+    "Controller reset t nan": (lambda: controller().reset([0.5, 0.0], t=float("nan")), "t"),
+    "Controller reset t text": (lambda: controller().reset([0.5, 0.0], t="0"), "t"),
+    "Controller run t repeated": (lambda: controller().run([0.0, 0.0], [[0.5, 0.0], [0.5, 0.0]]), "t"),
+    "Controller run t backwards": (lambda: controller().run([0.0, 2e-3, 1e-3], np.zeros((3, 2))), "t"),
+    "Controller run before the last step": (lambda: controller(2).run([0.0, 5e-3], np.zeros((2, 2))), "t"),
+    "Controller from_scenario a number": (lambda: ac.Controller.from_scenario(42), "scenario"),
+    "Controller from_scenario law a number": (lambda: ac.Controller.from_scenario("yoo-yang-2005", 1), "law"),
 }
