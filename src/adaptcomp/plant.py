@@ -11,6 +11,7 @@ separate :class:`~adaptcomp.model.Model`, the plant is the paper's: truth = mode
 
 from __future__ import annotations
 
+import re
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -20,6 +21,7 @@ from . import _validate as check
 from .errors import FormulaError, InputError
 from .expr import TIME, constant_symbols, parse, state_symbols
 from .friction import FrictionModel
+from .reference import first_nonfinite
 
 MAX_ORDER = 32
 MAX_BASIS = 200
@@ -55,7 +57,8 @@ class Plant:
     b : float, optional
         The true input gain, x_n' = b u - ... (1 by default; the laws assume 1).
     disturbance : str or float, optional
-        A disturbance d(t), a formula in t and the constants, added to x_n'.
+        A disturbance d(t), a formula in t and the constants (not the state: a force of the state is
+        one of ``forces``), added to x_n'; it must be finite on the span of a run.
 
     Examples
     --------
@@ -123,12 +126,12 @@ class Plant:
         self.disturbance_expr = (
             None
             if disturbance is None
-            else self._formulas("disturbance", [self.disturbance], "disturbance d(t)", time=True)[0]
+            else self._formulas("disturbance", [self.disturbance], "disturbance d(t)", time=True, states=False)[0]
         )
         self.names = None if names is None else _names(names, self.r)
 
-    def _formulas(self, key: str, texts: list, what: str, time: bool = False) -> list[sp.Expr]:
-        symbols = {**{f"x{i + 1}": s for i, s in enumerate(self.x)}, **self.constant_symbols}
+    def _formulas(self, key: str, texts: list, what: str, time: bool = False, states: bool = True) -> list[sp.Expr]:
+        symbols = {**({f"x{i + 1}": s for i, s in enumerate(self.x)} if states else {}), **self.constant_symbols}
         if time:
             symbols["t"] = TIME
         out = []
@@ -145,10 +148,45 @@ class Plant:
                         formula=text,
                         field=field,
                     ) from None
+                state = re.search(r"unknown name '(x\d+)'", str(exc)) if not states else None
+                if isinstance(text, str) and state:
+                    raise FormulaError(
+                        f"{label} {check.show(text)} uses the state {state.group(1)}; d may depend only on the time t "
+                        "(and named constants): a force of the state belongs in forces",
+                        formula=text,
+                        field=field,
+                    ) from None
                 exc.field = field
                 raise
             out.append(expr)
         return out
+
+    def check_span(self, t0: float, t_end: float, samples: int = 2001) -> None:
+        """Refuse a disturbance d(t) that is not finite and real on [t0, t_end], as a reference is refused.
+
+        d is evaluated at t0, at t_end and at ``samples`` points between (``log(t - 1)`` before t = 1,
+        ``1/(t - 0.5)`` at t = 0.5 are bad inputs, found here rather than as a divergence of x1 or x2).
+
+        Raises
+        ------
+        InputError
+            On ``disturbance``, naming the first time where d is not finite.
+        """
+        if self.disturbance_expr is None:
+            return
+        values = {c: float(self.constants[name]) for name, c in self.constant_symbols.items()}
+        key = (float(t0), float(t_end), samples, tuple(values.values()))
+        checked = self.__dict__.setdefault("_spans_checked", set())
+        if key in checked:  # simulate() in a loop checks once
+            return
+        t = first_nonfinite(self.disturbance_expr.subs(values), np.linspace(t0, t_end, samples))
+        if t is not None:
+            raise InputError(
+                f"disturbance d(t) = {check.show(self.disturbance)} is not a finite real number at t = {t:.6g} "
+                f"(checked on [{t0:g}, {t_end:g}], the span of the run); choose a disturbance defined there",
+                field="disturbance",
+            )
+        checked.add(key)
 
     @property
     def is_ideal(self) -> bool:

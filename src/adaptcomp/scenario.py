@@ -474,6 +474,7 @@ def loads(text: str, *, file: str = "<scenario>") -> Scenario:
     sim = _build(file, "simulation.", lambda: settings_for(realism, **data["simulation"]))
     x0 = _build(file, "plant.", lambda: initial_state(x0, plant.n, sim.bound))
     _build(file, "reference.", lambda: reference.check_span(sim.t0, sim.t_end, plant.n))
+    _build(file, "plant.", lambda: plant.check_span(sim.t0, sim.t_end))
     given = data.get("metrics", {})
     resolved = _build(file, "metrics.", lambda: resolve_options(sim.t0, sim.t_end, strict=True, **given))
     metrics = {k: resolved[k] for k in given}

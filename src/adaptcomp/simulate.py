@@ -253,6 +253,7 @@ def simulate(plant: Plant, control: LinearizingControl, law: Law, reference: Ref
     x0 = initial_state(x0, plant.n, sim.bound)
     law.check_initial(lawp, x0)
     reference.check_span(sim.t0, sim.t_end, plant.n)
+    plant.check_span(sim.t0, sim.t_end)
     if prep.state is None:
         _keep(ids, prep, settings)
     warned = stiffness.check_before(plant, reference, realism, sim, x0)

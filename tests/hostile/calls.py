@@ -153,4 +153,14 @@ CALLS = {
     "Controller run before the last step": (lambda: controller(2).run([0.0, 5e-3], np.zeros((2, 2))), "t"),
     "Controller from_scenario a number": (lambda: ac.Controller.from_scenario(42), "scenario"),
     "Controller from_scenario law a number": (lambda: ac.Controller.from_scenario("yoo-yang-2005", 1), "law"),
+    # the disturbance is a function of t alone, finite on the span of the run
+    "Plant disturbance of the state": (lambda: ac.Plant(2, BASIS, [0.3, 0.1, 0.3], disturbance="x1"), "disturbance"),
+    "simulate disturbance log(t - 1)": (
+        lambda: run(plant=ac.Plant(2, BASIS, [0.3, 0.1, 0.3], disturbance="log(t - 1)")),
+        "disturbance",
+    ),
+    "simulate disturbance pole": (
+        lambda: run(plant=ac.Plant(2, BASIS, [0.3, 0.1, 0.3], disturbance="1/(t - 0.05)")),
+        "disturbance",
+    ),
 }

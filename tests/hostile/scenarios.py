@@ -268,4 +268,8 @@ CASES: dict[str, tuple[dict | str, str]] = {
     "huang q tower": ({"set": {"laws": [{"law": "huang", "q": "9**9**9"}]}}, "laws[0].q"),
     "huang q complex": ({"set": {"laws": [{"law": "huang", "q": "sqrt(-1)"}]}}, "laws[0].q"),
     "observer on the wrong plant": ({"set": {"laws": [{"law": "friedland_park"}]}}, "laws[0]"),
+    # -- the disturbance: a function of t only, finite on the span
+    "disturbance of the state": ({"set": {"plant.disturbance": "x1"}}, "plant.disturbance"),
+    "disturbance log(t - 1)": ({"set": {"plant.disturbance": "log(t - 1)"}}, "plant.disturbance"),
+    "disturbance pole in the span": ({"set": {"plant.disturbance": "1/(t - 0.1)"}}, "plant.disturbance"),
 }
