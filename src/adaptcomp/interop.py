@@ -23,6 +23,7 @@ from collections.abc import Sequence
 import numpy as np
 import sympy as sp
 
+from . import _validate as check
 from .errors import InputError
 from .expr import TIME
 from .loop import ClosedLoop, assemble_with_values
@@ -115,6 +116,8 @@ def closed_loop_system(plant, control, law, reference, x0, *, name: str = "close
     """
     from .realism import Realism
 
+    _plant(plant)
+    x0 = check.vector("x0", x0, plant.n, what=f"one per state x1..x{plant.n}")  # before anything is derived
     ct = _control()
     loop, values = assemble_with_values(plant, control, law, reference, Realism(model=model, actuator=actuator))
     y = list(loop.states)
@@ -130,7 +133,6 @@ def closed_loop_system(plant, control, law, reference, x0, *, name: str = "close
     init = _Evaluator(loop, values, inputs=y[: loop.n], ordered=at_t0, targets=list(loop.z0))
     if loop.sampled is not None:  # pragma: no cover - Realism refuses a rate limit without a controller
         raise InputError("closed_loop_system is a continuous-time loop", field="controller")
-    x0 = np.asarray(x0, dtype=float)
     y0 = np.concatenate([x0, init(0.0, x0)])
     system = ct.nlsys(
         lambda t, x, u, params: rhs(t, x)[:ny], lambda t, x, u, params: rhs(t, x)[ny:], inputs=0,
@@ -154,6 +156,7 @@ def plant_system(plant, *, name: str = "plant"):
     control.NonlinearIOSystem
         Input ``u``; states and outputs ``x1..xn``.
     """
+    _plant(plant)
     ct = _control()
     consts = {sym: float(plant.constants[n]) for n, sym in plant.constant_symbols.items()}
     u = sp.Symbol("u", real=True)
@@ -188,7 +191,8 @@ def plant_system(plant, *, name: str = "plant"):
         return np.array([*y[1:n], *f(t, u_[0], *y)], dtype=float)
 
     system = ct.nlsys(upd, lambda t, y, u_, params: y[:n], inputs=["u"], outputs=names, states=states, name=name)
-    system.initial_state = lambda x0: np.concatenate([np.asarray(x0, dtype=float), np.zeros(len(w))])
+    system.initial_state = lambda x0: np.concatenate([check.vector("x0", x0, n, what=f"one per state x1..x{n}"),
+                                                      np.zeros(len(w))])  # fmt: skip
     return system
 
 
@@ -215,6 +219,7 @@ def controller_system(plant, control, law, *, name: str = "controller"):
         ``theta_hat1..r``. Its ``initial_state(x0, xd0)`` gives z(t0) from x(t0) and
         xd0 = [xd1..xdn, x1d_n] at t0.
     """
+    _plant(plant)
     ct = _control()
     loop, values = assemble_with_values(plant, control, law, Reference("0"))  # x^d comes in as inputs
     n, m = loop.n, loop.n_z
@@ -235,8 +240,21 @@ def controller_system(plant, control, law, *, name: str = "controller"):
     system = ct.nlsys(upd, out, inputs=[f"x{i + 1}" for i in range(n)] + [f"xd{i + 1}" for i in range(n)] + ["x1d_n"],
                       outputs=["u"] + [f"theta_hat{i + 1}" for i in range(loop.r)],
                       states=loop.state_names[n : n + m], name=name)  # fmt: skip
-    system.initial_state = lambda x0, xd0: init(0.0, [*np.asarray(x0, float), *np.asarray(xd0, float)])
+
+    def initial_state(x0, xd0):
+        x0 = check.vector("x0", x0, n, what=f"one per state x1..x{n}")
+        return init(0.0, [*x0, *check.vector("xd0", xd0, n + 1, what="xd1..xdn and x1d_n")])
+
+    system.initial_state = initial_state
     return system
+
+
+def _plant(plant) -> None:
+    """Refuse what is not a Plant before anything is derived from it."""
+    from .plant import Plant
+
+    if not isinstance(plant, Plant):
+        raise InputError(f"plant must be an adaptcomp.Plant, got {check.show(plant)}", field="plant")
 
 
 def _name(output: str) -> str:

@@ -76,7 +76,12 @@ def resolve_options(t0: float, t_end: float, *, strict: bool = False, **given: A
             "max_abs_e*_after starts inside the run",
             field="after",
         )
-    if strict and not out["window_start"] <= out["window_end"]:
+    if not strict and out["after"] < t0:
+        raise check.InputError(f"after = {out['after']!r} is before the run's start t0 = {t0!r}: the steady state "
+                               "of max_abs_e*_after starts inside the run", field="after")  # fmt: skip
+    # a run that stopped early ends before a window given in full (its metrics are NaN), not before a
+    # window_start given alone: window_end is then the end of what was recorded
+    if (strict or given.get("window_end") is not None) and not out["window_start"] <= out["window_end"]:
         raise check.InputError(f"window_start = {out['window_start']!r} is after window_end = {out['window_end']!r}",
                                field="window_start")  # fmt: skip
     return out

@@ -56,8 +56,8 @@ class Model:
                 plant = Plant(order=order, basis=self.basis, theta=self.nominal, constants=self.constants,
                               names=self.names)  # fmt: skip
             except InputError as exc:
-                if exc.field == "theta":
-                    exc.field = "nominal"
+                if exc.field is not None and (exc.field == "theta" or exc.field.startswith("theta[")):
+                    exc.field = "nominal" + exc.field[len("theta") :]  # theta[0] is nominal[0]
                     exc.args = (str(exc).replace("theta", "nominal", 1),)
                 raise
             self._plants[order] = plant

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -11,6 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from . import _validate
 from . import metrics as _metrics
 from ._io import replacing, require, write_text
 from .errors import InputError
@@ -222,7 +224,7 @@ class Result:
         its schema. The metadata holds the provenance (``info``: the scenario, the versions, the
         kernel). Every file is written whole or not at all (a temporary file renamed over it).
         """
-        path = Path(path)
+        path = _path(path)
         meta = json.dumps(self._meta())
         if path.suffix == ".npz":
             arrays = {k: getattr(self, k) for k in _ARRAYS if getattr(self, k) is not None}
@@ -259,7 +261,7 @@ class Result:
             malformed entry, arrays of inconsistent shapes, or numbers that are not finite.
             Pickled data is never loaded.
         """
-        path = Path(path)
+        path = _path(path)
         if path.suffix not in (".npz", ".csv", ".parquet"):
             raise InputError(
                 f"cannot load a result from {path.suffix or 'a file without suffix'!r}; use a .npz, .csv or .parquet "
@@ -398,6 +400,14 @@ def _read_npz(path: Path, bad) -> tuple[dict, dict]:
         raise bad(f"it lacks the arrays {', '.join(missing)}")
     arrays.setdefault("V", None)
     return meta, arrays
+
+
+def _path(path) -> Path:
+    """The path of a result file, refused unless it is a text or a path (a number, None, bytes)."""
+    if not isinstance(path, (str, os.PathLike)) or isinstance(path, bytes):
+        raise InputError(f"path must be the path of a result file (.npz, .csv or .parquet), got "
+                         f"{_validate.show(path)}", field="path")  # fmt: skip
+    return Path(path)
 
 
 def _write_csv(path: Path, cols: dict[str, np.ndarray]) -> None:

@@ -126,6 +126,9 @@ CALLS = {
     "sg sigma NaN": (lambda: ac.laws.SpeedGradient(sigma=float("nan")), "sigma"),
     "gradient projection text": (lambda: ac.laws.Gradient(projection="0,1"), "projection"),
     "huang dead zone negative": (lambda: ac.laws.Huang(dead_zone=-1.0), "dead_zone"),
+    "friedland_park sigma": (lambda: ac.laws.FriedlandPark(sigma=0.1), "sigma"),
+    "friedland_park unknown setting": (lambda: ac.laws.FriedlandPark(alpha=1.0, gamma=2.0), "gamma"),
+    "sg misspelt setting": (lambda: ac.laws.SpeedGradient(gama=120), "gama"),
     # Controller: a measurement of the wrong length or kind, a time out of order, is refused
     "Controller step short after the first": (lambda: controller(1).step(1e-3, [0.5]), "y"),
     "Controller step short array": (lambda: controller(1).step(1e-3, np.array([0.5])), "y"),
@@ -163,4 +166,22 @@ CALLS = {
         lambda: run(plant=ac.Plant(2, BASIS, [0.3, 0.1, 0.3], disturbance="1/(t - 0.05)")),
         "disturbance",
     ),
+    "Model nominal boolean": (lambda: ac.Model(["x1"], [True]), "nominal[0]"),
+    "Model nominal text": (lambda: ac.Model(BASIS, [0.3, "a", 0.3]), "nominal[1]"),
+    "metrics after before t0": (lambda: run().metrics(after=-1), "after"),
+    "metrics window reversed": (lambda: run().metrics(window_start=0.08, window_end=0.02), "window_start"),
+    # python-control interop, results
+    "plant_system text": (lambda: ac.interop.plant_system("x"), "plant"),
+    "controller_system text": (lambda: ac.interop.controller_system("x", K, ac.laws.SpeedGradient()), "plant"),
+    "closed_loop_system x0 short": (
+        lambda: ac.interop.closed_loop_system(PLANT, K, ac.laws.SpeedGradient(), REF, [0.5]),
+        "x0",
+    ),
+    "closed_loop_system x0 text": (
+        lambda: ac.interop.closed_loop_system(PLANT, K, ac.laws.SpeedGradient(), REF, "0.5"),
+        "x0",
+    ),
+    "Result.load a number": (lambda: ac.Result.load(42), "path"),
+    "Result.load None": (lambda: ac.Result.load(None), "path"),
+    "save a number": (lambda: run().save(42), "path"),
 }

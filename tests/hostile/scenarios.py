@@ -268,8 +268,27 @@ CASES: dict[str, tuple[dict | str, str]] = {
     "huang q tower": ({"set": {"laws": [{"law": "huang", "q": "9**9**9"}]}}, "laws[0].q"),
     "huang q complex": ({"set": {"laws": [{"law": "huang", "q": "sqrt(-1)"}]}}, "laws[0].q"),
     "observer on the wrong plant": ({"set": {"laws": [{"law": "friedland_park"}]}}, "laws[0]"),
+    "observer with a robust modification": (
+        {
+            "set": {
+                "plant.order": 1,
+                "plant.basis": ["sign(x1)"],
+                "plant.theta": [0.3],
+                "plant.x0": [0.5],
+                "control.gains": [10.0],
+                "laws": [{"law": "friedland_park", "sigma": 0.1}],
+            }
+        },  # fmt: skip
+        "laws[0].sigma",
+    ),
     # -- the disturbance: a function of t only, finite on the span
     "disturbance of the state": ({"set": {"plant.disturbance": "x1"}}, "plant.disturbance"),
     "disturbance log(t - 1)": ({"set": {"plant.disturbance": "log(t - 1)"}}, "plant.disturbance"),
     "disturbance pole in the span": ({"set": {"plant.disturbance": "1/(t - 0.1)"}}, "plant.disturbance"),
+    # -- the model's nominal theta is named nominal
+    "model nominal boolean": (
+        {"set": {"model": {"basis": ["sign(x2)", "x1", "x2"], "nominal": [True, 0.1, 0.3]}}},
+        "model.nominal[0]",
+    ),
+    "window reversed": ({"set": {"metrics": {"window_start": 0.15, "window_end": 0.05}}}, "metrics.window_start"),
 }

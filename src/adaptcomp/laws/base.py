@@ -170,7 +170,48 @@ class LawEquations:
     dz_extra: list[sp.Expr] | None = None  # terms added to dz as they are, after it (robust.py's leakage)
 
 
-class Law(abc.ABC):
+class _LawType(abc.ABCMeta):
+    """The laws' metaclass: a setting a law does not have is an :class:`InputError` naming it, with the settings
+    it has (Python's TypeError would name neither), wherever the law class comes from."""
+
+    def __call__(cls, *args, **kwargs):
+        try:
+            return super().__call__(*args, **kwargs)
+        except TypeError:
+            refusal = _bad_settings(cls, args, kwargs)
+            if refusal is None:  # the call binds: the TypeError is the law's own
+                raise
+            raise refusal from None
+
+
+def _bad_settings(cls, args: tuple, kwargs: dict) -> InputError | None:
+    """Why ``cls(*args, **kwargs)`` does not bind to the law's ``__init__`` (an error naming the setting), or None."""
+    try:
+        sig = inspect.signature(cls.__init__)
+        sig.bind(None, *args, **kwargs)
+    except TypeError as exc:
+        why = str(exc)
+    except ValueError:  # no signature to read
+        return None
+    else:
+        return None
+    names = [k for k in sig.parameters if k != "self"]
+    has = f"its settings are: {', '.join(names) or '(none)'}"
+    unknown = [k for k in kwargs if k not in sig.parameters]
+    if unknown:
+        from .robust import SETTINGS as ROBUST
+
+        key = unknown[0]
+        extra = ""
+        if key in ROBUST:
+            takers = [n for n, c in REGISTRY.items() if key in c.setting_names()]
+            extra = (f"; the robust modifications ({', '.join(ROBUST)}) are settings of the laws "
+                     f"{', '.join(takers)}")  # fmt: skip
+        return InputError(f"{cls.__name__} has no setting {key!r}; {has}{extra}", field=key)
+    return InputError(f"{cls.__name__}: {why}; {has}")
+
+
+class Law(abc.ABC, metaclass=_LawType):
     """Base class of update laws.
 
     The contract a law keeps (the engine, the scenario files and the sweeps rely on it,
