@@ -25,6 +25,21 @@ def test_python_example_runs_as_written(tmp_path, monkeypatch, capsys):
     assert np.allclose(ns["control"].P(2), [[1.35, 0.05], [0.05, 0.11]], atol=1e-12)
 
 
+def test_the_scenario_build_call_runs_as_written():
+    """The README's Scenario.build(...) sentence is a call of its signature, on the first example's objects."""
+    from adaptcomp.scenario import Scenario
+
+    text = " ".join(README.read_text().split())
+    call = re.search(r"`(Scenario\.build\(.*?\))`", text).group(1).replace(", ...}", "}")
+    first = blocks("python")[0]
+    ns = {"Scenario": Scenario}
+    exec(compile(first.split("res = ac.simulate")[0], "README.md", "exec"), ns)
+    sc = eval(call, ns)
+    assert [s.label for s in sc.laws] == ["proposed"] and sc.simulation.t_end == 10 and sc.x0 == [0.5, 0.0]
+    ns["ref"] = "cos(t)"  # a formula as the reference
+    assert eval(call, ns).reference.formula == "cos(t)"
+
+
 def test_the_realism_example_runs_as_written():
     """The second example continues the first: a LuGre truth, a 1 kHz controller, an encoder, |u| <= 3."""
     first, real = blocks("python")[:2]

@@ -34,6 +34,7 @@ import dataclasses
 import inspect
 import re
 import tomllib
+import unicodedata
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -210,8 +211,13 @@ class Scenario:
 
         Parameters
         ----------
-        plant, control, reference
-            The parts (``reference`` a :class:`Reference` or a :class:`ReferenceModel`).
+        plant : Plant
+            The plant.
+        control : LinearizingControl
+            The gains k (or poles) and Q.
+        reference : str, Reference or ReferenceModel
+            The desired trajectory: a formula x1d(t) such as ``"cos(t)"`` (a :class:`Reference`), a
+            :class:`Reference` or a :class:`ReferenceModel`.
         laws : mapping of label to law, or sequence of laws
             The laws to compare (labelled by their names when given as a list).
         x0 : sequence of float
@@ -232,20 +238,57 @@ class Scenario:
         Scenario
             The study; ``to_toml()`` writes it as a scenario file, and ``adaptcomp.sweep`` sweeps it.
         """
+        file = f"<scenario {name}>" if isinstance(name, str) else "<scenario>"
+        if not isinstance(plant, Plant):
+            raise InputError(f"plant must be an adaptcomp.Plant, got {check.show(plant)}", field="plant")
+        if not isinstance(control, LinearizingControl):
+            raise InputError(f"control must be an adaptcomp.LinearizingControl (e.g. LinearizingControl(gains=[10, "
+                             f"5])), got {check.show(control)}", field="control")  # fmt: skip
+        if isinstance(reference, str):  # a formula x1d(t), as [reference] x1d = "..." writes it
+            reference = Reference(reference)
+        if not isinstance(reference, (Reference, ReferenceModel)):
+            raise InputError(f"reference must be a formula x1d(t) such as 'cos(t)', an adaptcomp.Reference or an "
+                             f"adaptcomp.ReferenceModel, got {check.show(reference)}", field="reference")  # fmt: skip
+        if not isinstance(name, str):
+            raise InputError(f"name must be a text, got {check.show(name)}", field="name")
+        if not isinstance(description, str):
+            raise InputError(f"description must be a text, got {check.show(description)}", field="description")
+        x0 = _build(file, "plant.", lambda: check.vector("x0", x0, plant.n, what=f"one per state x1..x{plant.n}"))
+        x0 = x0.tolist()  # checked as the file's plant.x0 would be
         if simulation is None:
             if t_end is None:
                 raise InputError("give t_end or simulation", field="t_end")
             simulation = SimulationSettings(t_end=t_end)
         elif isinstance(simulation, dict):
+            _check_keys(file, "simulation.", simulation, SECTIONS["simulation"])
             simulation = SimulationSettings(**simulation)
-        specs = laws.items() if isinstance(laws, dict) else [(law.name, law) for law in laws]
-        draft = cls(file="<scenario>", name=name, description=description, plant=plant, x0=list(x0),
+        elif not isinstance(simulation, SimulationSettings):
+            raise InputError(f"simulation must be an adaptcomp.settings.SimulationSettings or a dict of its fields, "
+                             f"got {check.show(simulation)}", field="simulation")  # fmt: skip
+        if metrics is not None and not isinstance(metrics, dict):
+            raise InputError(f"metrics must be a dict of metric options, got {check.show(metrics)}", field="metrics")
+        if isinstance(laws, dict):
+            specs = list(laws.items())
+        elif isinstance(laws, (list, tuple)):
+            specs = [(getattr(law, "name", None), law) for law in laws]
+        else:
+            raise InputError(f"laws must be a dict of label: law or a list of laws, got {check.show(laws)}",
+                             field="laws")  # fmt: skip
+        if not specs:
+            raise InputError("laws is empty; give at least one law", field="laws")
+        for i, (label, law) in enumerate(specs):
+            if not isinstance(law, Law):
+                key = f"laws[{label!r}]" if isinstance(laws, dict) else f"laws[{i}]"
+                raise InputError(f"{key} must be an update law of adaptcomp.laws, got {check.show(law)}", field=key)
+            if not isinstance(label, str):
+                raise InputError(f"the label of laws[{i}] must be a text, got {check.show(label)}", field="laws")
+        draft = cls(file="<scenario>", name=name, description=description, plant=plant, x0=x0,
                     reference=reference, control=control, simulation=simulation,
-                    laws=[LawSpec(label=str(label), law=law, settings=law.get_params()) for label, law in specs],
+                    laws=[LawSpec(label=label, law=law, settings=law.get_params()) for label, law in specs],
                     metrics=dict(metrics or {}),
                     realism=Realism(model=model, controller=controller, sensors=sensors,
                                     actuator=actuator))  # fmt: skip
-        return loads(draft.to_toml(), file=f"<scenario {name}>")
+        return loads(draft.to_toml(), file=file)
 
     def to_toml(self) -> str:
         """The scenario as the text of a scenario file (``loads`` of it gives the same study)."""
@@ -420,6 +463,20 @@ MAX_FILE = 1_000_000  # characters of a scenario or sweep file
 MAX_LABEL = 100  # characters of a label (it names files)
 
 
+def _file_name(file: str, key: str, text: str, why: str) -> None:
+    """Refuse a name or label that could not name a file as it is: a control character (NUL, a newline), a
+    path separator, or only dots (``..`` names the folder above)."""
+    bad = next((c for c in text if unicodedata.category(c) == "Cc" or c in "/\\"), None)
+    if bad is not None:
+        what = f"the path separator {bad!r}" if bad in "/\\" else f"the control character {bad!r}"
+        raise ScenarioError(file, key, f"{check.show(text)} holds {what}; {why}: use letters, digits, spaces and "
+                            "punctuation other than / and \\")  # fmt: skip
+    if not text.strip():
+        raise ScenarioError(file, key, f"must be a non-empty text, got {check.show(text)}")
+    if not text.strip(". "):
+        raise ScenarioError(file, key, f"{check.show(text)} is only dots; {why}: use letters or digits")
+
+
 def parse_toml(text: str, file: str, error=None) -> dict:
     """The tables of a TOML text; malformed, huge or too deeply nested text is an ``error(file, "", why)``."""
     error = error or ScenarioError
@@ -448,6 +505,11 @@ def loads(text: str, *, file: str = "<scenario>") -> Scenario:
             raise ScenarioError(file, key, f"must be {want}, got {_typename(data[key])}")
     for section in TABLES & set(data):
         _check_keys(file, f"{section}.", data[section], SECTIONS[section])
+    if "name" in data:
+        if len(data["name"]) > MAX_LABEL:
+            raise ScenarioError(file, "name", f"is {len(data['name'])} characters long; the name names the output "
+                                f"folder and holds at most {MAX_LABEL}")  # fmt: skip
+        _file_name(file, "name", data["name"], "the name names the output folder")
 
     pl = dict(data["plant"])
     x0 = pl.pop("x0")
@@ -510,6 +572,7 @@ def loads(text: str, *, file: str = "<scenario>") -> Scenario:
         if len(label) > MAX_LABEL:
             raise ScenarioError(file, f"{prefix}.label", f"is {len(label)} characters long; labels name the output "
                                 f"files and hold at most {MAX_LABEL}")  # fmt: skip
+        _file_name(file, f"{prefix}.label", label, "labels name the output files")
         if label in labels:
             raise ScenarioError(
                 file,

@@ -20,6 +20,14 @@ def controller(steps: int = 0):
     return ctl
 
 
+def build(**kw):
+    from adaptcomp.scenario import Scenario
+
+    args = dict(plant=PLANT, control=K, laws=[ac.laws.SpeedGradient()], reference=REF, x0=[0.5, 0.0], t_end=0.1)
+    args.update(kw)
+    return Scenario.build(**args)
+
+
 def run(**kw):
     args = dict(plant=PLANT, control=K, law=ac.laws.SpeedGradient(), reference=REF, x0=[0.5, 0.0], t_end=0.1)
     args.update(kw)
@@ -170,6 +178,22 @@ CALLS = {
     "Model nominal text": (lambda: ac.Model(BASIS, [0.3, "a", 0.3]), "nominal[1]"),
     "metrics after before t0": (lambda: run().metrics(after=-1), "after"),
     "metrics window reversed": (lambda: run().metrics(window_start=0.08, window_end=0.02), "window_start"),
+    # Scenario.build: validated as a file is; a name or label that would not name a file is refused
+    "build label NUL": (lambda: build(laws={"a\x00b": ac.laws.SpeedGradient()}), "laws[0].label"),
+    "build label a path": (lambda: build(laws={"../x": ac.laws.SpeedGradient()}), "laws[0].label"),
+    "build name a path": (lambda: build(name="../x"), "name"),
+    "build name a number": (lambda: build(name=1), "name"),
+    "build plant text": (lambda: build(plant="p"), "plant"),
+    "build control a list": (lambda: build(control=[10, 5]), "control"),
+    "build reference a number": (lambda: build(reference=1.0), "reference"),
+    "build reference bad formula": (lambda: build(reference="cos(t"), "x1d"),
+    "build laws a law": (lambda: build(laws=ac.laws.SpeedGradient()), "laws"),
+    "build laws holds text": (lambda: build(laws=["sg"]), "laws[0]"),
+    "build x0 short": (lambda: build(x0=[0.5]), "plant.x0"),
+    "build x0 a number": (lambda: build(x0=0.5), "plant.x0"),
+    "build simulation unknown key": (lambda: build(t_end=None, simulation={"bogus": 1}), "simulation.bogus"),
+    "build simulation no t_end": (lambda: build(t_end=None, simulation={"dt": 1e-3}), "simulation.t_end"),
+    "build simulation a number": (lambda: build(t_end=None, simulation=1.0), "simulation"),
     # python-control interop, results
     "plant_system text": (lambda: ac.interop.plant_system("x"), "plant"),
     "controller_system text": (lambda: ac.interop.controller_system("x", K, ac.laws.SpeedGradient()), "plant"),

@@ -281,6 +281,17 @@ CASES: dict[str, tuple[dict | str, str]] = {
         },  # fmt: skip
         "laws[0].sigma",
     ),
+    # -- names and labels name files: refused, not made safe
+    "label NUL": ({"set": {"laws": [{"law": "sg", "label": "a\x00b"}]}}, "laws[0].label"),
+    "label newline": ({"set": {"laws": [{"law": "sg", "label": "a\nb"}]}}, "laws[0].label"),
+    "label a path": ({"set": {"laws": [{"law": "sg", "label": "../../etc/x"}]}}, "laws[0].label"),
+    "label backslash": ({"set": {"laws": [{"law": "sg", "label": "..\\x"}]}}, "laws[0].label"),
+    "label dots": ({"set": {"laws": [{"law": "sg", "label": ".."}]}}, "laws[0].label"),
+    "name a path": ({"set": {"name": "../x"}}, "name"),
+    "name NUL": ({"set": {"name": "a\x00"}}, "name"),
+    "name dots": ({"set": {"name": ".."}}, "name"),
+    "name empty": ({"set": {"name": " "}}, "name"),
+    "name 100 kB": ({"set": {"name": BIG}}, "name"),
     # -- the disturbance: a function of t only, finite on the span
     "disturbance of the state": ({"set": {"plant.disturbance": "x1"}}, "plant.disturbance"),
     "disturbance log(t - 1)": ({"set": {"plant.disturbance": "log(t - 1)"}}, "plant.disturbance"),
