@@ -348,6 +348,10 @@ def test_export_command_refuses_bad_requests_with_exit_2(tmp_path, capsys):
         (["--law", "proposed", "--ts", "-1"], "ts must be > 0"),
         (["--ts", "1e-3"], "the scenario has 3 laws; choose one with --law"),
         (["--law", "proposed", "--ts", "1e-3", "--prefix", "a-b"], "--prefix: prefix must be a C identifier"),
+        (
+            ["--law", "proposed", "--ts", "1e-3", "--prefix", "a" * 300],
+            "--prefix: prefix is 300 characters long; .*at most 64",
+        ),  # fmt: skip
     ]
     for extra, message in cases:
         assert main(base + extra) == 2

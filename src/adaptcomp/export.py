@@ -36,6 +36,7 @@ from .loop import ClosedLoop
 __all__ = ["CExport", "export_c", "export_scenario", "ctypes_structs", "PRECISIONS"]
 
 PRECISIONS = ("double", "float")
+MAX_PREFIX = 64  # characters of a prefix: it starts every C name and the files' names
 
 
 class _CPrinter(C99CodePrinter):
@@ -226,6 +227,9 @@ def export_c(control, law, reference=None, *, model, ts: float, delay: bool = Fa
             prefix[:1].isdigit():  # fmt: skip
         raise InputError(f"prefix must be a C identifier (letters, digits and _, not starting with a digit), got "
                          f"{check.show(prefix)}", field="prefix")  # fmt: skip
+    if len(prefix) > MAX_PREFIX:
+        raise InputError(f"prefix is {len(prefix)} characters long; it starts every C name and file name, and holds "
+                         f"at most {MAX_PREFIX}", field="prefix")  # fmt: skip
     (loop, values), realism = controller_loop(control, law, reference, model, ts=ts, delay=delay, actuator=actuator,
                                               velocity=velocity, tau=tau)  # fmt: skip
     pr = _CPrinter(precision == "float")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 import adaptcomp as ac
+from adaptcomp.export import export_c
 
 BASIS = ["sign(x2)", "x1", "x2"]
 PLANT = ac.Plant(2, BASIS, [0.3, 0.1, 0.3])
@@ -208,4 +209,11 @@ CALLS = {
     "Result.load a number": (lambda: ac.Result.load(42), "path"),
     "Result.load None": (lambda: ac.Result.load(None), "path"),
     "save a number": (lambda: run().save(42), "path"),
+    # the exported C
+    "export prefix 300 characters": (
+        lambda: export_c(
+            K, ac.laws.SpeedGradient(), REF, model=ac.Model(BASIS, [0.3, 0.1, 0.3]), ts=1e-3, prefix="a" * 300
+        ),  # fmt: skip
+        "prefix",
+    ),
 }
