@@ -151,6 +151,26 @@ def test_without_a_compiler_auto_runs_numba(monkeypatch):
     assert res.info["backend"] == "numba"
 
 
+def test_the_c_backend_without_a_compiler_is_a_set_up_error_naming_the_compiler(monkeypatch, tmp_path, capsys):
+    """ADAPTCOMP_BACKEND=c and no compiler: exit 2 with what was looked for, not an "internal error"; nothing runs."""
+    from adaptcomp.cli import main
+    from adaptcomp.errors import SetupError
+    from adaptcomp.scenario import packaged
+
+    monkeypatch.setattr(cbackend, "compiler", lambda: None)
+    monkeypatch.setenv("ADAPTCOMP_BACKEND", "c")
+    monkeypatch.delenv("CC", raising=False)
+    with pytest.raises(SetupError, match="no C compiler was found: looked for cc, gcc and clang on PATH") as exc:
+        ac.simulate(ac.Plant(2, CASE, THETA), GAINS, ac.laws.Gradient(gamma=5), COS, x0=[0.5, 0.0], t_end=0.1)
+    assert exc.value.field == "ADAPTCOMP_BACKEND"
+    monkeypatch.setenv("CC", "/no/such/cc")
+    out = tmp_path / "out"
+    assert main(["run", str(packaged("coulomb-servo")), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ADAPTCOMP_BACKEND = 'c'") and "CC = '/no/such/cc'" in err, err
+    assert "internal error" not in err and "laws[" not in err and not out.exists()
+
+
 SCRIPT = textwrap.dedent("""
     import json, sys
     import adaptcomp as ac

@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError, OutputError
+from .errors import OutputError, SetupError
 
 __all__ = ["BACKENDS", "backend", "compiler", "translate", "c_source", "CKernel", "load"]
 
@@ -279,10 +279,17 @@ def c_source(blocks: dict[str, str], header: str = "") -> str:
 
 
 def backend() -> str:
-    """``ADAPTCOMP_BACKEND`` checked: auto, c or numba."""
+    """``ADAPTCOMP_BACKEND`` checked: auto, c or numba; ``c`` where no C compiler is found is refused (a set-up
+    error, naming the compiler looked for), as nothing could run on it."""
     value = os.environ.get("ADAPTCOMP_BACKEND", "auto").strip().lower() or "auto"
     if value not in BACKENDS:
-        raise InputError(f"ADAPTCOMP_BACKEND = {value!r} is not a backend; allowed: {', '.join(BACKENDS)}",
+        raise SetupError(f"ADAPTCOMP_BACKEND = {value!r} is not a backend; allowed: {', '.join(BACKENDS)}",
+                         field="ADAPTCOMP_BACKEND")  # fmt: skip
+    if value == "c" and compiler() is None:
+        cc = os.environ.get("CC")
+        looked = f"CC = {cc!r} (not an executable on PATH)" if cc else "cc, gcc and clang on PATH (none is there)"
+        raise SetupError(f"ADAPTCOMP_BACKEND = 'c' asks for the C backend, but no C compiler was found: looked for "
+                         f"{looked}; install one, set CC to one, or set ADAPTCOMP_BACKEND to auto or numba",
                          field="ADAPTCOMP_BACKEND")  # fmt: skip
     return value
 

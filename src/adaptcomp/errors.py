@@ -49,6 +49,14 @@ class FileError(InputError):
         self.file, self.key = file, key
 
 
+class SetupError(InputError):
+    """The environment is set so that nothing can run (``ADAPTCOMP_BACKEND=c`` and no C compiler).
+
+    Not a value of a study: a scenario does not key it to one of its settings. The message
+    names the environment variable (``field``), what was looked for and what to change.
+    """
+
+
 class FormulaError(InputError):
     """A formula could not be parsed: the message shows where and why.
 

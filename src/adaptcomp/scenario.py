@@ -44,7 +44,7 @@ from . import _validate as check
 from .actuator import Actuator
 from .control import LinearizingControl
 from .engine import check_printable
-from .errors import FileError, InputError
+from .errors import FileError, InputError, SetupError
 from .friction import from_table as friction_from_table
 from .laws import REGISTRY
 from .laws.base import Law
@@ -370,7 +370,7 @@ def _wrap(file: str, prefix: str, exc: InputError) -> ScenarioError:
 def _build(file: str, prefix: str, make):
     try:
         return make()
-    except FileError:
+    except (FileError, SetupError):  # keyed already, or not a value of the scenario
         raise
     except InputError as exc:
         raise _wrap(file, prefix, exc) from None
