@@ -146,6 +146,32 @@ def test_a_cache_that_others_can_write_is_refused(scenario, tmp_path, capsys, mo
     assert not out.exists()
 
 
+def test_an_existing_cache_folder_is_made_private_when_it_is_adaptcomp_s(tmp_path, monkeypatch):
+    """A cache folder made 0755 (by an older adaptcomp, a umask, a copy) becomes 0700 as documented; a folder of
+    the user's that holds other files keeps its mode (its kernels' own __pycache__ is made private)."""
+    from adaptcomp.engine import cache_dir
+
+    cache = tmp_path / "cache"
+    (cache / "__pycache__").mkdir(parents=True)
+    for folder in (cache, cache / "__pycache__"):
+        folder.chmod(0o755)
+    (cache / "kernel_0123456789abcdef0123.py").write_text("x = 1\n")
+    (cache / "index_0123456789abcdef0123.txt").write_text("0" * 20)
+    (cache / "__pycache__" / "kernel_0123456789abcdef0123.run-1.py311.nbi").write_bytes(b"1234")
+    monkeypatch.setenv("ADAPTCOMP_CACHE_DIR", str(cache))
+    assert cache_dir() == cache
+    assert stat.S_IMODE(cache.stat().st_mode) == 0o700
+    assert stat.S_IMODE((cache / "__pycache__").stat().st_mode) == 0o700
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    mine.chmod(0o755)
+    (mine / "notes.txt").write_text("the user's")
+    monkeypatch.setenv("ADAPTCOMP_CACHE_DIR", str(mine))
+    assert cache_dir() == mine
+    assert stat.S_IMODE(mine.stat().st_mode) == 0o755
+    assert stat.S_IMODE((mine / "__pycache__").stat().st_mode) == 0o700
+
+
 def test_cache_info_and_clear(tmp_path, capsys, monkeypatch):
     cache = tmp_path / "cache"
     monkeypatch.setenv("ADAPTCOMP_CACHE_DIR", str(cache))

@@ -72,9 +72,19 @@ def cache_dir() -> Path:
                     f"run `chmod 700 {folder}` or set ADAPTCOMP_CACHE_DIR to a private folder",
                     field=field,
                 )
+            if stat.S_IMODE(st.st_mode) & 0o077 and _only_cache_files(folder):  # made before, or by mkdir's umask
+                folder.chmod(0o700)  # adaptcomp's own folder: private, as documented (others may have read it)
     except OSError as exc:
         raise InputError(f"the kernel cache {path} cannot be made: {exc.strerror or exc}", field=field) from None
     return path
+
+
+_CACHE_FILE = re.compile(r"(kernel|index)_[0-9a-f]+[.\w-]*|__pycache__|\.tmp_(kernel|c)_.*|\..*\.tmp-.*")
+
+
+def _only_cache_files(folder: Path) -> bool:
+    """Whether a folder holds nothing but the kernel cache's files (adaptcomp owns it: its mode is adaptcomp's)."""
+    return all(_CACHE_FILE.fullmatch(name) for name in os.listdir(folder))
 
 
 def _numba_files(folder: Path, digest: str) -> list[Path]:
