@@ -172,6 +172,20 @@ def test_an_existing_cache_folder_is_made_private_when_it_is_adaptcomp_s(tmp_pat
     assert stat.S_IMODE((mine / "__pycache__").stat().st_mode) == 0o700
 
 
+def test_numba_cache_dir_does_not_move_the_kernels_out_of_the_private_cache(tmp_path):
+    """With NUMBA_CACHE_DIR (and a locator list) set, numba's pickles of adaptcomp's kernels are still written in
+    adaptcomp's folder, under its checksums; nothing of theirs goes where the environment says."""
+    path = tmp_path / "one.toml"
+    path.write_text(BASE.split('[[laws]]\nlaw = "huang"')[0].replace('law = "sg"', 'law = "gradient"'))
+    cache, elsewhere = tmp_path / "cache", tmp_path / "numba"
+    env = {"ADAPTCOMP_CACHE_DIR": str(cache), "NUMBA_CACHE_DIR": str(elsewhere),
+           "NUMBA_CACHE_LOCATOR_CLASSES": "UserWideCacheLocator", **NUMBA}  # fmt: skip
+    proc = adaptcomp("run", str(path), "--out", str(tmp_path / "a"), "--no-figures", env=env)
+    assert proc.returncode == 0, proc.stderr
+    assert not elsewhere.exists() or not [p for p in elsewhere.rglob("kernel_*")]
+    assert list((cache / "__pycache__").glob("kernel_*.nbi")) and list(cache.glob("kernel_*.sums.json"))
+
+
 def test_cache_info_and_clear(tmp_path, capsys, monkeypatch):
     cache = tmp_path / "cache"
     monkeypatch.setenv("ADAPTCOMP_CACHE_DIR", str(cache))

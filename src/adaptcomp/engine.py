@@ -37,6 +37,7 @@ import numpy as np
 
 from ._io import warn as _warn
 from ._io import write_text
+from ._numba_cache import own_cache
 from ._version import __version__
 from .errors import DerivationError, InputError, OutputError
 from .integrators import method as get_method
@@ -312,7 +313,8 @@ def kernel(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | None
         spec = importlib.util.spec_from_file_location(name, path)
         module = importlib.util.module_from_spec(spec)
         sys.modules[name] = module
-        spec.loader.exec_module(module)
+        with own_cache():  # numba caches its machine code in folder/__pycache__, whatever NUMBA_CACHE_DIR says
+            spec.loader.exec_module(module)
         k = Kernel(module=module, path=path, digest=digest, method=method, options=options,
                    load_seconds=time.perf_counter() - t0)  # fmt: skip
         _LOADED[digest] = k
