@@ -12,7 +12,7 @@ import pytest
 
 import adaptcomp as ac
 from adaptcomp.cli import main
-from adaptcomp.scenario import ScenarioError, load, loads, packaged
+from adaptcomp.scenario import ScenarioError, find, load, loads, packaged
 
 FIGURES = ["fig1_position_error", "fig2_velocity_error", "fig3_params_huang", "fig4_params_proposed"]
 FINITE = [
@@ -189,6 +189,32 @@ def test_failed_simulation_exits_1_and_keeps_the_other_runs(tmp_path, capsys):
     rows = list(csv.DictReader(open(out / "metrics.csv")))
     assert len(rows) == 3 and {r["status"] for r in rows} == {"diverged"}
     assert all((out / f"{r['label']}.npz").exists() for r in rows)
+
+
+def test_csv_cells_that_a_spreadsheet_would_run_are_written_as_text(tmp_path):
+    """A label such as =HYPERLINK(...) is a text cell in metrics.csv (prefixed with '), not a formula; numbers,
+    negative ones too, stay numbers."""
+    from adaptcomp.tables import write_csv
+
+    labels = ['=HYPERLINK("x.example", "click")', "+1+2", "-cos(t)", "@SUM(A1)"]
+    laws = "".join(f"\n[[laws]]\nlaw = 'sg'\nlabel = '{label}'\n" for label in labels)
+    path = tmp_path / "s.toml"
+    path.write_text(find("yoo-yang-2005").read_text().split("[[laws]]")[0].replace("t_end = 10.0", "t_end = 2.0")
+                    + laws)  # fmt: skip
+    out = tmp_path / "out"
+    assert main(["run", str(path), "--out", str(out), "--no-figures", "--formats", "npz"]) == 0
+    rows = list(csv.reader(open(out / "metrics.csv")))
+    assert [r[0] for r in rows[1:]] == ["'" + label for label in labels]
+    assert float(rows[1][rows[0].index("iae_e1")]) > 0
+    write_csv(tmp_path / "t.csv", [{"label": "=1+1", "x": -1.5, "y": "-2", "n": -3}])
+    assert (tmp_path / "t.csv").read_text().splitlines() == ["label,x,y,n", "'=1+1,-1.5,'-2,-3"]
+    import pandas as pd
+
+    from adaptcomp.tables import csv_frame
+
+    table = pd.DataFrame({"law": ["@x", "sg"], "plant.theta[0]": [-0.5, 0.3], "status": ["ok", "-"]})
+    assert csv_frame(table).to_csv(index=False).splitlines() == ["law,plant.theta[0],status", "'@x,-0.5,ok",
+                                                                 "sg,0.3,'-"]  # fmt: skip
 
 
 def test_help_and_no_command():

@@ -39,6 +39,7 @@ from .reference import Reference
 from .sampled import Sampled
 from .scenario import Scenario
 from .sensors import Sensors
+from .tables import csv_frame
 
 __all__ = ["CONDITIONS", "Condition", "run_study", "METRICS"]
 
@@ -281,6 +282,6 @@ def run_study(out: Path, *, seeds: int = 20, only: list[str] | None = None, jobs
             "error at the sample instants. Noise rows are mean ± std over the seeds.", "",
             f"{len(table)} runs in {seconds:.1f} s.", ""]  # fmt: skip
     files = [write_text(out / "realism.md", "\n".join(head + report) + "\n")]
-    table.to_csv(out / "realism.csv", index=False)
+    csv_frame(table).to_csv(out / "realism.csv", index=False)
     files.append(out / "realism.csv")
     return {"table": table, "seconds": seconds, "files": files, "timings": timings}

@@ -33,6 +33,7 @@ from .reference import Reference
 from .sampled import Sampled
 from .scenario import Scenario
 from .sensors import Sensors
+from .tables import csv_frame
 
 __all__ = ["VARIANTS", "run_study", "conditions", "CONDITIONS"]
 
@@ -226,6 +227,6 @@ def run_study(out: Path, *, seeds: int = 20, only: list[str] | None = None, prog
             "run (after 100 s when tracking under saturation, after 30 s when tracking). Noise rows are "
             "mean ± std over the seeds.", "", f"{len(table)} runs in {seconds:.1f} s.", ""]  # fmt: skip
     files = [write_text(out / "robust.md", "\n".join(head + report) + "\n")]
-    table.to_csv(out / "robust.csv", index=False)
+    csv_frame(table).to_csv(out / "robust.csv", index=False)
     files.append(out / "robust.csv")
     return {"table": table, "seconds": seconds, "files": files, "timings": timings}

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from ._io import replacing
 
-__all__ = ["fmt", "print_table", "markdown", "write_csv", "metric_rows"]
+__all__ = ["fmt", "print_table", "markdown", "write_csv", "metric_rows", "text_cell", "csv_frame"]
 
 
 def fmt(v, *, nan: str = "-", inf: str = "inf") -> str:
@@ -49,14 +49,33 @@ def markdown(header: Sequence[str], rows: Sequence[Sequence]) -> list[str]:
     return lines
 
 
+FORMULA_START = ("=", "+", "-", "@", "\t", "\r")  # what makes a spreadsheet read a cell as a formula
+
+
+def text_cell(value):
+    """A cell of a CSV file: a text that a spreadsheet would run as a formula (``=HYPERLINK(...)``, ``-cos(t)``,
+    ``@SUM(...)``) prefixed with ``'``, which the spreadsheet shows as text; numbers and other values as they are."""
+    return "'" + value if isinstance(value, str) and value.startswith(FORMULA_START) else value
+
+
+def csv_frame(table):
+    """A pandas table with its text cells made safe for spreadsheets (:func:`text_cell`), for ``to_csv``."""
+    out = table.copy()
+    for col in out.columns:
+        if out[col].dtype == object or str(out[col].dtype) in ("string", "str"):
+            out[col] = out[col].map(text_cell)
+    out.columns = [text_cell(str(c)) for c in out.columns]
+    return out
+
+
 def write_csv(path: Path, rows: list[dict], keys: list[str] | None = None) -> Path:
-    """Rows of dicts as a CSV file; floats with 10 significant digits."""
+    """Rows of dicts as a CSV file; floats with 10 significant digits, texts safe for spreadsheets."""
     keys = keys or list(rows[0].keys())
     with replacing(path) as tmp, open(tmp, "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=keys)
-        w.writeheader()
+        w.writerow({k: text_cell(k) for k in keys})
         for r in rows:
-            w.writerow({k: (f"{r[k]:.10g}" if isinstance(r[k], float) else r[k]) for k in keys})
+            w.writerow({k: (f"{r[k]:.10g}" if isinstance(r[k], float) else text_cell(r[k])) for k in keys})
     return path
 
 

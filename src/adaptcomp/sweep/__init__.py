@@ -31,6 +31,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..scenario import Scenario, load, packaged
+from ..tables import csv_frame
 from .axes import SweepError
 from .fill import Template
 from .plan import Plan, make_plan, payload_of
@@ -138,7 +139,7 @@ def sweep(base: Scenario | str | Path, axes: Mapping[str, Any], *, laws: Sequenc
     if store:
         table = store.read_all()
         atomic_write(store.out / "results.parquet", parquet_bytes(table))
-        atomic_write(store.out / "results.csv", table.to_csv(index=False).encode())
+        atomic_write(store.out / "results.csv", csv_frame(table).to_csv(index=False).encode())
         if trace_every:
             table.attrs["trace_files"] = sorted(str(p) for p in store.chunks_dir.glob("*.trace.npz"))
     else:
