@@ -146,6 +146,46 @@ def test_a_cache_that_others_can_write_is_refused(scenario, tmp_path, capsys, mo
     assert not out.exists()
 
 
+def test_an_existing_cache_folder_is_made_private_when_it_is_adaptcomp_s(tmp_path, monkeypatch):
+    """A cache folder made 0755 (by an older adaptcomp, a umask, a copy) becomes 0700 as documented; a folder of
+    the user's that holds other files keeps its mode (its kernels' own __pycache__ is made private)."""
+    from adaptcomp.kernel.engine import cache_dir
+
+    cache = tmp_path / "cache"
+    (cache / "__pycache__").mkdir(parents=True)
+    for folder in (cache, cache / "__pycache__"):
+        folder.chmod(0o755)
+    (cache / "kernel_0123456789abcdef0123.py").write_text("x = 1\n")
+    (cache / "index_0123456789abcdef0123.txt").write_text("0" * 20)
+    (cache / "__pycache__" / "kernel_0123456789abcdef0123.run-1.py311.nbi").write_bytes(b"1234")
+    monkeypatch.setenv("ADAPTCOMP_CACHE_DIR", str(cache))
+    assert cache_dir() == cache
+    assert stat.S_IMODE(cache.stat().st_mode) == 0o700
+    assert stat.S_IMODE((cache / "__pycache__").stat().st_mode) == 0o700
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    mine.chmod(0o755)
+    (mine / "notes.txt").write_text("the user's")
+    monkeypatch.setenv("ADAPTCOMP_CACHE_DIR", str(mine))
+    assert cache_dir() == mine
+    assert stat.S_IMODE(mine.stat().st_mode) == 0o755
+    assert stat.S_IMODE((mine / "__pycache__").stat().st_mode) == 0o700
+
+
+def test_numba_cache_dir_does_not_move_the_kernels_out_of_the_private_cache(tmp_path):
+    """With NUMBA_CACHE_DIR (and a locator list) set, numba's pickles of adaptcomp's kernels are still written in
+    adaptcomp's folder, under its checksums; nothing of theirs goes where the environment says."""
+    path = tmp_path / "one.toml"
+    path.write_text(BASE.split('[[laws]]\nlaw = "huang"')[0].replace('law = "sg"', 'law = "gradient"'))
+    cache, elsewhere = tmp_path / "cache", tmp_path / "numba"
+    env = {"ADAPTCOMP_CACHE_DIR": str(cache), "NUMBA_CACHE_DIR": str(elsewhere),
+           "NUMBA_CACHE_LOCATOR_CLASSES": "UserWideCacheLocator", **NUMBA}  # fmt: skip
+    proc = adaptcomp("run", str(path), "--out", str(tmp_path / "a"), "--no-figures", env=env)
+    assert proc.returncode == 0, proc.stderr
+    assert not elsewhere.exists() or not [p for p in elsewhere.rglob("kernel_*")]
+    assert list((cache / "__pycache__").glob("kernel_*.nbi")) and list(cache.glob("kernel_*.sums.json"))
+
+
 def test_cache_info_and_clear(tmp_path, capsys, monkeypatch):
     cache = tmp_path / "cache"
     monkeypatch.setenv("ADAPTCOMP_CACHE_DIR", str(cache))

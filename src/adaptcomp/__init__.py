@@ -25,7 +25,7 @@ from .errors import DerivationError, DivergenceError, FormulaError, InputError, 
 # controller outside the simulation, and what is read and written; the laws and the sweeps have their own.
 LAYOUT = {
     "kernel": ("program", "codegen", "kernel_template", "cbackend", "engine", "integrators", "metrics", "batch",
-               "loop", "_memo"),
+               "loop", "_memo", "_numba_cache"),
     "parts": ("part", "plant", "friction", "sensors", "actuator", "sampled", "model", "reference", "reference_model",
               "realism", "control", "stiffness"),
     "studies": ("reproduce", "realism_study", "robust_study", "compare", "design", "tables", "plots"),

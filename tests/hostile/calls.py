@@ -5,11 +5,28 @@ from __future__ import annotations
 import numpy as np
 
 import adaptcomp as ac
+from adaptcomp.deploy.export import export_c
 
 BASIS = ["sign(x2)", "x1", "x2"]
 PLANT = ac.Plant(2, BASIS, [0.3, 0.1, 0.3])
 K = ac.LinearizingControl(gains=[10, 5])
 REF = ac.Reference("cos(t)")
+
+
+def controller(steps: int = 0):
+    """The case study's controller at 1 kHz, after ``steps`` samples of a still measurement."""
+    ctl = ac.Controller(K, ac.laws.SpeedGradient(gamma=120), REF, model=ac.Model(BASIS, [0.3, 0.1, 0.3]), ts=1e-3)
+    for k in range(steps):
+        ctl.step(k * 1e-3, [0.5, 0.0])
+    return ctl
+
+
+def build(**kw):
+    from adaptcomp.files.scenario import Scenario
+
+    args = dict(plant=PLANT, control=K, laws=[ac.laws.SpeedGradient()], reference=REF, x0=[0.5, 0.0], t_end=0.1)
+    args.update(kw)
+    return Scenario.build(**args)
 
 
 def run(**kw):
@@ -118,4 +135,85 @@ CALLS = {
     "sg sigma NaN": (lambda: ac.laws.SpeedGradient(sigma=float("nan")), "sigma"),
     "gradient projection text": (lambda: ac.laws.Gradient(projection="0,1"), "projection"),
     "huang dead zone negative": (lambda: ac.laws.Huang(dead_zone=-1.0), "dead_zone"),
+    "friedland_park sigma": (lambda: ac.laws.FriedlandPark(sigma=0.1), "sigma"),
+    "friedland_park unknown setting": (lambda: ac.laws.FriedlandPark(alpha=1.0, gamma=2.0), "gamma"),
+    "sg misspelt setting": (lambda: ac.laws.SpeedGradient(gama=120), "gama"),
+    # Controller: a measurement of the wrong length or kind, a time out of order, is refused
+    "Controller step short after the first": (lambda: controller(1).step(1e-3, [0.5]), "y"),
+    "Controller step short array": (lambda: controller(1).step(1e-3, np.array([0.5])), "y"),
+    "Controller step long": (lambda: controller(1).step(1e-3, [0.5, 0.0, 0.0]), "y"),
+    "Controller step booleans": (lambda: controller(1).step(1e-3, [True, False]), "y[0]"),
+    "Controller step boolean array": (lambda: controller(1).step(1e-3, np.array([True, False])), "y"),
+    "Controller first step booleans": (lambda: controller().step(0.0, [True, 0.0]), "y[0]"),
+    "Controller step text": (lambda: controller(1).step(1e-3, ["0.5", "0"]), "y[0]"),
+    "Controller reset short": (lambda: controller().reset([0.5]), "y"),
+    "Controller reset booleans": (lambda: controller().reset(np.array([True, False])), "y"),
+    "Controller run booleans": (lambda: controller().run([0.0, 1e-3], np.ones((2, 2), dtype=bool)), "Y"),
+    "Controller run short rows": (lambda: controller(1).run([1e-3, 2e-3], [[0.5], [0.5]]), "Y"),
+    "Controller step t repeated": (lambda: controller(2).step(1e-3, [0.5, 0.0]), "t"),
+    "Controller step t backwards": (lambda: controller(3).step(1e-3, [0.5, 0.0]), "t"),
+    "Controller step before the reset": (lambda: controller().reset([0.5, 0.0], t=1.0).step(0.5, [0.5, 0.0]), "t"),
+    "Controller step t text": (lambda: controller().step("0.1", [0.5, 0.0]), "t"),
+    "Controller step t text later": (lambda: controller(1).step("0.1", [0.5, 0.0]), "t"),
+    "Controller step t nan": (lambda: controller(1).step(float("nan"), [0.5, 0.0]), "t"),
+    "Controller step t inf": (lambda: controller(1).step(float("inf"), [0.5, 0.0]), "t"),
+    "Controller step t boolean": (lambda: controller(1).step(True, [0.5, 0.0]), "t"),
+    "Controller reset t nan": (lambda: controller().reset([0.5, 0.0], t=float("nan")), "t"),
+    "Controller reset t text": (lambda: controller().reset([0.5, 0.0], t="0"), "t"),
+    "Controller run t repeated": (lambda: controller().run([0.0, 0.0], [[0.5, 0.0], [0.5, 0.0]]), "t"),
+    "Controller run t backwards": (lambda: controller().run([0.0, 2e-3, 1e-3], np.zeros((3, 2))), "t"),
+    "Controller run before the last step": (lambda: controller(2).run([0.0, 5e-3], np.zeros((2, 2))), "t"),
+    "Controller from_scenario a number": (lambda: ac.Controller.from_scenario(42), "scenario"),
+    "Controller from_scenario law a number": (lambda: ac.Controller.from_scenario("yoo-yang-2005", 1), "law"),
+    # the disturbance is a function of t alone, finite on the span of the run
+    "Plant disturbance of the state": (lambda: ac.Plant(2, BASIS, [0.3, 0.1, 0.3], disturbance="x1"), "disturbance"),
+    "simulate disturbance log(t - 1)": (
+        lambda: run(plant=ac.Plant(2, BASIS, [0.3, 0.1, 0.3], disturbance="log(t - 1)")),
+        "disturbance",
+    ),
+    "simulate disturbance pole": (
+        lambda: run(plant=ac.Plant(2, BASIS, [0.3, 0.1, 0.3], disturbance="1/(t - 0.05)")),
+        "disturbance",
+    ),
+    "Model nominal boolean": (lambda: ac.Model(["x1"], [True]), "nominal[0]"),
+    "Model nominal text": (lambda: ac.Model(BASIS, [0.3, "a", 0.3]), "nominal[1]"),
+    "metrics after before t0": (lambda: run().metrics(after=-1), "after"),
+    "metrics window reversed": (lambda: run().metrics(window_start=0.08, window_end=0.02), "window_start"),
+    # Scenario.build: validated as a file is; a name or label that would not name a file is refused
+    "build label NUL": (lambda: build(laws={"a\x00b": ac.laws.SpeedGradient()}), "laws[0].label"),
+    "build label a path": (lambda: build(laws={"../x": ac.laws.SpeedGradient()}), "laws[0].label"),
+    "build name a path": (lambda: build(name="../x"), "name"),
+    "build name a number": (lambda: build(name=1), "name"),
+    "build plant text": (lambda: build(plant="p"), "plant"),
+    "build control a list": (lambda: build(control=[10, 5]), "control"),
+    "build reference a number": (lambda: build(reference=1.0), "reference"),
+    "build reference bad formula": (lambda: build(reference="cos(t"), "x1d"),
+    "build laws a law": (lambda: build(laws=ac.laws.SpeedGradient()), "laws"),
+    "build laws holds text": (lambda: build(laws=["sg"]), "laws[0]"),
+    "build x0 short": (lambda: build(x0=[0.5]), "plant.x0"),
+    "build x0 a number": (lambda: build(x0=0.5), "plant.x0"),
+    "build simulation unknown key": (lambda: build(t_end=None, simulation={"bogus": 1}), "simulation.bogus"),
+    "build simulation no t_end": (lambda: build(t_end=None, simulation={"dt": 1e-3}), "simulation.t_end"),
+    "build simulation a number": (lambda: build(t_end=None, simulation=1.0), "simulation"),
+    # python-control interop, results
+    "plant_system text": (lambda: ac.interop.plant_system("x"), "plant"),
+    "controller_system text": (lambda: ac.interop.controller_system("x", K, ac.laws.SpeedGradient()), "plant"),
+    "closed_loop_system x0 short": (
+        lambda: ac.interop.closed_loop_system(PLANT, K, ac.laws.SpeedGradient(), REF, [0.5]),
+        "x0",
+    ),
+    "closed_loop_system x0 text": (
+        lambda: ac.interop.closed_loop_system(PLANT, K, ac.laws.SpeedGradient(), REF, "0.5"),
+        "x0",
+    ),
+    "Result.load a number": (lambda: ac.Result.load(42), "path"),
+    "Result.load None": (lambda: ac.Result.load(None), "path"),
+    "save a number": (lambda: run().save(42), "path"),
+    # the exported C
+    "export prefix 300 characters": (
+        lambda: export_c(
+            K, ac.laws.SpeedGradient(), REF, model=ac.Model(BASIS, [0.3, 0.1, 0.3]), ts=1e-3, prefix="a" * 300
+        ),  # fmt: skip
+        "prefix",
+    ),
 }

@@ -41,6 +41,7 @@ from .._version import __version__
 from ..errors import DerivationError, InputError, OutputError
 from ..settings import CodegenOptions
 from ..status import Status
+from ._numba_cache import own_cache
 from .integrators import method as get_method
 from .loop import ClosedLoop
 
@@ -72,9 +73,19 @@ def cache_dir() -> Path:
                     f"run `chmod 700 {folder}` or set ADAPTCOMP_CACHE_DIR to a private folder",
                     field=field,
                 )
+            if stat.S_IMODE(st.st_mode) & 0o077 and _only_cache_files(folder):  # made before, or by mkdir's umask
+                folder.chmod(0o700)  # adaptcomp's own folder: private, as documented (others may have read it)
     except OSError as exc:
         raise InputError(f"the kernel cache {path} cannot be made: {exc.strerror or exc}", field=field) from None
     return path
+
+
+_CACHE_FILE = re.compile(r"(kernel|index)_[0-9a-f]+[.\w-]*|__pycache__|\.tmp_(kernel|c)_.*|\..*\.tmp-.*")
+
+
+def _only_cache_files(folder: Path) -> bool:
+    """Whether a folder holds nothing but the kernel cache's files (adaptcomp owns it: its mode is adaptcomp's)."""
+    return all(_CACHE_FILE.fullmatch(name) for name in os.listdir(folder))
 
 
 def _numba_files(folder: Path, digest: str) -> list[Path]:
@@ -302,7 +313,8 @@ def kernel(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | None
         spec = importlib.util.spec_from_file_location(name, path)
         module = importlib.util.module_from_spec(spec)
         sys.modules[name] = module
-        spec.loader.exec_module(module)
+        with own_cache():  # numba caches its machine code in folder/__pycache__, whatever NUMBA_CACHE_DIR says
+            spec.loader.exec_module(module)
         k = Kernel(module=module, path=path, digest=digest, method=method, options=options,
                    load_seconds=time.perf_counter() - t0)  # fmt: skip
         _LOADED[digest] = k

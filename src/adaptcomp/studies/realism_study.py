@@ -39,6 +39,7 @@ from ..parts.plant import Plant
 from ..parts.reference import Reference
 from ..parts.sampled import Sampled
 from ..parts.sensors import Sensors
+from .tables import csv_frame
 
 __all__ = ["CONDITIONS", "Condition", "run_study", "METRICS"]
 
@@ -281,6 +282,6 @@ def run_study(out: Path, *, seeds: int = 20, only: list[str] | None = None, jobs
             "error at the sample instants. Noise rows are mean ± std over the seeds.", "",
             f"{len(table)} runs in {seconds:.1f} s.", ""]  # fmt: skip
     files = [write_text(out / "realism.md", "\n".join(head + report) + "\n")]
-    table.to_csv(out / "realism.csv", index=False)
+    csv_frame(table).to_csv(out / "realism.csv", index=False)
     files.append(out / "realism.csv")
     return {"table": table, "seconds": seconds, "files": files, "timings": timings}

@@ -279,7 +279,7 @@ def reproduce(out: str | Path, *, scenario: str | Path | None = None, quiet: boo
 
 
 def _import_plots() -> None:
-    from .. import plots  # noqa: F401 - matplotlib, imported in a helper while the laws are derived
+    from . import plots  # noqa: F401 - matplotlib, imported in a helper while the laws are derived
 
 
 def _draw(out: Path, jobs: list, runs: list[Result]) -> None:
