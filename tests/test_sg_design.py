@@ -114,7 +114,10 @@ def test_undecidable_conditions_warn_and_numerical_failures_name_a_point():
     assert "t in [0.0, 0.5" in rep["attainability"].how and "not a proof" in rep["attainability"].how
     with pytest.warns(ac.DesignWarning, match="cannot decide") as caught:
         res = ac.simulate(CASE, GAINS, law, COS, x0=[0.5, 0.0], t_end=5)
-    assert sorted(str(w.message).split(": ")[1].split("'s ")[1] for w in caught) == ["attainability", "growth"]
+    msgs = [f"{w.category.__name__}: {w.message}" for w in caught]
+    assert len(msgs) == 2 and sorted(m.split(": ")[2].split("'s ")[1] for m in msgs) == ["attainability", "growth"], (
+        msgs
+    )
     assert res.V[-1] < 0.05 * res.V[0]
     # the identity is no Lyapunov matrix of this A: w > 0 somewhere, and the point is given
     rep = ac.check_design(ac.laws.SpeedGradientDesign(aim="log(1 + e1**2 + e2**2)"), CASE, GAINS, refuse=False)
