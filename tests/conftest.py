@@ -30,12 +30,10 @@ def _fresh_loops_under_mutation_testing(monkeypatch):
     if mutant:
         import importlib
 
-        from adaptcomp import cbackend, engine, loop
+        from adaptcomp import _memo, cbackend
 
         importlib.import_module("adaptcomp.simulate")._PREPARED.clear()  # simulate's kept preparations, too
-        loop._MEMO.clear()
-        engine._LOADED.clear()
-        engine._BLOCKS.clear()
+        _memo.clear()  # the loops, their generated blocks and their loaded kernels
         index = cbackend.index
         monkeypatch.setattr(cbackend, "index", lambda s, method, opts, folder: index((s, mutant), method, opts, folder))
     yield

@@ -59,7 +59,7 @@ def test_a_specialised_batch_gives_the_full_batchs_numbers_bit_for_bit(kind):
         assert np.array_equal(out.status, full.status)
         for name in keep:
             assert np.array_equal(out.metrics[name], full.metrics[name], equal_nan=True), (kind, name)
-    kept = [o for o in loop.kernels if isinstance(o, tuple) and o[1].metrics]
+    kept = [o for o in engine.entry(loop).kernels if isinstance(o, tuple) and o[1].metrics]
     assert {o[1].metrics for o in kept} >= {("iae_e1",), ("max_abs_u_tail",)}  # specialised kernels ran
 
 
@@ -147,7 +147,7 @@ def test_on_numba_a_specialised_batch_is_the_c_one(monkeypatch):
     c = run_batch(loop, X0, params, sim=sim, metrics=DEFAULT_METRICS)
     monkeypatch.setenv("ADAPTCOMP_BACKEND", "numba")
     out = run_batch(loop, X0, params, sim=sim, metrics=DEFAULT_METRICS)
-    backends = {key[-1] == "c": k.backend for key, k in loop.kernels.items() if key[1].metrics}
+    backends = {key[-1] == "c": k.backend for key, k in engine.entry(loop).kernels.items() if key[1].metrics}
     assert backends == {True: "c", False: "numba"} or cbackend.compiler() is None
     assert np.array_equal(out.status, c.status)
     for name in DEFAULT_METRICS:

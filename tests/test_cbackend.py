@@ -158,10 +158,11 @@ SCRIPT = textwrap.dedent("""
     plant = ac.Plant(order=2, basis=["sign(x2)", "x1", "x2"], theta=[float(sys.argv[1]), 0.1, 0.3])
     res = ac.simulate(plant, ac.LinearizingControl(gains=[10, 5]), ac.laws.SpeedGradient(gamma=120),
                       ac.Reference("cos(t)"), x0=[0.5, 0], t_end=1, dt=1e-3)
-    from adaptcomp import engine
-    k = next(iter(cbackend._LOADED.values()))
-    print(json.dumps({"compiled": k.compiled, "x": res.x[-1].tolist(), "digest": k.digest,
-                      "backend": res.info["backend"], "generated": bool(engine._BLOCKS)}))
+    from adaptcomp._memo import STRUCTURES
+    (entry,) = STRUCTURES.values()
+    (k,) = entry.kernels.values()
+    print(json.dumps({"compiled": k.module.compiled, "x": res.x[-1].tolist(), "digest": k.digest,
+                      "backend": res.info["backend"], "generated": bool(entry.blocks)}))
 """)
 
 

@@ -205,8 +205,9 @@ def test_a_new_process_loads_the_kernel_from_disk(tmp_path):
         plant = ac.Plant(order=2, basis=["sign(x2)", "x1", "x2"], theta=[theta, 0.1, 0.3])
         res = ac.simulate(plant, ac.LinearizingControl(gains=[10, 5]), ac.laws.SpeedGradient(gamma=120),
                           ac.Reference("cos(t)"), x0=[0.5, 0], t_end=1, dt=1e-3)
-        from adaptcomp.engine import _LOADED
-        k = next(iter(_LOADED.values()))
+        from adaptcomp._memo import STRUCTURES
+        (entry,) = STRUCTURES.values()
+        (k,) = entry.kernels.values()
         print(json.dumps({"hits": sum(k.module.run.stats.cache_hits.values()),
                           "misses": sum(k.module.run.stats.cache_misses.values()),
                           "x": res.x[-1].tolist(), "digest": k.digest}))

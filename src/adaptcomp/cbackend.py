@@ -446,12 +446,9 @@ def set_threads(n: int) -> None:
     _THREADS[:] = [int(n)]
 
 
-_LOADED: dict[str, CKernel] = {}
-
-
 def load(source: str, folder: Path) -> CKernel:
-    """The kernel of a C source: loaded if this process has it, else from ``folder`` if its checksum holds,
-    else compiled there.
+    """The kernel of a C source: loaded from ``folder`` if its checksum holds, else compiled there.  (The process
+    keeps a loaded kernel in its structure's entry, :mod:`adaptcomp._memo`: this is called on a miss there.)
 
     Raises :class:`CompileError` when the compiler fails and :class:`OSError` when the library cannot be
     loaded; the caller falls back to numba.
@@ -470,18 +467,14 @@ def load(source: str, folder: Path) -> CKernel:
         why = "could not be loaded" if _intact(so, sums) else "was changed or damaged"
         warn(f"the cached C kernel {so.name} {why}; compiling it again")
     _compile(cc, source, folder, so, sums)
-    k = _LOADED[digest] = CKernel(lib=ctypes.CDLL(str(so)), path=so, digest=digest, compiled=True)
-    return k
+    return CKernel(lib=ctypes.CDLL(str(so)), path=so, digest=digest, compiled=True)
 
 
 def loaded(digest: str, folder: Path) -> CKernel | None:
-    """The kernel of a digest (:func:`load`'s) if this process has it or ``folder`` holds it intact, else None:
-    no source, no compiler run (a kernel found through :func:`index`)."""
+    """The kernel of a digest (:func:`load`'s) if ``folder`` holds it intact, else None: no source, no compiler
+    run (a kernel found through :func:`index`)."""
     if not re.fullmatch(r"[0-9a-f]{20}", digest):
         return None
-    k = _LOADED.get(digest)
-    if k is not None:
-        return k
     so, sums = folder / f"kernel_{digest}.so", folder / f"kernel_{digest}.so.sha256"
     if not _intact(so, sums):
         return None
@@ -489,8 +482,7 @@ def loaded(digest: str, folder: Path) -> CKernel | None:
         lib = ctypes.CDLL(str(so))
     except OSError:
         return None  # the caller builds it from its source, which heals it
-    k = _LOADED[digest] = CKernel(lib=lib, path=so, digest=digest)
-    return k
+    return CKernel(lib=lib, path=so, digest=digest)
 
 
 @functools.cache

@@ -37,6 +37,7 @@ import numpy as np
 
 from ._io import warn as _warn
 from ._io import write_text
+from ._memo import STRUCTURES, Entry
 from ._version import __version__
 from .errors import DerivationError, InputError, OutputError
 from .integrators import method as get_method
@@ -157,9 +158,9 @@ def heal(k: Kernel, loop: ClosedLoop, why: str) -> Kernel:
     for p in [*_numba_files(folder, k.digest), _sums_path(folder, k.digest), k.path]:
         with contextlib.suppress(OSError):
             p.unlink()
-    _LOADED.pop(k.digest, None)
-    for key in [key for key, v in loop.kernels.items() if v is k]:
-        del loop.kernels[key]
+    kernels = entry(loop).kernels
+    for key in [key for key, v in kernels.items() if v is k]:
+        del kernels[key]
     return kernel(loop, k.method, k.options)
 
 
@@ -188,10 +189,14 @@ class Kernel:
     backend: str = "numba"  # or "c": module is then a :class:`~adaptcomp.cbackend.CKernel`
 
 
-_LOADED: dict[str, Kernel] = {}
-
-
-_BLOCKS: dict[tuple, tuple[ClosedLoop, dict[str, str]]] = {}
+def entry(loop: ClosedLoop) -> Entry:
+    """The in-process cache entry of a loop's structure (:mod:`adaptcomp._memo`): the loop assembled for it, the
+    generated blocks and the loaded kernels.  A loop assembled outside the memo gets the entry of its structure
+    (the same structure, the same kernels)."""
+    e = STRUCTURES.get(loop.structure)
+    if e is None:
+        e = STRUCTURES[loop.structure] = Entry(loop)
+    return e
 
 
 def blocks_of(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | None = None) -> dict[str, str]:
@@ -207,10 +212,10 @@ def blocks_of(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | N
         from differentiating a jump, say): the message names it.
     """
     options = options or default_options()
-    key = (id(loop), method, options)
-    cached = _BLOCKS.get(key)
-    if cached is not None and cached[0] is loop:
-        return cached[1]
+    kept = entry(loop).blocks
+    cached = kept.get((method, options))
+    if cached is not None:
+        return cached
     from sympy.printing.codeprinter import PrintMethodNotImplementedError
 
     from .codegen import kernel_blocks  # sympy's printers: imported when a kernel is generated, not loaded
@@ -225,7 +230,7 @@ def blocks_of(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | N
             "differentiable as often as the loop needs",
             field="law",
         ) from None
-    _BLOCKS[key] = (loop, blocks)
+    kept[(method, options)] = blocks
     return blocks
 
 
@@ -268,45 +273,43 @@ def _numba_version() -> str:
 
 
 def kernel(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | None = None) -> Kernel:
-    """The compiled kernel of a closed loop and a method (generated and cached on first use)."""
+    """The compiled numba kernel of a closed loop and a method: this process's (its structure's entry), else
+    loaded from the kernel cache on disk, else generated and compiled there."""
     options = options or default_options()
-    key = (method, options)
-    cached = loop.kernels.get(key)
+    kernels = entry(loop).kernels
+    key = (method, options, "numba")
+    cached = kernels.get(key)
     if cached is not None:
         return cached
     src = source_of(loop, method, options)
     digest = hashlib.sha256(src.encode()).hexdigest()[:20]
-    k = _LOADED.get(digest)
-    if k is None:
-        t0 = time.perf_counter()
-        folder = cache_dir()
-        path = folder / f"kernel_{digest}.py"
-        try:
-            same = path.read_bytes() == src.encode()
-        except OSError:
-            same = False
-        if not same:
-            if path.exists():
-                _warn(f"the cached kernel {path.name} was changed or damaged; writing it again")
-            for p in [*_numba_files(folder, digest), _sums_path(folder, digest)]:
-                with contextlib.suppress(OSError):
-                    p.unlink()
-            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp_kernel_", suffix=".py")
-            with os.fdopen(fd, "w") as fh:
-                fh.write(src)
-            os.replace(tmp, path)  # atomic: parallel processes never see half a file
-        why = _verify(folder, digest)
-        if why:
-            _warn(f"the cached machine code of {path.name} was damaged ({why}); removed it, compiling again")
-        name = f"adaptcomp_kernel_{digest}"
-        spec = importlib.util.spec_from_file_location(name, path)
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-        k = Kernel(module=module, path=path, digest=digest, method=method, options=options,
-                   load_seconds=time.perf_counter() - t0)  # fmt: skip
-        _LOADED[digest] = k
-    loop.kernels[key] = k
+    t0 = time.perf_counter()
+    folder = cache_dir()
+    path = folder / f"kernel_{digest}.py"
+    try:
+        same = path.read_bytes() == src.encode()
+    except OSError:
+        same = False
+    if not same:
+        if path.exists():
+            _warn(f"the cached kernel {path.name} was changed or damaged; writing it again")
+        for p in [*_numba_files(folder, digest), _sums_path(folder, digest)]:
+            with contextlib.suppress(OSError):
+                p.unlink()
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp_kernel_", suffix=".py")
+        with os.fdopen(fd, "w") as fh:
+            fh.write(src)
+        os.replace(tmp, path)  # atomic: parallel processes never see half a file
+    why = _verify(folder, digest)
+    if why:
+        _warn(f"the cached machine code of {path.name} was damaged ({why}); removed it, compiling again")
+    name = f"adaptcomp_kernel_{digest}"
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    k = kernels[key] = Kernel(module=module, path=path, digest=digest, method=method, options=options,
+                              load_seconds=time.perf_counter() - t0)  # fmt: skip
     return k
 
 
@@ -329,8 +332,9 @@ def kernel_for(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | 
     if choice == "numba" or (choice == "auto" and cbackend.compiler() is None):
         return kernel(loop, method, options)
     options = options or default_options()
+    kernels = entry(loop).kernels
     key = (method, options, "c")
-    cached = loop.kernels.get(key)
+    cached = kernels.get(key)
     if cached is not None:
         return cached
     t0 = time.perf_counter()
@@ -357,7 +361,7 @@ def kernel_for(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | 
         return kernel(loop, method, options)
     k = Kernel(module=ck, path=ck.path, digest=ck.digest, method=method, options=options,
                load_seconds=time.perf_counter() - t0, backend="c")  # fmt: skip
-    loop.kernels[key] = k
+    kernels[key] = k
     return k
 
 

@@ -16,11 +16,12 @@ Signals, in the order they are computed at each evaluation (``docs/math.md``):
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 import sympy as sp
 
+from ._memo import STRUCTURES, Entry
 from .control import LinearizingControl
 from .errors import ContractError, InputError, NotApplicable
 from .expr import TIME
@@ -45,7 +46,7 @@ class ClosedLoop:
     """The assembled loop: its signals in order, its parameter layout and its outputs.
 
     ``n_z`` is the number of the law's states; the integrated state is y = [x, z].
-    ``kernels`` holds the compiled kernels of this loop (the engine fills it).
+    Its compiled kernels are kept beside it, in its structure's entry of :mod:`adaptcomp._memo`.
     """
 
     n: int
@@ -76,8 +77,6 @@ class ClosedLoop:
         """The law's z' in full (with dz_extra added): for evaluators outside the kernel."""
         base = self.derivatives[self.n : self.n + self.n_z]
         return base if self.dz_extra is None else [b + x for b, x in zip(base, self.dz_extra)]
-
-    kernels: dict[Any, Any] = field(default_factory=dict)
 
     @property
     def n_params(self) -> int:
@@ -154,7 +153,7 @@ def structure_key(plant: Plant, control: LinearizingControl, law: Law, reference
     return key if realism.is_ideal else key + (realism.structure(plant.n),)
 
 
-_MEMO: dict[tuple, ClosedLoop] = {}
+_MEMO = STRUCTURES  # structure key -> Entry: the loop and its kernels (adaptcomp._memo, the one in-process cache)
 
 
 def assemble(plant: Plant, control: LinearizingControl, law: Law, reference: Reference,
@@ -198,11 +197,10 @@ def assemble_with_values(plant, control, law, reference, realism: Realism = IDEA
     check_parts(plant, control, law, reference, realism)
     values = numeric_parameters(plant, control, law, reference, realism)  # validates every number, memo or not
     key = structure_key(plant, control, law, reference, realism)
-    loop = _MEMO.get(key)
-    if loop is None:
-        loop = _build(plant, control, law, reference, key, values, realism)
-        _MEMO[key] = loop
-    return Assembled(loop, values)
+    entry = _MEMO.get(key)
+    if entry is None:
+        entry = _MEMO[key] = Entry(_build(plant, control, law, reference, key, values, realism))
+    return Assembled(entry.loop, values)
 
 
 def _block(name: str, shape: tuple[int, ...]) -> ParamBlock:
