@@ -259,8 +259,8 @@ def test_the_controller_is_the_same_on_both_backends(monkeypatch):
 @pytest.mark.parametrize("backend", ["c", "numba"])
 @pytest.mark.parametrize("diverging", [False, True], ids=["ok", "diverging"])
 def test_the_one_call_run_equals_the_three_calls(monkeypatch, diverging, backend):
-    """start_run (refs, init and run in one call, one ctypes call in C: simulate's path once a kernel has run)
-    gives the run that the three calls give (the path of a first call, or with progress reports), bit for bit."""
+    """start_run (refs, init and run in one call, one ctypes call in C: the first segment of a run that is one
+    segment) gives the run that the three calls give (a run in segments for progress reports), bit for bit."""
     from adaptcomp.loop import assemble_with_values
 
     monkeypatch.setenv("ADAPTCOMP_BACKEND", backend)
@@ -268,6 +268,7 @@ def test_the_one_call_run_equals_the_three_calls(monkeypatch, diverging, backend
     loop, values = assemble_with_values(plant, GAINS, ac.laws.SpeedGradient(gamma=120), COS)
     k, p, x0 = engine.kernel_for(loop), loop.pack(values), np.array([20.0 if diverging else 0.5, 0.0])
     kw = dict(t0=0.0, dt=1e-3, nsteps=3001, record_every=7, bound=1e3)
+    monkeypatch.setattr(engine, "SEGMENT", 1000)  # progress in segments: refs, init, then run per segment
     runs = [engine.integrate(k, loop, x0, p, **kw, progress=lambda done: None)]  # the three calls (a first call)
     assert k.first_call_seconds is not None and k.backend == backend
     runs.append(engine.integrate(k, loop, x0, p, **kw))  # one call

@@ -396,47 +396,52 @@ def integrate(k: Kernel, loop: ClosedLoop, x0: np.ndarray, p: np.ndarray, *, t0:
 
     ``progress``, if given, is called with the number of steps done after every
     :data:`SEGMENT` steps; the run is then done in segments, with the same result.
+
+    One path, whatever the call: the run is a sequence of segments (one, the whole run, without
+    ``progress``).  The first segment starts the run: in one call (the kernel's ``start_run``: refs, init
+    and run) when it is the whole run of a continuous loop, else by ``refs`` and ``init`` (``init_sampled``)
+    then ``run`` (``run_sampled``); a kernel's first call is made through :func:`guarded` and its machine
+    code sealed after it.  Each later segment is one ``run`` call.
     """
     y0 = np.empty(loop.n_y)
-    first = k.first_call_seconds is None
-    tic = time.perf_counter()
-    rb = np.empty(len(loop.ref_assignments))
-    sampled = loop.sampled is not None
-
-    def start(m):
-        if sampled:  # the first measurement initialises the law (and the difference's memory)
-            m.init_sampled(float(t0), float(dt), x0, p, rb, np.empty(loop.n), y0)
-        else:
-            m.refs(float(t0), p, rb)
-            m.init(t0, x0, p, rb, y0)
-
     nrec = recorded_samples(nsteps, record_every)
     T = np.empty(nrec)
     Y = np.empty((nrec, loop.n_y))
     O = np.empty((nrec, len(loop.outputs)))  # noqa: E741
     skip = -1 if loop.has_V else loop.output_names.index("V")
-    if not first and not sampled and progress is None:  # start's calls and the run's in one (C: one ctypes call)
-        status, done, index, rec = k.module.start_run(float(t0), float(dt), int(nsteps), int(record_every),
-                                                      float(bound), skip, x0, p, y0, T, Y, O)  # fmt: skip
-        return RunOutput(Status(int(status)), int(done), int(index), T[:rec], Y[:rec], O[:rec], y0)
-    if first:
-        k = guarded(k, loop, start)  # which makes the first calls, start's
+    sampled = loop.sampled is not None
+    i1 = nsteps if progress is None else min(nsteps, SEGMENT)
+    one_call = i1 == nsteps and not sampled
+    y = y0 if one_call else np.empty(loop.n_y)  # the state the run advances (start_run keeps its own)
+
+    def first_segment(m):
+        if one_call:  # refs, init and the run in one call (C: one ctypes call)
+            return m.start_run(float(t0), float(dt), int(nsteps), int(record_every), float(bound), skip, x0, p, y0,
+                               T, Y, O)  # fmt: skip
+        rb = np.empty(len(loop.ref_assignments))
+        if sampled:  # the first measurement initialises the law (and the difference's memory)
+            m.init_sampled(float(t0), float(dt), x0, p, rb, np.empty(loop.n), y0)
+        else:
+            m.refs(float(t0), p, rb)
+            m.init(t0, x0, p, rb, y0)
+        y[:] = y0
+        return (m.run_sampled if sampled else m.run)(float(t0), float(dt), int(nsteps), 0, i1, int(record_every),
+                                                     float(bound), skip, y, p, T, Y, O, 0)  # fmt: skip
+
+    if k.first_call_seconds is None:  # its first call loads (or compiles) the machine code: guarded, then sealed
+        tic, got = time.perf_counter(), []
+        k = guarded(k, loop, lambda m: got.append(first_segment(m)))
+        k.first_call_seconds = time.perf_counter() - tic
+        seal(k)
+        status, done, index, rec = got[-1]
     else:
-        start(k.module)
-    run = k.module.run_sampled if sampled else k.module.run
-    y = y0.copy()
-    step = nsteps if progress is None else SEGMENT
-    i0, rec = 0, 0
-    while True:
-        i1 = min(nsteps, i0 + step)
-        status, done, index, rec = run(float(t0), float(dt), int(nsteps), i0, i1, int(record_every),
-                                                float(bound), skip, y, p, T, Y, O, rec)  # fmt: skip
-        if first:
-            k.first_call_seconds, first = time.perf_counter() - tic, False
-            seal(k)
-        if progress is not None:
+        status, done, index, rec = first_segment(k.module)
+    if progress is not None:
+        progress(int(done))
+        run = k.module.run_sampled if sampled else k.module.run
+        while status == 0 and i1 < nsteps:
+            i0, i1 = i1, min(nsteps, i1 + SEGMENT)
+            status, done, index, rec = run(float(t0), float(dt), int(nsteps), i0, i1, int(record_every),
+                                           float(bound), skip, y, p, T, Y, O, rec)  # fmt: skip
             progress(int(done))
-        if status != 0 or i1 == nsteps:
-            break
-        i0 = i1
     return RunOutput(Status(int(status)), int(done), int(index), T[:rec], Y[:rec], O[:rec], y0)
