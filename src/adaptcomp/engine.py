@@ -5,7 +5,9 @@ integration method and the code generation options; its SHA-256 names the file
 ``kernel_<hash>.py`` in the cache directory, and numba (``cache=True``) keeps the
 machine code beside it in ``__pycache__``.  A new process running the same
 structure imports that file and loads the machine code without compiling;
-changing any number only changes the parameter vector.
+changing any number only changes the parameter vector.  In the process a structure's kernels are kept in
+its entry of :mod:`adaptcomp._memo`, beside its loop; ``docs/design.md`` ("Caches") has the three layers of
+caches on :func:`adaptcomp.simulate`'s path in a table.
 
 The cache directory is ``$ADAPTCOMP_CACHE_DIR`` if set, else
 ``kernels`` in the platform's cache folder (platformdirs; ``~/.cache/adaptcomp/kernels``
