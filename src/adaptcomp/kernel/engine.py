@@ -5,7 +5,9 @@ integration method and the code generation options; its SHA-256 names the file
 ``kernel_<hash>.py`` in the cache directory, and numba (``cache=True``) keeps the
 machine code beside it in ``__pycache__``.  A new process running the same
 structure imports that file and loads the machine code without compiling;
-changing any number only changes the parameter vector.
+changing any number only changes the parameter vector.  In the process a structure's kernels are kept in
+its entry of :mod:`adaptcomp._memo`, beside its loop; ``docs/design.md`` ("Caches") has the three layers of
+caches on :func:`adaptcomp.simulate`'s path in a table.
 
 The cache directory is ``$ADAPTCOMP_CACHE_DIR`` if set, else
 ``kernels`` in the platform's cache folder (platformdirs; ``~/.cache/adaptcomp/kernels``
@@ -41,6 +43,7 @@ from .._version import __version__
 from ..errors import DerivationError, InputError, OutputError
 from ..settings import CodegenOptions
 from ..status import Status
+from ._memo import STRUCTURES, Entry
 from ._numba_cache import own_cache
 from .integrators import method as get_method
 from .loop import ClosedLoop
@@ -168,9 +171,9 @@ def heal(k: Kernel, loop: ClosedLoop, why: str) -> Kernel:
     for p in [*_numba_files(folder, k.digest), _sums_path(folder, k.digest), k.path]:
         with contextlib.suppress(OSError):
             p.unlink()
-    _LOADED.pop(k.digest, None)
-    for key in [key for key, v in loop.kernels.items() if v is k]:
-        del loop.kernels[key]
+    kernels = entry(loop).kernels
+    for key in [key for key, v in kernels.items() if v is k]:
+        del kernels[key]
     return kernel(loop, k.method, k.options)
 
 
@@ -199,10 +202,14 @@ class Kernel:
     backend: str = "numba"  # or "c": module is then a :class:`~adaptcomp.cbackend.CKernel`
 
 
-_LOADED: dict[str, Kernel] = {}
-
-
-_BLOCKS: dict[tuple, tuple[ClosedLoop, dict[str, str]]] = {}
+def entry(loop: ClosedLoop) -> Entry:
+    """The in-process cache entry of a loop's structure (:mod:`adaptcomp._memo`): the loop assembled for it, the
+    generated blocks and the loaded kernels.  A loop assembled outside the memo gets the entry of its structure
+    (the same structure, the same kernels)."""
+    e = STRUCTURES.get(loop.structure)
+    if e is None:
+        e = STRUCTURES[loop.structure] = Entry(loop)
+    return e
 
 
 def blocks_of(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | None = None) -> dict[str, str]:
@@ -218,10 +225,10 @@ def blocks_of(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | N
         from differentiating a jump, say): the message names it.
     """
     options = options or default_options()
-    key = (id(loop), method, options)
-    cached = _BLOCKS.get(key)
-    if cached is not None and cached[0] is loop:
-        return cached[1]
+    kept = entry(loop).blocks
+    cached = kept.get((method, options))
+    if cached is not None:
+        return cached
     from sympy.printing.codeprinter import PrintMethodNotImplementedError
 
     from .codegen import kernel_blocks  # sympy's printers: imported when a kernel is generated, not loaded
@@ -236,7 +243,7 @@ def blocks_of(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | N
             "differentiable as often as the loop needs",
             field="law",
         ) from None
-    _BLOCKS[key] = (loop, blocks)
+    kept[(method, options)] = blocks
     return blocks
 
 
@@ -279,46 +286,44 @@ def _numba_version() -> str:
 
 
 def kernel(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | None = None) -> Kernel:
-    """The compiled kernel of a closed loop and a method (generated and cached on first use)."""
+    """The compiled numba kernel of a closed loop and a method: this process's (its structure's entry), else
+    loaded from the kernel cache on disk, else generated and compiled there."""
     options = options or default_options()
-    key = (method, options)
-    cached = loop.kernels.get(key)
+    kernels = entry(loop).kernels
+    key = (method, options, "numba")
+    cached = kernels.get(key)
     if cached is not None:
         return cached
     src = source_of(loop, method, options)
     digest = hashlib.sha256(src.encode()).hexdigest()[:20]
-    k = _LOADED.get(digest)
-    if k is None:
-        t0 = time.perf_counter()
-        folder = cache_dir()
-        path = folder / f"kernel_{digest}.py"
-        try:
-            same = path.read_bytes() == src.encode()
-        except OSError:
-            same = False
-        if not same:
-            if path.exists():
-                _warn(f"the cached kernel {path.name} was changed or damaged; writing it again")
-            for p in [*_numba_files(folder, digest), _sums_path(folder, digest)]:
-                with contextlib.suppress(OSError):
-                    p.unlink()
-            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp_kernel_", suffix=".py")
-            with os.fdopen(fd, "w") as fh:
-                fh.write(src)
-            os.replace(tmp, path)  # atomic: parallel processes never see half a file
-        why = _verify(folder, digest)
-        if why:
-            _warn(f"the cached machine code of {path.name} was damaged ({why}); removed it, compiling again")
-        name = f"adaptcomp_kernel_{digest}"
-        spec = importlib.util.spec_from_file_location(name, path)
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        with own_cache():  # numba caches its machine code in folder/__pycache__, whatever NUMBA_CACHE_DIR says
-            spec.loader.exec_module(module)
-        k = Kernel(module=module, path=path, digest=digest, method=method, options=options,
-                   load_seconds=time.perf_counter() - t0)  # fmt: skip
-        _LOADED[digest] = k
-    loop.kernels[key] = k
+    t0 = time.perf_counter()
+    folder = cache_dir()
+    path = folder / f"kernel_{digest}.py"
+    try:
+        same = path.read_bytes() == src.encode()
+    except OSError:
+        same = False
+    if not same:
+        if path.exists():
+            _warn(f"the cached kernel {path.name} was changed or damaged; writing it again")
+        for p in [*_numba_files(folder, digest), _sums_path(folder, digest)]:
+            with contextlib.suppress(OSError):
+                p.unlink()
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp_kernel_", suffix=".py")
+        with os.fdopen(fd, "w") as fh:
+            fh.write(src)
+        os.replace(tmp, path)  # atomic: parallel processes never see half a file
+    why = _verify(folder, digest)
+    if why:
+        _warn(f"the cached machine code of {path.name} was damaged ({why}); removed it, compiling again")
+    name = f"adaptcomp_kernel_{digest}"
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    with own_cache():  # numba caches its machine code in folder/__pycache__, whatever NUMBA_CACHE_DIR says
+        spec.loader.exec_module(module)
+    k = kernels[key] = Kernel(module=module, path=path, digest=digest, method=method, options=options,
+                              load_seconds=time.perf_counter() - t0)  # fmt: skip
     return k
 
 
@@ -341,8 +346,9 @@ def kernel_for(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | 
     if choice == "numba" or (choice == "auto" and cbackend.compiler() is None):
         return kernel(loop, method, options)
     options = options or default_options()
+    kernels = entry(loop).kernels
     key = (method, options, "c")
-    cached = loop.kernels.get(key)
+    cached = kernels.get(key)
     if cached is not None:
         return cached
     t0 = time.perf_counter()
@@ -369,7 +375,7 @@ def kernel_for(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | 
         return kernel(loop, method, options)
     k = Kernel(module=ck, path=ck.path, digest=ck.digest, method=method, options=options,
                load_seconds=time.perf_counter() - t0, backend="c")  # fmt: skip
-    loop.kernels[key] = k
+    kernels[key] = k
     return k
 
 
@@ -404,47 +410,52 @@ def integrate(k: Kernel, loop: ClosedLoop, x0: np.ndarray, p: np.ndarray, *, t0:
 
     ``progress``, if given, is called with the number of steps done after every
     :data:`SEGMENT` steps; the run is then done in segments, with the same result.
+
+    One path, whatever the call: the run is a sequence of segments (one, the whole run, without
+    ``progress``).  The first segment starts the run: in one call (the kernel's ``start_run``: refs, init
+    and run) when it is the whole run of a continuous loop, else by ``refs`` and ``init`` (``init_sampled``)
+    then ``run`` (``run_sampled``); a kernel's first call is made through :func:`guarded` and its machine
+    code sealed after it.  Each later segment is one ``run`` call.
     """
     y0 = np.empty(loop.n_y)
-    first = k.first_call_seconds is None
-    tic = time.perf_counter()
-    rb = np.empty(len(loop.ref_assignments))
-    sampled = loop.sampled is not None
-
-    def start(m):
-        if sampled:  # the first measurement initialises the law (and the difference's memory)
-            m.init_sampled(float(t0), float(dt), x0, p, rb, np.empty(loop.n), y0)
-        else:
-            m.refs(float(t0), p, rb)
-            m.init(t0, x0, p, rb, y0)
-
     nrec = recorded_samples(nsteps, record_every)
     T = np.empty(nrec)
     Y = np.empty((nrec, loop.n_y))
     O = np.empty((nrec, len(loop.outputs)))  # noqa: E741
     skip = -1 if loop.has_V else loop.output_names.index("V")
-    if not first and not sampled and progress is None:  # start's calls and the run's in one (C: one ctypes call)
-        status, done, index, rec = k.module.start_run(float(t0), float(dt), int(nsteps), int(record_every),
-                                                      float(bound), skip, x0, p, y0, T, Y, O)  # fmt: skip
-        return RunOutput(Status(int(status)), int(done), int(index), T[:rec], Y[:rec], O[:rec], y0)
-    if first:
-        k = guarded(k, loop, start)  # which makes the first calls, start's
+    sampled = loop.sampled is not None
+    i1 = nsteps if progress is None else min(nsteps, SEGMENT)
+    one_call = i1 == nsteps and not sampled
+    y = y0 if one_call else np.empty(loop.n_y)  # the state the run advances (start_run keeps its own)
+
+    def first_segment(m):
+        if one_call:  # refs, init and the run in one call (C: one ctypes call)
+            return m.start_run(float(t0), float(dt), int(nsteps), int(record_every), float(bound), skip, x0, p, y0,
+                               T, Y, O)  # fmt: skip
+        rb = np.empty(len(loop.ref_assignments))
+        if sampled:  # the first measurement initialises the law (and the difference's memory)
+            m.init_sampled(float(t0), float(dt), x0, p, rb, np.empty(loop.n), y0)
+        else:
+            m.refs(float(t0), p, rb)
+            m.init(t0, x0, p, rb, y0)
+        y[:] = y0
+        return (m.run_sampled if sampled else m.run)(float(t0), float(dt), int(nsteps), 0, i1, int(record_every),
+                                                     float(bound), skip, y, p, T, Y, O, 0)  # fmt: skip
+
+    if k.first_call_seconds is None:  # its first call loads (or compiles) the machine code: guarded, then sealed
+        tic, got = time.perf_counter(), []
+        k = guarded(k, loop, lambda m: got.append(first_segment(m)))
+        k.first_call_seconds = time.perf_counter() - tic
+        seal(k)
+        status, done, index, rec = got[-1]
     else:
-        start(k.module)
-    run = k.module.run_sampled if sampled else k.module.run
-    y = y0.copy()
-    step = nsteps if progress is None else SEGMENT
-    i0, rec = 0, 0
-    while True:
-        i1 = min(nsteps, i0 + step)
-        status, done, index, rec = run(float(t0), float(dt), int(nsteps), i0, i1, int(record_every),
-                                                float(bound), skip, y, p, T, Y, O, rec)  # fmt: skip
-        if first:
-            k.first_call_seconds, first = time.perf_counter() - tic, False
-            seal(k)
-        if progress is not None:
+        status, done, index, rec = first_segment(k.module)
+    if progress is not None:
+        progress(int(done))
+        run = k.module.run_sampled if sampled else k.module.run
+        while status == 0 and i1 < nsteps:
+            i0, i1 = i1, min(nsteps, i1 + SEGMENT)
+            status, done, index, rec = run(float(t0), float(dt), int(nsteps), i0, i1, int(record_every),
+                                           float(bound), skip, y, p, T, Y, O, rec)  # fmt: skip
             progress(int(done))
-        if status != 0 or i1 == nsteps:
-            break
-        i0 = i1
     return RunOutput(Status(int(status)), int(done), int(index), T[:rec], Y[:rec], O[:rec], y0)

@@ -16,7 +16,7 @@ Signals, in the order they are computed at each evaluation (``docs/math.md``):
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 import sympy as sp
@@ -29,6 +29,7 @@ from ..parts.plant import Plant
 from ..parts.realism import IDEAL, Realism
 from ..parts.reference import Reference
 from ..parts.reference_model import Interpolated, RefEquations, ReferenceModel
+from ._memo import STRUCTURES, Entry
 from .program import SampleProgram
 from .program import build as build_program
 
@@ -53,7 +54,7 @@ class ClosedLoop:
     """The assembled loop: its signals in order, its parameter layout and its outputs.
 
     ``n_z`` is the number of the law's states; the integrated state is y = [x, z].
-    ``kernels`` holds the compiled kernels of this loop (the engine fills it).
+    Its compiled kernels are kept beside it, in its structure's entry of :mod:`adaptcomp._memo`.
     """
 
     n: int
@@ -84,8 +85,6 @@ class ClosedLoop:
         """The law's z' in full (with dz_extra added): for evaluators outside the kernel."""
         base = self.derivatives[self.part("law")]
         return base if self.dz_extra is None else [b + x for b, x in zip(base, self.dz_extra)]
-
-    kernels: dict[Any, Any] = field(default_factory=dict)
 
     # -- the layout of y, by name: every consumer slices the state through these
 
@@ -189,7 +188,7 @@ def structure_key(plant: Plant, control: LinearizingControl, law: Law, reference
     return key if realism.is_ideal else key + (realism.structure(plant.n),)
 
 
-_MEMO: dict[tuple, ClosedLoop] = {}
+_MEMO = STRUCTURES  # structure key -> Entry: the loop and its kernels (adaptcomp._memo, the one in-process cache)
 
 
 def assemble(plant: Plant, control: LinearizingControl, law: Law, reference: Reference,
@@ -233,11 +232,10 @@ def assemble_with_values(plant, control, law, reference, realism: Realism = IDEA
     check_parts(plant, control, law, reference, realism)
     values = numeric_parameters(plant, control, law, reference, realism)  # validates every number, memo or not
     key = structure_key(plant, control, law, reference, realism)
-    loop = _MEMO.get(key)
-    if loop is None:
-        loop = _build(plant, control, law, reference, key, values, realism)
-        _MEMO[key] = loop
-    return Assembled(loop, values)
+    entry = _MEMO.get(key)
+    if entry is None:
+        entry = _MEMO[key] = Entry(_build(plant, control, law, reference, key, values, realism))
+    return Assembled(entry.loop, values)
 
 
 def _block(name: str, shape: tuple[int, ...]) -> ParamBlock:
