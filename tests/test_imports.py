@@ -83,3 +83,13 @@ def test_import_adaptcomp_loads_nothing_heavy():
     assert out[0] == "[]"
     # the functions, even after their modules were imported
     assert out[1] == "[] adaptcomp.sweep adaptcomp.simulate simulate"
+
+
+def test_the_layout_names_every_module_of_each_subpackage_once():
+    """adaptcomp.LAYOUT is the package's map: each subpackage's modules, every one listed, none twice."""
+    names = [m for group in adaptcomp.LAYOUT.values() for m in group]
+    assert len(names) == len(set(names))
+    for group, modules in adaptcomp.LAYOUT.items():
+        found = {p.stem for p in (SRC / group).glob("*.py")} - {"__init__"}
+        assert found == set(modules), group
+        assert not {p.stem for p in SRC.glob("*.py")} & set(modules)  # and none left at the top

@@ -24,12 +24,12 @@ from .errors import DerivationError, DivergenceError, FormulaError, InputError, 
 # The modules by what they are (the package's layout): the kernel, the loop's parts, the studies, the
 # controller outside the simulation, and what is read and written; the laws and the sweeps have their own.
 LAYOUT = {
-    "kernel": ("program", "codegen", "kernel_template", "cbackend", "engine", "integrators", "metrics", "batch",
-               "loop", "_memo", "_numba_cache"),
+    "kernel": ("loop", "program", "codegen", "printing", "sampled_code", "kernel_template", "ctranslate", "cbackend",
+               "engine", "_memo", "_numba_cache", "integrators", "metrics", "accumulators", "batch"),
     "parts": ("part", "plant", "friction", "sensors", "actuator", "sampled", "model", "reference", "reference_model",
               "realism", "control", "stiffness"),
-    "studies": ("reproduce", "realism_study", "robust_study", "compare", "design", "tables", "plots"),
-    "deploy": ("controller", "export", "interop"),
+    "studies": ("reproduce", "claims", "realism_study", "robust_study", "compare", "design", "tables", "plots"),
+    "deploy": ("controller", "export", "cprint", "cfiles", "interop"),
     "files": ("scenario", "result"),
 }  # fmt: skip
 _MOVED = {name: f"{group}.{name}" for group, names in LAYOUT.items() for name in names}
