@@ -231,3 +231,14 @@ def test_without_pyarrow_csv_still_works_and_parquet_says_which_extra(res, tmp_p
 
     assert main(["run", "coulomb-servo", "--out", str(tmp_path / "o"), "--formats", "parquet"]) == 2
     assert not (tmp_path / "o").exists()
+
+
+def test_the_result_files_know_every_array_of_a_result():
+    """result_files names the arrays a file holds; they are the Result's array fields (theta aside)."""
+    import dataclasses
+
+    from adaptcomp.files.result_files import _ARRAYS
+
+    fields = [f.name for f in dataclasses.fields(ac.Result) if f.type in ("np.ndarray", "np.ndarray | None")]
+    fields.remove("theta")
+    assert list(_ARRAYS) == fields
