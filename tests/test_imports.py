@@ -93,3 +93,22 @@ def test_the_layout_names_every_module_of_each_subpackage_once():
         found = {p.stem for p in (SRC / group).glob("*.py")} - {"__init__"}
         assert found == set(modules), group
         assert not {p.stem for p in SRC.glob("*.py")} & set(modules)  # and none left at the top
+
+
+def test_a_module_by_its_flat_name_is_the_module_where_it_lives_with_its_own_spec():
+    """``import adaptcomp.design`` (the flat layout's name) gives adaptcomp.studies.design itself; its spec stays
+    its own, so a relative import inside it raises no ImportWarning (__package__ != __spec__.parent)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import warnings; warnings.simplefilter('error')\n"
+        "import adaptcomp.design as d, adaptcomp.studies.design as s, adaptcomp.export as e\n"
+        "assert d is s and d.__spec__.name == 'adaptcomp.studies.design' and e.__name__ == 'adaptcomp.deploy.export'\n"
+        "from adaptcomp.loop import assemble\n"
+        "import adaptcomp as ac\n"
+        "ac.check_design(ac.laws.SpeedGradientDesign(aim='e1**2 + e2**2'), ac.Plant(2, ['x1'], [1.0]),\n"
+        "                ac.LinearizingControl(gains=[10, 5]), refuse=False)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr

@@ -68,10 +68,16 @@ class _Moved(importlib.abc.MetaPathFinder, importlib.abc.Loader):
         return None
 
     def create_module(self, spec):
-        return importlib.import_module(f"{__name__}.{_MOVED[spec.name.partition('.')[2]]}")
+        module = importlib.import_module(f"{__name__}.{_MOVED[spec.name.partition('.')[2]]}")
+        self.specs[module.__name__] = module.__spec__
+        return module
 
     def exec_module(self, module):
-        pass
+        # the import system has set the alias' spec on the module: its own again, so that its relative imports
+        # resolve (and warn) as they always do
+        module.__spec__ = self.specs[module.__name__]
+
+    specs: dict = {}
 
 
 sys.meta_path.append(_Moved())
