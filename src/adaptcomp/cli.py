@@ -146,13 +146,18 @@ def check_output_size(sc, limit_mb: float, formats=("npz", "csv")) -> int:
 
 def cmd_check(args) -> int:
     """adaptcomp check: validate a scenario and print its design, each law's derived quantities and V."""
+    import warnings
+
     import numpy as np
     import sympy as sp
 
     from .files.scenario import find, load
+    from .laws.proof import ProofWarning
 
-    sc = load(find(args.file))
-    loops = sc.loops()
+    with warnings.catch_warnings():  # printed below, with each law's V'
+        warnings.simplefilter("ignore", ProofWarning)
+        sc = load(find(args.file))
+        loops = sc.loops()
     pl, ct = sc.plant, sc.control
     print(f"scenario {sc.name} ({sc.file}): valid")
     if pl.has_basis:
@@ -173,8 +178,6 @@ def cmd_check(args) -> int:
     for name, part in (("controller", rz.controller), ("sensors", rz.sensors), ("actuator", rz.actuator)):
         if part is not None:
             print(f"{name}: {part!r}" + (f" (plant step h = {part.h:g})" if name == "controller" else ""))
-    import warnings
-
     from .parts import stiffness
 
     with warnings.catch_warnings():
@@ -205,7 +208,9 @@ def cmd_check(args) -> int:
         for name, val in eq.derived.items():
             print(f"  {name} = {val if isinstance(val, str) else sp.sstr(user_names(val))}")
         if eq.V is not None:
-            print(f"  V = {eq.V_text};  V' = {eq.Vdot}")
+            print(f"  V = {eq.V_text};  V' = {eq.Vdot}" + (f"  ({eq.Vdot_where})" if eq.Vdot_where else ""))
+            for message in spec.law.caveats(sc.law_plant):
+                print(f"  warning: {message}")
         else:
             print("  V: none (no Lyapunov function to check)")
         report = spec.law.conditions(sc.law_plant, ct)

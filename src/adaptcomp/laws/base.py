@@ -148,6 +148,10 @@ class LawEquations:
         The Lyapunov function (it may use the true theta), or None.
     V_text, Vdot : str
         V and V' as ``docs/math.md`` writes them.
+    Vdot_where : str
+        Where the identity V' = Vdot holds, when not everywhere its derivation needs a condition
+        the plant may break (Huang's: every g_i continuously differentiable in x1..x_{n-1}), and
+        where this plant breaks it; "" when it holds wherever the law's equations are defined.
     derived : dict
         What ``adaptcomp check`` prints for the law, display-ready: a name (``"g1(x)"``)
         and a text or a sympy expression.
@@ -165,6 +169,7 @@ class LawEquations:
     V: sp.Expr | None = None
     V_text: str = ""  # the V column of docs/math.md, as text
     Vdot: str = ""  # the V' column of docs/math.md, as text
+    Vdot_where: str = ""  # where V' = Vdot holds, when a condition of the derivation is needed (huang.py)
     derived: dict[str, Any] = field(default_factory=dict)
     project: list[sp.Expr] | None = None  # the law's state after a projection onto its box (robust.py)
     dz_extra: list[sp.Expr] | None = None  # terms added to dz as they are, after it (robust.py's leakage)
@@ -306,6 +311,14 @@ class Law(abc.ABC, metaclass=_LawType):
     def conditions(self, plant: Plant, control):
         """The conditions the law's derivation needs, each with its verdict, or None (``adaptcomp check``)."""
         return None
+
+    def caveats(self, plant: Plant) -> list[str]:
+        """Where the law's Lyapunov identity does not hold on this plant, one sentence each (none by default).
+
+        ``adaptcomp check`` prints them as warnings; a law whose :meth:`check_loop` finds any warns
+        with :class:`~adaptcomp.laws.proof.ProofWarning` at a run.
+        """
+        return []
 
     # -- equations ---------------------------------------------------------
     @abc.abstractmethod

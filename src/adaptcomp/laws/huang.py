@@ -5,12 +5,16 @@
     g_i(x) = int_0^{x_n} q(x_1..x_{n-1}, xi) phi_i(x_1..x_{n-1}, xi) dxi
 
 The g_i are derived here by symbolic integration; dg_i/dx_n = q phi_i exactly.
+V' = -e^T Q e - 2 q (phi^T theta_tilde)^2 holds where every g_i is continuously differentiable in
+x_1..x_{n-1} (the chain rule of dg_i/dt); a basis that breaks it (sign(x2) on a third-order plant) warns
+(:class:`~adaptcomp.laws.proof.ProofWarning`, laws/proof.py).
 """
 
 from __future__ import annotations
 
 import functools
 import re
+import warnings
 from collections.abc import Mapping
 
 import numpy as np
@@ -19,7 +23,7 @@ import sympy as sp
 from .. import _validate as check
 from ..errors import DerivationError, FormulaError, InputError
 from ..expr import constant_symbols, parse, state_symbols
-from . import robust
+from . import proof, robust
 from .base import Law, LawContext, LawEquations, column
 
 
@@ -164,6 +168,25 @@ class Huang(Law):
                 field="q",
             )
 
+    def caveats(self, plant) -> list[str]:
+        """Where V' = -e^T Q e - 2 q (phi^T theta_tilde)^2 fails: a g_i not continuously differentiable in
+        x_1..x_{n-1} (docs/math.md, "Huang's observer")."""
+        if plant.n < 2 or not plant.phi:
+            return []
+        q, _ = self._parse(plant.n)
+        try:
+            found = _gaps(q, tuple(plant.phi), plant.n)
+        except DerivationError:  # no g to judge: the run refuses the law with this error
+            return []
+        head = f"huang: V' = {_VDOT} {_where(plant.n)}"
+        return [f"{head}; {gap}: " + ("theta_hat = z - g(x) jumps when the state crosses it, and V can rise there"
+                if gap.jumps else "the identity is not proven there") for gap in found]  # fmt: skip
+
+    def check_loop(self, plant, control) -> None:
+        """Warn (:class:`~adaptcomp.laws.proof.ProofWarning`) where the plant's g_i break V'."""
+        for message in self.caveats(plant):
+            warnings.warn(message, proof.ProofWarning, stacklevel=4)
+
     def parameters(self, plant) -> dict[str, np.ndarray]:
         return {**super().parameters(plant), **{f"c_{n}": np.array([float(v)]) for n, v in self.constants.items()}}
 
@@ -199,18 +222,38 @@ class Huang(Law):
         e = column(ctx.e)
         tt = column(ctx.theta_hat) - column(ctx.theta)
         V = (e.T * ctx.P * e)[0] + (tt.T * tt)[0]
+        found = proof.gaps({f"g{i + 1}": gi.subs(named) for i, gi in enumerate(g)}, x[:-1]) if ctx.n > 1 else []
         return LawEquations(
             theta_hat=theta_hat,
             dz=dz,
             z0=z0,
             V=V,
             V_text="e^T P e + theta_tilde^T theta_tilde",
-            Vdot="-e^T Q e - 2 q (phi^T theta_tilde)^2"
-            + (" + the modifications' terms (docs/math.md)" if R.present else ""),
+            Vdot=_VDOT + (" + the modifications' terms (docs/math.md)" if R.present else ""),
+            Vdot_where="; ".join([_where(ctx.n), *map(str, found)]) if ctx.n > 1 else "",
             project=project,
             dz_extra=None if lam is None else [-lam * th for th in ctx.theta_hat],  # the leakage -lambda theta_hat
             derived={"q(x)": q.subs(named), **{f"g{i + 1}(x)": gi.subs(named) for i, gi in enumerate(g)}},
         )
+
+
+_VDOT = "-e^T Q e - 2 q (phi^T theta_tilde)^2"
+
+
+def _where(n: int) -> str:
+    """The condition of V': "holds where every g_i is continuously differentiable in x1..x{n-1}"."""
+    states = [f"x{j + 1}" for j in range(n - 1)]
+    shown = ", ".join(states) if n <= 3 else f"x1..x{n - 1}"
+    return f"holds where every g_i is continuously differentiable in {shown}"
+
+
+@functools.lru_cache(maxsize=256)
+def _gaps(q: sp.Expr, phi: tuple, n: int) -> list:
+    """Where the g_i of q and phi are not continuously differentiable in x_1..x_{n-1} (cached: simulate() in a
+    loop integrates once)."""
+    x = state_symbols(n)
+    g = huang_g(q, list(phi), x)
+    return proof.gaps({f"g{i + 1}": gi for i, gi in enumerate(g)}, x[:-1])
 
 
 def _points(n: int) -> np.ndarray:
