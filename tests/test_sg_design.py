@@ -269,3 +269,36 @@ def test_a_design_takes_what_its_settings_allow():
     with pytest.raises(ac.InputError, match="gamma_p has 2 values but the basis has 3 functions") as err:
         ac.simulate(CASE, GAINS, ac.laws.SpeedGradientDesign(gamma_p=[1.0, 2.0]), COS, **ctl)
     assert err.value.field == "gamma_p"
+
+
+def test_a_refused_design_carries_every_verdict_and_its_report():
+    """Issue 30: the error listed only the first failing condition and the rest of the report was lost."""
+    law = ac.laws.SpeedGradientDesign(aim="-(e1**2 + e2**2)", psi="-gamma_p*grad_w")
+    with pytest.raises(ac.DesignError) as err:
+        ac.check_design(law, CASE, GAINS)
+    e = err.value
+    assert isinstance(e, ac.InputError) and e.field == "aim"
+    assert verdicts(e.report) == {"growth": FAILS, "convexity": HOLDS, "attainability": FAILS,
+                                  "pseudo-gradientity": FAILS}  # fmt: skip
+    text = str(e)
+    assert text.endswith("(the four conditions: growth fails, convexity holds, attainability fails, "
+                         "pseudo-gradientity fails)")  # fmt: skip
+    # each failing condition with its witness: H = -2 I, A^T H + H A has the eigenvalue 30.59, psi grad_w = -1
+    assert (
+        "growth condition fails: symbolic: Q = (1/2) e^T H e with H not positive definite, eigenvalues [-2, -2]" in text
+    )
+    assert "attainability condition fails" in text and "30.59" in text
+    assert "pseudo-gradientity condition fails" in text and "psi^T grad_w = -1" in text
+    # the same report as refuse=False gives, and the run refuses with it too
+    assert [str(c) for c in e.report.conditions] == [
+        str(c) for c in ac.check_design(law, CASE, GAINS, refuse=False).conditions
+    ]
+    with pytest.raises(ac.DesignError) as run_err:
+        ac.simulate(CASE, GAINS, law, COS, x0=[0.5, 0.0], t_end=1)
+    assert verdicts(run_err.value.report) == verdicts(e.report)
+
+
+def test_check_design_documents_refuse_false():
+    doc = ac.check_design.__doc__
+    assert "False: never raise for a verdict, return the report whatever it says" in doc
+    assert "DesignError" in doc and "all four verdicts" in doc

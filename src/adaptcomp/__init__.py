@@ -19,7 +19,7 @@ import sys
 import types
 
 from ._version import __version__
-from .errors import DerivationError, DivergenceError, FormulaError, InputError, NotApplicable
+from .errors import DerivationError, DesignError, DivergenceError, FormulaError, InputError, NotApplicable
 
 # The modules by what they are (the package's layout): the kernel, the loop's parts, the studies, the
 # controller outside the simulation, and what is read and written; the laws and the sweeps have their own.
@@ -145,6 +145,7 @@ __all__ = [
     "InputError",
     "FormulaError",
     "DerivationError",
+    "DesignError",
     "NotApplicable",
     "DivergenceError",
     "__version__",

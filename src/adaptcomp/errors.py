@@ -102,6 +102,27 @@ class DerivationError(InputError):
     """
 
 
+class DesignError(InputError):
+    """A speed-gradient design fails one of Fradkov's conditions; ``report`` holds all four verdicts.
+
+    The message names the failing conditions with their witnesses and lists every condition's verdict,
+    so that a design failing two conditions is not fixed for one only to be refused for the other.
+
+    Parameters
+    ----------
+    message : str
+        The failing conditions, their witnesses and the verdict of each condition.
+    report : DesignReport
+        The full report (:func:`adaptcomp.check_design` with ``refuse=False`` returns the same).
+    field : str, optional
+        The setting of the first failing condition: ``"aim"`` or ``"psi"``.
+    """
+
+    def __init__(self, message: str, *, report, field: str | None = None):
+        super().__init__(message, field=field)
+        self.report = report
+
+
 class ContractError(RuntimeError):
     """An extension (a law, an integrator, a metric) broke the contract its base class states.
 

@@ -14,7 +14,8 @@ form allows it (a quadratic Q = (1/2) e^T H e: growth iff H > 0, attainability i
 with rho = c Q; convexity always, as w is affine in theta_hat for this plant class; psi^T grad_w
 split into grad_w > 0 and grad_w < 0 for sympy), and otherwise numerically on a stated sampling of
 e, t and grad_w, with the worst point found as a witness. A failing condition refuses the law
-(:class:`~adaptcomp.errors.InputError` with the witness); one that cannot be decided warns
+(:class:`~adaptcomp.errors.DesignError` with the witness and every condition's verdict, its ``report``
+the full :class:`DesignReport`); one that cannot be decided warns
 (:class:`DesignWarning`) and the run goes on.
 """
 
@@ -26,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import sympy as sp
 
-from ..errors import InputError
+from ..errors import DesignError, InputError
 from ..expr import TIME
 from ..parts.control import LinearizingControl
 from ..parts.plant import Plant
@@ -150,12 +151,21 @@ def check_design(law, plant: Plant, control: LinearizingControl, *, refuse: bool
     control : LinearizingControl
         The control, whose A gives the error dynamics e' = A e + B theta_tilde^T phi.
     refuse : bool
-        Raise an :class:`InputError` naming the failing condition and its witness (else only report).
+        True (the default, what a run does): a failing condition raises a
+        :class:`~adaptcomp.errors.DesignError` (an :class:`InputError`) naming each failing condition
+        with its witness and listing all four verdicts; its ``report`` is the full
+        :class:`DesignReport`. False: never raise for a verdict, return the report whatever it says
+        (what ``adaptcomp check`` prints; read ``report.ok`` and each condition's ``verdict``).
 
     Returns
     -------
     DesignReport
         Each condition with its verdict (holds, fails, cannot decide), how it was decided and a witness.
+
+    Raises
+    ------
+    DesignError
+        With ``refuse=True``, when a condition fails.
 
     Examples
     --------
@@ -189,9 +199,10 @@ def check_design(law, plant: Plant, control: LinearizingControl, *, refuse: bool
     if refuse:
         bad = [c for c in conds if c.verdict == FAILS]
         if bad:
-            c = bad[0]
-            raise InputError(f"sg_design: Fradkov's {c.name} condition fails: {c.detail()}", field="psi" if
-                             c.name == "pseudo-gradientity" else "aim")  # fmt: skip
+            failing = "; ".join(f"Fradkov's {c.name} condition fails: {c.detail()}" for c in bad)
+            verdicts = ", ".join(f"{c.name} {c.verdict}" for c in conds)
+            raise DesignError(f"sg_design: {failing} (the four conditions: {verdicts})", report=report,
+                              field="psi" if bad[0].name == "pseudo-gradientity" else "aim")  # fmt: skip
     return report
 
 
