@@ -196,7 +196,7 @@ def test_an_unreachable_scheduler_is_a_clear_error(monkeypatch):
         ({"laws.proposed.gama": [1]}, "law 'proposed' has no setting 'gama'"),
         (
             {"plant.theta[0]": {"distribution": "cauchy"}},
-            "distribution must be one of uniform, normal, log-uniform, got 'cauchy'",
+            "distribution must be one of uniform, normal, log-uniform, integers, got 'cauchy'",
         ),
         ({"plant.theta[0]": {"distribution": "uniform", "low": 1, "high": 0}}, "high must be > low"),
         ({"plant.theta[0]": {"distribution": "log-uniform", "low": 0, "high": 1}}, "needs low > 0"),
@@ -403,7 +403,7 @@ BAD_SPECS = {  # axis spec -> the whole message of the error, as a sweep file re
     "[0.1, true]": "a grid must be a list of numbers, got True",
     '[0.1, "a"]': "a grid must be a list of numbers, got 'a'",
     "[0.1, inf]": "a grid must hold finite numbers",
-    "{low = 0.1, high = 0.2}": "distribution must be one of uniform, normal, log-uniform, got None",
+    "{low = 0.1, high = 0.2}": "distribution must be one of uniform, normal, log-uniform, integers, got None",
     '{distribution = "uniform", low = 0.1, high = 0.2, seed = -1}': "seed must be an integer >= 0, got -1",
     '{distribution = "uniform", low = 0.1, high = 0.2, seed = 1.5}': "seed must be an integer >= 0, got 1.5",
     '{distribution = "uniform", low = 0.1, high = 0.2, seed = true}': "seed must be an integer >= 0, got True",

@@ -1,7 +1,7 @@
 """Monte-Carlo studies and parameter sweeps over a base scenario.
 
 A sweep varies some numbers of a base scenario along *axes* -- a list of values
-(a grid) or a distribution with a seed (Monte Carlo: uniform, normal,
+(a grid) or a distribution with a seed (Monte Carlo: uniform, normal, integers,
 log-uniform) -- and runs every selected law at every point.  Grid axes are
 crossed; the ``runs`` random samples are drawn once and crossed with the grid
 (common random numbers: every grid point and every law sees the same samples).

@@ -5,6 +5,11 @@ Axis paths (the same dotted paths as scenario errors): ``plant.theta[i]``,
 ``control.gains[i]``, ``control.poles[i]``, ``laws.LABEL.SETTING`` or
 ``laws[j].SETTING`` (and ``...SETTING[i]`` for a vector setting such as theta_hat0), and
 ``laws.LABEL.constants.NAME`` (a named constant of a law's formulas: Huang's q, a design's Q and psi).
+
+Distributions (:data:`DISTRIBUTIONS`): ``uniform`` (low, high), ``normal`` (mean, std), ``log-uniform``
+(low, high, low > 0) and ``integers`` (low, high: integers, **both ends included**, numpy's
+``rng.integers(low, high, endpoint=True)``), the one for a seed: ``{distribution = "integers", low = 0,
+high = 999}`` on ``sensors.seed`` or ``sensors.run`` draws seeds 0..999.
 """
 
 from __future__ import annotations
@@ -26,7 +31,9 @@ from ..parts.sensors import Sensors
 
 __all__ = ["Axis", "SweepError", "DISTRIBUTIONS", "ALLOWED", "parse_axis", "sample"]
 
-DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std"), "log-uniform": ("low", "high")}
+DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std"), "log-uniform": ("low", "high"),
+                 "integers": ("low", "high")}  # fmt: skip
+MAX_INTEGER = 2**53  # an integer draw travels as a double: every integer up to it is exact
 
 
 class SweepError(FileError):
@@ -213,11 +220,14 @@ def parse_axis(path: str, spec: Any, sc: Scenario, *, file: str = "") -> Axis:
         extra = set(d) - set(need)
         if extra:
             raise fail(
-                f"unknown key {sorted(extra)[0]!r} of a {name} distribution; it takes {', '.join(need)} and seed"
+                f"unknown key {sorted(extra)[0]!r} of {_a(name)} distribution; it takes {', '.join(need)} and seed"
             )
         for k in need:
             if k not in d or isinstance(d[k], bool) or not isinstance(d[k], (int, float)) or not math.isfinite(d[k]):
-                raise fail(f"a {name} distribution needs a number {k!r}")
+                raise fail(f"{_a(name)} distribution needs a number {k!r}")
+        if name == "integers":
+            ax.dist = {"distribution": name, **_integer_bounds(d, fail), "seed": seed}
+            return _checked_integers(ax, sc, fail)
         a, b = float(d[need[0]]), float(d[need[1]])
         if name == "normal" and not b > 0:
             raise fail(f"std must be > 0, got {b!r}")
@@ -228,6 +238,35 @@ def parse_axis(path: str, spec: Any, sc: Scenario, *, file: str = "") -> Axis:
         ax.dist = {"distribution": name, need[0]: a, need[1]: b, "seed": seed}
     else:
         raise fail("must be a list of values (a grid) or a table {distribution = 'uniform', low = ..., high = ...}")
+    return ax
+
+
+def _a(name: str) -> str:
+    """ "a uniform", "an integers" (by the sound: "uniform" starts with a y)"""
+    return ("an " if name[0] in "aeio" else "a ") + name
+
+
+def _integer_bounds(d: dict, fail) -> dict:
+    """low and high of an integers distribution: integers (3.0 is 3), |.| <= 2^53, low <= high (both drawn)."""
+    out = {}
+    for k in ("low", "high"):
+        v = d[k]
+        if isinstance(v, float) and not v.is_integer():
+            raise fail(f"an integers distribution needs an integer {k!r}, got {v!r}")
+        if abs(v) > MAX_INTEGER:
+            raise fail(f"{k} must be between -2^53 and 2^53 (a draw is stored as a double), got {v!r}")
+        out[k] = int(v)
+    if out["high"] < out["low"]:
+        raise fail(f"high must be >= low (both ends are drawn), got low = {out['low']!r}, high = {out['high']!r}")
+    return out
+
+
+def _checked_integers(ax: Axis, sc: Scenario, fail) -> Axis:
+    """An integers axis whose range the target allows (sensors.seed: >= 0): refused at the bound that is not."""
+    for k in ("low", "high"):
+        bad = rule_violation(ax, np.array([float(ax.dist[k])]), sc)
+        if bad:
+            raise fail(f"{k} = {ax.dist[k]!r} is not allowed here: {bad}")
     return ax
 
 
@@ -268,4 +307,6 @@ def sample(ax: Axis, runs: int, seed: int, position: int) -> np.ndarray:
         return rng.uniform(d["low"], d["high"], runs)
     if d["distribution"] == "normal":
         return rng.normal(d["mean"], d["std"], runs)
+    if d["distribution"] == "integers":  # high included
+        return rng.integers(d["low"], d["high"], size=runs, endpoint=True).astype(float)
     return np.exp(rng.uniform(math.log(d["low"]), math.log(d["high"]), runs))

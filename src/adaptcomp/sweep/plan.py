@@ -214,6 +214,9 @@ def _quasi_random(axes: list[Axis], runs: int, seed: int, how: str, file: str) -
             out[id(a)] = dist["low"] + (dist["high"] - dist["low"]) * u
         elif dist["distribution"] == "normal":
             out[id(a)] = dist["mean"] + dist["std"] * norm.ppf(np.clip(u, 1e-12, 1 - 1e-12))
+        elif dist["distribution"] == "integers":  # high - low + 1 equal cells of [0, 1), high included
+            width = dist["high"] - dist["low"] + 1
+            out[id(a)] = (dist["low"] + np.minimum(np.floor(u * width), width - 1)).astype(float)
         else:
             lo, hi = math.log(dist["low"]), math.log(dist["high"])
             out[id(a)] = np.exp(lo + (hi - lo) * u)
