@@ -355,7 +355,7 @@ def cmd_sweep(args) -> int:
         out=out,
         scheduler=args.scheduler,
         n_jobs=n_jobs,
-        progress=True,
+        progress=None,  # a bar on a terminal, log lines into a log file
         trace_every=data.get("trace_every", 0),
         sampling=data.get("sampling", "random"),
     )

@@ -74,7 +74,10 @@ def sweep(base: Scenario | str | Path, axes: Mapping[str, Any], *, laws: Sequenc
     scheduler : str, optional
         The address of a Dask distributed scheduler; the chunks go there.
     progress : bool, optional
-        Show progress (default: when ``out`` is given).
+        True: a tqdm bar (``tqdm.auto``) wherever the sweep runs: a widget in a notebook (with ipywidgets),
+        a text bar on stderr in a script, piped or not. False: nothing. None (the default): progress when
+        ``out`` is given, as a bar on a terminal or in a notebook and as a plain log line every 5 s
+        otherwise (``adaptcomp sweep`` into a log file).
     trace_every : int
         Keep [state, signals] every m-th step of every run (0: metrics only): in memory as
         ``table.attrs["trace"][law label] = {"run", "data", "columns"}``, in a store as one
@@ -112,8 +115,11 @@ def sweep(base: Scenario | str | Path, axes: Mapping[str, Any], *, laws: Sequenc
     todo = [c for c in plan.chunks() if c not in have]
     frames: dict[tuple[int, int], Any] = {}
     traces: dict[tuple[int, int], Any] = {}
+    if progress is not None and not isinstance(progress, bool):
+        raise InputError(f"progress must be True, False or None, got {str(progress)[:40]}", field="progress")
     prog = Progress(plan.n_runs, sum(len(plan.chunk_rows(c, li)) for li, c in have),
-                    enabled=progress if progress is not None else out is not None)  # fmt: skip
+                    enabled=progress if progress is not None else out is not None,
+                    bar=True if progress else None)  # fmt: skip
     throttle = float(os.environ.get("ADAPTCOMP_SWEEP_THROTTLE", "0") or 0)  # a testing aid: seconds per chunk
 
     columns = {li: _trace_columns(plan, li) for li in range(len(plan.laws))} if trace_every else {}
