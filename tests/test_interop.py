@@ -115,3 +115,38 @@ def test_a_plant_with_an_input_gain_and_a_disturbance_as_a_python_control_system
     d = interop.plant_system(plant).updfcn(1.0, np.array([0.5, 0.2]), np.array([1.5]), {})
     want = 2.0 * 1.5 - 0.3 * 0.5 - 0.1 * 0.2**3 - 0.2 * 0.5 + 0.5 * np.cos(1.0)
     assert np.allclose(d, [0.2, want], rtol=1e-14, atol=0)
+
+
+def test_the_controller_system_takes_the_gains_alone_as_the_readme_writes_it():
+    """README: ``controller_system(plant, gains, law)``; the gains alone (a list, or place's (1, n) array) are
+    LinearizingControl(gains=...) with Q = I: the same system as with the LinearizingControl."""
+    law = ac.laws.SpeedGradient(gamma=20.0)
+    a = interop.controller_system(PLANT, K, law)
+    point = np.array([0.3, -0.2, 0.5, 0.1, -0.4])  # x1, x2, xd1, xd2, x1d_n
+    z = a.initial_state(X0, [1.0, 0.0, -1.0])
+    for gains in ([10.0, 5.0], np.array([[10.0, 5.0]])):
+        b = interop.controller_system(PLANT, gains, law)
+        assert np.array_equal(b.output(0.0, z, point), a.output(0.0, z, point))
+        assert np.array_equal(b.dynamics(0.0, z, point), a.dynamics(0.0, z, point))
+    sys_, y0 = interop.closed_loop_system(PLANT, [10.0, 5.0], law, REF, X0)
+    assert np.array_equal(y0, interop.closed_loop_system(PLANT, K, law, REF, X0)[1])
+    with pytest.raises(ac.InputError, match="control must be an adaptcomp.LinearizingControl or its gains") as e:
+        interop.controller_system(PLANT, "10, 5", law)
+    assert e.value.field == "control"
+    with pytest.raises(ac.InputError, match="gains"):
+        interop.controller_system(PLANT, [10.0, -5.0], law)  # not Hurwitz: LinearizingControl's own refusal
+
+
+def test_with_sign_x2_python_control_s_default_tolerances_finish_and_agree_to_the_first_order_error():
+    """README: with sign(x2) the loop slides on x2 = 0 and tight tolerances do not finish (RK45 or LSODA at
+    rtol 1e-6, atol 1e-9: not in 120-200 s); the defaults (RK45, rtol 1e-3, atol 1e-6) finish in seconds and
+    agree with simulate within 1.2e-3 (measured), the size of RK4's own first-order error across the
+    switchings (simulate at dt = 1e-3 against dt = 1e-4: 1.3e-3)."""
+    plant = ac.Plant(2, ["sign(x2)", "x1", "x2"], [0.3, 0.1, 0.3])
+    law = ac.laws.SpeedGradient(gamma=120.0)
+    res = ac.simulate(plant, K, law, REF, x0=X0, t_end=5.0, dt=1e-3)
+    fine = ac.simulate(plant, K, law, REF, x0=X0, t_end=5.0, dt=1e-4, record_every=10)
+    sys_, y0 = interop.closed_loop_system(plant, K, law, REF, X0)
+    resp = ct.input_output_response(sys_, T, 0, y0)  # python-control's defaults
+    gap = np.max(np.abs(resp.states[:2].T - res.x))
+    assert gap < 2e-3 and np.max(np.abs(res.x - fine.x)) > 1e-3  # both first-order: no 1e-6 to be had here

@@ -103,3 +103,22 @@ def test_sweep_example_is_valid_and_matches_the_shipped_file(tmp_path):
     shipped = (README.parent / "examples" / "sweeps" / "gamma-theta.toml").read_text()
     body = lambda t: [re.sub(r"\s+#.*$", "", l) for l in t.splitlines() if l.strip() and not l.startswith("#")]
     assert body(text) == body(shipped)
+
+
+def test_the_interop_sentence_runs_as_written_with_gains_or_a_control():
+    """README: ``controller_system(plant, gains, law)`` on the first example's objects, with the gains alone
+    (the sentence's [10, 5]) and with its LinearizingControl; and the sign(x2) caveat of the 1e-6 claim."""
+    import pytest
+
+    pytest.importorskip("control", reason="python-control is in the test extras")
+    from adaptcomp import interop
+
+    text = " ".join(README.read_text().split())
+    call = re.search(r"`(controller_system\(plant, gains, law\))`", text).group(1)
+    ns = {}
+    exec(compile(blocks("python")[0].split("res = ac.simulate")[0], "README.md", "exec"), ns)
+    ns["controller_system"] = interop.controller_system
+    for gains in ([10, 5], ns["control"]):
+        sys_ = eval(call, {**ns, "gains": gains})
+        assert list(sys_.input_labels) == ["x1", "x2", "xd1", "xd2", "x1d_n"] and sys_.output_labels[0] == "u"
+    assert "With sign(x2) in the basis it does not" in text and '"rtol": 1e-4, "atol": 1e-7' in text

@@ -10,6 +10,10 @@
 * :func:`closed_loop_system` is the whole loop with its reference: no inputs, states
   [x, z, (the reference model's states)], outputs x, x^d, e, theta_hat and u.
 
+Where a :class:`~adaptcomp.LinearizingControl` is asked for, the gains alone (a list of n numbers, or
+the (1, n) array of ``control.place`` or ``control.lqr``) are accepted too: ``LinearizingControl(gains=k)``
+with the identity Q.
+
 The systems evaluate the same symbolic equations the compiled kernels are generated from, with
 NumPy, so python-control's integrators (``input_output_response``, adaptive steps) give an
 independent check of adaptcomp's fixed-step runs. python-control is an optional extra
@@ -100,7 +104,8 @@ def closed_loop_system(plant, control, law, reference, x0, *, name: str = "close
     Parameters
     ----------
     plant, control, law, reference
-        The parts, as for :func:`adaptcomp.simulate`.
+        The parts, as for :func:`adaptcomp.simulate`; ``control`` may also be the gains alone, as for
+        :func:`controller_system`.
     x0 : sequence of float
         The plant's initial state (the law's and the reference model's follow from it).
     name : str
@@ -118,6 +123,7 @@ def closed_loop_system(plant, control, law, reference, x0, *, name: str = "close
 
     _plant(plant)
     x0 = check.vector("x0", x0, plant.n, what=f"one per state x1..x{plant.n}")  # before anything is derived
+    control = _as_control(control)
     ct = _control()
     loop, values = assemble_with_values(plant, control, law, reference, Realism(model=model, actuator=actuator))
     y = list(loop.states)
@@ -205,8 +211,9 @@ def controller_system(plant, control, law, *, name: str = "controller"):
     ----------
     plant : Plant
         The plant whose basis the law uses.
-    control : LinearizingControl
-        The gains.
+    control : LinearizingControl or sequence of float
+        The linearizing control, or its gains k1..kn alone (a list, or the (1, n) array of
+        ``control.place`` / ``control.lqr``; Q is then the identity).
     law : adaptcomp.laws.Law
         The update law.
     name : str
@@ -220,6 +227,7 @@ def controller_system(plant, control, law, *, name: str = "controller"):
         xd0 = [xd1..xdn, x1d_n] at t0.
     """
     _plant(plant)
+    control = _as_control(control)
     ct = _control()
     loop, values = assemble_with_values(plant, control, law, Reference("0"))  # x^d comes in as inputs
     n, m = loop.n, loop.n_z
@@ -247,6 +255,19 @@ def controller_system(plant, control, law, *, name: str = "controller"):
 
     system.initial_state = initial_state
     return system
+
+
+def _as_control(control):
+    """A LinearizingControl, or the gains of one (a sequence of n numbers, a (1, n) array of place/lqr)."""
+    from ..parts.control import LinearizingControl
+
+    if isinstance(control, LinearizingControl):
+        return control
+    if isinstance(control, (str, bytes, bool)) or not isinstance(control, (Sequence, np.ndarray)):
+        raise InputError(f"control must be an adaptcomp.LinearizingControl or its gains (n numbers, or the (1, n) "
+                         f"array of control.place / control.lqr), got {check.show(control)}",
+                         field="control")  # fmt: skip
+    return LinearizingControl(gains=control)
 
 
 def _plant(plant) -> None:
