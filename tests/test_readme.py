@@ -122,3 +122,4 @@ def test_the_interop_sentence_runs_as_written_with_gains_or_a_control():
         sys_ = eval(call, {**ns, "gains": gains})
         assert list(sys_.input_labels) == ["x1", "x2", "xd1", "xd2", "x1d_n"] and sys_.output_labels[0] == "u"
     assert "With sign(x2) in the basis it does not" in text and '"rtol": 1e-4, "atol": 1e-7' in text
+    assert "That is the time of an idle machine" in text
