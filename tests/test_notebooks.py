@@ -26,3 +26,13 @@ def test_the_notebook_runs_and_shows_figures(path):
     assert not [o for o in outputs if o.get("output_type") == "error"]
     images = [o for o in outputs if "image/png" in o.get("data", {})]
     assert len(images) >= 1  # a returned Figure is shown as an image, no plt.show() needed
+
+
+def test_the_pendulum_notebook_builds_its_scenario_from_objects():
+    """Issue 30: the study is Scenario.build(...) of the objects the notebook made, not a TOML string."""
+    path = next(p for p in NOTEBOOKS if p.stem == "own-plant-and-sweep")
+    code = "\n".join(c.source for c in nbformat.read(path, as_version=4).cells if c.cell_type == "code")
+    assert "Scenario.build(" in code and "from adaptcomp.files.scenario import Scenario" in code
+    assert "[plant]" not in code and "write_text" not in code and "tempfile" not in code
+    generator = (path.parent / "make_notebooks.py").read_text()
+    assert "Scenario.build(pendulum, gains" in generator and "[plant]" not in generator

@@ -75,7 +75,7 @@ OWN = [
         "derivatives, the filter's states do), then a Monte-Carlo sweep of the speed-gradient gain."
     ),
     new_code_cell(
-        "import tempfile\nfrom pathlib import Path\n\nimport adaptcomp as ac\n\n"
+        "import adaptcomp as ac\n\n"
         'pendulum = ac.Plant(order=2, basis=["sin(x1)", "sgn(x2)", "x2"], theta=[9.81, 0.5, 0.1])\n'
         "gains = ac.LinearizingControl(poles=[-4, -5])\n"
         'command = ac.ReferenceModel("0.5*sgn(sin(0.5*t))", bandwidth=8)\n'
@@ -88,13 +88,10 @@ OWN = [
     ),
     new_code_cell('{name: round(r.metrics(after=20)["max_abs_e1_after"], 5) for name, r in res.items()}'),
     new_code_cell(
-        "# a sweep runs from a scenario file: write this study as one\n"
-        'study = Path(tempfile.mkdtemp()) / "pendulum.toml"\n'
-        "study.write_text('''\n"
-        '[plant]\norder = 2\nbasis = ["sin(x1)", "sgn(x2)", "x2"]\ntheta = [9.81, 0.5, 0.1]\nx0 = [0.0, 0.0]\n'
-        '[reference]\ncommand = "0.5*sgn(sin(0.5*t))"\nbandwidth = 8.0\n'
-        "[control]\npoles = [-4.0, -5.0]\n[simulation]\nt_end = 30.0\n[metrics]\nafter = 20.0\n"
-        "[[laws]]\nlaw = \"sg\"\ngamma = 50.0\n''')\n"
+        "# a sweep varies a scenario: build this study as one from the objects above (no file to write)\n"
+        "from adaptcomp.files.scenario import Scenario\n\n"
+        'study = Scenario.build(pendulum, gains, {"sg": ac.laws.SpeedGradient(gamma=50)}, command, x0=[0.0, 0.0],\n'
+        '                       t_end=30, metrics={"after": 20.0}, name="pendulum")\n'
         "table = ac.sweep(study, {\n"
         '    "laws.sg.gamma": [10.0, 50.0, 250.0],\n'
         '    "plant.theta[1]": {"distribution": "uniform", "low": 0.25, "high": 0.75},\n'
