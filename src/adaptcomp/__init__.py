@@ -19,7 +19,7 @@ import sys
 import types
 
 from ._version import __version__
-from .errors import DerivationError, DivergenceError, FormulaError, InputError, NotApplicable
+from .errors import DerivationError, DesignError, DivergenceError, FormulaError, InputError, NotApplicable
 
 # The modules by what they are (the package's layout): the kernel, the loop's parts, the studies, the
 # controller outside the simulation, and what is read and written; the laws and the sweeps have their own.
@@ -45,6 +45,7 @@ _LAZY = {
     "check_design": "studies.design",
     "Model": "parts.model",
     "Plant": "parts.plant",
+    "ProofWarning": "laws.proof",
     "Reference": "parts.reference",
     "ReferenceModel": "parts.reference_model",
     "Result": "files.result",
@@ -143,12 +144,14 @@ __all__ = [
     "Controller",
     "check_design",
     "DesignWarning",
+    "ProofWarning",
     "sweep",
     "Result",
     "SimulationSettings",
     "InputError",
     "FormulaError",
     "DerivationError",
+    "DesignError",
     "NotApplicable",
     "DivergenceError",
     "__version__",
