@@ -205,7 +205,7 @@ def _loop(**realism):
 
 
 def test_the_program_orders_the_parts_stages_and_names_their_memories():
-    loop = _loop(controller=ac.Sampled(1e-3, delay=True), sensors=ac.Sensors(velocity="filtered", tau=0.01),
+    loop = _loop(controller=ac.Sampled(1e-3, substeps=1, delay=True), sensors=ac.Sensors(velocity="filtered", tau=0.01),
                  actuator=ac.Actuator(u_max=5.0, rate_max=100.0))  # fmt: skip
     prog = loop.sampled.program
     assert [m.name for m in prog.memories] == ["y1_prev", "v_prev", "u_delayed", "u_prev"]

@@ -119,7 +119,9 @@ def test_the_structure_keeps_none_booleans_texts_and_shapes_and_drops_numbers():
     assert ac.Sensors(noise=[1.0, 2.0]).structure() == ac.Sensors(noise=[3.0, 4.0], seed=5).structure()
     assert ac.Sensors(tau=0.1, velocity="filtered").structure() != ac.Sensors(velocity="difference").structure()
     assert ac.Actuator(u_max=1.0).structure() != ac.Actuator(u_max=1.0, rate_max=2.0).structure()
-    assert ac.Sampled(1e-3).structure() == ac.Sampled(2e-3, substeps=4).structure()
+    assert ac.Sampled(1e-3, substeps=1).structure() == ac.Sampled(2e-3, substeps=4).structure()
+    # substeps left to the run are chosen before the loop is assembled: the chosen ones are a number
+    assert ac.Sampled(1e-3).resolved(h_max=1e-4).structure() == ac.Sampled(2e-3, substeps=4).structure()
 
 
 def test_the_friction_check_after_a_run_reads_the_friction_state_behind_a_reference_model():

@@ -172,7 +172,8 @@ def cmd_check(args) -> int:
               f"{[float(v) for v in rz.model.nominal]}")  # fmt: skip
     for name, part in (("controller", rz.controller), ("sensors", rz.sensors), ("actuator", rz.actuator)):
         if part is not None:
-            print(f"{name}: {part!r}" + (f" (plant step h = {part.h:g})" if name == "controller" else ""))
+            print(f"{name}: {part!r}" + (f" (plant step h = {part.h:g}; "
+                  f"{rz.chosen or 'substeps as given'})" if name == "controller" else ""))  # fmt: skip
     import warnings
 
     from .parts import stiffness

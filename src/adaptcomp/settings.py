@@ -17,6 +17,9 @@ from .errors import InputError
 from .kernel.integrators import METHODS, method
 
 MAX_STEPS = 2**53  # beyond, t0 + i*dt no longer tells the steps apart
+# about what a compiled kernel integrates per second, for the estimate of a refusal: a small plant's substeps, and
+# the steps of a whole continuous loop (the law and the recorded signals at every step)
+SUBSTEPS_PER_SECOND, STEPS_PER_SECOND = 2e7, 2e6
 
 
 def steps_of(t_end: float, dt: float, t0: float = 0.0) -> int:
@@ -48,6 +51,14 @@ def human_bytes(n: float) -> str:
     return f"{n:.3g} PB"
 
 
+def _duration(seconds: float) -> str:
+    """A rough duration: seconds, minutes, hours or days."""
+    for unit, size in (("days", 86400), ("hours", 3600), ("minutes", 60)):
+        if seconds >= 2 * size:
+            return f"{seconds / size:.2g} {unit}"
+    return f"{seconds:.2g} s"
+
+
 @dataclass(frozen=True)
 class SimulationSettings:
     """How a run is integrated: the span, the fixed step, the method, recording and the divergence bound.
@@ -69,6 +80,10 @@ class SimulationSettings:
     memory_limit_mb : float
         The most memory the recorded arrays of one run may take, in MB (1024 by default):
         a longer run is refused before it starts, with the ``record_every`` that fits.
+    step_limit : float
+        The most integration steps one run may take (1e9 by default; a sampled-data run's
+        plant substeps count, samples x substeps): a longer run is refused before it starts,
+        with its estimate, rather than left to run for hours.
     """
 
     t_end: float = field(metadata={"doc": "a number > t0, the final time"})
@@ -78,6 +93,7 @@ class SimulationSettings:
     bound: float = field(default=1e6, metadata={"doc": "a number > 0"})
     t0: float = field(default=0.0, metadata={"doc": "a number, the initial time"})
     memory_limit_mb: float = field(default=1024.0, metadata={"doc": "a number > 0 (MB)"})
+    step_limit: float = field(default=1e9, metadata={"doc": "a number > 0 (integration steps of one run)"})
 
     def __post_init__(self):
         set_ = object.__setattr__
@@ -88,6 +104,7 @@ class SimulationSettings:
         set_(self, "bound", check.real("bound", self.bound, positive=True))
         set_(self, "t0", check.real("t0", self.t0))
         set_(self, "memory_limit_mb", check.real("memory_limit_mb", self.memory_limit_mb, positive=True))
+        set_(self, "step_limit", check.real("step_limit", self.step_limit, positive=True))
         set_(self, "_nsteps", steps_of(self.t_end, self.dt, self.t0))  # checked once, read by every use
 
     @property
@@ -122,6 +139,28 @@ class SimulationSettings:
                 field="record_every",
             )
         return need
+
+    def check_work(self, substeps: int = 1) -> float:
+        """The integration steps of one run (``substeps`` per step: a sampled-data run's); refused beyond the limit.
+
+        Raises
+        ------
+        InputError
+            On ``step_limit``, saying the estimate (steps and a rough time) and how to shorten the run.
+        """
+        work = float(self.nsteps) * substeps
+        if work > self.step_limit:
+            rate = SUBSTEPS_PER_SECOND if substeps > 1 else STEPS_PER_SECOND
+            how = f"{self.nsteps:.4g} samples x {substeps} substeps" if substeps > 1 else f"{self.nsteps:.4g} steps"
+            raise InputError(
+                f"the run takes {work:.3g} integration steps ({how}), beyond step_limit = {self.step_limit:.3g}: "
+                f"about {_duration(work / rate)} at the ~{rate:.0e} steps/s of a compiled kernel"
+                "; shorten the run, take a larger step"
+                + (" or fewer controller.substeps" if substeps > 1 else "")
+                + ", or raise step_limit",
+                field="step_limit",
+            )
+        return work
 
     def replace(self, **changes) -> SimulationSettings:
         """The same settings with some changed (validated again)."""

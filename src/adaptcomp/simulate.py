@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import functools
 import math
 import sys
@@ -17,6 +18,7 @@ from ._snapshot import Snapshot, snapshot
 from .errors import DivergenceError, InputError, NotApplicable
 from .files.result import Result
 from .kernel.engine import SEGMENT, integrate, kernel_for
+from .kernel.integrators import METHODS
 from .kernel.loop import ClosedLoop, assemble_with_values
 from .laws.base import Law
 from .parts import stiffness
@@ -26,6 +28,7 @@ from .parts.model import Model
 from .parts.plant import Plant
 from .parts.realism import Realism
 from .parts.reference import Reference
+from .parts.reference_model import ReferenceModel
 from .parts.sampled import Sampled
 from .parts.sensors import Sensors
 from .settings import SimulationSettings, steps_of
@@ -78,6 +81,50 @@ def settings_for(realism: Realism, **given) -> SimulationSettings:
         raise
 
 
+def resolve_substeps(realism: Realism, plant: Plant, reference, *, dt, t0: float, t_end: float, x0) -> Realism:
+    """The realism with its controller's substeps chosen, if they were left to the run (``Sampled(ts)``).
+
+    The fewest substeps with h <= ``dt`` (the simulation's step the user gave, or its default 1 ms),
+    h below the RK4 stability limit of the truth's friction states (:mod:`adaptcomp.stiffness`) and
+    h within the step that resolves a reference model's fastest pole (h |p| <= 0.5);
+    ``realism.chosen`` says which bound decided.  Given substeps are kept as they are.
+    """
+    ctl = realism.controller
+    if ctl is None or ctl.substeps is not None:
+        return realism
+    dt = check.real("dt", dt, positive=True)
+    h_max, why = dt, f"h <= dt = {dt:g} s"
+    limit, v_max = stiffness.stable_step(plant, reference, t0, t_end, x0)
+    if limit < h_max:
+        h_max = limit * (1 - 1e-6)
+        why = (f"h below the RK4 stability limit {limit:.3g} s of the {type(plant.friction).__name__} friction at "
+               f"|v| up to {v_max:.3g}")  # fmt: skip
+    if isinstance(reference, ReferenceModel):
+        ref_h = reference.resolving_step(plant.n)
+        if ref_h < h_max:
+            h_max, why = ref_h, f"h <= {ref_h:.3g} s, which resolves the reference model's fastest pole"
+    chosen = ctl.resolved(h_max)
+    return dataclasses.replace(realism, controller=chosen, chosen=f"substeps = {chosen.substeps} chosen: {why}")
+
+
+def check_reference_step(realism: Realism, plant: Plant, reference, sim: SimulationSettings) -> None:
+    """Refuse a reference model whose filter the run's step would integrate past its stability limit."""
+    ctl = realism.controller
+    if isinstance(reference, ReferenceModel):
+        if ctl is not None:
+            reference.check_step(plant.n, ctl.h, METHODS["rk4"], smaller="more controller.substeps")
+        else:
+            reference.check_step(plant.n, sim.dt, METHODS[sim.method], smaller="dt")
+
+
+def controller_info(realism: Realism) -> dict | None:
+    """What a result records of its sampled-data controller: its table, h and how its substeps came."""
+    ctl = realism.controller
+    if ctl is None:
+        return None
+    return {**ctl.as_dict(), "h": ctl.h, "substeps_from": realism.chosen or "given"}
+
+
 def realism_kwargs(realism: Realism) -> dict:
     """The keyword arguments of :func:`simulate` for these parts."""
     return {"model": realism.model, "controller": realism.controller, "sensors": realism.sensors,
@@ -109,15 +156,20 @@ _PREPARED: dict[tuple, _Prepared] = {}  # by the ids of the parts: the last prep
 _KEEP = 16  # combinations kept: a notebook's few loops, not a sweep's every row
 
 
-def _prepare(plant, control, law, reference, model, controller, sensors, actuator, settings) -> _Prepared:
+def _prepare(plant, control, law, reference, model, controller, sensors, actuator, settings, x0) -> _Prepared:
     """Every check of the parts and settings, the loop assembled and the numbers packed, kept by the parts'
     ids for the next call with the same parts in the same state (:mod:`adaptcomp._snapshot`)."""
-    t_end, dt, method, record_every, bound, t0, memory_limit_mb = settings
+    t_end, dt, method, record_every, bound, t0, memory_limit_mb, step_limit = settings[:8]
     realism = Realism(model=model, controller=controller, sensors=sensors, actuator=actuator)
     sim = settings_for(realism, t_end=t_end, dt=dt, method=method, record_every=record_every, bound=bound, t0=t0,
-                       memory_limit_mb=memory_limit_mb)  # fmt: skip
+                       memory_limit_mb=memory_limit_mb, step_limit=step_limit)  # fmt: skip
+    if controller is not None and controller.substeps is None:  # chosen here, from dt, the span and x0
+        realism = resolve_substeps(realism, plant, reference, dt=dt, t0=sim.t0, t_end=sim.t_end,
+                                   x0=initial_state(x0, plant.n, sim.bound))  # fmt: skip
+    check_reference_step(realism, plant, reference, sim)
     loop, values = assemble_with_values(plant, control, law, reference, realism)
     sim.check_memory(1 + loop.n_y + len(loop.outputs))
+    sim.check_work(realism.controller.substeps if realism.sampled else 1)  # as the memory guard: before the run
     given = (plant, control, law, reference, model, controller, sensors, actuator)
     return _Prepared(state=None, keep=given, realism=realism, sim=sim, loop=loop,
                      lawp=realism.law_plant(plant), p=loop.pack(values), settings=sim.asdict(),
@@ -158,7 +210,7 @@ def _bar(nsteps: int, label: str):
 
 def simulate(plant: Plant, control: LinearizingControl, law: Law, reference: Reference, x0: Sequence[float],
              t_end: float, dt: float = 1e-3, *, method: str = "rk4", record_every: int = 1, bound: float = 1e6,
-             t0: float = 0.0, memory_limit_mb: float = 1024.0, label: str | None = None,
+             t0: float = 0.0, memory_limit_mb: float = 1024.0, step_limit: float = 1e9, label: str | None = None,
              on_divergence: str = "raise", progress=None, model: Model | None = None,
              controller: Sampled | None = None, sensors: Sensors | None = None,
              actuator: Actuator | None = None) -> Result:  # fmt: skip
@@ -198,6 +250,9 @@ def simulate(plant: Plant, control: LinearizingControl, law: Law, reference: Ref
     memory_limit_mb : float
         The most memory the recorded arrays may take (MB); a longer run is refused before
         it starts, with the ``record_every`` that fits.
+    step_limit : float
+        The most integration steps the run may take (a sampled run's substeps count); a longer
+        run is refused before it starts, with its estimate.
     label : str, optional
         A name for the run (the law's name by default).
     on_divergence : {"raise", "return"}
@@ -211,8 +266,10 @@ def simulate(plant: Plant, control: LinearizingControl, law: Law, reference: Ref
         outside the model class (``docs/realism.md``); by default the plant's own basis.
     controller : Sampled, optional
         A sampled-data controller: ZOH at Ts, the plant in RK4 substeps, the law by forward
-        Euler once per sample; then ``dt`` is ignored, and samples are the steps of
-        ``record_every``.  By default the law runs in continuous time (the paper's).
+        Euler once per sample; samples are then the steps of ``record_every``, and ``dt``
+        only bounds the plant's step h when the controller's substeps are left to the run
+        (``Sampled(ts)``: the fewest with h <= dt, see :class:`Sampled`; the result's
+        ``info["controller"]`` says which ran).  By default the law runs in continuous time.
     sensors : Sensors, optional
         Noise, quantization and velocity estimation (a sampled-data controller only).
     actuator : Actuator, optional
@@ -244,11 +301,13 @@ def simulate(plant: Plant, control: LinearizingControl, law: Law, reference: Ref
             f"on_divergence must be 'raise' or 'return', got {check.show(on_divergence)}", field="on_divergence"
         )
     given = (plant, control, law, reference, model, controller, sensors, actuator)
-    settings = (t_end, dt, method, record_every, bound, t0, memory_limit_mb)
+    settings = (t_end, dt, method, record_every, bound, t0, memory_limit_mb, step_limit)
+    if isinstance(controller, Sampled) and controller.substeps is None:
+        settings += (x0,)  # the substeps chosen depend on |v(0)| (a stiff friction's bound)
     ids = tuple(map(id, given))
     prep = _PREPARED.get(ids)
     if prep is None or not prep.state.holds(*given, settings):
-        prep = _prepare(*given, settings)
+        prep = _prepare(*given, settings, x0)
     realism, sim, loop, lawp, p = prep.realism, prep.sim, prep.loop, prep.lawp, prep.p
     x0 = initial_state(x0, plant.n, sim.bound)
     law.check_initial(lawp, x0)
@@ -273,6 +332,8 @@ def simulate(plant: Plant, control: LinearizingControl, law: Law, reference: Ref
                           first_call_seconds=k.first_call_seconds,
                           settings=dict(prep.settings), x0=x0.tolist(), versions=versions(),
                           parts=dict(prep.parts))  # fmt: skip
+    if realism.controller is not None:
+        res.info["controller"] = controller_info(realism)
     warned += stiffness.check_after(plant, loop, run)
     if warned:
         res.info["warnings"] = warned

@@ -97,7 +97,7 @@ def controller_loop(control: LinearizingControl, law: Law, reference: Reference 
             field="model",
         )
     sensors = estimator_of(sensors, velocity, tau)
-    realism = Realism(model=realism_model, controller=Sampled(ts=ts, delay=delay), sensors=sensors,
+    realism = Realism(model=realism_model, controller=Sampled(ts=ts, substeps=1, delay=delay), sensors=sensors,
                       actuator=actuator)  # fmt: skip
     return assemble_with_values(plant, control, law, reference or Reference("0"), realism), realism
 

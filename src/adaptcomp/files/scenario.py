@@ -58,7 +58,7 @@ from ..parts.reference_model import ReferenceModel
 from ..parts.sampled import Sampled
 from ..parts.sensors import Sensors
 from ..settings import SimulationSettings
-from ..simulate import initial_state, realism_kwargs, settings_for, simulate
+from ..simulate import check_reference_step, initial_state, realism_kwargs, resolve_substeps, settings_for, simulate
 from .result import Result
 
 
@@ -332,8 +332,8 @@ def _part_tables(sc: Scenario) -> dict[str, dict]:
     if ct.Q_given:
         control["Q"] = ct.Q.tolist()
     sim = sc.simulation.asdict()
-    if sc.realism.controller is not None:
-        sim.pop("dt")  # the sample period is controller.ts
+    if sc.realism.controller is not None and sc.realism.controller.substeps is not None:
+        sim.pop("dt")  # the sample period is controller.ts (dt bounds h only while the substeps are to be chosen)
     return {"plant": plant, "reference": reference, "control": control, "simulation": sim,
             "metrics": dict(sc.metrics) or None, **sc.realism.as_tables()}  # fmt: skip
 
@@ -536,6 +536,10 @@ def loads(text: str, *, file: str = "<scenario>") -> Scenario:
     sim = _build(file, "simulation.", lambda: settings_for(realism, **data["simulation"]))
     x0 = _build(file, "plant.", lambda: initial_state(x0, plant.n, sim.bound))
     _build(file, "reference.", lambda: reference.check_span(sim.t0, sim.t_end, plant.n))
+    # [controller] without substeps: chosen here, where the simulation's dt (1 ms by default) is known
+    realism = _build(file, "simulation.", lambda: resolve_substeps(realism, plant, reference,
+                     dt=data["simulation"].get("dt", 1e-3), t0=sim.t0, t_end=sim.t_end, x0=x0))  # fmt: skip
+    _build(file, "reference.", lambda: check_reference_step(realism, plant, reference, sim))
     _build(file, "plant.", lambda: plant.check_span(sim.t0, sim.t_end))
     given = data.get("metrics", {})
     resolved = _build(file, "metrics.", lambda: resolve_options(sim.t0, sim.t_end, strict=True, **given))
@@ -586,6 +590,7 @@ def loads(text: str, *, file: str = "<scenario>") -> Scenario:
         _build(file, f"{prefix}.", lambda loop=loop: check_printable(loop, sim.method))
         _build(file, "simulation.", lambda loop=loop: sim.check_memory(1 + loop.n_y + len(loop.outputs)))
         specs.append(LawSpec(label=label, law=law, settings=settings))
+    _build(file, "simulation.", lambda: sim.check_work(realism.controller.substeps if realism.sampled else 1))
 
     return Scenario(
         file=file,

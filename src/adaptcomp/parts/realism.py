@@ -30,6 +30,7 @@ class Realism:
     controller: Sampled | None = None
     sensors: Sensors | None = None
     actuator: Actuator | None = None
+    chosen: str | None = None  # how the controller's substeps were chosen by the run (None: given, or no controller)
 
     def __post_init__(self):
         for value, kind, name in (

@@ -17,6 +17,7 @@ The command is a formula in t (discontinuous ones are fine: no derivative is tak
 from __future__ import annotations
 
 import csv
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,6 +33,7 @@ from .reference import first_nonfinite
 INTERPOLATIONS = ("linear", "hold")
 MAX_SAMPLES = 1_000_000
 MAX_FILE_BYTES = 64 * 2**20
+RESOLVED = 0.5  # h |p| up to which a step resolves a filter's pole (RK4: 4e-4 off e^(h p) per step)
 
 
 class Interpolated(sp.Function):
@@ -166,6 +168,125 @@ class ReferenceModel:
                 field="command",
             )
 
+    # -- bounds of the filter, before a run -------------------------------------------------
+    def poles_of(self, n: int) -> np.ndarray:
+        """The filter's n poles (the roots of s^n + a_{n-1} s^(n-1) + ... + a_0; -bandwidth exactly, n times)."""
+        a = self.coefficients(n)  # checks the order
+        if self.poles is None:
+            return np.full(n, -(self.bandwidth if self.bandwidth is not None else 10.0), dtype=complex)
+        return np.roots(np.r_[1.0, a[::-1]])
+
+    def command_values(self, t0: float, t_end: float, samples: int = 2001) -> np.ndarray | None:
+        """r(t) on [t0, t_end] (the samples themselves for sampled commands), or None if it cannot be evaluated."""
+        if self.expr is None:
+            return self.samples[:, 1].copy()
+        values = {c: float(self.constants[name]) for name, c in self.constant_symbols.items()}
+        times = np.linspace(t0, t_end, samples)
+        try:
+            f = sp.lambdify(TIME, self.expr.subs(values), "numpy")
+            with np.errstate(all="ignore"):
+                r = np.broadcast_to(np.asarray(f(times), dtype=float), times.shape)
+        except Exception:  # noqa: BLE001 - a function numpy lacks: no bound from here
+            return None
+        return r if np.all(np.isfinite(r)) else None
+
+    def state_bound(self, n: int, k: int, t0: float, t_end: float) -> float | None:
+        """A bound on |x1d^(k)| over [t0, t_end] from the filter alone (None: none can be given).
+
+        The filter is linear and stable: with the command in [c - R, c + R] (c the middle of its
+        range), x1d^(k)(t) is the free response from x^d(t0) - [c, 0, ...] plus the forced
+        response of r - c, so |x1d^(k)| <= max |free| + R ||h_k||_1, h_k the impulse response
+        of the k-th state (its L1 norm integrated on the span, finely enough for the fastest pole).
+        """
+        r = self.command_values(t0, t_end)
+        if r is None or r.size == 0:
+            return None
+        a = self.coefficients(n)
+        p = self.poles_of(n)
+        if not np.all(p.real < 0):
+            return None
+        lo, hi = float(np.min(r)), float(np.max(r))
+        c, R = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        A = np.zeros((n, n))
+        A[:-1, 1:] = np.eye(n - 1)
+        A[-1, :] = -a
+        B = np.zeros(n)
+        B[-1] = a[0]
+        xd0 = self.xd0.copy() if self.xd0 is not None and self.xd0.size == n else np.r_[r[0], np.zeros(n - 1)]
+        span = t_end - t0
+        slow, fast = float(np.min(-p.real)), float(np.max(np.abs(p)))
+        horizon = min(span, (40.0 + 10.0 * n) / slow)
+        steps = int(min(1_000_000, max(2000, math.ceil(horizon * fast / 0.02))))
+        dtau = horizon / steps
+        # about two centres: the command's middle (the smallest R), and x1d(t0) (no free response from rest)
+        centres = [(c, R), (float(xd0[0]), float(np.max(np.abs(r - xd0[0]))))]
+        Z = np.stack([B] + [xd0 - np.r_[cc, np.zeros(n - 1)] for cc, _ in centres], axis=1)
+        vals = _response(A, dtau, steps, Z, k)
+        impulse = vals[:, 0]
+        l1 = float(np.sum(np.abs(impulse[:-1]) + np.abs(impulse[1:])) * 0.5 * dtau)
+        return min(float(np.max(np.abs(vals[:, 1 + i]))) + 1.01 * RR * l1 for i, (_, RR) in enumerate(centres))
+
+    def stable_step(self, n: int, method) -> float:
+        """The largest step at which ``method`` (a Butcher tableau) integrates the filter stably."""
+        p = self.poles_of(n)
+        big = 4.0 / float(np.max(np.abs(p)))  # past every explicit method's region of 4 stages or fewer
+        return _stable_scale(method, big * p) * big
+
+    def resolving_step(self, n: int) -> float:
+        """The largest step that resolves the filter's fastest pole (h |p| <= :data:`RESOLVED`)."""
+        return RESOLVED / float(np.max(np.abs(self.poles_of(n))))
+
+    def coarse_step(self, n: int, h: float, method, *, smaller: str) -> str | None:
+        """Why the step resolves the filter too coarsely though stably (h |p| > :data:`RESOLVED`), or None.
+
+        Its transient is then wrong, and at a jump of the command x1d^(n) reaches about a_0 times
+        the jump, which a loop integrated at the same step may not follow: the run can diverge at once.
+        """
+        p = self.poles_of(n)
+        fast = float(np.max(np.abs(p)))
+        if h * fast <= RESOLVED * (1 + 1e-9):
+            return None
+        a0 = float(self.coefficients(n)[0])
+        if self.poles is None:
+            w = self.bandwidth if self.bandwidth is not None else 10.0
+            what, ok = f"bandwidth = {w:g}", f"bandwidth <= {w * RESOLVED / (h * fast):.3g}"
+        else:
+            what, ok = f"fastest pole {complex(p[np.argmax(np.abs(p))]):.4g}", "slower poles"
+        return (
+            f"the reference model's filter ({what}) is barely resolved at h = {h:.4g}: h |p| = {h * fast:.3g} > "
+            f"{RESOLVED} ({method.name} is stable up to h |p| = {self.stable_step(n, method) * fast:.3g}), so its "
+            f"transient is inaccurate, and at a jump of the command x1d^({n}) reaches about a_0 = {a0:.3g} times "
+            "the jump, which the loop may not follow (the run can diverge at once); give "
+            f"{ok}, or a smaller step: h <= {RESOLVED / fast:.3g} ({smaller})"
+        )
+
+    def check_step(self, n: int, h: float, method, *, smaller: str) -> None:
+        """Refuse a step past the stability limit of the explicit method for the filter's poles.
+
+        ``method`` is the :class:`~adaptcomp.integrators.ButcherTableau` the filter is integrated by;
+        ``smaller`` says how the user makes the step smaller (``dt`` or ``controller.substeps``).
+        """
+        p = self.poles_of(n)
+        if np.all(np.abs(stability_function(method, h * p)) <= 1.0 + 1e-12):
+            return
+        scale = _stable_scale(method, h * p)  # the largest factor of the poles that is stable at h
+        fastest = p[np.argmax(np.abs(p))]
+        edge = real_axis_limit(method)
+        if self.poles is None:
+            w = self.bandwidth if self.bandwidth is not None else 10.0
+            allowed, field = f"bandwidth <= {w * scale:.4g} rad/s (the largest stable at this step)", "bandwidth"
+            what = f"bandwidth = {w:g}"
+        else:
+            allowed, field = f"poles at most {scale:.3g} times these (the largest stable at this step)", "poles"
+            what = f"poles = {np.array2string(p, precision=4)}"
+        raise InputError(
+            f"the reference model's filter ({what}) diverges under {method.name} at h = {h:.4g}: its fastest pole "
+            f"{complex(fastest):.4g} is past the method's stability limit ({method.name} is stable on the real axis "
+            f"for h |p| < {edge:.4g}; here h |p| = {h * abs(fastest):.4g}); give {allowed}, or a smaller step: "
+            f"h <= {h * scale:.3g} ({smaller})",
+            field=field,
+        )
+
     # -- the protocol of a part of the loop ---------------------------------------------
     def structure(self) -> tuple:
         """What changes the compiled code: the command formula or the number of samples and the order."""
@@ -215,6 +336,62 @@ class ReferenceModel:
         how = repr(self.command) if self.command is not None else f"samples=<{len(self.samples)} points>"
         filt = f"poles={self.poles!r}" if self.poles is not None else f"bandwidth={self.bandwidth or 10.0!r}"
         return f"ReferenceModel({how}, {filt})"
+
+
+def _response(A: np.ndarray, dtau: float, steps: int, Z: np.ndarray, k: int) -> np.ndarray:
+    """Row k of e^{A t} Z at t = j dtau, j = 0..steps, one column of Z each: in blocks of m powers of
+    e^{A dtau}, so that Python loops about 2 sqrt(steps) times."""
+    from scipy.linalg import expm
+
+    phi = expm(A * dtau)
+    m = max(1, int(math.isqrt(steps + 1)))
+    powers = [np.eye(A.shape[0])]
+    for _ in range(m - 1):
+        powers.append(phi @ powers[-1])
+    rows = np.stack([P[k] for P in powers])  # (m, n): row k of phi^j
+    big = powers[-1] @ phi  # phi^m
+    out, cur = [], Z.copy()
+    for _ in range((steps + 1 + m - 1) // m):
+        out.append(rows @ cur)  # (m, columns): row k of phi^(i m + j) Z
+        cur = big @ cur
+    return np.concatenate(out)[: steps + 1]
+
+
+def stability_function(method, z) -> np.ndarray:
+    """R(z) = 1 + z b^T (I - z A)^-1 1 of an explicit Runge-Kutta method: y_{k+1} = R(h lambda) y_k for
+    y' = lambda y."""
+    s = len(method.b)
+    A = np.zeros((s, s))
+    for i, row in enumerate(method.a):
+        A[i + 1, : len(row)] = [float(v) for v in row]
+    b = np.array([float(v) for v in method.b])
+    z = np.atleast_1d(np.asarray(z, dtype=complex))
+    out = np.empty(z.shape, dtype=complex)
+    for i, zi in enumerate(z.flat):  # explicit: (I - zA)^-1 = sum_j (zA)^j, a finite sum
+        term, acc = np.ones(s, dtype=complex), np.zeros(s, dtype=complex)
+        for _ in range(s):
+            acc += term
+            term = zi * (A @ term)
+        out.flat[i] = 1.0 + zi * (b @ acc)
+    return out
+
+
+def _stable_scale(method, z: np.ndarray) -> float:
+    """The largest c in (0, 1] with |R(c z)| <= 1 for all z (bisection from the origin)."""
+    lo, hi = 0.0, 1.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if np.all(np.abs(stability_function(method, mid * z)) <= 1.0 + 1e-12):
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def real_axis_limit(method) -> float:
+    """x with |R(-x')| <= 1 for 0 <= x' <= x: the method's stability interval on the negative real axis
+    (2 for Euler and Heun, 2.785 for RK4)."""
+    return _stable_scale(method, np.array([-10.0])) * 10.0
 
 
 def _check_samples(name: str, samples) -> np.ndarray:

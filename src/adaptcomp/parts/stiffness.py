@@ -5,7 +5,11 @@ h |lambda| < 2.785.  Past that limit a run does not blow up: it falls into a bou
 numerical limit cycle with a wrong friction force, which no divergence test catches.  So
 a run is warned twice: before it, from the bound with max |v| estimated from the
 reference (times :data:`MARGIN`, plus |v(0)|), and after it, when the friction state
-left its physical range |w| <= max(Fs, Fc)/sigma0.
+left its physical range |w| <= max(Fs, Fc)/sigma0.  For a reference formula the estimate
+is max |x1d'| on the span; for a reference model it is the filter's own bound on its
+velocity state (:meth:`~adaptcomp.ReferenceModel.state_bound`: from its initial state,
+the command's range and its impulse response), not the command's slope, which a filter
+smooths away.
 """
 
 from __future__ import annotations
@@ -17,13 +21,14 @@ import sympy as sp
 
 from ..expr import TIME
 
-__all__ = ["StiffnessWarning", "MARGIN", "check_before", "check_after", "speed_bound"]
+__all__ = ["StiffnessWarning", "MARGIN", "check_before", "check_after", "speed_bound", "stable_step"]
 
 MARGIN = 1.5  # max |v| of the run, as a multiple of the reference's
 
 
 class StiffnessWarning(UserWarning):
-    """A friction model is (or was) integrated past the stability limit of the explicit method.
+    """A friction model is (or was) integrated past the stability limit of the explicit method, or a reference
+    model's filter too coarsely to be right.
 
     Parameters
     ----------
@@ -36,26 +41,18 @@ class StiffnessWarning(UserWarning):
 
 
 def speed_bound(plant, reference, t0: float, t_end: float, x0, samples: int = 2001) -> float:
-    """An estimate of max |v| over the run: MARGIN max |x1d'| on the span, plus |v(0)|."""
+    """An estimate of max |v| over the run: MARGIN times the reference's bound on the span, plus |v(0)|."""
     times = np.linspace(t0, t_end, samples)
     k = min(1, plant.n - 1)
     v0 = abs(float(x0[k]))
     try:
-        if (
-            hasattr(reference, "derivatives")
-            and getattr(reference, "expr", None) is not None
-            and not hasattr(reference, "loop_equations")
-        ):
-            d = reference.derivatives(max(k, 1))[k] if k else reference.derivatives(0)[0]
-            vals = np.broadcast_to(np.asarray(sp.lambdify(TIME, d, "numpy")(times), dtype=float), times.shape)
-        else:  # a reference model: the slope of its command (the filter only smooths it)
-            r = reference.derivatives(0)[0]
-            if isinstance(r, sp.Symbol):  # sampled command
-                s = reference.samples
-                vals = np.abs(np.diff(s[:, 1]) / np.diff(s[:, 0])) if len(s) > 1 else np.zeros(1)
-            else:
-                f = np.broadcast_to(np.asarray(sp.lambdify(TIME, r, "numpy")(times), dtype=float), times.shape)
-                vals = np.gradient(f, times) if k else f
+        if hasattr(reference, "state_bound"):  # a reference model: the filter's own bound on its k-th state
+            bound = reference.state_bound(plant.n, k, t0, t_end)
+            return v0 if bound is None else MARGIN * bound + v0
+        d = reference.derivatives(max(k, 1))[k] if k else reference.derivatives(0)[0]
+        values = {c: float(reference.constants[name]) for name, c in reference.constant_symbols.items()}
+        f = sp.lambdify(TIME, d.subs(values), "numpy")
+        vals = np.broadcast_to(np.asarray(f(times), dtype=float), times.shape)
     except Exception:  # noqa: BLE001 - no estimate: the check after the run remains
         return v0
     with np.errstate(all="ignore"):
@@ -63,26 +60,51 @@ def speed_bound(plant, reference, t0: float, t_end: float, x0, samples: int = 20
     return MARGIN * (peak if np.isfinite(peak) else 0.0) + v0
 
 
-def _warn(message: str) -> str:
-    warnings.warn(message, StiffnessWarning, stacklevel=4)
+def stable_step(plant, reference, t0: float, t_end: float, x0) -> tuple[float, float]:
+    """(the largest stable RK4 step of the truth's friction, the speed bound it assumes); (inf, 0) without a
+    friction state."""
+    fr = plant.friction
+    if fr is None or fr.n_states == 0:
+        return float("inf"), 0.0
+    v_max = speed_bound(plant, reference, t0, t_end, x0)
+    return fr.stiffness_limit(v_max), v_max
+
+
+def _warn(message: str, stacklevel: int = 4) -> str:
+    warnings.warn(message, StiffnessWarning, stacklevel=stacklevel)
     return message
 
 
 def check_before(plant, reference, realism, sim, x0) -> list[str]:
-    """Warn when the step is past the friction model's stability limit; the warnings given."""
+    """Warn when the step is past the friction model's stability limit, or resolves a reference model's filter
+    too coarsely; the warnings given."""
+    out = []
+    if hasattr(reference, "coarse_step"):
+        from ..kernel.integrators import METHODS
+
+        sampled = realism.controller is not None
+        h = realism.controller.h if sampled else sim.dt
+        if h is not None:
+            why = reference.coarse_step(plant.n, h, METHODS["rk4" if sampled else sim.method],
+                                        smaller="more controller.substeps" if sampled else "dt")  # fmt: skip
+            if why:
+                out.append(_warn(why))
+    return out + _check_friction(plant, reference, realism, sim, x0)
+
+
+def _check_friction(plant, reference, realism, sim, x0) -> list[str]:
     fr = plant.friction
     if fr is None or fr.n_states == 0:
         return []
     h = realism.controller.h if realism.controller is not None else sim.dt
-    v_max = speed_bound(plant, reference, sim.t0, sim.t_end, x0)
-    limit = fr.stiffness_limit(v_max)
-    if h < limit:
+    limit, v_max = stable_step(plant, reference, sim.t0, sim.t_end, x0)
+    if h is None or h < limit:
         return []
     return [_warn(
-        f"the {type(fr).__name__} friction is stiff: with |v| up to about {v_max:.3g} (from the reference) explicit "
-        f"RK4 is stable only for h < 2.785 min(Fc, Fs)/(sigma0 max|v|) = {limit:.3g}, and h = {h:.3g}; the run will "
-        "not diverge but its friction force will be wrong. Give a smaller step "
-        + ("(controller.substeps)" if realism.controller is not None else "(dt)")
+        f"the {type(fr).__name__} friction is stiff: with |v| up to about {v_max:.3g} (from the reference's bound) "
+        f"explicit RK4 is stable only for h < 2.785 min(Fc, Fs)/(sigma0 max|v|) = {limit:.3g}, and h = {h:.3g}; the "
+        "run will not diverge but its friction force will be wrong. Give a smaller step "
+        + ("(controller.substeps)" if realism.controller is not None else "(dt)"), stacklevel=5
     )]  # fmt: skip
 
 
