@@ -10,7 +10,8 @@
     adaptcomp init NAME [--from S]     write a commented scenario to start from
     adaptcomp cache info|clear         the cache of compiled kernels
 
-Exit codes: 0 success, 2 bad input (a message, no traceback), 1 a failed simulation.
+Exit codes: 0 success, 2 bad input (a message, no traceback), 1 a failed simulation, 130 interrupted
+(Ctrl-C: a run stops within a fraction of a second; the message says which files were kept, each whole).
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ from .studies.tables import print_table
 # The commands import what they use when they run, so that `adaptcomp --help` and a bad
 # argument answer at once (numba, sympy and matplotlib take a second to import).
 
-EXIT_OK, EXIT_FAILED, EXIT_INPUT = 0, 1, 2
+EXIT_OK, EXIT_FAILED, EXIT_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
 def safe_name(label: str) -> str:
@@ -80,19 +81,28 @@ def cmd_run(args) -> int:
     check_output_size(sc, args.max_output_mb, formats)
     out = _output(Path(args.out) if args.out else Path("out") / safe_name(sc.name))
     # provenance: the study as given, beside its results
-    write_text(out / "scenario.toml", path.read_text() if args.record_every is None else sc.to_toml())
+    written = [write_text(out / "scenario.toml", path.read_text() if args.record_every is None else sc.to_toml())]
     results = []
-    for spec in sc.laws:
-        tic = time.perf_counter()
-        res = sc.run(spec, progress=True)
-        print(f"  {spec.label}: {res.status} ({time.perf_counter() - tic:.2f} s)", file=sys.stderr)
-        results.append(res)
-    for res in results:
-        for ext in formats:
-            res.save(out / f"{safe_name(res.label)}.{ext}")
-        if not args.no_figures:
-            fig = plots.parameter_figure(res, title=f"parameter errors: {res.label}")
-            plots.save(fig, out / f"params_{safe_name(res.label)}")
+    try:
+        for spec in sc.laws:
+            tic = time.perf_counter()
+            res = sc.run(spec, progress=True)
+            print(f"  {spec.label}: {res.status} ({time.perf_counter() - tic:.2f} s)", file=sys.stderr)
+            results.append(res)
+    except KeyboardInterrupt:
+        raise Interrupted(f"interrupted during the run of law {sc.laws[len(results)].label!r} ({len(results)} of "
+                          f"{len(sc.laws)} runs done, none written: a run's files are written after every run); "
+                          f"kept in {out}/: {_names(written)}") from None  # fmt: skip
+    try:
+        for res in results:
+            for ext in formats:
+                written.append(res.save(out / f"{safe_name(res.label)}.{ext}"))
+            if not args.no_figures:
+                fig = plots.parameter_figure(res, title=f"parameter errors: {res.label}")
+                plots.save(fig, out / f"params_{safe_name(res.label)}")
+    except KeyboardInterrupt:  # each file is written whole or not at all (atomic renames)
+        raise Interrupted(f"interrupted while writing the results; kept in {out}/, each file whole: "
+                          f"{_names(written)} (no figures or metrics.csv)") from None  # fmt: skip
     if not args.no_figures:
         plots.save(plots.overview(results, title=sc.name), out / "errors")
     rows = metric_rows(results, sc.metrics)
@@ -101,6 +111,14 @@ def cmd_run(args) -> int:
     what = ", ".join(formats) + ("" if args.no_figures else ", figures")
     print(f"wrote {len(results)} runs ({what}), metrics.csv and scenario.toml to {out}/")
     return _failures(results)
+
+
+class Interrupted(KeyboardInterrupt):
+    """A Ctrl-C, with what a command kept (its message)."""
+
+
+def _names(paths) -> str:
+    return ", ".join(Path(p).name for p in paths) or "nothing"
 
 
 FORMATS = ("npz", "csv", "parquet")
@@ -616,9 +634,10 @@ def main(argv: list[str] | None = None) -> int:
         return _say(exc, EXIT_INPUT)
     except (DivergenceError, OutputError) as exc:
         return _say(exc, EXIT_FAILED)
-    except KeyboardInterrupt:
-        print("interrupted; the files written so far are complete", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        said = str(exc) if isinstance(exc, Interrupted) else "interrupted; the files written so far are complete"
+        print(f"adaptcomp: {said}", file=sys.stderr)
+        return EXIT_INTERRUPTED
     except BrokenPipeError:  # `adaptcomp list | head`: the reader left; not an error
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return EXIT_OK

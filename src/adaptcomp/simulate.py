@@ -259,8 +259,9 @@ def simulate(plant: Plant, control: LinearizingControl, law: Law, reference: Ref
         On divergence, raise :class:`DivergenceError` (its ``result`` holds the
         run up to then) or return that result with ``status == "diverged"``.
     progress : callable or bool, optional
-        Called with the number of steps done every million steps; True shows a progress
-        bar on stderr for a run of more than a million steps.
+        Called with the number of steps done after each segment of a long run (at most a
+        million steps, fewer when a step is long: a Ctrl-C stops the run between two); True
+        shows a progress bar on stderr for a run of more than a million steps.
     model : Model, optional
         What the compensator assumes (basis and nominal theta) when the plant is a truth
         outside the model class (``docs/realism.md``); by default the plant's own basis.
@@ -320,7 +321,8 @@ def simulate(plant: Plant, control: LinearizingControl, law: Law, reference: Ref
     tic = _time.perf_counter()
     with _progress(progress, sim.nsteps, label or law.name) as report:
         run = integrate(k, loop, x0, p, t0=sim.t0, dt=sim.dt, nsteps=sim.nsteps, record_every=sim.record_every,
-                        bound=sim.bound, progress=report)  # fmt: skip
+                        bound=sim.bound, progress=report,
+                        substeps=realism.controller.substeps if realism.sampled else 0)  # fmt: skip
     seconds = _time.perf_counter() - tic
     if not all(map(math.isfinite, run.y0.tolist())):
         name = loop.state_names[int(np.flatnonzero(~np.isfinite(run.y0))[0])]

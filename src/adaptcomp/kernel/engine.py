@@ -395,15 +395,28 @@ def recorded_samples(nsteps: int, record_every: int) -> int:
     return nsteps // record_every + 1 + (1 if nsteps % record_every else 0)
 
 
-SEGMENT = 1_000_000  # steps between two reports of progress
+SEGMENT = 1_000_000  # steps between two reports of progress, at most
+# A long run goes to the kernel in calls of about this many plant steps (a sampled run's substeps count; a
+# continuous loop's step, the law and the recording in it, counts as 8): some 0.1 s each, between which Python
+# runs its signal handlers, so that Ctrl-C stops a run within a fraction of a second.
+SEGMENT_WORK = 2_000_000
+CONTINUOUS_WORK = 8
+
+
+def segment_steps(nsteps: int, substeps: int = 1) -> int:
+    """The steps of one kernel call of a run of nsteps steps of ``substeps`` plant steps each (a continuous
+    loop: 0) -- all of them when the run is short."""
+    per_step = substeps if substeps >= 1 else CONTINUOUS_WORK
+    return max(1, min(nsteps, SEGMENT, SEGMENT_WORK // per_step))
 
 
 def integrate(k: Kernel, loop: ClosedLoop, x0: np.ndarray, p: np.ndarray, *, t0: float, dt: float, nsteps: int,
-              record_every: int, bound: float, progress=None) -> RunOutput:  # fmt: skip
+              record_every: int, bound: float, progress=None, substeps: int = 0) -> RunOutput:  # fmt: skip
     """Run the kernel from x(t0) = x0 with parameters p for nsteps steps of dt.
 
-    ``progress``, if given, is called with the number of steps done after every
-    :data:`SEGMENT` steps; the run is then done in segments, with the same result.
+    A long run is done in segments (:func:`segment_steps`; ``substeps`` are a sampled run's plant
+    steps per sample, 0 for a continuous loop), with the same result: between two, Python sees a
+    Ctrl-C (KeyboardInterrupt) and ``progress``, if given, is called with the number of steps done.
     """
     y0 = np.empty(loop.n_y)
     first = k.first_call_seconds is None
@@ -423,7 +436,8 @@ def integrate(k: Kernel, loop: ClosedLoop, x0: np.ndarray, p: np.ndarray, *, t0:
     Y = np.empty((nrec, loop.n_y))
     O = np.empty((nrec, len(loop.outputs)))  # noqa: E741
     skip = -1 if loop.has_V else loop.output_names.index("V")
-    if not first and not sampled and progress is None:  # start's calls and the run's in one (C: one ctypes call)
+    step = segment_steps(nsteps, substeps if sampled else 0)
+    if not first and not sampled and progress is None and step == nsteps:  # start's calls and the run's in one
         status, done, index, rec = k.module.start_run(float(t0), float(dt), int(nsteps), int(record_every),
                                                       float(bound), skip, x0, p, y0, T, Y, O)  # fmt: skip
         return RunOutput(Status(int(status)), int(done), int(index), T[:rec], Y[:rec], O[:rec], y0)
@@ -433,7 +447,6 @@ def integrate(k: Kernel, loop: ClosedLoop, x0: np.ndarray, p: np.ndarray, *, t0:
         start(k.module)
     run = k.module.run_sampled if sampled else k.module.run
     y = y0.copy()
-    step = nsteps if progress is None else SEGMENT
     i0, rec = 0, 0
     while True:
         i1 = min(nsteps, i0 + step)
