@@ -15,7 +15,7 @@ from pathlib import Path
 
 from .errors import InputError, OutputError
 
-__all__ = ["replacing", "write_bytes", "write_text", "prepare_out"]
+__all__ = ["replacing", "write_bytes", "write_text", "write_set", "prepare_out"]
 
 
 def _reason(exc: OSError) -> str:
@@ -69,6 +69,51 @@ def write_text(path: str | Path, text: str) -> Path:
     return write_bytes(path, text.encode())
 
 
+def write_set(out: str | Path, files: dict[str, str]) -> list[Path]:
+    """Write a set of text files into the folder ``out``: all of them, or none.
+
+    The files are written into a temporary folder beside ``out`` (same disk) and fsynced; only when
+    every one is written does the folder become ``out`` by one rename (``out`` missing or empty), or
+    its files are renamed into ``out`` one by one (``out`` holds other files; a rename needs no
+    space).  On a failure the temporary folder is removed and ``out`` holds what it held before; the
+    :class:`OutputError` names the file that could not be written.
+    """
+    import shutil
+
+    made = not Path(out).exists()
+    out = prepare_out(out)
+    stage = out.parent / f".{out.name}.tmp-{os.getpid()}-{threading.get_ident()}"
+    current = ""
+    try:
+        stage.mkdir()
+        for name, text in files.items():
+            current = name
+            _write_synced(stage / name, text.encode())
+        current = ""
+        try:
+            os.rename(stage, out)  # the whole set at once: onto the folder prepare_out made, or an empty one
+        except OSError:
+            for name in files:  # out holds other files: each file in by an atomic rename
+                current = name
+                os.replace(stage / name, out / name)
+    except OSError as exc:
+        if made:  # the folder made for the set goes with it
+            with contextlib.suppress(OSError):
+                out.rmdir()
+        raise OutputError(str(out / current) if current else str(out), _reason(exc)) from None
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    return [out / name for name in files]
+
+
+def _write_synced(path: Path, data: bytes) -> None:
+    """Write ``data`` to a new file ``path`` and flush it to the disk."""
+    with open(path, "wb") as fh:
+        fh.write(data)
+        fh.flush()
+        os.fsync(fh.fileno())
+
+
 def prepare_out(path: str | Path, *, field: str = "--out") -> Path:
     """Make an output folder and check that files can be written in it, before any work is done.
 
@@ -114,7 +159,12 @@ def remove_stale(folder: Path) -> int:
             continue
         if pid != os.getpid() and not _alive(pid):
             with contextlib.suppress(OSError):
-                tmp.unlink()
+                if tmp.is_dir():  # a set's folder (write_set) left by a killed process
+                    import shutil
+
+                    shutil.rmtree(tmp)
+                else:
+                    tmp.unlink()
                 removed += 1
     return removed
 

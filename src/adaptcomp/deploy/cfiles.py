@@ -32,11 +32,15 @@ class CExport:
     files: dict[str, str] = field(default_factory=dict)
 
     def write(self, out: str | Path) -> list[Path]:
-        """Write every file into the folder ``out`` (made if missing); the paths written."""
-        from .._io import prepare_out, write_text
+        """Write every file into the folder ``out`` (made if missing), all of them or none; the paths written.
 
-        out = prepare_out(out)
-        return [write_text(out / name, text) for name, text in self.files.items()]
+        The set is written into a temporary folder beside ``out`` and then moved in by renames, so
+        a full disk or a kill leaves the header without its source never: ``out`` keeps what it
+        held before (an :class:`~adaptcomp.errors.OutputError` names the file that failed).
+        """
+        from .._io import write_set
+
+        return write_set(out, self.files)
 
 
 def _header(ex: CExport, loop: ClosedLoop) -> str:
