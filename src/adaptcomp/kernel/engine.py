@@ -401,21 +401,32 @@ def recorded_samples(nsteps: int, record_every: int) -> int:
     return nsteps // record_every + 1 + (1 if nsteps % record_every else 0)
 
 
-SEGMENT = 1_000_000  # steps between two reports of progress
+SEGMENT = 1_000_000  # steps between two reports of progress, at most
+# A long run goes to the kernel in calls of about this many plant steps (a sampled run's substeps count; a
+# continuous loop's step, the law and the recording in it, counts as 8): some 0.1 s each, between which Python
+# runs its signal handlers, so that Ctrl-C stops a run within a fraction of a second.
+SEGMENT_WORK = 2_000_000
+CONTINUOUS_WORK = 8
+
+
+def segment_steps(nsteps: int, substeps: int = 1) -> int:
+    """The steps of one kernel call of a run of nsteps steps of ``substeps`` plant steps each (a continuous
+    loop: 0) -- all of them when the run is short."""
+    per_step = substeps if substeps >= 1 else CONTINUOUS_WORK
+    return max(1, min(nsteps, SEGMENT, SEGMENT_WORK // per_step))
 
 
 def integrate(k: Kernel, loop: ClosedLoop, x0: np.ndarray, p: np.ndarray, *, t0: float, dt: float, nsteps: int,
-              record_every: int, bound: float, progress=None) -> RunOutput:  # fmt: skip
+              record_every: int, bound: float, progress=None, substeps: int = 0) -> RunOutput:  # fmt: skip
     """Run the kernel from x(t0) = x0 with parameters p for nsteps steps of dt.
 
-    ``progress``, if given, is called with the number of steps done after every
-    :data:`SEGMENT` steps; the run is then done in segments, with the same result.
-
-    One path, whatever the call: the run is a sequence of segments (one, the whole run, without
-    ``progress``).  The first segment starts the run: in one call (the kernel's ``start_run``: refs, init
-    and run) when it is the whole run of a continuous loop, else by ``refs`` and ``init`` (``init_sampled``)
-    then ``run`` (``run_sampled``); a kernel's first call is made through :func:`guarded` and its machine
-    code sealed after it.  Each later segment is one ``run`` call.
+    A run is a sequence of segments of :func:`segment_steps` steps (``substeps``: a sampled run's plant steps
+    per sample, 0 for a continuous loop), with the same result as one call: between two, Python sees a Ctrl-C
+    (KeyboardInterrupt) and ``progress``, if given, is called with the number of steps done.  A short run is one
+    segment.  The first segment starts the run: in one call (the kernel's ``start_run``: refs, init and run) when
+    it is the whole run of a continuous loop, else by ``refs`` and ``init`` (``init_sampled``) then ``run``
+    (``run_sampled``); a kernel's first call is made through :func:`guarded` and its machine code sealed after it.
+    Each later segment is one ``run`` call.
     """
     y0 = np.empty(loop.n_y)
     nrec = recorded_samples(nsteps, record_every)
@@ -424,7 +435,8 @@ def integrate(k: Kernel, loop: ClosedLoop, x0: np.ndarray, p: np.ndarray, *, t0:
     O = np.empty((nrec, len(loop.outputs)))  # noqa: E741
     skip = -1 if loop.has_V else loop.output_names.index("V")
     sampled = loop.sampled is not None
-    i1 = nsteps if progress is None else min(nsteps, SEGMENT)
+    step = segment_steps(nsteps, substeps if sampled else 0)
+    i1 = step
     one_call = i1 == nsteps and not sampled
     y = y0 if one_call else np.empty(loop.n_y)  # the state the run advances (start_run keeps its own)
 
@@ -450,12 +462,13 @@ def integrate(k: Kernel, loop: ClosedLoop, x0: np.ndarray, p: np.ndarray, *, t0:
         status, done, index, rec = got[-1]
     else:
         status, done, index, rec = first_segment(k.module)
+    run = k.module.run_sampled if sampled else k.module.run
     if progress is not None:
         progress(int(done))
-        run = k.module.run_sampled if sampled else k.module.run
-        while status == 0 and i1 < nsteps:
-            i0, i1 = i1, min(nsteps, i1 + SEGMENT)
-            status, done, index, rec = run(float(t0), float(dt), int(nsteps), i0, i1, int(record_every),
-                                           float(bound), skip, y, p, T, Y, O, rec)  # fmt: skip
+    while status == 0 and i1 < nsteps:
+        i0, i1 = i1, min(nsteps, i1 + step)
+        status, done, index, rec = run(float(t0), float(dt), int(nsteps), i0, i1, int(record_every), float(bound),
+                                       skip, y, p, T, Y, O, rec)  # fmt: skip
+        if progress is not None:
             progress(int(done))
     return RunOutput(Status(int(status)), int(done), int(index), T[:rec], Y[:rec], O[:rec], y0)
