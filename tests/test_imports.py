@@ -1,7 +1,7 @@
 """The package has no import cycles: its modules' imports form a DAG.
 
-Function-level imports count (a lazy import can hide a cycle), except in ``cli.py``,
-which imports what a command needs when it runs (start-up time) and which no module
+Function-level imports count (a lazy import can hide a cycle), except in ``cli.py`` and ``commands.py``,
+which import what a command needs when it runs (start-up time) and which only the command
 imports; imports under ``if TYPE_CHECKING:`` do not run and are left out.  The version
 comes from ``_version``, not from the half-imported package.
 """
@@ -29,7 +29,7 @@ def imports(path: Path, name: str, modules) -> set[str]:
     top = {id(n) for n in tree.body}
     out = set()
     for node in ast.walk(tree):
-        if id(node) in skipped or (path.name == "cli.py" and id(node) not in top):
+        if id(node) in skipped or (path.name in ("cli.py", "commands.py") and id(node) not in top):
             continue
         if isinstance(node, ast.ImportFrom) and node.level:
             base = package.split(".")

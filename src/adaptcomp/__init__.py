@@ -30,7 +30,7 @@ LAYOUT = {
               "realism", "control", "stiffness"),
     "studies": ("reproduce", "claims", "realism_study", "robust_study", "compare", "design", "tables", "plots"),
     "deploy": ("controller", "export", "cprint", "cfiles", "interop"),
-    "files": ("scenario", "result", "result_files"),
+    "files": ("scenario", "scenario_text", "result", "result_files"),
 }  # fmt: skip
 _MOVED = {name: f"{group}.{name}" for group, names in LAYOUT.items() for name in names}
 

@@ -1,0 +1,475 @@
+"""The commands of ``adaptcomp`` (:mod:`adaptcomp.cli` parses the command line and calls them): each takes the
+parsed arguments and returns the exit code.
+
+Each imports what it uses when it runs, so that ``adaptcomp --help`` and a bad argument answer at once (numba,
+sympy and matplotlib take a second to import).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import sys
+import time
+from pathlib import Path
+
+from ._io import prepare_out, require, write_text
+from ._validate import show
+from .errors import InputError
+from .settings import human_bytes
+from .studies.tables import print_table
+
+EXIT_OK, EXIT_FAILED, EXIT_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+
+def safe_name(label: str) -> str:
+    """A label as a file name: letters, digits, '_', '.' and '-' only."""
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", label).strip("_") or "run"
+
+
+TABLE = [
+    "label",
+    "status",
+    "iae_e1",
+    "max_abs_e1_after",
+    "settling_time_e1",
+    "theta_tilde_final_norm",
+    "theta_conv_time",
+    "theta_conv_time_rel",
+    "control_effort",
+    "V_max_increase",
+]
+
+
+def _failures(results) -> int:
+    """Say which runs failed (on stderr); the exit code of a command that ran them."""
+    failed = [r for r in results if r.status != "ok"]
+    for r in failed:
+        print(f"error: {r.label}: {r.message}", file=sys.stderr)
+    return EXIT_FAILED if failed else EXIT_OK
+
+
+def cmd_run(args) -> int:
+    """adaptcomp run: every law of a scenario, its files, figures and metrics."""
+    from .files.scenario import find, load
+    from .studies import plots
+    from .studies.tables import metric_rows, write_csv
+
+    formats = _formats(args.formats)
+    path = find(args.file)
+    sc = load(path)  # everything validated before anything is written
+    if args.record_every is not None:
+        try:
+            sc = sc.with_simulation(sc.simulation.replace(record_every=args.record_every))
+        except InputError as exc:
+            raise InputError(f"--record-every: {exc}", field="--record-every") from None
+    check_output_size(sc, args.max_output_mb, formats)
+    out = _output(Path(args.out) if args.out else Path("out") / safe_name(sc.name))
+    # provenance: the study as given, beside its results
+    written = [write_text(out / "scenario.toml", path.read_text() if args.record_every is None else sc.to_toml())]
+    results = []
+    try:
+        for spec in sc.laws:
+            tic = time.perf_counter()
+            res = sc.run(spec, progress=True)
+            print(f"  {spec.label}: {res.status} ({time.perf_counter() - tic:.2f} s)", file=sys.stderr)
+            results.append(res)
+    except KeyboardInterrupt:
+        raise Interrupted(f"interrupted during the run of law {sc.laws[len(results)].label!r} ({len(results)} of "
+                          f"{len(sc.laws)} runs done, none written: a run's files are written after every run); "
+                          f"kept in {out}/: {_names(written)}") from None  # fmt: skip
+    try:
+        for res in results:
+            for ext in formats:
+                written.append(res.save(out / f"{safe_name(res.label)}.{ext}"))
+            if not args.no_figures:
+                fig = plots.parameter_figure(res, title=f"parameter errors: {res.label}")
+                plots.save(fig, out / f"params_{safe_name(res.label)}")
+    except KeyboardInterrupt:  # each file is written whole or not at all (atomic renames)
+        raise Interrupted(f"interrupted while writing the results; kept in {out}/, each file whole: "
+                          f"{_names(written)} (no figures or metrics.csv)") from None  # fmt: skip
+    if not args.no_figures:
+        plots.save(plots.overview(results, title=sc.name), out / "errors")
+    rows = metric_rows(results, sc.metrics)
+    write_csv(out / "metrics.csv", rows)
+    print_table(rows, TABLE)
+    what = ", ".join(formats) + ("" if args.no_figures else ", figures")
+    print(f"wrote {len(results)} runs ({what}), metrics.csv and scenario.toml to {out}/")
+    return _failures(results)
+
+
+class Interrupted(KeyboardInterrupt):
+    """A Ctrl-C, with what a command kept (its message)."""
+
+
+def _names(paths) -> str:
+    return ", ".join(Path(p).name for p in paths) or "nothing"
+
+
+FORMATS = ("npz", "csv", "parquet")
+
+
+def _formats(text: str) -> list[str]:
+    """The result formats of --formats, e.g. "npz,csv"; refused before anything runs."""
+    got = [f.strip().lower().lstrip(".") for f in str(text).split(",") if f.strip()]
+    bad = [f for f in got if f not in FORMATS]
+    if bad or not got:
+        raise InputError(f"--formats must list some of {', '.join(FORMATS)} (comma-separated), got {show(text)}",
+                         field="--formats")  # fmt: skip
+    if "parquet" in got:
+        require("pyarrow.parquet", "arrow", "--formats")
+    return list(dict.fromkeys(got))
+
+
+# bytes per recorded number: a CSV cell (the shortest exact repr and a comma) and the npz copy
+CSV_BYTES, NPZ_BYTES = 22, 8
+
+
+def check_output_size(sc, limit_mb: float, formats=("npz", "csv")) -> int:
+    """The estimated size of the files `adaptcomp run` writes; refused beyond ``limit_mb`` before anything runs."""
+    from .kernel.loop import assemble
+
+    sim = sc.simulation
+    per_number = sum({"csv": CSV_BYTES, "npz": NPZ_BYTES, "parquet": NPZ_BYTES}[f] for f in formats)
+    total = 0
+    for spec in sc.laws:
+        loop = assemble(sc.plant, sc.control, spec.law, sc.reference, sc.realism)
+        columns = 1 + 3 * loop.n + 2 + 3 * loop.r + loop.n_z + 1
+        total += sim.samples * columns * per_number
+    if total > limit_mb * 2**20:
+        fit = max(sim.record_every + 1, math.ceil(sim.record_every * total / (limit_mb * 2**20)))
+        raise InputError(
+            f"{sc.file}: simulation.record_every: the runs would write about {human_bytes(total)} of files "
+            f"({sim.samples:.4g} samples for each of {len(sc.laws)} laws), beyond --max-output-mb = {limit_mb:g}; "
+            f"record fewer samples ([simulation] record_every = {fit} fits), shorten the run, or raise --max-output-mb",
+            field="record_every",
+        )
+    return total
+
+
+def cmd_check(args) -> int:
+    """adaptcomp check: validate a scenario and print its design, each law's derived quantities and V."""
+    import warnings
+
+    import numpy as np
+    import sympy as sp
+
+    from .files.scenario import find, load
+    from .laws.proof import ProofWarning
+
+    with warnings.catch_warnings():  # printed below, with each law's V'
+        warnings.simplefilter("ignore", ProofWarning)
+        sc = load(find(args.file))
+        loops = sc.loops()
+    pl, ct = sc.plant, sc.control
+    print(f"scenario {sc.name} ({sc.file}): valid")
+    if pl.has_basis:
+        print(
+            f"plant: order n = {pl.n}, r = {pl.r} basis functions phi = [{', '.join(pl.basis)}], "
+            f"theta = {pl.theta.tolist()}, x0 = {sc.x0}" + (f", forces = {pl.forces}" if pl.forces else "")
+        )
+    else:
+        print(f"plant: order n = {pl.n}, x0 = {sc.x0}" + (f", forces = {pl.forces}" if pl.forces else ""))
+    extras = [f"friction {pl.friction!r}" if pl.friction else "", f"b = {pl.b}" if pl.b is not None else "",
+              f"d(t) = {pl.disturbance}" if pl.disturbance else ""]  # fmt: skip
+    if any(extras):
+        print("  the truth also has: " + "; ".join(e for e in extras if e))
+    rz = sc.realism
+    if rz.model is not None:
+        print(f"model (what the laws assume): phi = [{', '.join(rz.model.basis)}], nominal theta = "
+              f"{[float(v) for v in rz.model.nominal]}")  # fmt: skip
+    for name, part in (("controller", rz.controller), ("sensors", rz.sensors), ("actuator", rz.actuator)):
+        if part is not None:
+            print(f"{name}: {part!r}" + (f" (plant step h = {part.h:g}; "
+                  f"{rz.chosen or 'substeps as given'})" if name == "controller" else ""))  # fmt: skip
+    import warnings
+
+    from .parts import stiffness
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", stiffness.StiffnessWarning)
+        for message in stiffness.check_before(pl, sc.reference, rz, sc.simulation, sc.x0):
+            print(f"warning: {message}")
+    ref = sc.reference
+    if hasattr(ref, "coefficients"):  # a reference model
+        a = ref.coefficients(pl.n)
+        poly = " + ".join([f"s^{pl.n}"] + [f"{a[i]:.6g} s^{i}" if i else f"{a[0]:.6g}" for i in reversed(range(pl.n))])
+        print(f"reference model: {ref.formula}; x1d = {a[0]:.6g} r / ({poly}), poles "
+              f"{np.array2string(np.roots(np.r_[1.0, a[::-1]]), precision=4)}")  # fmt: skip
+    else:
+        print(
+            f"reference: x1d = {ref.formula}; derivatives: "
+            + ", ".join(sp.sstr(user_names(d)) for d in ref.derivatives(pl.n)[1:])
+        )
+    print(f"control: k = {ct.k.tolist()}")
+    print("  A =", np.array2string(ct.A, precision=6).replace("\n", "\n      "))
+    print("  eigenvalues of A:", np.array2string(ct.eigenvalues, precision=6))
+    print("  Q =", np.array2string(ct.Q, precision=6).replace("\n", "\n      "))
+    print("  P =", np.array2string(ct.P(pl.n), precision=10).replace("\n", "\n      "), " (A^T P + P A = -Q)")
+    print(f"simulation: {sc.simulation.asdict()}")
+    for spec, loop in zip(sc.laws, loops):
+        eq = loop.equations
+        print(f"law {spec.label!r} ({spec.law!r}):")
+        print(f"  internal states: {', '.join(loop.names_of('law')) or '(none)'}")
+        for name, val in eq.derived.items():
+            print(f"  {name} = {val if isinstance(val, str) else sp.sstr(user_names(val))}")
+        if eq.V is not None:
+            print(f"  V = {eq.V_text};  V' = {eq.Vdot}" + (f"  ({eq.Vdot_where})" if eq.Vdot_where else ""))
+            for message in spec.law.caveats(sc.law_plant):
+                print(f"  warning: {message}")
+        else:
+            print("  V: none (no Lyapunov function to check)")
+        report = spec.law.conditions(sc.law_plant, ct)
+        if report is not None:
+            print("  Fradkov's conditions:")
+            for cond in report.conditions:
+                print(f"    {cond}")
+    return EXIT_OK
+
+
+_INTERNAL = re.compile(r"^(?:p_plant_c_(.+)_0|p_ref_c_(.+)_0|p_law_c_(.+)_0|c_(.+))$")
+
+
+def user_names(expr):
+    """An expression with the names the user wrote: A, w, vs for c_A, p_plant_c_vs_0, ...
+
+    Parameters
+    ----------
+    expr : sympy.Expr
+        An expression of the loop or of a part (constants appear under internal names).
+
+    Returns
+    -------
+    sympy.Expr
+        The same expression, the constants renamed.
+    """
+    import sympy as sp
+
+    if not isinstance(expr, sp.Basic):
+        return expr
+    rename = {}
+    for sym in expr.free_symbols:
+        m = _INTERNAL.match(sym.name)
+        if m:
+            rename[sym] = sp.Symbol(next(g for g in m.groups() if g), real=True)
+    return expr.xreplace(rename)
+
+
+def cmd_reproduce(args) -> int:
+    """adaptcomp reproduce: the paper's case study, its figures and report."""
+    from .studies.reproduce import reproduce
+
+    out = _output(args.out)
+    result = reproduce(out)
+    rows = result["metrics"]
+    print_table(rows, TABLE)
+    print()
+    for c in result["claims"]:
+        print(f"claim {c.number}: {c.verdict:15s} {c.text}")
+    print(f"\nwrote {len(result['files'])} files to {out}/ (report: {out / 'report.md'}) in {result['seconds']:.1f} s")
+    return EXIT_OK
+
+
+def _study_options(args, conditions: list[str]) -> list[str] | None:
+    """The --only subset (checked against the study's conditions) and the --seeds range of a shipped study."""
+    only = None
+    if args.only:
+        only = [c.strip() for c in args.only.split(",") if c.strip()]
+        bad = [c for c in only if c not in conditions]
+        if bad:
+            raise InputError(f"--only: unknown condition {show(bad[0])}; the conditions are: {', '.join(conditions)}",
+                             field="--only")  # fmt: skip
+    if not 2 <= args.seeds <= 1000:
+        raise InputError(f"--seeds must be from 2 to 1000, got {args.seeds}", field="--seeds")
+    return only
+
+
+def cmd_realism(args) -> int:
+    """adaptcomp realism: the paper's laws under sampling, noise, quantization, saturation and real friction."""
+    from .studies.realism_study import CONDITIONS, run_study
+
+    only = _study_options(args, CONDITIONS)
+    if not 1 <= args.jobs <= 64:
+        raise InputError(f"--jobs must be from 1 to 64, got {args.jobs}", field="--jobs")
+    out = _output(args.out)
+    print(f"the realism study: {', '.join(only or CONDITIONS)}")
+    result = run_study(out, seeds=args.seeds, only=only, jobs=args.jobs)
+    print(f"wrote {out / 'realism.md'}, {out / 'realism.csv'} and the figures in {result['seconds']:.1f} s")
+    return EXIT_OK
+
+
+def cmd_robust(args) -> int:
+    """adaptcomp robust: the drift of the laws under noise and saturation, and the modifications that cure it."""
+    from .studies.robust_study import CONDITIONS, run_study
+
+    only = _study_options(args, CONDITIONS)
+    out = _output(args.out)
+    print(f"the drift study: {', '.join(only or CONDITIONS)}")
+    result = run_study(out, seeds=args.seeds, only=only)
+    print(f"wrote {out / 'robust.md'}, {out / 'robust.csv'} and the figures in {result['seconds']:.1f} s")
+    return EXIT_OK
+
+
+def cmd_compare(args) -> int:
+    """adaptcomp compare: every law of a scenario on one ranked table."""
+    from .files.scenario import find, load
+    from .studies import plots
+    from .studies.compare import COLUMNS as COMPARE_COLUMNS
+    from .studies.compare import HEAD as COMPARE_HEAD
+    from .studies.compare import table as compare_table
+    from .studies.compare import write as compare_write
+
+    if args.by not in COMPARE_COLUMNS:
+        raise InputError(f"--by must be one of {', '.join(COMPARE_COLUMNS)}, got {show(args.by)}", field="--by")
+    sc = load(find(args.file))
+    check_output_size(sc, args.max_output_mb)
+    out = _output(Path(args.out) if args.out else Path("out") / f"{safe_name(sc.name)}-compare")
+    results = [sc.run(spec, progress=True) for spec in sc.laws]
+    rows = compare_table(results, sc.metrics, by=args.by)
+    files = compare_write(rows, out) + plots.compare_figures(results, out, sc.name)
+    for r in results:
+        r.save(out / f"{safe_name(r.label)}.npz")
+    print_table(rows, COMPARE_HEAD)
+    print(f"ranked by {args.by}; wrote {', '.join(p.name for p in files[:2])} and the figures to {out}/")
+    return _failures(results)
+
+
+def cmd_sweep(args) -> int:
+    """adaptcomp sweep: a resumable Monte-Carlo study or parameter sweep."""
+    from .studies import plots
+    from .sweep import load_spec, sweep
+
+    spec = load_spec(args.spec)  # validated before anything is written
+    require("pyarrow.parquet", "arrow", "--out")  # the resumable store holds Parquet chunks
+    plan, data = spec["plan"], spec["data"]
+    out = _output(args.out)
+    n_jobs = args.jobs
+    print(
+        f"sweep {spec['file']}: {plan.n_points} points, {len(plan.laws)} laws: {plan.n_runs} runs "
+        f"in {len(plan.chunks())} chunks -> {out}/",
+        file=sys.stderr,
+    )
+    tic = time.perf_counter()
+    table = sweep(
+        spec["base"],
+        data["axes"],
+        laws=data.get("laws"),
+        runs=data.get("runs"),
+        seed=data.get("seed", 0),
+        metrics=data.get("metrics"),
+        chunk_size=data.get("chunk_size"),
+        out=out,
+        scheduler=args.scheduler,
+        n_jobs=n_jobs,
+        progress=None,  # a bar on a terminal, log lines into a log file
+        trace_every=data.get("trace_every", 0),
+        sampling=data.get("sampling", "random"),
+    )
+    seconds = time.perf_counter() - tic
+    axes = [a.path for a in plan.axes]
+    grid = [a.path for a in plan.axes if a.is_grid]
+    if data.get("figures", True):
+        plots.sweep_figures(table, axes, plan.metrics, out, grid_axes=grid, title=plan.scenario.name)
+    counts = table["status"].map(lambda s: s.split(":")[0].split(" at ")[0]).value_counts()
+    summary = ", ".join(f"{v} {k}" for k, v in counts.items())
+    print(
+        f"{len(table)} runs ({summary}) in {seconds:.1f} s; wrote results.parquet, results.csv and the figures "
+        f"to {out}/"
+    )
+    rows = []
+    for law, sub in table.groupby("law", sort=False):
+        okr = sub[sub["status"] == "ok"]
+        row = {"law": law, "runs": len(sub), "ok": len(okr)}
+        for m in plan.metrics[:5]:
+            row[f"median {m}"] = float(okr[m].median()) if len(okr) else float("nan")
+        rows.append(row)
+    print_table(rows, list(rows[0].keys()))
+    return EXIT_OK
+
+
+def cmd_export(args) -> int:
+    """adaptcomp export: one law of a scenario as C (header, source, example_main.c, README.md)."""
+    from .deploy.export import export_scenario
+    from .files.scenario import find, load
+
+    sc = load(find(args.file))
+    ts = None
+    if args.ts is not None:
+        try:
+            ts = float(args.ts)
+        except ValueError:
+            raise InputError(f"--ts must be a number of seconds, got {show(args.ts)}", field="--ts") from None
+    try:
+        ex = export_scenario(sc, args.law, ts=ts, precision="float" if args.float else "double", prefix=args.prefix,
+                             reference=args.reference)  # fmt: skip
+    except InputError as exc:
+        if exc.field in ("ts", "prefix", "law", "reference"):
+            raise InputError(f"--{exc.field}: {exc}", field=f"--{exc.field}") from None
+        raise
+    out = Path(args.out) if args.out else Path("out") / f"{safe_name(sc.name)}-controller"
+    paths = ex.write(out)
+    print(f"wrote {', '.join(p.name for p in paths)} to {out}/ ({ex.precision}, Ts = {ex.ts:g} s, law "
+          f"{args.law or sc.laws[0].label!r})")  # fmt: skip
+    print(f"build and run the example loop: cd {out} && cc -std=c99 -O2 -o example example_main.c "
+          f"{ex.prefix}controller.c -lm && ./example")  # fmt: skip
+    return EXIT_OK
+
+
+def _output(path) -> Path:
+    """The output folder, made and probed after the kernel cache was checked: no folder is left for a refusal."""
+    from .kernel.engine import cache_dir
+
+    cache_dir()
+    return prepare_out(path)
+
+
+def cmd_list(args) -> int:
+    """adaptcomp list: the shipped scenarios, by name, with what each studies."""
+    from .files.scenario import shipped
+
+    for name, description in shipped().items():
+        print(f"{name:22s} {description}")
+    print("\nrun one by name (`adaptcomp run NAME`), or copy it: `adaptcomp init my-study --from NAME`")
+    return EXIT_OK
+
+
+def cmd_init(args) -> int:
+    """adaptcomp init NAME: write a commented scenario to start from (never over an existing file)."""
+    from .files.scenario import find, template
+
+    path = Path(args.name if args.name.endswith(".toml") else f"{args.name}.toml")
+    if path.exists():
+        raise InputError(f"{path} exists; choose another name or remove it first", field="NAME")
+    if args.source:
+        source = find(args.source)
+        text = source.read_text().replace(f'name = "{source.stem}"', f'name = "{path.stem}"')
+    else:
+        text = template(path.stem)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(path, "x") as fh:
+            fh.write(text)
+    except OSError as exc:
+        raise InputError(f"cannot write {path}: {exc.strerror or exc}", field="NAME") from None
+    print(f"wrote {path}; check it with `adaptcomp check {path}`, run it with `adaptcomp run {path}`")
+    return EXIT_OK
+
+
+def cmd_cache(args) -> int:
+    """adaptcomp cache info|clear: where the compiled kernels are, how many and how large; or remove them."""
+    from .kernel.engine import cache_dir
+
+    folder = cache_dir()
+    files = [p for p in folder.rglob("*") if p.is_file()]
+    kernels = sorted(folder.glob("kernel_*.py")) + sorted(folder.glob("kernel_*.so"))
+    size = sum(p.stat().st_size for p in files)
+    if args.action == "clear":
+        for p in files:
+            p.unlink(missing_ok=True)
+        print(f"removed {len(kernels)} kernels ({len(files)} files, {human_bytes(size)}) from {folder}")
+    else:
+        mode = oct(folder.stat().st_mode & 0o777)[2:]
+        n_c = sum(p.suffix == ".so" for p in kernels)
+        print(f"kernel cache: {folder} (mode {mode}; set ADAPTCOMP_CACHE_DIR to move it)")
+        print(f"{len(kernels)} kernels ({len(kernels) - n_c} numba, {n_c} C), {len(files)} files, {human_bytes(size)}")
+    return EXIT_OK
