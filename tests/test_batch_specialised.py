@@ -14,13 +14,13 @@ import numpy as np
 import pytest
 
 import adaptcomp as ac
-from adaptcomp import cbackend, engine
+from adaptcomp.kernel import cbackend, engine
 from adaptcomp.errors import InputError
 from adaptcomp.kernel.batch import run_batch
 from adaptcomp.kernel.loop import assemble_with_values
 from adaptcomp.kernel.metrics import layout, metric_names
 from adaptcomp.parts.realism import Realism
-from adaptcomp.simulate import settings_for
+from adaptcomp.simulate import realism_kwargs, settings_for
 from adaptcomp.sweep.plan import DEFAULT_METRICS
 
 CASE = ["sign(x2)", "x1", "x2"]
@@ -164,7 +164,7 @@ def test_a_single_run_records_only_what_its_result_returns():
     law = ac.laws.SpeedGradient(gamma=120)
     realism = Realism(model=ac.Model(CASE, THETA), controller=ac.Sampled(ts=2e-3, substeps=4, delay=True),
                       sensors=ac.Sensors(velocity="difference"), actuator=ac.Actuator(u_max=5.0))  # fmt: skip
-    res = ac.simulate(plant, GAINS, law, COS, x0=[0.5, 0.0], t_end=0.5, **realism.__dict__)
+    res = ac.simulate(plant, GAINS, law, COS, x0=[0.5, 0.0], t_end=0.5, **realism_kwargs(realism))
     loop, values = assemble_with_values(plant, GAINS, law, COS, realism)
     run = integrate(kernel_for(loop), loop, np.array([0.5, 0.0]), loop.pack(values), t0=0.0, dt=2e-3, nsteps=250,
                     record_every=1, bound=1e6)  # fmt: skip
