@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 import adaptcomp as ac
-from adaptcomp.kernel import cbackend, engine
 from adaptcomp.errors import InputError
+from adaptcomp.kernel import cbackend, engine
 from adaptcomp.kernel.batch import run_batch
 from adaptcomp.kernel.loop import assemble_with_values
 from adaptcomp.kernel.metrics import layout, metric_names
