@@ -266,3 +266,29 @@ def test_the_controllers_velocity_estimator_comes_from_the_sensors_and_refuses_s
         ac.Controller(GAINS, ac.laws.SpeedGradient(gamma=120), COS, model=ac.Model(CASE, THETA), ts=1e-3,
                       sensors=AB.estimator(), velocity="difference")  # fmt: skip
     assert json.dumps(AB.estimator().as_dict()) == '{"seed": 0, "velocity": "alpha-beta", "alpha": 0.5, "beta": 0.1}'
+
+
+# -- what mutation testing found (docs/mutation.md, the ninth session) ---------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("sensors", "params", "memories"),
+    [
+        (ac.Sensors(velocity="filtered", tau=0.01), {"sens_tau": "the velocity filter's time constant [s]"},
+         {"y1_prev": "y1 at the previous sample", "v_prev": "the velocity estimate y2 at the previous sample"}),
+        (AB.estimator(), {"sens_alpha": "the alpha-beta filter's position gain alpha (0 < alpha <= 1)",
+                          "sens_beta": "the alpha-beta filter's velocity gain beta (0 < beta < 4 - 2 alpha)"},
+         {"x1_est": "the alpha-beta filter's position estimate",
+          "v_prev": "the velocity estimate y2 at the previous sample"}),
+    ],
+)  # fmt: skip
+def test_the_exported_header_says_what_each_gain_and_memory_of_an_estimator_is(sensors, params, memories):
+    """The gains' blocks are declared before the estimator states them (the packing's order): their docs were
+    lost, and the header said ``sens_tau[1];  /* sens_tau */``."""
+    ex = export_c(GAINS, ac.laws.SpeedGradient(gamma=120), COS, model=ac.Model(CASE, THETA), ts=1e-3,
+                  sensors=sensors)  # fmt: skip
+    header = ex.files["fc_controller.h"]
+    for name, doc in params.items():
+        assert f"fc_real {name}[1];  /* {doc} */" in header, name
+    for name, doc in memories.items():
+        assert f"fc_real {name};  /* memory: {doc} */" in header, name

@@ -152,11 +152,12 @@ class SampleContext:
     # -- declarations
 
     def param(self, name: str, size: int, doc: str = "") -> list[sp.Symbol]:
-        """The symbols of a parameter block (made once, in the order of the calls)."""
+        """The symbols of a parameter block (made once, in the order of the calls; the first doc given is kept,
+        so that a block declared early for the packing's order still gets its part's doc)."""
         if name not in self._params:
             self._params[name] = list(self._block(name, (size,)).symbols)
-            if doc:
-                self.docs[name] = doc
+        if doc and name not in self.docs:
+            self.docs[name] = doc
         return self._params[name]
 
     def memory(self, name: str, state: str, doc: str, start: sp.Expr = sp.Integer(0)) -> sp.Symbol:
