@@ -74,13 +74,15 @@ def _namespace():
     return ns
 
 
-def test_every_structural_setting_flipped_in_one_process_gives_another_kernel_and_a_fresh_process_numbers(tmp_path):
-    ns = _namespace()
+def _kernels_and_numbers(ns, run: bool = True) -> tuple[dict, dict]:
+    """Each flip's numbers in this process (if ``run``) and its kernel's digest (the base again last: it must
+    find its own kernel again)."""
     here, digests = {}, {}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", stiffness.StiffnessWarning)
-        for name, text in FLIPS + FLIPS[:1]:  # the base again last: it must find its own kernel again
-            here[name] = ns["run"](text)
+        for name, text in FLIPS + FLIPS[:1]:
+            if run:
+                here[name] = ns["run"](text)
             plant, kw = ns["parts"](text)
             kw.pop("friction", None)
             loop = assemble_with_values(plant, ac.LinearizingControl(gains=[10.0, 5.0]),
@@ -88,6 +90,17 @@ def test_every_structural_setting_flipped_in_one_process_gives_another_kernel_an
                                         Realism(model=ac.Model(CASE, THETA), **kw)).loop  # fmt: skip
             digests.setdefault(name, kernel_for(loop).digest)
             assert kernel_for(loop).digest == digests[name], name
+    return here, digests
+
+
+def test_every_structural_setting_flipped_in_one_process_gives_another_kernel():
+    """The half of the test below that mutation testing can run (a fresh process sees the unmutated code)."""
+    _, digests = _kernels_and_numbers(_namespace(), run=False)
+    assert len(set(digests.values())) == len(FLIPS), "two settings share a kernel"
+
+
+def test_every_structural_setting_flipped_in_one_process_gives_another_kernel_and_a_fresh_process_numbers(tmp_path):
+    here, digests = _kernels_and_numbers(_namespace())
     assert len(set(digests.values())) == len(FLIPS), "two settings share a kernel"
     script = tmp_path / "fresh.py"
     script.write_text(RUN.format(case=CASE, theta=THETA) + "\nprint(json.dumps(run(sys.argv[1])))\n")
