@@ -292,3 +292,51 @@ def test_the_exported_header_says_what_each_gain_and_memory_of_an_estimator_is(s
         assert f"fc_real {name}[1];  /* {doc} */" in header, name
     for name, doc in memories.items():
         assert f"fc_real {name};  /* memory: {doc} */" in header, name
+
+
+def test_each_stage_of_the_program_leaves_its_measurement_memories_and_applied_u():
+    prog = _loop(controller=ac.Sampled(1e-3, delay=True), sensors=ac.Sensors(velocity="filtered", tau=0.01),
+                 actuator=ac.Actuator(u_max=5.0, rate_max=100.0)).sampled.program  # fmt: skip
+    names = {stage: [str(s) for s in prog.outputs(stage)] for stage in ("measure", "start", "actuate")}
+    assert names == {
+        "measure": ["ym1", "ym2", "y1_prev_next", "v_prev_next"],
+        "start": ["y1_prev", "v_prev", "u_delayed", "u_prev", "ym2"],
+        "actuate": ["u_rated", "u_delayed_next", "u_prev_next"],
+    }
+    assert prog.assigns("measure", prog.y[1]) and not prog.assigns("actuate", prog.y[1])
+    assert dict(prog.start)[prog.memories[0].symbol] == prog.y[0] and dict(prog.start)[prog.y[1]] == 0
+
+
+def _block(name, shape):
+    from adaptcomp.loop import _block
+
+    return _block(name, shape)
+
+
+def test_a_program_part_that_declares_a_memory_twice_or_assigns_a_name_twice_is_refused():
+    class TwoMemories:
+        def sample_equations(self, ctx):
+            m = ctx.memory("m", "mem_m", "a memory")
+            ctx.remember(m, ctx.u)
+            ctx.memory("m", "mem_m2", "the same name again")
+
+    class TwoSignals:
+        def sample_equations(self, ctx):
+            ctx.assign("lim", ctx.u)
+            ctx.assign("lim", 2 * ctx.u)
+
+    with pytest.raises(ContractError, match="^the sampled-data controller has two memories named 'm'$"):
+        build(2, None, [TwoMemories()], _block)
+    with pytest.raises(ContractError, match="^the sampled-data controller assigns 'lim' twice$"):
+        build(2, None, [TwoSignals()], _block)
+
+
+def test_a_parameter_block_keeps_the_first_doc_given_and_none_if_it_never_gets_one():
+    class Gains:
+        def sample_equations(self, ctx):
+            ctx.param("g", 1)  # declared early, as the sensors declare their gains' blocks
+            ctx.param("g", 1, "the gain g")
+            ctx.param("g", 1, "another doc")
+            ctx.param("h", 1)
+
+    assert build(2, None, [Gains()], _block).docs == {"g": "the gain g"}
