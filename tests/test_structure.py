@@ -12,6 +12,7 @@ import warnings
 
 import numpy as np
 import pytest
+import sympy as sp
 
 import adaptcomp as ac
 from adaptcomp import stiffness
@@ -163,3 +164,25 @@ def test_the_friction_check_after_a_run_reads_the_friction_state_behind_a_refere
     Run.Y[1, f[0]] = 10 * lugre.state_range()
     with pytest.warns(stiffness.StiffnessWarning, match="first at t = 1"):
         assert len(stiffness.check_after(plant, loop, Run)) == 1
+
+
+class _Setting:
+    def __init__(self, v):
+        self.v = v
+
+    def __repr__(self):
+        return f"Setting({self.v!r})"
+
+
+def test_the_structure_keeps_flags_texts_formulas_and_other_objects_of_any_container():
+    """What mutation testing found: numpy's flags, lists, arrays of flags or texts, sympy expressions and other
+    objects each keep what can change the code."""
+    assert structural(np.True_) is True and structural(np.False_) is False
+    assert structural([1.0, "a", None, (2, True)]) == (NUMBER, "a", None, (NUMBER, True))
+    assert structural(np.array([True, False])) == ("array", "|b1", (2,), (True, False))
+    assert structural(np.array([True, False])) != structural(np.array([False, False]))
+    assert structural(np.array(["x1", "x2"])) == ("array", "<U2", (2,), ("x1", "x2"))
+    assert structural(np.array([1.0, 2.0])) == (NUMBER, (2,)) == structural(np.array([3.0, 4.0]))
+    x, y = sp.symbols("x y")
+    assert structural(x + 1) == sp.srepr(x + 1) and structural(x) != structural(y)
+    assert structural(_Setting(1)) == ("_Setting", "Setting(1)") != structural(_Setting(2))

@@ -5,7 +5,8 @@ kernel; everything else of a part can change the program the kernel runs.  So
 :meth:`Part.structure` is the part's class and every attribute with its numbers replaced by a
 marker, as :meth:`adaptcomp.laws.base.Law.structure` is for a law: a setting that changes the
 program cannot be left out of it.  ``None`` is kept (a limit absent is another program than a
-limit given), and so are booleans, texts, dictionary keys and the shapes of arrays.
+limit given), and so are booleans, texts, dictionary keys and the shapes of arrays (and the items of an
+array of flags or texts).
 """
 
 from __future__ import annotations
@@ -28,7 +29,9 @@ def structural(value: Any) -> Any:
     if isinstance(value, (numbers.Number, np.generic)):
         return NUMBER
     if isinstance(value, np.ndarray):
-        return (NUMBER, value.shape) if value.dtype.kind in "fiuc" else ("array", value.dtype.str, value.shape)
+        if value.dtype.kind in "fiuc":
+            return (NUMBER, value.shape)
+        return ("array", value.dtype.str, value.shape, structural(value.tolist()))  # flags and texts are kept
     if isinstance(value, dict):
         return tuple(sorted((str(k), structural(v)) for k, v in value.items()))
     if isinstance(value, (list, tuple)):
