@@ -18,7 +18,7 @@ import adaptcomp as ac
 from adaptcomp import stiffness
 from adaptcomp.engine import kernel_for
 from adaptcomp.loop import assemble_with_values
-from adaptcomp.part import NUMBER, structural
+from adaptcomp.part import NUMBER, Part, structural
 from adaptcomp.realism import Realism
 
 CASE = ["sign(x2)", "x1", "x2"]
@@ -186,3 +186,16 @@ def test_the_structure_keeps_flags_texts_formulas_and_other_objects_of_any_conta
     x, y = sp.symbols("x y")
     assert structural(x + 1) == sp.srepr(x + 1) and structural(x) != structural(y)
     assert structural(_Setting(1)) == ("_Setting", "Setting(1)") != structural(_Setting(2))
+
+
+def test_a_part_s_structure_is_its_module_its_class_and_its_settings():
+    class Gain(Part):
+        def __init__(self, k, mode):
+            self.k, self.mode = k, mode
+
+    class Other(Gain):
+        pass
+
+    assert Gain(1.0, "a").structure() == (__name__, Gain.__qualname__, (("k", NUMBER), ("mode", "a")))
+    assert Gain(1.0, "a").structure() == Gain(2.0, "a").structure() != Gain(1.0, "b").structure()
+    assert Other(1.0, "a").structure()[1:] != Gain(1.0, "a").structure()[1:]
