@@ -274,6 +274,7 @@ def test_the_controllers_velocity_estimator_comes_from_the_sensors_and_refuses_s
 @pytest.mark.parametrize(
     ("sensors", "params", "memories"),
     [
+        (ac.Sensors(velocity="difference"), {}, {"y1_prev": "y1 at the previous sample"}),
         (ac.Sensors(velocity="filtered", tau=0.01), {"sens_tau": "the velocity filter's time constant [s]"},
          {"y1_prev": "y1 at the previous sample", "v_prev": "the velocity estimate y2 at the previous sample"}),
         (AB.estimator(), {"sens_alpha": "the alpha-beta filter's position gain alpha (0 < alpha <= 1)",
