@@ -341,3 +341,16 @@ def test_a_parameter_block_keeps_the_first_doc_given_and_none_if_it_never_gets_o
             ctx.param("h", 1)
 
     assert build(2, None, [Gains()], _block).docs == {"g": "the gain g"}
+
+
+@pytest.mark.parametrize("velocity", ["difference", "filtered"])
+def test_the_difference_and_filtered_estimates_start_at_zero_and_are_their_recursions(velocity):
+    tau = 0.01 if velocity == "filtered" else None
+    res = _run(ac.Sensors(quantize={"x1": Q}, velocity=velocity, tau=tau), t_end=0.2)
+    y1, y2 = res.extra["y1"], res.extra["y2"]
+    a = np.exp(-1e-3 / 0.01) if tau else 0.0
+    want = np.zeros(y1.size)
+    for k in range(1, y1.size):
+        want[k] = a * want[k - 1] + (1 - a) * (y1[k] - y1[k - 1]) / 1e-3
+    assert y2[0] == 0.0 and np.abs(want).max() > 0.1
+    assert np.allclose(y2, want, rtol=0, atol=1e-9)
