@@ -269,3 +269,91 @@ def test_the_controllers_velocity_estimator_comes_from_the_sensors_and_refuses_s
         ac.Controller(GAINS, ac.laws.SpeedGradient(gamma=120), COS, model=ac.Model(CASE, THETA), ts=1e-3,
                       sensors=AB.estimator(), velocity="difference")  # fmt: skip
     assert json.dumps(AB.estimator().as_dict()) == '{"seed": 0, "velocity": "alpha-beta", "alpha": 0.5, "beta": 0.1}'
+
+
+# -- what mutation testing found (docs/mutation.md, the ninth session) ---------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("sensors", "params", "memories"),
+    [
+        (ac.Sensors(velocity="difference"), {}, {"y1_prev": "y1 at the previous sample"}),
+        (ac.Sensors(velocity="filtered", tau=0.01), {"sens_tau": "the velocity filter's time constant [s]"},
+         {"y1_prev": "y1 at the previous sample", "v_prev": "the velocity estimate y2 at the previous sample"}),
+        (AB.estimator(), {"sens_alpha": "the alpha-beta filter's position gain alpha (0 < alpha <= 1)",
+                          "sens_beta": "the alpha-beta filter's velocity gain beta (0 < beta < 4 - 2 alpha)"},
+         {"x1_est": "the alpha-beta filter's position estimate",
+          "v_prev": "the velocity estimate y2 at the previous sample"}),
+    ],
+)  # fmt: skip
+def test_the_exported_header_says_what_each_gain_and_memory_of_an_estimator_is(sensors, params, memories):
+    """The gains' blocks are declared before the estimator states them (the packing's order): their docs were
+    lost, and the header said ``sens_tau[1];  /* sens_tau */``."""
+    ex = export_c(GAINS, ac.laws.SpeedGradient(gamma=120), COS, model=ac.Model(CASE, THETA), ts=1e-3,
+                  sensors=sensors)  # fmt: skip
+    header = ex.files["fc_controller.h"]
+    for name, doc in params.items():
+        assert f"fc_real {name}[1];  /* {doc} */" in header, name
+    for name, doc in memories.items():
+        assert f"fc_real {name};  /* memory: {doc} */" in header, name
+
+
+def test_each_stage_of_the_program_leaves_its_measurement_memories_and_applied_u():
+    prog = _loop(controller=ac.Sampled(1e-3, substeps=1, delay=True), sensors=ac.Sensors(velocity="filtered", tau=0.01),
+                 actuator=ac.Actuator(u_max=5.0, rate_max=100.0)).sampled.program  # fmt: skip
+    names = {stage: [str(s) for s in prog.outputs(stage)] for stage in ("measure", "start", "actuate")}
+    assert names == {
+        "measure": ["ym1", "ym2", "y1_prev_next", "v_prev_next"],
+        "start": ["y1_prev", "v_prev", "u_delayed", "u_prev", "ym2"],
+        "actuate": ["u_rated", "u_delayed_next", "u_prev_next"],
+    }
+    assert prog.assigns("measure", prog.y[1]) and not prog.assigns("actuate", prog.y[1])
+    assert dict(prog.start)[prog.memories[0].symbol] == prog.y[0] and dict(prog.start)[prog.y[1]] == 0
+
+
+def _block(name, shape):
+    from adaptcomp.kernel.loop import _block
+
+    return _block(name, shape)
+
+
+def test_a_program_part_that_declares_a_memory_twice_or_assigns_a_name_twice_is_refused():
+    class TwoMemories:
+        def sample_equations(self, ctx):
+            m = ctx.memory("m", "mem_m", "a memory")
+            ctx.remember(m, ctx.u)
+            ctx.memory("m", "mem_m2", "the same name again")
+
+    class TwoSignals:
+        def sample_equations(self, ctx):
+            ctx.assign("lim", ctx.u)
+            ctx.assign("lim", 2 * ctx.u)
+
+    with pytest.raises(ContractError, match="^the sampled-data controller has two memories named 'm'$"):
+        build(2, None, [TwoMemories()], _block)
+    with pytest.raises(ContractError, match="^the sampled-data controller assigns 'lim' twice$"):
+        build(2, None, [TwoSignals()], _block)
+
+
+def test_a_parameter_block_keeps_the_first_doc_given_and_none_if_it_never_gets_one():
+    class Gains:
+        def sample_equations(self, ctx):
+            ctx.param("g", 1)  # declared early, as the sensors declare their gains' blocks
+            ctx.param("g", 1, "the gain g")
+            ctx.param("g", 1, "another doc")
+            ctx.param("h", 1)
+
+    assert build(2, None, [Gains()], _block).docs == {"g": "the gain g"}
+
+
+@pytest.mark.parametrize("velocity", ["difference", "filtered"])
+def test_the_difference_and_filtered_estimates_start_at_zero_and_are_their_recursions(velocity):
+    tau = 0.01 if velocity == "filtered" else None
+    res = _run(ac.Sensors(quantize={"x1": Q}, velocity=velocity, tau=tau), t_end=0.2)
+    y1, y2 = res.extra["y1"], res.extra["y2"]
+    a = np.exp(-1e-3 / 0.01) if tau else 0.0
+    want = np.zeros(y1.size)
+    for k in range(1, y1.size):
+        want[k] = a * want[k - 1] + (1 - a) * (y1[k] - y1[k - 1]) / 1e-3
+    assert y2[0] == 0.0 and np.abs(want).max() > 0.1
+    assert np.allclose(y2, want, rtol=0, atol=1e-9)

@@ -12,12 +12,13 @@ import warnings
 
 import numpy as np
 import pytest
+import sympy as sp
 
 import adaptcomp as ac
 from adaptcomp import stiffness
 from adaptcomp.kernel.engine import kernel_for
 from adaptcomp.kernel.loop import assemble_with_values
-from adaptcomp.parts.part import NUMBER, structural
+from adaptcomp.parts.part import NUMBER, Part, structural
 from adaptcomp.parts.realism import Realism
 
 CASE = ["sign(x2)", "x1", "x2"]
@@ -74,13 +75,15 @@ def _namespace():
     return ns
 
 
-def test_every_structural_setting_flipped_in_one_process_gives_another_kernel_and_a_fresh_process_numbers(tmp_path):
-    ns = _namespace()
+def _kernels_and_numbers(ns, run: bool = True) -> tuple[dict, dict]:
+    """Each flip's numbers in this process (if ``run``) and its kernel's digest (the base again last: it must
+    find its own kernel again)."""
     here, digests = {}, {}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", stiffness.StiffnessWarning)
-        for name, text in FLIPS + FLIPS[:1]:  # the base again last: it must find its own kernel again
-            here[name] = ns["run"](text)
+        for name, text in FLIPS + FLIPS[:1]:
+            if run:
+                here[name] = ns["run"](text)
             plant, kw = ns["parts"](text)
             kw.pop("friction", None)
             loop = assemble_with_values(plant, ac.LinearizingControl(gains=[10.0, 5.0]),
@@ -88,6 +91,17 @@ def test_every_structural_setting_flipped_in_one_process_gives_another_kernel_an
                                         Realism(model=ac.Model(CASE, THETA), **kw)).loop  # fmt: skip
             digests.setdefault(name, kernel_for(loop).digest)
             assert kernel_for(loop).digest == digests[name], name
+    return here, digests
+
+
+def test_every_structural_setting_flipped_in_one_process_gives_another_kernel():
+    """The half of the test below that mutation testing can run (a fresh process sees the unmutated code)."""
+    _, digests = _kernels_and_numbers(_namespace(), run=False)
+    assert len(set(digests.values())) == len(FLIPS), "two settings share a kernel"
+
+
+def test_every_structural_setting_flipped_in_one_process_gives_another_kernel_and_a_fresh_process_numbers(tmp_path):
+    here, digests = _kernels_and_numbers(_namespace())
     assert len(set(digests.values())) == len(FLIPS), "two settings share a kernel"
     script = tmp_path / "fresh.py"
     script.write_text(RUN.format(case=CASE, theta=THETA) + "\nprint(json.dumps(run(sys.argv[1])))\n")
@@ -152,3 +166,38 @@ def test_the_friction_check_after_a_run_reads_the_friction_state_behind_a_refere
     Run.Y[1, f[0]] = 10 * lugre.state_range()
     with pytest.warns(stiffness.StiffnessWarning, match="first at t = 1"):
         assert len(stiffness.check_after(plant, loop, Run)) == 1
+
+
+class _Setting:
+    def __init__(self, v):
+        self.v = v
+
+    def __repr__(self):
+        return f"Setting({self.v!r})"
+
+
+def test_the_structure_keeps_flags_texts_formulas_and_other_objects_of_any_container():
+    """What mutation testing found: numpy's flags, lists, arrays of flags or texts, sympy expressions and other
+    objects each keep what can change the code."""
+    assert structural(np.True_) is True and structural(np.False_) is False
+    assert structural([1.0, "a", None, (2, True)]) == (NUMBER, "a", None, (NUMBER, True))
+    assert structural(np.array([True, False])) == ("array", "|b1", (2,), (True, False))
+    assert structural(np.array([True, False])) != structural(np.array([False, False]))
+    assert structural(np.array(["x1", "x2"])) == ("array", "<U2", (2,), ("x1", "x2"))
+    assert structural(np.array([1.0, 2.0])) == (NUMBER, (2,)) == structural(np.array([3.0, 4.0]))
+    x, y = sp.symbols("x y")
+    assert structural(x + 1) == sp.srepr(x + 1) and structural(x) != structural(y)
+    assert structural(_Setting(1)) == ("_Setting", "Setting(1)") != structural(_Setting(2))
+
+
+def test_a_part_s_structure_is_its_module_its_class_and_its_settings():
+    class Gain(Part):
+        def __init__(self, k, mode):
+            self.k, self.mode = k, mode
+
+    class Other(Gain):
+        pass
+
+    assert Gain(1.0, "a").structure() == (__name__, Gain.__qualname__, (("k", NUMBER), ("mode", "a")))
+    assert Gain(1.0, "a").structure() == Gain(2.0, "a").structure() != Gain(1.0, "b").structure()
+    assert Other(1.0, "a").structure()[1:] != Gain(1.0, "a").structure()[1:]
