@@ -21,7 +21,18 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["Entry", "STRUCTURES", "clear"]
+__all__ = ["Entry", "Key", "STRUCTURES", "clear"]
+
+
+class Key(tuple):
+    """A structure key whose hash is computed once: a loop's structure is a deep tuple, and the entry of a loop
+    is looked up by it on every run (a tuple hashes itself anew each time: some microseconds a call)."""
+
+    def __hash__(self) -> int:
+        h = self.__dict__.get("hash")
+        if h is None:
+            h = self.__dict__["hash"] = tuple.__hash__(self)
+        return h
 
 
 @dataclass(eq=False)

@@ -15,6 +15,7 @@ Signals, in the order they are computed at each evaluation (``docs/math.md``):
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -29,7 +30,7 @@ from ..parts.plant import Plant
 from ..parts.realism import IDEAL, Realism
 from ..parts.reference import Reference
 from ..parts.reference_model import Interpolated, RefEquations, ReferenceModel
-from ._memo import STRUCTURES, Entry
+from ._memo import STRUCTURES, Entry, Key
 from .program import SampleProgram
 from .program import build as build_program
 
@@ -90,12 +91,19 @@ class ClosedLoop:
 
     def part(self, name: str) -> slice:
         """The slice of y = [x, z, w, w_f, m] that a part of :data:`STATE_PARTS` takes."""
-        start = 0
-        for part, size in self.state_sizes():
-            if part == name:
-                return slice(start, start + size)
+        try:
+            return self._slices[name]
+        except KeyError:
+            raise KeyError(f"no part {name!r} of the state; the parts: {', '.join(STATE_PARTS)}") from None
+
+    @functools.cached_property
+    def _slices(self) -> dict[str, slice]:
+        """Each part's slice of y, made once (a result reads them after every run)."""
+        out, start = {}, 0
+        for name, size in self.state_sizes():
+            out[name] = slice(start, start + size)
             start += size
-        raise KeyError(f"no part {name!r} of the state; the parts: {', '.join(STATE_PARTS)}")
+        return out
 
     def state_sizes(self) -> list[tuple[str, int]]:
         """(part, number of states) in the order of y."""
@@ -103,7 +111,15 @@ class ClosedLoop:
 
     def indices(self, *names: str) -> list[int]:
         """The indices in y of the states of these parts, in the order of y."""
-        return [i for name, _ in self.state_sizes() if name in names for i in range(self.n_y)[self.part(name)]]
+        found = self._indices.get(names)
+        if found is None:
+            found = self._indices[names] = [i for name in STATE_PARTS if name in names
+                                            for i in range(self.n_y)[self._slices[name]]]  # fmt: skip
+        return list(found)
+
+    @functools.cached_property
+    def _indices(self) -> dict[tuple[str, ...], list[int]]:
+        return {}
 
     def symbols_of(self, *names: str) -> list[sp.Symbol]:
         """The state symbols of these parts, in the order of y."""
@@ -185,7 +201,7 @@ def structure_key(plant: Plant, control: LinearizingControl, law: Law, reference
                   realism: Realism = IDEAL) -> tuple:  # fmt: skip
     """What the assembled loop depends on: the structures of the parts."""
     key = (plant.structure(), control.structure(), law.structure(), reference.structure())
-    return key if realism.is_ideal else key + (realism.structure(plant.n),)
+    return Key(key if realism.is_ideal else key + (realism.structure(plant.n),))
 
 
 _MEMO = STRUCTURES  # structure key -> Entry: the loop and its kernels (adaptcomp._memo, the one in-process cache)
