@@ -101,7 +101,7 @@ class Result:
         return cls(extra=extra, time=run.T, x=x, z=z, xd=block("xd1", n), e=block("e1", n),
                    s=O[:, col["s"]], phi=block("phi1", r), theta_hat=block("theta_hat1", r), u=O[:, col["u"]],
                    V=O[:, col["V"]] if loop.has_V else None, theta=plant.theta.copy(), law=law.name, label=label,
-                   z_names=loop.names_of("law"), info=info,
+                   z_names=loop.state_names[loop.part("law")], info=info,
                    theta_names=plant.parameter_names)  # fmt: skip
 
     @property
