@@ -63,6 +63,7 @@ def estimator_of(sensors: Sensors | None, velocity: str, tau: float | None) -> S
 
 
 _F64 = np.dtype(float)
+_PLAIN = frozenset((float, int)).__contains__  # a measurement's number as it is (not a bool, not a text)
 
 
 def controller_loop(control: LinearizingControl, law: Law, reference: Reference | None, model: Model | Plant, *,
@@ -323,8 +324,7 @@ class Controller:
         yin = self._yin
         if type(y) is np.ndarray and y.dtype is _F64 and y.shape == self._shape:  # a row of a log: the common case
             yin[:] = y
-        elif (type(y) is list or type(y) is tuple) and len(y) == self.n and all(type(v) is float or type(v) is int
-                                                                                for v in y):  # fmt: skip
+        elif (type(y) is list or type(y) is tuple) and len(y) == self.n and all(map(_PLAIN, map(type, y))):
             yin[:] = y
         else:
             yin[:] = self._measurement(y)  # which refuses what is not n numbers (a boolean, a shorter list)
