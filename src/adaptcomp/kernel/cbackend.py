@@ -34,9 +34,18 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import OutputError, SetupError
-from .ctranslate import Untranslatable, translate
 
-__all__ = ["BACKENDS", "backend", "compiler", "translate", "c_source", "CKernel", "load", "Untranslatable"]
+__all__ = ["BACKENDS", "backend", "compiler", "c_source", "CKernel", "load"]
+
+
+def __getattr__(name: str):
+    """The translator's ``translate`` and ``Untranslatable``, imported when first asked for (PEP 562)."""
+    if name in ("translate", "Untranslatable"):
+        from . import ctranslate
+
+        return getattr(ctranslate, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 BACKENDS = ("auto", "c", "numba")
 
@@ -50,6 +59,8 @@ def template() -> str:
 
 def c_source(blocks: dict[str, str], header: str = "") -> str:
     """The complete C source of a kernel: the template with the translated blocks at its marker."""
+    from .ctranslate import Untranslatable, translate  # a kernel loaded from the cache needs no translator
+
     text = template()
     marker = "/* GENERATED */\n"
     if marker not in text:
