@@ -281,3 +281,16 @@ def test_a_kernels_first_run_is_its_later_runs_bit_for_bit(new_process, sampled)
     assert first.info["first_call_seconds"] is not None
     second = ac.simulate(*p, **RUN, **kw)
     assert second.info["kernel"] == first.info["kernel"] and same_run(first, second)
+
+
+def test_a_structure_key_hashes_once_and_travels_without_its_hash():
+    """The in-process memo's key caches its hash; pickled (to a worker), it leaves the hash behind, since another
+    process hashes texts with another seed."""
+    import pickle
+
+    from adaptcomp.kernel._memo import Key
+
+    k = Key(("plant", ("sign(x2)", "x1"), 2))
+    assert hash(k) == hash(tuple(k)) and k.__dict__["hash"] == hash(k)
+    back = pickle.loads(pickle.dumps(k))
+    assert back == k and type(back) is Key and "hash" not in back.__dict__ and hash(back) == hash(k)

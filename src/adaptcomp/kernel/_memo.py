@@ -34,6 +34,9 @@ class Key(tuple):
             h = self.__dict__["hash"] = tuple.__hash__(self)
         return h
 
+    def __reduce__(self):  # pickled without its hash: another process hashes texts with another seed
+        return (Key, (tuple(self),))
+
 
 @dataclass(eq=False)
 class Entry:
