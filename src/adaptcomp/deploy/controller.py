@@ -63,6 +63,7 @@ def estimator_of(sensors: Sensors | None, velocity: str, tau: float | None) -> S
 
 
 _F64 = np.dtype(float)
+_NPF, _INF = np.float64, math.inf
 _PLAIN = frozenset((float, int)).__contains__  # a measurement's number as it is (not a bool, not a text)
 
 
@@ -315,12 +316,13 @@ class Controller:
         """
         if self._k < 0:
             self.reset(y, t, ref)
-        else:
+        elif ref is not None or self._given:
             self._ref(ref, "step")
-        kind = type(t)
-        t = float(t) if kind is float or kind is np.float64 else self._time(t, "step")  # refuses text, a NaN
-        if not (self._t_prev < t < math.inf if self._k else self._t_prev <= t < math.inf):
-            self._time(t, "step")  # which says why: t is not after the previous sample's
+        kind = type(t)  # a float or a NumPy float (a float too, to ctypes), finite and after the last: as it is
+        if (kind is not float and kind is not _NPF) or not (
+            self._t_prev < t < _INF if self._k else self._t_prev <= t < _INF
+        ):
+            t = self._time(t, "step")  # which refuses text and a NaN, or says why t is not after the previous sample's
         yin = self._yin
         if type(y) is np.ndarray and y.dtype is _F64 and y.shape == self._shape:  # a row of a log: the common case
             yin[:] = y

@@ -142,7 +142,8 @@ class CKernel:
             f.restype = None
         lib.ac_ctl_reset.argtypes = [_d, _d, _V, _V, _V, _V, _V, _i]
         lib.ac_ctl_step.argtypes = [_d, _i, _d, _V, _V, _V, _V, _V, _V, _V, _V, _i, _i]
-        lib.ac_ctl_reset.restype = lib.ac_ctl_step.restype = _i
+        lib.ac_ctl_step_bound.argtypes = [_V, _d, _i, _d, _i, _i]
+        lib.ac_ctl_reset.restype = lib.ac_ctl_step.restype = lib.ac_ctl_step_bound.restype = _i
         lib.ac_ctl_run.argtypes = [_V, _i, _i, _d, _V, _V, _i, _V, _V, _V, _V, _V, _V, _V, _i, _i, _i, _i, _i, _V, _V,
                                    _V]  # fmt: skip
         lib.ac_ctl_run.restype = None
@@ -165,12 +166,13 @@ class CKernel:
     def run(self, *args):
         return self._run(self.lib.ac_run, *args)
 
-    def start_run(self, t0, dt, nsteps, rec_every, bound, skip, x0, p, y0, T, Y, O):  # noqa: E741
-        """refs, init and run from step 0 to nsteps in one call (y0 receives y(t0)): the figures of run."""
-        out = np.zeros(4, dtype=np.int64)
-        self.lib.ac_start_run(t0, dt, nsteps, rec_every, bound, skip, _addr(x0), _addr(p), _addr(y0), _addr(T),
-                              _addr(Y), _addr(O), out.ctypes.data)  # fmt: skip
-        return int(out[0]), int(out[1]), int(out[2]), int(out[3])
+    def start_run(self, t0, dt, nsteps, rec_every, bound, skip, p, block, cuts):
+        """refs, init and run from step 0 to nsteps in one call, on the arrays of one block (engine.run_block:
+        x0, y0 receiving y(t0), T, Y, O and the figures, from one address): the figures of run."""
+        b = _addr(block)
+        x0, y0, T, Y, O, out = (b + 8 * c for c in cuts[:6])  # noqa: E741 - float64 and int64: 8 bytes a number
+        self.lib.ac_start_run(t0, dt, nsteps, rec_every, bound, skip, x0, _addr(p), y0, T, Y, O, out)
+        return tuple(block[cuts[5] : cuts[6]].view(np.int64).tolist())
 
     def run_sampled(self, *args):
         return self._run(self.lib.ac_run_sampled, *args)
@@ -213,8 +215,11 @@ class CKernel:
 
     def ctl_stepper(self, yin, y, p, rb, ym, o, dz, mn):
         """ctl_step on these arrays for good: ``f(t, k, ts, given, skip)``, with their addresses bound once."""
-        f, a = self.lib.ac_ctl_step, [_addr(x) for x in (yin, y, p, rb, ym, o, dz, mn)]
-        return lambda t, k, ts, given, skip: f(t, k, ts, *a, given, skip)
+        arrays = (yin, y, p, rb, ym, o, dz, mn)
+        a = np.array([_addr(x) for x in arrays], dtype=np.uintp)
+        step = functools.partial(self.lib.ac_ctl_step_bound, a.ctypes.data)  # called by C: no Python frame
+        step.arrays = (a, *arrays)  # alive while the stepper is: C holds their addresses
+        return step
 
     def ctl_run(self, T, k0, ts, Yin, R, y, p, rb, ym, o, dz, mn, given, skip, iu, ith, U, TH):
         out = np.zeros(2, dtype=np.int64)

@@ -373,6 +373,12 @@ i64 ac_ctl_step(double t, i64 k, double ts, const double *yin, double *y, const 
     return -1;
 }
 
+/* ac_ctl_step with its eight arrays' addresses in one (a Controller binds them once): a ctypes call costs
+ * some 0.1 us an argument, a third of Controller.step's own time with all thirteen */
+i64 ac_ctl_step_bound(double *const *a, double t, i64 k, double ts, i64 given, i64 skip) {
+    return ac_ctl_step(t, k, ts, a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], given, skip);
+}
+
 /* out: the number of samples done, the code of ctl_step that stopped it or -1 */
 void ac_ctl_run(const double *T, i64 m, i64 k0, double ts, const double *Yin, const double *R, i64 nr, double *y,
                 const double *p, double *rb, double *ym, double *o, double *dz, double *mn, i64 given, i64 skip,
