@@ -43,6 +43,7 @@ from .._version import __version__
 from ..errors import DerivationError, InputError, OutputError
 from ..settings import CodegenOptions
 from ..status import Status
+from . import cbackend
 from ._memo import STRUCTURES, Entry
 from ._numba_cache import own_cache
 from .integrators import method as get_method
@@ -250,7 +251,6 @@ def blocks_of(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | N
 def check_printable(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | None = None) -> None:
     """Raise :class:`~adaptcomp.errors.DerivationError` (see :func:`blocks_of`) if the kernel of ``loop`` cannot
     be generated; a structure whose C kernel is in the cache's index was generated before, so it is not again."""
-    from . import cbackend
 
     options = options or default_options()
     if cbackend.backend() != "numba" and cbackend.compiler() is not None:
@@ -340,7 +340,6 @@ def kernel_for(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | 
     kernel that cannot be built (which would be a bug of the translator) falls back to numba with one
     warning line; with ``c`` it raises :class:`~adaptcomp.cbackend.CompileError`.
     """
-    from . import cbackend
 
     choice = cbackend.backend()
     if choice == "numba" or (choice == "auto" and cbackend.compiler() is None):
@@ -416,6 +415,23 @@ def segment_steps(nsteps: int, substeps: int = 1) -> int:
     return max(1, min(nsteps, SEGMENT, SEGMENT_WORK // per_step))
 
 
+def run_block(n: int, ny: int, no: int, nrec: int) -> tuple[np.ndarray, tuple[int, ...]]:
+    """One float64 block for a run's arrays, and where each starts (in numbers): x0 (n), y0 (ny), T (nrec),
+    Y (nrec, ny), O (nrec, no), then the run's four figures (int64) and the end.  A C call then takes one address
+    for all of them (an array's address costs some 1.5 us in Python, a tenth of a one-step run's overhead)."""
+    cuts = [0]
+    for size in (n, ny, nrec, nrec * ny, nrec * no, 4):
+        cuts.append(cuts[-1] + size)
+    return np.empty(cuts[-1]), tuple(cuts)
+
+
+def run_arrays(block: np.ndarray, cuts: tuple[int, ...], nrec: int) -> tuple[np.ndarray, ...]:
+    """The views x0, y0, T, Y, O of a :func:`run_block`."""
+    a, b, c, d, e, f = cuts[:6]
+    Y, O = block[d:e].reshape(nrec, c - b), block[e:f].reshape(nrec, -1 if nrec else 0)  # noqa: E741
+    return block[a:b], block[b:c], block[c:d], Y, O
+
+
 def integrate(k: Kernel, loop: ClosedLoop, x0: np.ndarray, p: np.ndarray, *, t0: float, dt: float, nsteps: int,
               record_every: int, bound: float, progress=None, substeps: int = 0) -> RunOutput:  # fmt: skip
     """Run the kernel from x(t0) = x0 with parameters p for nsteps steps of dt.
@@ -428,11 +444,10 @@ def integrate(k: Kernel, loop: ClosedLoop, x0: np.ndarray, p: np.ndarray, *, t0:
     (``run_sampled``); a kernel's first call is made through :func:`guarded` and its machine code sealed after it.
     Each later segment is one ``run`` call.
     """
-    y0 = np.empty(loop.n_y)
     nrec = recorded_samples(nsteps, record_every)
-    T = np.empty(nrec)
-    Y = np.empty((nrec, loop.n_y))
-    O = np.empty((nrec, len(loop.outputs)))  # noqa: E741
+    block, cuts = run_block(loop.n, loop.n_y, len(loop.outputs), nrec)
+    x0b, y0, T, Y, O = run_arrays(block, cuts, nrec)  # noqa: E741
+    x0b[:] = x0
     skip = -1 if loop.has_V else loop.output_names.index("V")
     sampled = loop.sampled is not None
     step = segment_steps(nsteps, substeps if sampled else 0)
@@ -441,15 +456,15 @@ def integrate(k: Kernel, loop: ClosedLoop, x0: np.ndarray, p: np.ndarray, *, t0:
     y = y0 if one_call else np.empty(loop.n_y)  # the state the run advances (start_run keeps its own)
 
     def first_segment(m):
-        if one_call:  # refs, init and the run in one call (C: one ctypes call)
-            return m.start_run(float(t0), float(dt), int(nsteps), int(record_every), float(bound), skip, x0, p, y0,
-                               T, Y, O)  # fmt: skip
+        if one_call:  # refs, init and the run in one call (C: one ctypes call, one address for the block)
+            return m.start_run(float(t0), float(dt), int(nsteps), int(record_every), float(bound), skip, p, block,
+                               cuts)  # fmt: skip
         rb = np.empty(len(loop.ref_assignments))
         if sampled:  # the first measurement initialises the law (and the difference's memory)
-            m.init_sampled(float(t0), float(dt), x0, p, rb, np.empty(loop.n), y0)
+            m.init_sampled(float(t0), float(dt), x0b, p, rb, np.empty(loop.n), y0)
         else:
             m.refs(float(t0), p, rb)
-            m.init(t0, x0, p, rb, y0)
+            m.init(t0, x0b, p, rb, y0)
         y[:] = y0
         return (m.run_sampled if sampled else m.run)(float(t0), float(dt), int(nsteps), 0, i1, int(record_every),
                                                      float(bound), skip, y, p, T, Y, O, 0)  # fmt: skip

@@ -237,13 +237,19 @@ def run(t0, dt, nsteps, i0, i1, rec_every, bound, skip, y, p, T, Y, O, rec):
     return OK, i1, -1, rec
 
 
-def start_run(t0, dt, nsteps, rec_every, bound, skip, x0, p, y0, T, Y, O):  # noqa: E741
+def start_run(t0, dt, nsteps, rec_every, bound, skip, p, block, cuts):
     """refs, init and run from step 0 to nsteps, as one call (the C kernel's ac_start_run does them in
-    one ctypes call); y0 receives y(t0). Returns run's figures. Plain Python: numba compiles nothing more."""
+    one ctypes call), on the arrays of one block (``engine.run_block``: x0, y0 receiving y(t0), T, Y, O and the
+    figures). Returns run's figures, written at the block's end too. Plain Python: numba compiles nothing more."""
+    x0, y0, T = block[cuts[0] : cuts[1]], block[cuts[1] : cuts[2]], block[cuts[2] : cuts[3]]
+    Y = block[cuts[3] : cuts[4]].reshape(T.size, NY)
+    O = block[cuts[4] : cuts[5]].reshape(T.size, NO)  # noqa: E741
     rb = np.empty(NR)
     refs(t0, p, rb)
     init(t0, x0, p, rb, y0)
-    return run(t0, dt, nsteps, 0, nsteps, rec_every, bound, skip, y0.copy(), p, T, Y, O, 0)
+    out = run(t0, dt, nsteps, 0, nsteps, rec_every, bound, skip, y0.copy(), p, T, Y, O, 0)
+    block[cuts[5] : cuts[6]].view(np.int64)[:] = out
+    return tuple(int(v) for v in out)
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
