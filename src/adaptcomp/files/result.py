@@ -21,6 +21,22 @@ if TYPE_CHECKING:
     from ..kernel.loop import ClosedLoop
 
 
+def _layout(loop: ClosedLoop) -> tuple:
+    """Where a run's signals are in its recorded arrays, made once per loop (a result is made after every run):
+    the output columns by name, the extra outputs (after V) and the extra states (a reference model's, the
+    friction's, the controller's memory) as (name, column), the plant's and the law's slices of y, the law's
+    state names."""
+    got = loop.__dict__.get("_result_layout")
+    if got is None:
+        col = {nm: i for i, nm in enumerate(loop.output_names)}
+        outputs = tuple((name, i) for i, name in enumerate(loop.output_names) if i > col["V"])
+        states = tuple((loop.state_names[j], j) for j in loop.indices("reference", "friction", "memory"))
+        law = loop.part("law")
+        got = loop.__dict__["_result_layout"] = (col, outputs, states, loop.part("plant"), law,
+                                                 tuple(loop.state_names[law]))  # fmt: skip
+    return got
+
+
 @dataclass
 class Result:
     """One run of a closed loop: named arrays (``docs/math.md`` names), metrics, files.
@@ -88,21 +104,18 @@ class Result:
     def from_run(cls, loop: ClosedLoop, law, plant, run: RunOutput, *, label: str, **info) -> Result:
         """The Result of a kernel run: the recorded outputs sliced into named signals."""
         n, r = loop.n, loop.r
-        col = {nm: i for i, nm in enumerate(loop.output_names)}
-        O = run.O  # noqa: E741
+        col, outputs, states, x_cols, z_cols, z_names = _layout(loop)
+        O, Y = run.O, run.Y  # noqa: E741
 
         def block(first: str, size: int) -> np.ndarray:
             return O[:, col[first] : col[first] + size]
 
-        extra = {name: O[:, i] for i, name in enumerate(loop.output_names) if i > col["V"]}
-        others = loop.indices("reference", "friction", "memory")
-        extra.update({loop.state_names[j]: run.Y[:, j] for j in others})
-        x, z = run.Y[:, loop.part("plant")], run.Y[:, loop.part("law")]
-        return cls(extra=extra, time=run.T, x=x, z=z, xd=block("xd1", n), e=block("e1", n),
+        extra = {name: O[:, i] for name, i in outputs}
+        extra.update({name: Y[:, j] for name, j in states})
+        return cls(extra=extra, time=run.T, x=Y[:, x_cols], z=Y[:, z_cols], xd=block("xd1", n), e=block("e1", n),
                    s=O[:, col["s"]], phi=block("phi1", r), theta_hat=block("theta_hat1", r), u=O[:, col["u"]],
                    V=O[:, col["V"]] if loop.has_V else None, theta=plant.theta.copy(), law=law.name, label=label,
-                   z_names=loop.state_names[loop.part("law")], info=info,
-                   theta_names=plant.parameter_names)  # fmt: skip
+                   z_names=list(z_names), info=info, theta_names=plant.parameter_names)  # fmt: skip
 
     @property
     def theta_tilde(self) -> np.ndarray:
