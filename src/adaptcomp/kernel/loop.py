@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 import sympy as sp
@@ -31,8 +31,9 @@ from ..parts.realism import IDEAL, Realism
 from ..parts.reference import Reference
 from ..parts.reference_model import Interpolated, RefEquations, ReferenceModel
 from ._memo import STRUCTURES, Entry, Key
-from .program import SampleProgram
-from .program import build as build_program
+
+if TYPE_CHECKING:  # the sample program is built for a sampled-data loop only: imported then
+    from .program import SampleProgram
 
 
 @dataclass
@@ -429,6 +430,8 @@ def _sampled_parts(realism, n, n_z, dx, req, fric, assignments, phi, x1d_n, outp
     plant_items = [(sym, ex) for sym, ex in assignments if sym in set(phi) | {x1d_n} | truth_only]
     derivs = list(dx) + [sp.Integer(0)] * n_z + list(req.derivatives) + (fric.derivatives if fric else [])
     actuators = [realism.controller] + ([realism.actuator] if realism.actuator is not None else [])
+    from .program import build as build_program
+
     program = build_program(n, realism.sensors, actuators, block)
     col = {nm: i for i, nm in enumerate(output_names)}
     columns = {"u": col["u"], "xd1": col["xd1"], "e1": col["e1"], "y1": len(output_names)}

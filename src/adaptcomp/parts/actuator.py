@@ -10,7 +10,6 @@ import numpy as np
 
 from .. import _validate as check
 from ..errors import InputError
-from ..kernel.program import Clip
 from .part import Part
 
 __all__ = ["Actuator"]
@@ -43,6 +42,8 @@ class Actuator(Part):
         """The actuate stage (:mod:`adaptcomp.program`): the rate limit, on the u applied so far."""
         if self.rate_max is None:
             return
+        from ..kernel.program import Clip  # the program's modules: imported when a sampled loop is built
+
         up = ctx.memory("u_prev", "mem_u", "the applied u at the previous sample (the rate limit)")
         rate = ctx.param("act_rate_max", 1, "the rate limit [1/s]: |u_k - u_{k-1}| <= rate_max Ts")[0]
         lim = ctx.assign("lim", rate * ctx.ts)

@@ -28,7 +28,6 @@ import sympy as sp
 
 from .. import _validate as check
 from ..errors import InputError
-from ..kernel.program import Normal, Rint
 from .part import Part
 
 __all__ = ["Sensors", "VELOCITY", "ESTIMATORS", "standard_normal"]
@@ -177,6 +176,8 @@ class Sensors(Part):
 
     def sample_equations(self, ctx) -> None:
         """The measurement stage of the sampled-data program (:mod:`adaptcomp.program`)."""
+        from ..kernel.program import Normal, Rint  # the program's modules: imported when a sampled loop is built
+
         n = ctx.n
         sigma = ctx.param("sens_sigma", n, "the noise's standard deviations") if self.noise is not None else None
         q = {i: ctx.param(f"sens_q_{i + 1}", 1, f"the quantum of x{i + 1}")[0]
