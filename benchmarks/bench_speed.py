@@ -3,7 +3,7 @@
 Each is measured in new processes (as a user meets it), best and median of repeats, on both backends
 where the backend matters (``ADAPTCOMP_BACKEND=c`` and ``numba``):
 
-  * ``import adaptcomp``;
+  * ``import adaptcomp`` (its bytecode compiled first, as pip compiles an installed package's);
   * the import of numpy, sympy and scipy.linalg, which the first simulate pays (reported apart; with
     sympy's own deferred import of sympy.tensor, which its first addition of two symbols triggers);
   * the first ``simulate`` of the case study with an empty kernel cache (generate + compile), and with the
@@ -19,6 +19,7 @@ The run and batch rows (against the C loops of benchmarks/c) are ``bench_vs_c.py
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import os
 import subprocess
@@ -69,6 +70,11 @@ def main() -> None:
     ap.add_argument("--suite", action="store_true", help="also the whole test suite with an empty kernel cache")
     args = ap.parse_args()
     r = args.repeats
+    # As a user meets it: pip compiles an installed package's bytecode, and an editable install's first import
+    # writes it.  Under PYTHONDONTWRITEBYTECODE=1 (some CI and sandboxes) every new process would compile the
+    # whole package from source instead, and these rows would measure the size of the source, not the import.
+    pkg = importlib.util.find_spec("adaptcomp").submodule_search_locations[0]
+    subprocess.run([sys.executable, "-m", "compileall", "-q", pkg], check=True, capture_output=True)
     print(f"waiting times, new processes, best / median of {r} (numba: of {max(2, r // 2)} for a new structure)")
     rows: dict[str, list[float]] = {}
     with tempfile.TemporaryDirectory() as tmp:
