@@ -21,7 +21,7 @@ from .. import _validate as check
 from ..errors import FormulaError, InputError
 from ..expr import TIME, constant_symbols, parse, state_symbols
 from .friction import FrictionModel
-from .reference import first_nonfinite
+from .reference import first_nonfinite, span_passed, span_to_check
 
 MAX_ORDER = 32
 MAX_BASIS = 200
@@ -174,11 +174,10 @@ class Plant:
         """
         if self.disturbance_expr is None:
             return
-        values = {c: float(self.constants[name]) for name, c in self.constant_symbols.items()}
-        key = (float(t0), float(t_end), samples, tuple(values.values()))
-        checked = self.__dict__.setdefault("_spans_checked", set())
-        if key in checked:  # simulate() in a loop checks once
+        todo = span_to_check(self, t0, t_end, samples)
+        if todo is None:
             return
+        values, key = todo
         t = first_nonfinite(self.disturbance_expr.subs(values), np.linspace(t0, t_end, samples))
         if t is not None:
             raise InputError(
@@ -186,7 +185,7 @@ class Plant:
                 f"(checked on [{t0:g}, {t_end:g}], the span of the run); choose a disturbance defined there",
                 field="disturbance",
             )
-        checked.add(key)
+        span_passed(self, key)
 
     @property
     def is_ideal(self) -> bool:

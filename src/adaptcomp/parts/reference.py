@@ -29,6 +29,19 @@ def first_nonfinite(expr: sp.Expr, times: np.ndarray) -> float | None:
     return float(times[bad[0]]) if bad.size else None
 
 
+def span_to_check(part, *span) -> tuple[dict, tuple] | None:
+    """A part's constants by symbol and the key of a check of its formula over ``span`` (t0, t_end, ...), or
+    None when the part has passed that check with these constants (simulate() in a loop checks once); the
+    check marks its key with :func:`span_passed`."""
+    values = {c: float(part.constants[name]) for name, c in part.constant_symbols.items()}
+    key = (*map(float, span), *values.values())
+    return None if key in part.__dict__.get("_spans_checked", ()) else (values, key)
+
+
+def span_passed(part, key: tuple) -> None:
+    part.__dict__.setdefault("_spans_checked", set()).add(key)
+
+
 class Reference:
     """A desired position x1d(t) given as a formula in t.
 
@@ -89,11 +102,10 @@ class Reference:
         InputError
             On ``x1d``, naming the derivative and the first time where it is not finite.
         """
-        values = {c: float(self.constants[name]) for name, c in self.constant_symbols.items()}
-        key = (float(t0), float(t_end), int(n), samples, tuple(values.values()))
-        checked = self.__dict__.setdefault("_spans_checked", set())
-        if key in checked:  # simulate() in a loop checks once
+        todo = span_to_check(self, t0, t_end, n, samples)
+        if todo is None:
             return
+        values, key = todo
         times = np.linspace(t0, t_end, samples)
         names = ["x1d"] + [f"x1d{chr(39) * k}" if k < 4 else f"x1d^({k})" for k in range(1, n + 1)]
         derivatives = self.derivatives(n)
@@ -117,7 +129,7 @@ class Reference:
                     f" (checked on [{t0:g}, {t_end:g}], the span of the run); choose a reference defined there",
                     field="x1d",
                 )
-        checked.add(key)
+        span_passed(self, key)
 
     def structure(self) -> tuple:
         """What changes the compiled code: the formula and the names of its constants."""

@@ -28,7 +28,7 @@ import sympy as sp
 from .. import _validate as check
 from ..errors import FormulaError, InputError
 from ..expr import TIME, constant_symbols, parse
-from .reference import first_nonfinite
+from .reference import first_nonfinite, span_passed, span_to_check
 
 INTERPOLATIONS = ("linear", "hold")
 MAX_SAMPLES = 1_000_000
@@ -157,9 +157,10 @@ class ReferenceModel:
     def check_span(self, t0: float, t_end: float, n: int, samples: int = 2001) -> None:
         """Refuse a command formula that is not finite and real on [t0, t_end]."""
         self.coefficients(n)
-        if self.expr is None:
+        todo = span_to_check(self, t0, t_end, samples) if self.expr is not None else None
+        if todo is None:
             return
-        values = {c: float(self.constants[name]) for name, c in self.constant_symbols.items()}
+        values, key = todo
         t = first_nonfinite(self.expr.subs(values), np.linspace(t0, t_end, samples))
         if t is not None:
             raise InputError(
@@ -167,6 +168,7 @@ class ReferenceModel:
                 f"(checked on [{t0:g}, {t_end:g}])",
                 field="command",
             )
+        span_passed(self, key)
 
     # -- bounds of the filter, before a run -------------------------------------------------
     def poles_of(self, n: int) -> np.ndarray:
