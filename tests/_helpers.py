@@ -21,3 +21,21 @@ def numpy_rk4(f, y0, dt, nsteps):
         y = y + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         out.append(y.copy())
     return np.array(out)
+
+
+def case_scenario(name: str, rest: str) -> str:
+    """A scenario file of the paper's case study (its plant, reference and gains), named ``name``, with the
+    sections of ``rest`` after them ([simulation], [controller], [[laws]], ...)."""
+    return f"""
+name = "{name}"
+[plant]
+order = 2
+basis = ["sign(x2)", "x1", "x2"]
+theta = [0.3, 0.1, 0.3]
+x0 = [0.5, 0.0]
+[reference]
+x1d = "cos(t)"
+[control]
+gains = [10.0, 5.0]
+{rest.strip()}
+"""

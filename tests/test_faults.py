@@ -13,20 +13,13 @@ import time
 import numpy as np
 import pytest
 
+from _helpers import case_scenario
 from adaptcomp import Result
 from adaptcomp.cli import main
 
-BASE = """
-name = "faults"
-[plant]
-order = 2
-basis = ["sign(x2)", "x1", "x2"]
-theta = [0.3, 0.1, 0.3]
-x0 = [0.5, 0.0]
-[reference]
-x1d = "cos(t)"
-[control]
-gains = [10.0, 5.0]
+BASE = case_scenario(
+    "faults",
+    """
 [simulation]
 t_end = 0.5
 dt = 0.001
@@ -36,7 +29,8 @@ label = "proposed"
 [[laws]]
 law = "huang"
 label = "Huang"
-"""
+""",
+)
 
 
 NUMBA = {"ADAPTCOMP_BACKEND": "numba"}

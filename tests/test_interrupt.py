@@ -12,18 +12,11 @@ import pytest
 
 import adaptcomp as ac
 import adaptcomp.kernel.engine as engine
+from _helpers import case_scenario
 
-LONG = """
-name = "long"
-[plant]
-order = 2
-basis = ["sign(x2)", "x1", "x2"]
-theta = [0.3, 0.1, 0.3]
-x0 = [0.5, 0.0]
-[reference]
-x1d = "cos(t)"
-[control]
-gains = [10.0, 5.0]
+LONG = case_scenario(
+    "long",
+    """
 [simulation]
 t_end = 1000.0
 record_every = 1000
@@ -33,7 +26,8 @@ substeps = 1000
 [[laws]]
 law = "sg"
 gamma = 120.0
-"""  # 1e9 RK4 steps of the plant: a minute or more in one piece
+""",
+)  # 1e9 RK4 steps of the plant: a minute or more in one piece
 
 
 @pytest.mark.skipif(sys.platform == "win32", reason="SIGINT to a child process")

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import adaptcomp as ac
+from _helpers import case_scenario
 from adaptcomp.errors import InputError
 from adaptcomp.files.scenario import Scenario, loads
 from adaptcomp.parts.stiffness import StiffnessWarning
@@ -70,17 +71,9 @@ def test_a_stiff_friction_gets_substeps_within_its_stability_limit():
     assert info["substeps"] == 36 and info["h"] < limit < 1e-3 / 35
 
 
-SCENARIO = """
-name = "chosen"
-[plant]
-order = 2
-basis = ["sign(x2)", "x1", "x2"]
-theta = [0.3, 0.1, 0.3]
-x0 = [0.5, 0.0]
-[reference]
-x1d = "cos(t)"
-[control]
-gains = [10.0, 5.0]
+SCENARIO = case_scenario(
+    "chosen",
+    """
 [simulation]
 t_end = 1.0
 {dt}
@@ -89,7 +82,8 @@ ts = 0.02
 [[laws]]
 law = "sg"
 gamma = 120.0
-"""
+""",
+)
 
 
 def test_a_scenario_without_substeps_chooses_them_from_its_dt_and_records_them():
