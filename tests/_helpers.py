@@ -1,3 +1,5 @@
+import math
+
 import numpy as np
 
 
@@ -21,3 +23,17 @@ def numpy_rk4(f, y0, dt, nsteps):
         y = y + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         out.append(y.copy())
     return np.array(out)
+
+
+Q4096 = 2 * math.pi / 4096  # the quantum of a 4096-count encoder on x1 [rad]
+
+
+def encoder_text(tau: float = 5e-4, t_end: float = 4.0, extra: str = "") -> str:
+    """The paper's case study on a 4096-count encoder at 1 kHz, a filtered difference velocity and |u| <= 5."""
+    from adaptcomp.files.scenario import packaged
+
+    text = packaged("yoo-yang-2005").read_text()
+    parts = (f"[controller]\nts = 0.001\nsubsteps = 1\n\n[sensors]\nquantize = {{x1 = {Q4096!r}}}\n"
+             f'velocity = "filtered"\ntau = {tau!r}\n\n[actuator]\nu_max = 5.0\n\n[metrics]\n{extra}')  # fmt: skip
+    text = text.replace("[metrics]\n", parts).replace("t_end = 10.0", f"t_end = {t_end!r}")
+    return text.replace('name = "yoo-yang-2005"', 'name = "encoder-4096"')

@@ -328,7 +328,8 @@ def simulate(plant: Plant, control: LinearizingControl, law: Law, reference: Ref
         name = loop.state_names[int(np.flatnonzero(~np.isfinite(run.y0))[0])]
         raise InputError(f"the initial state of {name} is not finite at x0 = {x0.tolist()}: check the law's "
                          "settings and the basis at x0", field="x0")  # fmt: skip
-    res = Result.from_run(loop, law, lawp, run, label=label or law.name, dt=sim.dt, method=sim.method,
+    u_max = realism.actuator.u_max if realism.actuator is not None else None
+    res = Result.from_run(loop, law, lawp, run, label=label or law.name, u_max=u_max, dt=sim.dt, method=sim.method,
                           nsteps=sim.nsteps, record_every=sim.record_every, seconds=seconds, kernel=k.digest,
                           backend=k.backend, kernel_load_seconds=k.load_seconds,
                           first_call_seconds=k.first_call_seconds,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -35,6 +36,16 @@ def _layout(loop: ClosedLoop) -> tuple:
         got = loop.__dict__["_result_layout"] = (col, outputs, states, loop.part("plant"), law,
                                                  tuple(loop.state_names[law]))  # fmt: skip
     return got
+
+
+def _u_max(meta: dict, bad) -> float | None:
+    """The saturation level a result file records (None: none, or a file written before it was recorded)."""
+    v = meta.get("u_max")
+    if v is None:
+        return None
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
+        raise bad(f"its u_max is not a number > 0: {str(v)[:40]}")
+    return float(v)
 
 
 @dataclass
@@ -78,6 +89,9 @@ class Result:
         Further recorded signals of a realistic loop: the measurement ``y1..yn`` (sampled-data
         mode), the command before the actuator ``u_cmd``, a friction state ``friction_w``, a
         reference model's states and the controller's memory.
+    u_max : float or None
+        The actuator's saturation level (None: u has no limit), which ``saturated_fraction_*``
+        measure u against.
     """
 
     time: np.ndarray
@@ -99,9 +113,11 @@ class Result:
     info: dict[str, Any] = field(default_factory=dict)
     theta_names: list[str] = field(default_factory=list)
     extra: dict[str, np.ndarray] = field(default_factory=dict)
+    u_max: float | None = None
 
     @classmethod
-    def from_run(cls, loop: ClosedLoop, law, plant, run: RunOutput, *, label: str, **info) -> Result:
+    def from_run(cls, loop: ClosedLoop, law, plant, run: RunOutput, *, label: str, u_max: float | None = None,
+                 **info) -> Result:  # fmt: skip
         """The Result of a kernel run: the recorded outputs sliced into named signals."""
         n, r = loop.n, loop.r
         col, outputs, states, x_cols, z_cols, z_names = _layout(loop)
@@ -115,7 +131,7 @@ class Result:
         return cls(extra=extra, time=run.T, x=Y[:, x_cols], z=Y[:, z_cols], xd=block("xd1", n), e=block("e1", n),
                    s=O[:, col["s"]], phi=block("phi1", r), theta_hat=block("theta_hat1", r), u=O[:, col["u"]],
                    V=O[:, col["V"]] if loop.has_V else None, theta=plant.theta.copy(), law=law.name, label=label,
-                   z_names=list(z_names), info=info, theta_names=plant.parameter_names)  # fmt: skip
+                   z_names=list(z_names), info=info, theta_names=plant.parameter_names, u_max=u_max)  # fmt: skip
 
     @property
     def theta_tilde(self) -> np.ndarray:
@@ -161,8 +177,11 @@ class Result:
             ``theta_conv_time_rel`` (the same for |theta_tilde_i| < theta_rtol |theta_i|),
             ``control_effort`` (integral of u^2),
             ``max_abs_u``, ``V_max_increase`` (max over t2 >= t1 of V(t2) - V(t1);
-            NaN without a V) and ``V_max_increase_rel`` (the same over V(0)); and
-            the options used.
+            NaN without a V) and ``V_max_increase_rel`` (the same over V(0));
+            ``saturated_fraction_*`` (the fraction of the samples at which |u| = u_max; 0
+            without a u_max), ``rms_du_*`` and ``chatter_rate_*`` (the RMS of u's steps and its
+            reversals per second; NaN when ``record_every`` > 1, whose samples are not the
+            run's steps), each over the window and the tail; and the options used.
         """
         return _metrics.compute(self, partial=partial, **options)
 
@@ -226,6 +245,7 @@ class Result:
             "r": self.r,
             "has_V": self.V is not None,
             "extra_names": list(self.extra),
+            "u_max": self.u_max,
             "info": info,
         }
 
@@ -312,6 +332,7 @@ class Result:
             z_names=list(meta["z_names"]),
             info=meta.get("info", {}),
             theta_names=[str(v) for v in meta.get("theta_names", [])][: len(meta["theta"])],
+            u_max=_u_max(meta, bad),
             **arrays,
         )
 

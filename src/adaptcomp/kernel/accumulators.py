@@ -87,13 +87,15 @@ class Accumulator:
 
     ``series`` reduces a recorded signal (NumPy).  ``start_code``/``step_code`` are the
     numba lines that do the same on the fly: they read ``s`` (the signal now), ``t``
-    (the time now), ``h`` (the step just taken), ``late`` (t >= after) and ``opts``
-    (the options in the order of :data:`OPTIONS`), and keep their state in
+    (the time now), ``h`` (the step just taken), ``late`` (t >= after), ``inwin`` (t in
+    the window), ``intail`` (t >= tail_start) and ``opts`` (the options in the order of
+    :data:`OPTIONS`), and keep their state in
     ``raw[k], raw[k + 1], ...`` (``slots`` of them).  ``finish`` turns those slots
     into the metric.
     """
 
     slots: ClassVar[int] = 1
+    per_step: ClassVar[bool] = False  # it reads the steps between samples: every step must be recorded
 
     def series(self, t: np.ndarray, s: np.ndarray, opts: dict[str, float]) -> float:
         raise NotImplementedError
@@ -282,6 +284,126 @@ class LargestRise(Accumulator):
     def step_code(self, k):
         return [f"if s < raw[{k + 1}]:", f"    raw[{k + 1}] = s",
                 f"if s - raw[{k + 1}] > raw[{k}]:", f"    raw[{k}] = s - raw[{k + 1}]"]  # fmt: skip
+
+
+SATURATED = 1.0 - 1e-9  # |u| / u_max at or above this: u is at its limit (the clip gives u_max exactly)
+RANGES = ("window", "tail")  # [window_start, window_end], or t >= tail_start
+
+
+def _in_range(where: str, t: np.ndarray, opts: dict[str, float]) -> np.ndarray:
+    """The samples of a range: the window (:func:`in_window`) or the tail, t >= tail_start (to 1e-12)."""
+    return in_window(t, opts) if where == "window" else t >= opts["tail_start"] - 1e-12
+
+
+def _flag(where: str) -> str:
+    """The kernel's flag of a range (set by :func:`adaptcomp.kernel.codegen.metrics_source`)."""
+    return "inwin" if where == "window" else "intail"
+
+
+class _Ranged(Accumulator):
+    where: str
+
+    def __post_init__(self):
+        if self.where not in RANGES:
+            raise ValueError(f"where must be one of {RANGES}, got {self.where!r}")
+
+
+@dataclass(frozen=True)
+class FractionAtLeast(_Ranged):
+    """The fraction of the samples in the range (the window or the tail) at which s >= ``level`` (NaN if no
+    sample is in it).  On |u| / u_max: the fraction of the time u is at its limit."""
+
+    level: float = SATURATED
+    where: str = "window"
+    slots: ClassVar[int] = 2  # the samples in the range, those at or above the level
+
+    def series(self, t, s, opts):
+        w = _in_range(self.where, t, opts)
+        n = int(np.count_nonzero(w))
+        return float(np.count_nonzero(s[w] >= self.level)) / n if n else math.nan
+
+    def start_code(self, k):
+        f = _flag(self.where)
+        return [f"raw[{k}] = 1.0 if {f} else 0.0", f"raw[{k + 1}] = 1.0 if {f} and s >= {self.level!r} else 0.0"]
+
+    def step_code(self, k):
+        return [f"if {_flag(self.where)}:", f"    raw[{k}] += 1.0",
+                f"    if s >= {self.level!r}:", f"        raw[{k + 1}] += 1.0"]  # fmt: skip
+
+    def finish(self, raw, opts):
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(raw[:, 0] > 0, raw[:, 1] / np.where(raw[:, 0] > 0, raw[:, 0], 1.0), math.nan)
+
+
+@dataclass(frozen=True)
+class StepRMS(_Ranged):
+    """The RMS of the steps ds_k = s_k - s_(k-1) between consecutive samples that are both in the range
+    (NaN with fewer than two samples in it).  A step is between two samples of the run: two steps of the
+    integrator, or two samples of a sampled-data controller (``per_step``)."""
+
+    where: str = "window"
+    slots: ClassVar[int] = 3  # the previous s, the samples in the range, the sum of the squared steps
+    per_step: ClassVar[bool] = True
+
+    def series(self, t, s, opts):
+        d = np.diff(s[_in_range(self.where, t, opts)])
+        # summed in order, as the kernel does (numpy's sum is pairwise), so that both give the same bits
+        return float(np.sqrt(np.cumsum(d * d)[-1] / d.size)) if d.size else math.nan
+
+    def start_code(self, k):
+        return [f"raw[{k}] = s", f"raw[{k + 1}] = 1.0 if {_flag(self.where)} else 0.0", f"raw[{k + 2}] = 0.0"]
+
+    def step_code(self, k):
+        return [f"if {_flag(self.where)}:", f"    if raw[{k + 1}] > 0.0:", f"        du = s - raw[{k}]",
+                f"        raw[{k + 2}] += du * du", f"    raw[{k + 1}] += 1.0", f"raw[{k}] = s"]  # fmt: skip
+
+    def finish(self, raw, opts):
+        m = raw[:, 1] - 1.0
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(m > 0, np.sqrt(raw[:, 2] / np.where(m > 0, m, 1.0)), math.nan)
+
+
+@dataclass(frozen=True)
+class ReversalRate(_Ranged):
+    """How often s reverses, per unit time, over the range: the steps ds_k between consecutive samples both in
+    the range whose sign is opposite to that of the last nonzero step before them (of the whole run: a step of
+    0, a held or clipped u, neither reverses nor forgets the direction), over the time from the range's first
+    sample to its last (NaN with fewer than two samples in it).  On u: the chatter rate."""
+
+    where: str = "window"
+    # the previous s, the sign of the last nonzero step, the samples in the range, the reversals in it, the
+    # times of its first and last samples
+    slots: ClassVar[int] = 6
+    per_step: ClassVar[bool] = True
+
+    def series(self, t, s, opts):
+        w = _in_range(self.where, t, opts)
+        tw = t[w]
+        if tw.size < 2 or not tw[-1] > tw[0]:
+            return math.nan
+        sg = np.sign(np.diff(s))
+        nonzero = sg != 0
+        last = np.maximum.accumulate(np.where(nonzero, np.arange(sg.size), -1))  # the last nonzero step so far
+        before = np.concatenate([[0.0], np.where(last[:-1] >= 0, sg[np.maximum(last[:-1], 0)], 0.0)])
+        reversals = nonzero & (sg == -before) & w[1:] & w[:-1]
+        return float(np.count_nonzero(reversals)) / float(tw[-1] - tw[0])
+
+    def start_code(self, k):
+        return [f"raw[{k}] = s", f"raw[{k + 1}] = 0.0", f"raw[{k + 2}] = 1.0 if {_flag(self.where)} else 0.0",
+                f"raw[{k + 3}] = 0.0", f"raw[{k + 4}] = t", f"raw[{k + 5}] = t"]  # fmt: skip
+
+    def step_code(self, k):
+        f = _flag(self.where)
+        return [f"du = s - raw[{k}]", f"raw[{k}] = s", "if du != 0.0:", "    sg = 1.0 if du > 0.0 else -1.0",
+                f"    if {f} and raw[{k + 2}] > 0.0 and sg == -raw[{k + 1}]:", f"        raw[{k + 3}] += 1.0",
+                f"    raw[{k + 1}] = sg", f"if {f}:", f"    if raw[{k + 2}] == 0.0:", f"        raw[{k + 4}] = t",
+                f"    raw[{k + 5}] = t", f"    raw[{k + 2}] += 1.0"]  # fmt: skip
+
+    def finish(self, raw, opts):
+        span = raw[:, 5] - raw[:, 4]
+        ok = (raw[:, 2] >= 2) & (span > 0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(ok, raw[:, 3] / np.where(ok, span, 1.0), math.nan)
 
 
 # -- helpers on recorded signals ---------------------------------------------------------------

@@ -184,7 +184,9 @@ def metrics_source(loop: ClosedLoop, keep: tuple[str, ...] | None = None) -> tup
             continue
         out = inst.spec.output.format(i=inst.index)
         s = f"o[{col[out]}]"
-        if inst.spec.minus:
+        if inst.spec.limit:  # |u| / u_max; 0 without the limit
+            s = f"abs({s}) / p[{offsets[inst.spec.limit][0]}]" if inst.spec.limit in offsets else "0.0"
+        elif inst.spec.minus:
             off, _ = offsets[inst.spec.minus]
             q = f"p[{off + inst.index - 1}]"
             s += f" - {q}"

@@ -30,12 +30,15 @@ from .accumulators import (
     RMS,
     Accumulator,
     Final,
+    FractionAtLeast,
     Initial,
     Integral,
     LargestRise,
     MaxAbs,
+    ReversalRate,
     Slope,
     StaysBelow,
+    StepRMS,
     in_window,
     largest_increase,
     resolve_options,
@@ -63,11 +66,17 @@ class Signal:
     minus: str | None = None  # a parameter block, e.g. theta for theta_tilde = theta_hat - theta
     needs_V: bool = False
     relative: bool = False  # divided by |the minus parameter| (by 1 where it is 0)
+    limit: str | None = None  # |output| over this parameter block (|u| / u_max); 0 in a loop without it
+
+
+# a limit's parameter block -> the attribute of a Result that holds it (None: the loop has no such limit)
+LIMITS = {"act_u_max": "u_max"}
 
 
 SIGNALS: dict[str, Signal] = {
     "e{i}": Signal("e{i}", count="n"),
     "u": Signal("u"),
+    "u_frac": Signal("u", limit="act_u_max"),  # |u| / u_max: 1 at the limit
     "V": Signal("V", needs_V=True),
     "theta_tilde{i}": Signal("theta_hat{i}", count="r", minus="theta"),
     "theta_rel{i}": Signal("theta_hat{i}", count="r", minus="theta", relative=True),
@@ -130,6 +139,17 @@ METRICS: list[Metric | Derived] = [
     Metric("max_abs_u", "u", MaxAbs(), "max |u| over the run (the actuator's peak)"),
     Metric("max_abs_u_window", "u", MaxAbs(window=True), "max |u| over the window (chattering)"),
     Metric("max_abs_u_tail", "u", MaxAbs(tail=True), "max |u| over t >= tail_start (the last 10 % by default)"),
+    Metric("saturated_fraction_window", "u_frac", FractionAtLeast(where="window"),
+           "the fraction of the window's samples at which u is at its limit, |u| >= u_max (1 - 1e-9); 0 without "
+           "a u_max"),
+    Metric("saturated_fraction_tail", "u_frac", FractionAtLeast(where="tail"),
+           "the fraction of the samples of t >= tail_start at which u is at its limit (0 without a u_max)"),
+    Metric("rms_du_window", "u", StepRMS(where="window"),
+           "the RMS of u's steps u_k - u_(k-1) between consecutive samples in the window"),
+    Metric("rms_du_tail", "u", StepRMS(where="tail"), "the RMS of u's steps over t >= tail_start"),
+    Metric("chatter_rate_window", "u", ReversalRate(where="window"),
+           "reversals of u per second over the window: steps of u opposite to the last nonzero one before them"),
+    Metric("chatter_rate_tail", "u", ReversalRate(where="tail"), "reversals of u per second over t >= tail_start"),
     Metric("theta_hat_final{i}", "theta_hat{i}", Final(), "theta_hat_i at the end"),
     Metric("max_abs_e{i}_window", "e{i}", MaxAbs(window=True), "max |e_i| over the window"),
     Metric("rms_e{i}", "e{i}", RMS(), "the RMS of e_i over the samples in the window"),
@@ -261,12 +281,18 @@ def compute(res, *, partial: bool = False, **options) -> dict[str, float]:
         return {**dict.fromkeys(names, math.nan), **opts}
     lay = layout(res.n, res.r, res.V is not None)
     cols = res.columns()
+    # the steps between samples are those of the run only if every step was recorded
+    every = res.info.get("record_every", 1) if isinstance(res.info, dict) else 1
     values: dict[str, float] = {}
     for inst in lay.instances:
-        if inst.spec.needs_V and res.V is None:
+        if (inst.spec.needs_V and res.V is None) or (inst.accumulate.per_step and every != 1):
             values[inst.name] = math.nan
             continue
-        if inst.spec.relative:
+        if inst.spec.limit:
+            level = getattr(res, LIMITS[inst.spec.limit], None)
+            u = np.asarray(cols[inst.spec.output], dtype=float)
+            s = np.abs(u) / level if level is not None else np.zeros(u.size)
+        elif inst.spec.relative:
             scale = abs(float(res.theta[inst.index - 1])) or 1.0
             s = np.asarray(cols[f"theta_tilde{inst.index}"], dtype=float) / scale
         else:
