@@ -2,7 +2,8 @@
 
     adaptcomp run FILE [--out DIR]     simulate every law of a scenario file
     adaptcomp check FILE               validate a scenario and print its design
-    adaptcomp compare FILE [--out DIR] rank every law of a scenario on one table
+    adaptcomp compare FILE [--out DIR] [--metrics a,b,c]
+                                       rank every law of a scenario on one table
     adaptcomp sweep SPEC --out DIR     Monte-Carlo studies and parameter sweeps (resumable, Dask)
     adaptcomp reproduce [--out DIR]    the paper's case study, figures and report
     adaptcomp export FILE --law L      one law as a discrete controller in C (and an example loop)
@@ -82,13 +83,17 @@ def build_parser() -> argparse.ArgumentParser:
         help="run every law of a scenario and rank them",
         description="Run every law of a scenario file and print one ranked table (tracking IAE, "
         "steady-state |e1|, parameter convergence time, final parameter error, control effort, "
-        "largest V increase) with the behaviour of each estimate (converges, converging, stalls, wanders); "
-        "write it as comparison.csv and comparison.md, and draw every law's position and "
+        "largest V increase) with the behaviour of each estimate (converges, converging, stalls, wanders) "
+        "and a verdict that sees the actuator (ok, diverged, saturated x %, chattering; thresholds in "
+        "[metrics]); write it as comparison.csv and comparison.md, and draw every law's position and "
         "parameter errors on one figure each.",
     )
     m.add_argument("file", metavar="FILE", help="a scenario TOML file, or the name of a shipped one")
     m.add_argument("--out", metavar="DIR", help="output folder (default: out/<scenario name>-compare)")
-    m.add_argument("--by", default="iae_e1", help="the column to rank by (default: iae_e1)")
+    m.add_argument("--metrics", metavar="LIST",
+                   help="the metric columns, comma-separated (default: iae_e1, max_abs_e1_after, theta_conv_time, "
+                   "theta_tilde_final_norm, control_effort, V_max_increase)")  # fmt: skip
+    m.add_argument("--by", default=None, help="the column to rank by (default: iae_e1, or the first of --metrics)")
     m.add_argument("--max-output-mb", metavar="MB", type=float, default=2048.0,
                    help="refuse a study whose files would exceed this size (default: 2048 MB)")  # fmt: skip
     m.set_defaults(func=cmd_compare)

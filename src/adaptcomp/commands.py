@@ -313,24 +313,33 @@ def cmd_robust(args) -> int:
 def cmd_compare(args) -> int:
     """adaptcomp compare: every law of a scenario on one ranked table."""
     from .files.scenario import find, load
+    from .kernel.metrics import check_keep
     from .studies import plots
     from .studies.compare import COLUMNS as COMPARE_COLUMNS
-    from .studies.compare import HEAD as COMPARE_HEAD
+    from .studies.compare import head as compare_head
     from .studies.compare import table as compare_table
     from .studies.compare import write as compare_write
 
-    if args.by not in COMPARE_COLUMNS:
-        raise InputError(f"--by must be one of {', '.join(COMPARE_COLUMNS)}, got {show(args.by)}", field="--by")
+    columns = COMPARE_COLUMNS
+    if args.metrics is not None:  # the names are checked against the scenario's metrics once it is loaded
+        columns = list(dict.fromkeys(c.strip() for c in args.metrics.split(",") if c.strip()))
+        if not columns:
+            raise InputError(f"--metrics must name metrics, separated by commas, got {show(args.metrics)}",
+                             field="--metrics")  # fmt: skip
+    by = args.by or ("iae_e1" if "iae_e1" in columns else columns[0])
+    if by not in columns:
+        raise InputError(f"--by must be one of {', '.join(columns)}, got {show(by)}", field="--by")
     sc = load(find(args.file))
+    check_keep(columns, sc.plant.n, sc.law_plant.r, where="--metrics")
     check_output_size(sc, args.max_output_mb)
     out = _output(Path(args.out) if args.out else Path("out") / f"{safe_name(sc.name)}-compare")
     results = [sc.run(spec, progress=True) for spec in sc.laws]
-    rows = compare_table(results, sc.metrics, by=args.by)
-    files = compare_write(rows, out) + plots.compare_figures(results, out, sc.name)
+    rows = compare_table(results, sc.metrics, by=by, columns=columns)
+    files = compare_write(rows, out, columns) + plots.compare_figures(results, out, sc.name)
     for r in results:
         r.save(out / f"{safe_name(r.label)}.npz")
-    print_table(rows, COMPARE_HEAD)
-    print(f"ranked by {args.by}; wrote {', '.join(p.name for p in files[:2])} and the figures to {out}/")
+    print_table(rows, compare_head(columns))
+    print(f"ranked by {by}; wrote {', '.join(p.name for p in files[:2])} and the figures to {out}/")
     return _failures(results)
 
 

@@ -181,7 +181,8 @@ class Result:
             ``saturated_fraction_*`` (the fraction of the samples at which |u| = u_max; 0
             without a u_max), ``rms_du_*`` and ``chatter_rate_*`` (the RMS of u's steps and its
             reversals per second; NaN when ``record_every`` > 1, whose samples are not the
-            run's steps), each over the window and the tail; and the options used.
+            run's steps), each over the window and the tail; and the options used (with
+            the verdicts' thresholds ``saturated_warn``, ``chatter_warn``, ``chatter_du``).
         """
         return _metrics.compute(self, partial=partial, **options)
 

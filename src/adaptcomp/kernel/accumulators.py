@@ -26,6 +26,7 @@ class Option:
     default: float | None
     description: str
     positive: bool = False
+    maximum: float | None = None  # the largest value allowed (a fraction: 1)
 
 
 OPTIONS: dict[str, Option] = {
@@ -38,7 +39,14 @@ OPTIONS: dict[str, Option] = {
     "window_start": Option(None, "the start of the window of the *_window, rms and slope metrics (default: after)"),
     "window_end": Option(None, "the end of that window, both ends included (default: t_end)"),
     "tail_start": Option(None, "the start of the tail of the *_tail metrics (default: the last 10 % of the run)"),
-}
+    # the thresholds of the verdicts of compare, realism and robust (adaptcomp.studies.verdicts)
+    "saturated_warn": Option(0.01, "a fraction in (0, 1]: a run whose u is at its limit u_max for at least this "
+                             "fraction of the window's samples is rated 'saturated'", positive=True, maximum=1.0),
+    "chatter_warn": Option(20.0, "a number > 0, reversals of u per second: a run whose u reverses at least this "
+                           "often over the window (and by steps of chatter_du) is rated 'chattering'", positive=True),
+    "chatter_du": Option(0.1, "a number > 0: the RMS of u's steps over the window, as a fraction of max |u| there, "
+                         "from which a fast-reversing u is rated 'chattering'", positive=True),
+}  # fmt: skip
 
 
 def resolve_options(t0: float, t_end: float, *, strict: bool = False, **given: Any) -> dict[str, float]:
@@ -57,6 +65,8 @@ def resolve_options(t0: float, t_end: float, *, strict: bool = False, **given: A
             defaults = {"window_start": out.get("after"), "window_end": t_end, "tail_start": t_end - 0.1 * (t_end - t0)}
             value = opt.default if opt.default is not None else defaults.get(key, t0 + 0.5 * (t_end - t0))
         out[key] = check.real(key, value, positive=opt.positive)
+        if opt.maximum is not None and not out[key] <= opt.maximum:
+            raise check.InputError(f"{key} = {out[key]!r} is too large: {opt.description}", field=key)
     if strict and not t0 <= out["after"] < t_end:
         raise check.InputError(
             f"after = {out['after']!r} is outside the run [t0, t_end) = [{t0!r}, {t_end!r}): the steady state of "

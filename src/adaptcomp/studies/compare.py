@@ -10,6 +10,10 @@ The behaviour of an estimate is read from the last quarter of the run, [0.75 T, 
 * **stalls**: neither, and every estimate that is off moves (max - min) by less than 10 %
   of its remaining error there: it has all but stopped away from theta;
 * **wanders**: none of these: it is still moving without settling.
+
+The verdict of a run says whether the actuator could follow it: "ok", "diverged",
+"saturated x %" or "chattering" (:mod:`adaptcomp.studies.verdicts`, thresholds in ``[metrics]``).
+The metric columns are :data:`COLUMNS` unless chosen (``adaptcomp compare --metrics a,b,c``).
 """
 
 from __future__ import annotations
@@ -22,6 +26,8 @@ import numpy as np
 from .._io import write_text
 from ..files.result import Result
 from .tables import fmt, markdown, write_csv
+from .verdicts import METRICS as VERDICT_METRICS
+from .verdicts import verdict
 
 COLUMNS = [
     "iae_e1",
@@ -67,8 +73,10 @@ def behaviour(res: Result, *, conv_tol: float = 0.05, stall_frac: float = 0.10) 
     return "wanders", nums
 
 
-def table(results: list[Result], metric_opts: dict, *, by: str = "iae_e1") -> list[dict]:
-    """One row per run, ranked by ``by`` (ascending; NaN and diverged runs last)."""
+def table(results: list[Result], metric_opts: dict, *, by: str = "iae_e1", columns: list[str] | None = None
+          ) -> list[dict]:  # fmt: skip
+    """One row per run, ranked by ``by`` (ascending; NaN and diverged runs last): its verdict, its estimate's
+    behaviour, the metrics of ``columns`` (:data:`COLUMNS` by default) and those the verdict reads."""
     rows = []
     for res in results:
         m = res.metrics(**metric_opts)
@@ -78,8 +86,9 @@ def table(results: list[Result], metric_opts: dict, *, by: str = "iae_e1") -> li
                 "label": res.label,
                 "law": res.law,
                 "status": res.status,
+                "verdict": verdict(m, status=res.status),
                 "estimate": kind,
-                **{c: m[c] for c in COLUMNS},
+                **{c: m[c] for c in [*(columns or COLUMNS), *VERDICT_METRICS]},
                 **nums,
             }
         )
@@ -95,15 +104,22 @@ def table(results: list[Result], metric_opts: dict, *, by: str = "iae_e1") -> li
     return rows
 
 
-HEAD = ["rank", "label", "law", "estimate"] + COLUMNS + ["xn_sign_changes_in_window"]
+def head(columns: list[str] | None = None) -> list[str]:
+    """The printed columns of the table (comparison.md and the terminal)."""
+    return ["rank", "label", "law", "verdict", "estimate"] + list(columns or COLUMNS) + ["xn_sign_changes_in_window"]
 
 
-def write(rows: list[dict], out: Path) -> list[Path]:
+HEAD = head()
+
+
+def write(rows: list[dict], out: Path, columns: list[str] | None = None) -> list[Path]:
     """comparison.csv (every number) and comparison.md (the printed columns) in ``out``."""
     out.mkdir(parents=True, exist_ok=True)
+    columns = list(columns or COLUMNS)
     keys = (
-        ["rank", "label", "law", "status", "estimate"]
-        + COLUMNS
+        ["rank", "label", "law", "status", "verdict", "estimate"]
+        + columns
+        + [m for m in VERDICT_METRICS if m not in columns]
         + [
             "window_start",
             "xn_sign_changes_in_window",
@@ -113,6 +129,7 @@ def write(rows: list[dict], out: Path) -> list[Path]:
         ]
     )
     write_csv(out / "comparison.csv", rows, keys)
-    md = markdown(HEAD, [[fmt(r[k]) for k in HEAD] for r in rows])
+    printed = head(columns)
+    md = markdown(printed, [[fmt(r[k]) for k in printed] for r in rows])
     write_text(out / "comparison.md", "\n".join(md) + "\n")
     return [out / "comparison.csv", out / "comparison.md"]

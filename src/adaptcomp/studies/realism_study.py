@@ -39,6 +39,7 @@ from ..parts.plant import Plant
 from ..parts.reference import Reference
 from ..parts.sampled import Sampled
 from ..parts.sensors import Sensors
+from . import verdicts
 from .tables import csv_frame
 
 __all__ = ["CONDITIONS", "Condition", "run_study", "METRICS"]
@@ -46,6 +47,7 @@ __all__ = ["CONDITIONS", "Condition", "run_study", "METRICS"]
 T_END = 30.0
 METRICS = ["max_abs_e1_after", "rms_e1", "theta_tilde_final1", "theta_tilde_final_norm", "theta_hat_slope1",
            "max_abs_u_window", "max_abs_theta_hat1"]  # fmt: skip
+METRICS += [m for m in verdicts.METRICS if m not in METRICS]  # the verdict's: saturation and chatter
 OPTIONS = {"after": 15.0, "window_start": 20.0, "window_end": T_END}
 BASIS = ["sign(x2)", "x1", "x2"]
 THETA = [0.3, 0.1, 0.3]
@@ -123,7 +125,7 @@ def _table(cond: Condition, df) -> list[str]:
     """The rows of a condition's table (markdown), grouped by law and the swept axis."""
     cols = ["max_abs_e1_after", "rms_e1", "theta_tilde_final_norm", "theta_hat_slope1", "max_abs_u_window",
             "max_abs_theta_hat1"]  # fmt: skip
-    head = ["law"] + ([cond.by] if cond.by else []) + ["diverged"] + cols
+    head = ["law"] + ([cond.by] if cond.by else []) + ["diverged", "verdict"] + cols
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     keys = [cond.by] if cond.by else []
     for (label, *rest), g in df.groupby(["law", *keys], sort=False):
@@ -131,7 +133,8 @@ def _table(cond: Condition, df) -> list[str]:
         div = len(g) - len(ok)
         first = "" if div == 0 else " (t = " + g.loc[g["status"] != "ok", "status"].str.extract(
             r"t = ([0-9.e+-]+)")[0].iloc[0] + ")"  # fmt: skip
-        cells = [label] + [_fmt(v) for v in rest] + [f"{div}/{len(g)}{first}"]
+        cells = [label, *[_fmt(v) for v in rest], f"{div}/{len(g)}{first}"]
+        cells.append(verdicts.group_verdict(g, cond.scenario.metrics))
         for c in cols:
             if len(ok) == 0:
                 cells.append("-")

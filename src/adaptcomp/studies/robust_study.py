@@ -33,6 +33,7 @@ from ..parts.plant import Plant
 from ..parts.reference import Reference
 from ..parts.sampled import Sampled
 from ..parts.sensors import Sensors
+from . import verdicts
 from .tables import csv_frame
 
 __all__ = ["VARIANTS", "run_study", "conditions", "CONDITIONS"]
@@ -49,6 +50,7 @@ SETTINGS = {
 MODS = ["none", "sigma", "e_mod", "projection", "dead_zone"]
 METRICS = ["theta_hat_final1", "theta_hat_slope1", "max_abs_u_tail", "max_abs_e1_after", "theta_tilde_final_norm",
            "max_abs_theta_hat1"]  # fmt: skip
+METRICS += [m for m in verdicts.METRICS if m not in METRICS]  # the verdict's: saturation and chatter
 
 
 def _law(name: str, mod: str):
@@ -123,7 +125,7 @@ def _row(label: str, g, seeds: bool) -> str:
     if len(div):
         times = div["status"].str.extract(r"t = ([0-9.e+-]+)")[0].astype(float)
         when = f" (t = {times.min():.4g}-{times.max():.4g})" if len(div) > 1 else f" (t = {times.iloc[0]:.4g})"
-    cells = [label, f"{len(div)}/{len(g)}{when}"]
+    cells = [label, f"{len(div)}/{len(g)}{when}", verdicts.group_verdict(g)]
     for c in ("theta_hat_final1", "theta_hat_slope1", "max_abs_u_tail", "max_abs_e1_after", "theta_tilde_final_norm"):
         if len(ok) == 0:
             cells.append("-")
@@ -134,8 +136,8 @@ def _row(label: str, g, seeds: bool) -> str:
     return "| " + " | ".join(cells) + " |"
 
 
-HEAD = ["| variant | diverged | theta_hat1(T) | slope of theta_hat1 [1/s] | max abs u, last 10 s | max abs e1 | "
-        "abs theta_tilde(T) |", "|---|---|---|---|---|---|---|"]  # fmt: skip
+HEAD = ["| variant | diverged | verdict | theta_hat1(T) | slope of theta_hat1 [1/s] | max abs u, last 10 s | "
+        "max abs e1 | abs theta_tilde(T) |", "|---|---|---|---|---|---|---|---|"]  # fmt: skip
 
 
 def _figure(cond: Condition, traces: dict, out: Path) -> Path:
