@@ -98,7 +98,7 @@ def test_a_result_measures_u_against_its_u_max_and_a_decimated_one_has_no_steps(
 def encoder():
     sc = loads(encoder_text())
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)
+        warnings.simplefilter("ignore", ac.SaturationWarning)
         results = {spec.label: sc.run(spec) for spec in sc.laws}
     return sc, results
 
@@ -125,7 +125,7 @@ def test_a_sweep_gives_the_new_metrics_of_simulate_on_both_backends(backend, mon
     sc = loads(encoder_text(t_end=2.0))
     laws = None if backend == "c" else ["Huang"]  # numba compiles for seconds a law: one law there
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)
+        warnings.simplefilter("ignore", ac.SaturationWarning)
         df = ac.sweep(sc, {"sensors.seed": [0]}, laws=laws, metrics=NEW, progress=False)
         assert len(df) == (3 if laws is None else 1)
         for _, row in df.iterrows():
@@ -141,7 +141,7 @@ def test_a_sweep_gives_the_new_metrics_of_simulate_on_both_backends(backend, mon
 def test_a_sweep_of_u_max_measures_each_run_against_its_own_limit():
     sc = loads(encoder_text(t_end=2.0))
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)
+        warnings.simplefilter("ignore", ac.SaturationWarning)
         df = ac.sweep(sc, {"actuator.u_max": [5.0, 50.0]}, laws=["Huang"], metrics=NEW + ["max_abs_u"],
                       progress=False)  # fmt: skip
     wide = df[df["actuator.u_max"] == 50.0].iloc[0]

@@ -34,7 +34,7 @@ def synthetic(u):
 def encoder():
     sc = loads(encoder_text())
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)
+        warnings.simplefilter("ignore", ac.SaturationWarning)
         results = {spec.label: sc.run(spec) for spec in sc.laws}
     return sc, results
 
@@ -54,7 +54,7 @@ def test_compare_rates_the_encoder_loop_saturated_and_the_paper_s_ok(tmp_path, c
     path = tmp_path / "encoder.toml"
     path.write_text(encoder_text())
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)
+        warnings.simplefilter("ignore", ac.SaturationWarning)
         assert main(["compare", str(path), "--out", str(tmp_path / "enc")]) == 0
     out = capsys.readouterr().out
     assert "verdict" in out.splitlines()[0] and "saturated 51.7 %, chattering" in out

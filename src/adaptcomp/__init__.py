@@ -27,7 +27,7 @@ LAYOUT = {
     "kernel": ("loop", "program", "codegen", "printing", "sampled_code", "kernel_template", "ctranslate", "cbackend",
                "engine", "_memo", "_numba_cache", "integrators", "metrics", "accumulators", "batch"),
     "parts": ("part", "plant", "friction", "sensors", "actuator", "sampled", "model", "reference", "reference_model",
-              "realism", "control", "stiffness"),
+              "realism", "control", "stiffness", "noise_gain"),
     "studies": ("reproduce", "claims", "realism_study", "robust_study", "compare", "design", "tables", "plots",
                 "verdicts"),
     "deploy": ("controller", "export", "cprint", "cfiles", "interop"),
@@ -54,6 +54,7 @@ _LAZY = {
     "Sensors": "parts.sensors",
     "SimulationSettings": "settings",
     "StiffnessWarning": "parts.stiffness",
+    "SaturationWarning": "parts.noise_gain",
 }
 _SUBMODULES = {"friction", "laws", "scenario", "plots", "interop", "export", "design", "metrics", "engine"}
 
@@ -136,6 +137,7 @@ __all__ = [
     "Sensors",
     "Actuator",
     "StiffnessWarning",
+    "SaturationWarning",
     "Reference",
     "ReferenceModel",
     "LinearizingControl",

@@ -184,11 +184,12 @@ def cmd_check(args) -> int:
                   f"{rz.chosen or 'substeps as given'})" if name == "controller" else ""))  # fmt: skip
     import warnings
 
-    from .parts import stiffness
+    from .parts import noise_gain, stiffness
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", stiffness.StiffnessWarning)
-        for message in stiffness.check_before(pl, sc.reference, rz, sc.simulation, sc.x0):
+        warnings.simplefilter("ignore", noise_gain.SaturationWarning)
+        for message in stiffness.check_before(pl, sc.reference, rz, sc.simulation, sc.x0, ct):
             print(f"warning: {message}")
     ref = sc.reference
     if hasattr(ref, "coefficients"):  # a reference model

@@ -316,7 +316,7 @@ def simulate(plant: Plant, control: LinearizingControl, law: Law, reference: Ref
     plant.check_span(sim.t0, sim.t_end)
     if prep.state is None:
         _keep(ids, prep, settings)
-    warned = stiffness.check_before(plant, reference, realism, sim, x0)
+    warned = stiffness.check_before(plant, reference, realism, sim, x0, control)
     k = kernel_for(loop, sim.method)
     tic = _time.perf_counter()
     with _progress(progress, sim.nsteps, label or law.name) as report:

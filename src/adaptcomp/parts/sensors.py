@@ -21,6 +21,8 @@ Sensors need a sampled-data controller (:class:`~adaptcomp.sampled.Sampled`).
 
 from __future__ import annotations
 
+import functools
+import math
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -174,6 +176,25 @@ class Sensors(Part):
             return None
         return Sensors(velocity=self.velocity, **{k: getattr(self, k) for k in ESTIMATORS[self.velocity][1]})
 
+    def velocity_gains(self, ts: float) -> tuple[float, float]:
+        """How the velocity estimate y2 carries what is on y1, at the sample period ``ts``: (g_q, g_n).
+
+        g_q is the largest |y2| after y1 steps by 1 (one count of a quantum q moves y2 by up to
+        g_q q); g_n is the root of the sum of the squares of y2's impulse response to y1 (white
+        noise of standard deviation sigma on y1 gives y2 a standard deviation g_n sigma).  From the
+        estimator's discrete equations (``docs/realism.md``, "Noise that reaches the actuator"):
+        difference 1/Ts and sqrt(2)/Ts; filtered (1 - a)/Ts and (1 - a)/Ts sqrt(2/(1 + a)),
+        a = exp(-Ts/tau); alpha-beta from its state-space form.  (0, 0) when x2 is measured.
+        """
+        if self.velocity == "measured":
+            return 0.0, 0.0
+        if self.velocity == "difference":
+            return 1.0 / ts, math.sqrt(2.0) / ts
+        if self.velocity == "filtered":
+            a = math.exp(-ts / self.tau)
+            return (1.0 - a) / ts, (1.0 - a) / ts * math.sqrt(2.0 / (1.0 + a))
+        return _alpha_beta_gains(self.alpha, self.beta, ts)
+
     def sample_equations(self, ctx) -> None:
         """The measurement stage of the sampled-data program (:mod:`adaptcomp.program`)."""
         from ..kernel.program import Normal, Rint  # the program's modules: imported when a sampled loop is built
@@ -255,6 +276,27 @@ class Sensors(Part):
 
     def __repr__(self) -> str:
         return "Sensors(" + ", ".join(f"{k}={v!r}" for k, v in self.as_dict().items()) + ")"
+
+
+@functools.lru_cache(maxsize=64)  # simulate checks it before every run; a slow filter iterates for a second
+def _alpha_beta_gains(alpha: float, beta: float, ts: float) -> tuple[float, float]:
+    """:meth:`Sensors.velocity_gains` of the alpha-beta filter.  Its state s = [x^, v] after a sample is
+    s_k = A s_(k-1) + B y1_k and y2_k = C s_k, with A = [[1 - alpha, (1 - alpha) Ts], [-beta/Ts, 1 - beta]],
+    B = [alpha, beta/Ts], C = [0, 1] (``_alpha_beta`` written out): the sum of the squared impulse response
+    is C W C^T with W = A W A^T + B B^T, and the step response is iterated to its peak (it decays: the
+    filter is stable for 2 alpha + beta < 4)."""
+    A = np.array([[1.0 - alpha, (1.0 - alpha) * ts], [-beta / ts, 1.0 - beta]])
+    B = np.array([alpha, beta / ts])
+    W = np.linalg.solve(np.eye(4) - np.kron(A, A), np.outer(B, B).ravel()).reshape(2, 2)
+    radius = float(max(abs(np.linalg.eigvals(A))))
+    steps = int(min(1e6, 50.0 / max(1.0 - radius, 1e-12)))  # e^-50 of the slowest mode left
+    (a11, a12), (a21, a22) = A.tolist()
+    b1, b2 = B.tolist()
+    x = v = peak = 0.0
+    for _ in range(max(steps, 10)):  # floats: 1e6 steps in a fraction of a second
+        x, v = a11 * x + a12 * v + b1, a21 * x + a22 * v + b2
+        peak = max(peak, abs(v))
+    return peak, math.sqrt(max(float(W[1, 1]), 0.0))
 
 
 # -- the generator, in NumPy (the kernel has the same code in numba) ---------------------------------

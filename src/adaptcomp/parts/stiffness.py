@@ -75,10 +75,13 @@ def _warn(message: str, stacklevel: int = 4) -> str:
     return message
 
 
-def check_before(plant, reference, realism, sim, x0) -> list[str]:
+def check_before(plant, reference, realism, sim, x0, control=None) -> list[str]:
     """Warn when the step is past the friction model's stability limit, or resolves a reference model's filter
-    too coarsely; the warnings given."""
-    out = []
+    too coarsely, or (given the ``control``) when the measurement noise alone can put u at its limit
+    (:mod:`adaptcomp.parts.noise_gain`); the warnings given."""
+    from .noise_gain import check_noise_gain
+
+    out = check_noise_gain(control, realism)
     if hasattr(reference, "coarse_step"):
         from ..kernel.integrators import METHODS
 

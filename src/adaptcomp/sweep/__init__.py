@@ -96,7 +96,7 @@ def sweep(base: Scenario | str | Path, axes: Mapping[str, Any], *, laws: Sequenc
     sc, text = _base(base)
     from ..parts.stiffness import check_before
 
-    check_before(sc.plant, sc.reference, sc.realism, sc.simulation, sc.x0)  # the base's step, before any run
+    check_before(sc.plant, sc.reference, sc.realism, sc.simulation, sc.x0, sc.control)  # the base's, before any run
     plan = make_plan(sc, text, axes, laws=laws, runs=runs, seed=seed, metrics=metrics, chunk_size=chunk_size,
                      trace_every=trace_every, sampling=sampling)  # fmt: skip
     payload = payload_of(plan, axes)
