@@ -20,6 +20,7 @@ import numpy as np
 import sympy as sp
 
 from ..expr import TIME
+from .noise_gain import check_noise_gain
 
 __all__ = ["StiffnessWarning", "MARGIN", "check_before", "check_after", "speed_bound", "stable_step"]
 
@@ -79,8 +80,6 @@ def check_before(plant, reference, realism, sim, x0, control=None) -> list[str]:
     """Warn when the step is past the friction model's stability limit, or resolves a reference model's filter
     too coarsely, or (given the ``control``) when the measurement noise alone can put u at its limit
     (:mod:`adaptcomp.parts.noise_gain`); the warnings given."""
-    from .noise_gain import check_noise_gain
-
     out = check_noise_gain(control, realism)
     if hasattr(reference, "coarse_step"):
         from ..kernel.integrators import METHODS
