@@ -48,7 +48,7 @@ def save(fig: Figure, stem: str | Path) -> list[Path]:
     box = fig.get_tightbbox().padded(matplotlib.rcParams["savefig.pad_inches"])
     paths = []
     for ext in ("png", "svg"):
-        p = stem.with_suffix(f".{ext}")
+        p = stem.with_name(f"{stem.name}.{ext}")  # not with_suffix: a stem such as "noise-0.5q" keeps its dot
         with replacing(p) as tmp:
             fig.savefig(tmp, format=ext, dpi=120 if ext == "png" else None, bbox_inches=box)
         paths.append(p)
