@@ -46,7 +46,7 @@ from ..parts.reference import Reference
 from ..parts.sampled import Sampled
 from ..parts.sensors import Sensors
 from . import relative
-from .relative import Spec, derive, divides, part, sampled_base
+from .relative import Spec, derive, describe, divides, part, period, sampled_base
 from .tables import csv_frame
 
 __all__ = ["CONDITIONS", "Condition", "run_study", "METRICS", "scenario_conditions", "study_conditions"]
@@ -135,11 +135,6 @@ def _multiples(ks) -> str:
     return " / ".join(f"{k:g}" for k in ks)
 
 
-def _period(ts: float) -> str:
-    """A sample period as a title shows it: 1 ms, 0.5 s."""
-    return f"{ts * 1e3:g} ms" if ts < 1 else f"{ts:g} s"
-
-
 def _velocity(sens: dict) -> str:
     """How the controller obtains x2, in words."""
     v = sens.get("velocity", "measured")
@@ -147,21 +142,6 @@ def _velocity(sens: dict) -> str:
             "filtered": f"from the filtered difference (tau = {sens.get('tau', 0):g} s)",
             "alpha-beta": f"from an alpha-beta filter (alpha = {sens.get('alpha', 0):g}, beta = "
                           f"{sens.get('beta', 0):g})"}[v]  # fmt: skip
-
-
-def _describe(sc: Scenario) -> str:
-    """A scenario's loop in one line: its span, controller, sensors, actuator and friction."""
-    rz, pl = sc.realism, sc.plant
-    out = [f"{sc.simulation.t_end - sc.simulation.t0:g} s"]
-    out.append(f"Ts = {_period(rz.controller.ts)}, h = {rz.controller.h:.3g} s" if rz.controller
-               else f"continuous, dt = {sc.simulation.dt:g} s")  # fmt: skip
-    if pl.friction is not None:
-        out.append(f"a {type(pl.friction).__name__} truth")
-    if rz.sensors is not None:
-        out.append(repr(rz.sensors))
-    if rz.actuator is not None:
-        out.append(repr(rz.actuator))
-    return ", ".join(out)
 
 
 def _truth_friction(sc: Scenario):
@@ -272,7 +252,7 @@ def scenario_conditions(sc: Scenario, seeds: int = 20) -> list[Condition]:
     pre = f"{added}, " if added else ""
     ctl = base.realism.controller
     span = sc.simulation.t_end - sc.simulation.t0
-    out = [Condition("scenario", f"the scenario as given ({_describe(sc)})", sc, {"plant.x0[0]": [float(sc.x0[0])]})]
+    out = [Condition("scenario", f"the scenario as given ({describe(sc)})", sc, {"plant.x0[0]": [float(sc.x0[0])]})]
     if added:  # today's periods, with the 1 ms substeps
         periods = [t for t in (1e-3, 5e-3, 1e-2, 2e-2) if divides(span, t)]
         out.append(Condition("ts", f"sampled-data control, Ts = {' / '.join(f'{t * 1e3:g}' for t in periods)} ms "
@@ -282,7 +262,7 @@ def scenario_conditions(sc: Scenario, seeds: int = 20) -> list[Condition]:
         scan_title = f"the coarsest Ts before divergence ({ctl.substeps} substeps)"
     else:
         ks = [k for k in TS_MULTIPLES if divides(span, k * ctl.ts)]
-        out.append(Condition("ts", f"Ts = {_multiples(ks)} × the scenario's {_period(ctl.ts)} at its plant step h = "
+        out.append(Condition("ts", f"Ts = {_multiples(ks)} × the scenario's {period(ctl.ts)} at its plant step h = "
                              f"{ctl.h:.3g} s (substeps × the multiple)", base, {"controller.ts": [k * ctl.ts for k in ks]},
                              by="controller.ts", hold_h=True))  # fmt: skip
         scan = [k * ctl.ts for k in SCAN_MULTIPLES if divides(span, k * ctl.ts) and k * ctl.ts <= span / 10]
@@ -534,8 +514,8 @@ def _head(spec: Spec, conds: list[Condition], runs: int, seconds: float) -> list
     o = _options(base)
     what = f"the scenario {base.name} ({base.file})" if sc is not None else "the case study of Yoo & Yang (2005)"
     source = (f"the conditions of the study file {spec.study}" if spec.study else
-              "one condition at a time, each set relative to the scenario (its Ts, noise, encoder, current limit "
-              "and friction)")  # fmt: skip
+              "one condition at a time, each set relative to the scenario: its Ts, noise, encoder, current limit "
+              "and friction")  # fmt: skip
     laws_run = ", ".join(spec.laws) if spec.laws else ", ".join(s.label for s in base.laws)
     nominal = "[" + ", ".join(f"{v:g}" for v in base.law_plant.theta) + "]"
     t_end = base.simulation.t_end

@@ -37,7 +37,7 @@ from ..files.scenario_text import _typename, parse_toml, read_text
 from ..parts.sampled import MAX_SUBSTEPS
 
 __all__ = ["StudyError", "Spec", "OVERRIDES", "resolve", "derive", "tables", "part", "select_laws", "read_study",
-           "sampled_base", "noise_levels", "velocity_spread", "sweep_held", "divides"]  # fmt: skip
+           "sampled_base", "noise_levels", "velocity_spread", "sweep_held", "divides", "describe", "period"]  # fmt: skip
 
 #: the tables of a scenario a study file's condition may change
 OVERRIDES = ("plant", "reference", "control", "simulation", "metrics", "model", "controller", "sensors", "actuator")
@@ -49,6 +49,7 @@ MAX_NAME = 60
 NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
 DEFAULT_TS = 1e-3  # a continuous scenario's conditions that need samples are sampled at 1 kHz
 DEFAULT_NOISE = (1e-3, 1e-2)  # the velocity noise of a scenario that has none
+QUANTUM_NOISE = (0.5, 2.0)  # ... and its position noise, in quanta, when it computes the velocity from an encoder
 
 
 class StudyError(FileError):
@@ -184,9 +185,11 @@ def sampled_base(sc: Scenario) -> tuple[Scenario, str]:
 def noise_levels(sc: Scenario, multiples) -> list[tuple[str, str, dict]]:
     """(name, what it is, the sensors table) of each noise level of a sampled scenario.
 
-    With noise, the scenario's standard deviations times each multiple (``noise-x3``); without, velocity noise of
-    1e-3 and 1e-2 (``noise-1e-3``): on x2 when it is measured, and on x1 when the velocity is computed from y1 (the
-    sigma1 whose backward difference at Ts has that spread, sigma1 = sigma2 Ts / sqrt(2)).
+    With noise, the scenario's standard deviations times each multiple (``noise-x3``). Without: position noise of
+    0.5 and 2 quanta when the velocity is computed from an encoder (``noise-0.5q``; noise below the quantum would
+    not reach y1); else velocity noise of 1e-3 and 1e-2 (``noise-1e-3``), on x2 when it is measured and on x1
+    when the velocity is computed from y1 (the sigma1 whose backward difference at Ts has that spread,
+    sigma1 = sigma2 Ts / sqrt(2)).
     """
     sens = part(sc, "sensors")
     noise = sens.get("noise")
@@ -195,6 +198,10 @@ def noise_levels(sc: Scenario, multiples) -> list[tuple[str, str, dict]]:
         return [(f"noise-x{k:g}", f"noise sigma = {k:g} × the scenario's {shown}",
                  {**sens, "noise": [k * v for v in noise]}) for k in multiples]  # fmt: skip
     n, ts = sc.plant.n, sc.realism.controller.ts
+    q = (sens.get("quantize") or {}).get("x1")
+    if n >= 2 and q and sens.get("velocity", "measured") != "measured":  # below the quantum noise would not show
+        return [(f"noise-{k:g}q", f"position noise sigma1 = {k:g} × the encoder's quantum {q:g}",
+                 {**sens, "noise": [k * q] + [0.0] * (n - 1)}) for k in QUANTUM_NOISE]  # fmt: skip
     out = []
     for level in DEFAULT_NOISE:
         sigma = [0.0] * n
@@ -270,6 +277,26 @@ def _stack(parts: list[dict]) -> dict:
             for p in parts]  # fmt: skip
     return {"run": np.concatenate([p["run"] for p in parts]), "data": np.concatenate(data),
             "columns": parts[0]["columns"]}  # fmt: skip
+
+
+def period(ts: float) -> str:
+    """A sample period as a title shows it: 1 ms, 0.5 s."""
+    return f"{ts * 1e3:g} ms" if ts < 1 else f"{ts:g} s"
+
+
+def describe(sc: Scenario) -> str:
+    """A scenario's loop in one line: its span, controller, sensors, actuator and friction."""
+    rz, pl = sc.realism, sc.plant
+    out = [f"{sc.simulation.t_end - sc.simulation.t0:g} s"]
+    out.append(f"Ts = {period(rz.controller.ts)}, h = {rz.controller.h:.3g} s" if rz.controller
+               else f"continuous, dt = {sc.simulation.dt:g} s")  # fmt: skip
+    if pl.friction is not None:
+        out.append(f"a {type(pl.friction).__name__} truth")
+    if rz.sensors is not None:
+        out.append(repr(rz.sensors))
+    if rz.actuator is not None:
+        out.append(repr(rz.actuator))
+    return ", ".join(out)
 
 
 # -- the study file ------------------------------------------------------------------------------------------
@@ -373,6 +400,12 @@ def read_study(path: str | Path, sc: Scenario, *, seeds: int, laws: list[str] | 
         by = entry.get("by")
         if by is not None and (not isinstance(by, str) or by not in axes):
             raise StudyError(file, f"{key}.by", f"must be one of its axes ({', '.join(axes)}), got {_typename(by)}")
+        varied = [p for p, v in axes.items() if p != "sensors.seed" and not (isinstance(v, list) and len(v) == 1)]
+        if len(varied) > 1 or (varied and by not in (None, varied[0])):
+            raise StudyError(file, f"{key}.axes", f"a condition's table has a row per law and value of one axis: vary "
+                             f"one number besides sensors.seed (it varies {', '.join(varied)}), and give it as by; "
+                             "for a grid, run adaptcomp sweep")  # fmt: skip
+        by = by or (varied[0] if varied else None)
         if entry.get("hold_h", False):
             if csc.realism.controller is None or not isinstance(axes.get("controller.ts"), list):
                 raise StudyError(file, f"{key}.hold_h", "holds the plant's step while controller.ts varies: it "
@@ -385,6 +418,7 @@ def read_study(path: str | Path, sc: Scenario, *, seeds: int, laws: list[str] | 
         except FileError as exc:
             where = exc.key if exc.key.startswith("axes") else f"axes: {exc.key}" if exc.key else "axes"
             raise StudyError(file, f"{key}.{where}", _message(exc)) from None
-        out.append({"name": name, "title": title, "scenario": csc, "axes": axes, "by": by,
-                    "seeds": bool(entry.get("seeds", False)), "hold_h": bool(entry.get("hold_h", False))})  # fmt: skip
+        seeded = isinstance(axes.get("sensors.seed"), list) and len(axes["sensors.seed"]) > 1
+        out.append({"name": name, "title": title, "scenario": csc, "axes": axes, "by": by, "seeds": seeded,
+                    "hold_h": bool(entry.get("hold_h", False))})  # fmt: skip
     return out

@@ -12,14 +12,20 @@ robust modification of :mod:`adaptcomp.laws.robust` (sigma, e, projection, dead 
 
 Every number comes from the batched kernel; the figures (theta_hat1(t) of every variant of a
 law on one axis, log time) from its decimated trace of seed 0.
+
+``adaptcomp robust SCENARIO`` studies the laws of any scenario (those that take the modifications
+get their variants) under conditions set relative to it (:func:`scenario_conditions`): regulation
+with its noise and 10 times it, tracking under fractions of its current limit, and the scenario as
+given; ``--study FILE`` runs conditions of one's own (:mod:`adaptcomp.studies.relative`).
 """
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -33,9 +39,11 @@ from ..parts.plant import Plant
 from ..parts.reference import Reference
 from ..parts.sampled import Sampled
 from ..parts.sensors import Sensors
+from . import relative
+from .relative import Spec, derive, part, sampled_base, tables
 from .tables import csv_frame
 
-__all__ = ["VARIANTS", "run_study", "conditions", "CONDITIONS"]
+__all__ = ["VARIANTS", "run_study", "conditions", "CONDITIONS", "scenario_conditions", "study_conditions"]
 
 BASIS = ["sign(x2)", "x1", "x2"]
 THETA = [0.3, 0.1, 0.3]
@@ -70,6 +78,8 @@ VARIANTS = [label for law in SETTINGS for label in variants(law)]
 
 @dataclass
 class Condition:
+    """One condition: the paper's loop as its numbers set it, or (``base``) a scenario whose laws' variants run."""
+
     name: str
     title: str
     amplitude: float  # x1d = A cos t: 0 is regulation; one formula, so every condition shares the kernels
@@ -79,6 +89,15 @@ class Condition:
     u_max: float
     seeds: int
     metrics: dict
+    base: Scenario | None = None  # a scenario's condition: the scenario, its laws made into their variants
+    axes: dict | None = None  # what the sweep varies (None: sensors.seed over the seeds)
+    by: str | None = None  # the axis the table groups by
+    hold_h: bool = False  # controller.ts swept at the scenario's plant step
+    settings: dict = field(default_factory=dict)  # a scenario's condition: each modification's setting, by law label
+
+    @property
+    def sweep_axes(self) -> dict:
+        return self.axes if self.axes is not None else {"sensors.seed": list(range(self.seeds))}
 
 
 def conditions(seeds: int = 20) -> list[Condition]:
@@ -102,9 +121,195 @@ def conditions(seeds: int = 20) -> list[Condition]:
 
 CONDITIONS = [c.name for c in conditions(2)]
 
+# a scenario's conditions: regulation for its span and 5 times it (300 s and 1500 s in the paper's case), at its
+# noise and 10 times it; tracking under fractions of its current limit (without one: of 96 % of what the
+# tracking needs, as 1.2 is of 1.25 in the paper's case)
+REGULATION_SPANS = (1, 5)
+NOISE_MULTIPLES = (1, 10)
+U_FRACTIONS = (1.0, 0.5, 0.25)
+NEED = 0.96
+DEAD_ZONE = 3.0  # the dead zone, in spreads of s from the velocity noise (P_n2 sigma_v)
+
+
+def takes_modifications(law) -> bool:
+    """Whether a law takes the robust modifications (the gradient, sg and Huang laws)."""
+    from ..laws.robust import SETTINGS as MODIFICATIONS
+
+    return set(MODIFICATIONS) <= set(type(law).setting_names())
+
+
+def mod_settings(sc: Scenario, spread: float) -> dict[str, dict]:
+    """Each modification's setting for each law of a scenario that takes them (docs/robust.md, "How to choose").
+
+    sigma = 0.01 (Huang: 0.1) and nu = 10, as in the paper's case; the box [0, 3 theta_i] (or [3 theta_i, 0]; [-1, 1]
+    for theta_i = 0) around the model's nominal theta, holding the law's theta_hat0; the dead zone d = 3 P_n2
+    sigma_v, with sigma_v the spread of the velocity the controller computes (``spread``).
+    """
+    nominal = np.asarray(sc.law_plant.theta, dtype=float)
+    P = sc.control.P(sc.plant.n)
+    p = abs(float(P[-1, 1])) if sc.plant.n >= 2 else abs(float(P[0, 0]))
+    out = {}
+    for spec in sc.laws:
+        if not takes_modifications(spec.law):
+            continue
+        lo = np.where(nominal > 0, 0.0, np.where(nominal < 0, 3.0 * nominal, -1.0))
+        hi = np.where(nominal > 0, 3.0 * nominal, np.where(nominal < 0, 0.0, 1.0))
+        th0 = getattr(spec.law, "theta_hat0", None)
+        if th0 is not None:
+            lo, hi = np.minimum(lo, th0), np.maximum(hi, th0)
+        sigma = SETTINGS["huang" if spec.law.name == "huang" else "sg"]["sigma"]
+        out[spec.label] = {"sigma": sigma, "e_mod": 10.0, "projection": [lo.tolist(), hi.tolist()],
+                           "dead_zone": float(f"{DEAD_ZONE * p * spread:.3g}")}  # fmt: skip
+    return out
+
+
+def scenario_variants(sc: Scenario, label: str, settings: dict) -> dict:
+    """The variants of one law of a scenario, by label: as given, and with each modification added (``sg + sigma``);
+    a law that takes none is itself only."""
+    law = next(s.law for s in sc.laws if s.label == label)
+    if label not in settings:
+        return {label: law}
+    params = law.get_params()
+    return {label if m == "none" else f"{label} + {m}": law if m == "none" else
+            type(law)(**{**params, m: settings[label][m]}) for m in MODS}  # fmt: skip
+
+
+def _spread(sc: Scenario) -> float:
+    """The largest spread of the velocity the controller computes over a scenario's noise levels."""
+    base, _ = sampled_base(sc)
+    ts, n = base.realism.controller.ts, sc.plant.n
+    return max(relative.velocity_spread(t, ts, n) for _, _, t in relative.noise_levels(base, NOISE_MULTIPLES))
+
+
+def _need(sc: Scenario, label: str) -> float:
+    """The largest |u| a law's tracking needs over the scenario's window (no limit)."""
+    from ..sweep import sweep
+
+    df = sweep(sc, {"plant.x0[0]": [float(sc.x0[0])]}, laws=[label], metrics=["max_abs_u_window"], progress=False)
+    return float(df["max_abs_u_window"].iloc[0])
+
+
+def _condition(name: str, title: str, sc: Scenario, axes: dict, settings: dict, **kw) -> Condition:
+    seeds = axes.get("sensors.seed")
+    return Condition(name, title, 0.0, list(sc.x0), sc.simulation.t_end, 0.0, 0.0,
+                     len(seeds) if isinstance(seeds, list) else 1, dict(sc.metrics), base=sc, axes=axes,
+                     settings=settings, **kw)  # fmt: skip
+
+
+def scenario_conditions(sc: Scenario, seeds: int = 20, laws: list[str] | None = None) -> list[Condition]:
+    """The conditions of the study relative to a scenario, in the order of its report.
+
+    Each changes one thing of the scenario (a continuous scenario is first sampled at Ts = 1 ms:
+    :func:`adaptcomp.studies.relative.sampled_base`), and runs each law without and with each modification
+    (:func:`mod_settings`):
+
+    * ``noise-x1-Ts``, ``noise-x10-Ts`` (T = the scenario's span and 5 times it): regulation (x1d = 0 from rest)
+      with its noise and 10 times it, over the seeds; without noise, velocity noise of 1e-3 and 1e-2
+      (``noise-1e-3-Ts``, ...); the metrics' window is [T/3, T] of the shorter span, the tail its last 1/30;
+    * ``saturation``: its tracking with |u| <= its u_max times 1, 0.5 and 0.25 (without a limit, of 96 % of the
+      largest |u| the first law's tracking needs over the window);
+    * ``scenario``: the scenario as given, the price of each modification (over the seeds if it has noise).
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario.
+    seeds : int
+        The seeds of the noise conditions.
+    laws : list of str, optional
+        The laws chosen, by label (the first sets the need of a scenario without a current limit).
+
+    Returns
+    -------
+    list of Condition
+    """
+    base, added = sampled_base(sc)
+    pre = f"{added}, " if added else ""
+    n, t0 = sc.plant.n, sc.simulation.t0
+    span = sc.simulation.t_end - t0
+    settings = mod_settings(base, _spread(sc))
+    plant, sim = part(base, "plant"), part(base, "simulation")
+    seed_axis = {"sensors.seed": list(range(seeds))}
+    out = []
+    for k in REGULATION_SPANS:
+        T = k * span
+        metrics = {"after": t0, "window_start": t0 + span / 3, "window_end": t0 + span, "tail_start": t0 + T - span / 30}
+        for tag, what, table in relative.noise_levels(base, NOISE_MULTIPLES):
+            csc = derive(base, {"reference": {"x1d": "0"}, "plant": {**plant, "x0": [0.0] * n},
+                                "simulation": {**sim, "t_end": t0 + T}, "sensors": table, "metrics": metrics})  # fmt: skip
+            out.append(_condition(f"{tag}-{T:g}s", f"{pre}regulation (x1d = 0 from rest), {what}, {T:g} s ({seeds} "
+                                  "seeds)", csc, seed_axis, settings))  # fmt: skip
+    act = part(base, "actuator")
+    u = act.get("u_max")
+    fractions = " / ".join(f"{f:g}" for f in U_FRACTIONS)
+    if u:
+        out.append(_condition("saturation", f"{pre}tracking with |u| <= {fractions} × the scenario's {u:g}", base,
+                              {"actuator.u_max": [f * u for f in U_FRACTIONS]}, settings, by="actuator.u_max"))  # fmt: skip
+    else:
+        label = (laws or [s.label for s in base.laws])[0]
+        need = _need(base, label)
+        if math.isfinite(need) and need > 0:
+            level = float(f"{NEED * need:.3g}")
+            csc = derive(base, {"actuator": {**act, "u_max": level}})
+            out.append(_condition("saturation", f"{pre}tracking with |u| <= {fractions} × {level:g} ({NEED:.0%} of the "
+                                  f"{need:.3g} that {label}'s tracking needs; the scenario has no limit)", csc,
+                                  {"actuator.u_max": [f * level for f in U_FRACTIONS]}, settings,
+                                  by="actuator.u_max"))  # fmt: skip
+    noisy = sc.realism.sensors is not None and sc.realism.sensors.noise is not None and sc.realism.sensors.noise.any()
+    out.append(_condition("scenario", f"the scenario as given ({relative.describe(sc)}): the price of each "
+                          "modification" + (f" ({seeds} seeds)" if noisy else ""), sc,
+                          seed_axis if noisy else {"plant.x0[0]": [float(sc.x0[0])]}, settings))  # fmt: skip
+    return out
+
+
+def _paper_base() -> Scenario:
+    """The paper's case as the ``tracking`` condition runs it, with its three laws: what a study file changes by
+    default."""
+    track = next(c for c in conditions(1) if c.name == "tracking")
+    return Scenario.build(Plant(2, BASIS, THETA), LinearizingControl(gains=[10.0, 5.0]),
+                          {law: _law(law, "none") for law in SETTINGS}, Reference("A*cos(t)", constants={"A": 1.0}),
+                          track.x0, simulation={"t_end": track.t_end, "dt": 1e-3}, metrics=track.metrics,
+                          name="robust", controller=Sampled(ts=1e-3), sensors=Sensors(noise=[0.0, 0.0]),
+                          actuator=Actuator(u_max=track.u_max))  # fmt: skip
+
+
+@functools.lru_cache(maxsize=4)
+def study_conditions(spec: Spec) -> list[Condition]:
+    """The conditions a study runs: the paper's, a scenario's (:func:`scenario_conditions`) or a study file's.
+
+    Parameters
+    ----------
+    spec : adaptcomp.studies.relative.Spec
+        The scenario (None: the paper's case), the study file, the laws and the seeds.
+
+    Returns
+    -------
+    list of Condition
+    """
+    sc = spec.scenario()
+    laws = list(spec.laws) if spec.laws else None
+    if spec.study is not None:
+        base = sc if sc is not None else _paper_base()
+        settings = {k: dict(v) for k, v in SETTINGS.items()} if sc is None else mod_settings(base, _spread(base))
+        return [_condition(e["name"], e["title"], e["scenario"], e["axes"], settings, by=e["by"], hold_h=e["hold_h"])
+                for e in relative.read_study(spec.study, base, seeds=spec.seeds, laws=laws)]  # fmt: skip
+    if sc is None:
+        return conditions(spec.seeds)
+    return scenario_conditions(sc, spec.seeds, laws)
+
+
+def law_labels(spec: Spec) -> list[str]:
+    """The labels of the laws a study may run (``--laws`` chooses among them)."""
+    sc = spec.scenario()
+    return list(SETTINGS) if sc is None else [s.label for s in sc.laws]
+
 
 def _scenario(cond: Condition, law: str) -> Scenario:
     """One law's variants under a condition: one structure per variant, one sweep."""
+    if cond.base is not None:
+        variants_of = scenario_variants(cond.base, law, cond.settings)
+        entries = [{"law": v.name, "label": label, **v.get_params()} for label, v in variants_of.items()]
+        return derive(cond.base, {"laws": entries})
     return Scenario.build(Plant(2, BASIS, THETA), LinearizingControl(gains=[10.0, 5.0]), variants(law),
                           Reference("A*cos(t)", constants={"A": cond.amplitude}), cond.x0,
                           simulation={"t_end": cond.t_end, "dt": 1e-3},
@@ -138,53 +343,73 @@ HEAD = ["| variant | diverged | theta_hat1(T) | slope of theta_hat1 [1/s] | max 
         "abs theta_tilde(T) |", "|---|---|---|---|---|---|---|"]  # fmt: skip
 
 
-def _figure(cond: Condition, traces: dict, out: Path) -> Path:
+def _head(cond: Condition) -> list[str]:
+    """The head of a condition's table (the tail it reads max |u| over, from its metric options)."""
+    if cond.base is None:
+        return HEAD
+    from ..kernel.metrics import resolve_options
+
+    sim = cond.base.simulation
+    tail = sim.t_end - resolve_options(sim.t0, sim.t_end, **cond.base.metrics)["tail_start"]
+    return [HEAD[0].replace("last 10 s", f"last {tail:.3g} s"), HEAD[1]]
+
+
+def _figure(cond: Condition, traces: dict, out: Path, laws: list[str] | None = None) -> Path:
     from matplotlib.figure import Figure
 
     from .plots import save
 
-    fig = Figure(figsize=(12, 4), layout="constrained")
-    axes = fig.subplots(1, 3, sharey=False)
-    for ax, law in zip(axes, SETTINGS):
+    laws = laws or list(SETTINGS)
+    theta1 = THETA[0] if cond.base is None else float(cond.base.law_plant.theta[0])
+    fig = Figure(figsize=(4 * len(laws), 4), layout="constrained")
+    axes = fig.subplots(1, len(laws), sharey=False, squeeze=False)[0]
+    for ax, law in zip(axes, laws):
         for label, (t, th) in traces.items():
-            if label.split(" + ")[0] != law:
+            if label != law and not label.startswith(f"{law} + "):
                 continue
             keep = t > 0
             ax.semilogx(t[keep], th[keep], lw=0.9, label=label)
-        ax.axhline(THETA[0], color="k", lw=0.5, ls=":")
+        ax.axhline(theta1, color="k", lw=0.5, ls=":")
         ax.set_yscale("symlog", linthresh=0.1)  # the drifted estimates and the cured ones on one axis
         ax.set_title(law, fontsize=10)
         ax.set_xlabel("t [s] (log)")
         ax.legend(fontsize=7)
-    axes[0].set_ylabel("theta_hat1 (Coulomb; true 0.3), symlog")
+    axes[0].set_ylabel("theta_hat1 (Coulomb; true 0.3), symlog" if cond.base is None
+                       else f"theta_hat1 (nominal {theta1:g}), symlog")  # fmt: skip
     fig.suptitle(cond.title + (" (seed 0)" if cond.seeds > 1 else ""), fontsize=10)
     return save(fig, out / "figures" / cond.name)[0]
 
 
-def run_condition(cond: Condition, out: Path, progress=None) -> tuple:
-    """One condition: every law's variants; its table rows, its figure, its frame and its seconds."""
-    import pandas as pd
+def run_condition(cond: Condition, out: Path, progress=None, laws: list[str] | None = None) -> tuple:
+    """One condition: every law's variants; its table rows, its figure, its frame and its seconds.
 
-    from ..sweep import sweep
+    ``laws`` chooses the laws by label (all by default).
+    """
+    import pandas as pd
 
     tic = time.perf_counter()
     frames, traces = [], {}
-    every = max(1, int(cond.t_end / 1e-3) // 3000)
-    for law in SETTINGS:
+    labels = list(SETTINGS) if cond.base is None else [s.label for s in cond.base.laws]
+    labels = [w for w in labels if not laws or w in laws]
+    dt = 1e-3 if cond.base is None else cond.base.simulation.dt  # a sampled run's step is Ts
+    every = max(1, int(cond.t_end / dt) // 3000)
+    axes = cond.sweep_axes
+    for law in labels:
         sc = _scenario(cond, law)
-        one = sweep(sc, {"sensors.seed": [0]}, metrics=METRICS, trace_every=every, progress=False)
+        first = {k: v[:1] for k, v in axes.items()}
+        one = relative.sweep_held(sc, first, hold_h=cond.hold_h, metrics=METRICS, trace_every=every, progress=False)
         for label, tr in one.attrs["trace"].items():
             cols = tr["columns"]
             data = tr["data"][0]
-            t = np.arange(data.shape[0]) * every * 1e-3
+            t = np.arange(data.shape[0]) * every * dt
             keep = np.isfinite(data[:, cols.index("theta_hat1")])
             status = one.loc[one["law"] == label, "status"].iloc[0]
             if status != "ok":  # the trace ends where the run did (the rest of its rows are unwritten)
                 found = re.search(r"t = ([0-9.e+-]+)", status)
                 keep &= t < (float(found.group(1)) if found else 0.0)
             traces[label] = (t[keep], data[keep, cols.index("theta_hat1")])
-        if cond.seeds > 1:
-            df = sweep(sc, {"sensors.seed": list(range(cond.seeds))}, metrics=METRICS, progress=False)
+        if any(len(v) > 1 for v in axes.values()):
+            df = relative.sweep_held(sc, axes, hold_h=cond.hold_h, metrics=METRICS, progress=False)
         else:
             df = one.copy()
         df.attrs = {}
@@ -193,24 +418,63 @@ def run_condition(cond: Condition, out: Path, progress=None) -> tuple:
             progress(f"  {cond.name}, {law}: {len(df)} runs")
     table = pd.concat(frames, ignore_index=True)
     table.insert(0, "condition", cond.name)
-    lines = [f"## {cond.name}: {cond.title}", "", *HEAD]
-    lines += [_row(label, g, cond.seeds > 1) for label, g in table.groupby("law", sort=False)]
-    fig = _figure(cond, traces, out)
+    lines = [f"## {cond.name}: {cond.title}", "", *_head(cond)]
+    if cond.by:
+        short = cond.by.split(".")[-1]
+        lines += [_row(f"{label}, {short} = {v:g}", g, cond.seeds > 1)
+                  for (label, v), g in table.groupby(["law", cond.by], sort=False)]  # fmt: skip
+    else:
+        lines += [_row(label, g, cond.seeds > 1) for label, g in table.groupby("law", sort=False)]
+    fig = _figure(cond, traces, out, labels)
     lines += ["", f"![{cond.name}](figures/{fig.name})", ""]
     return table, lines, time.perf_counter() - tic
 
 
-def run_study(out: Path, *, seeds: int = 20, only: list[str] | None = None, progress=print) -> dict:
-    """Run the study; write robust.md, robust.csv and a figure per condition under ``out``."""
+def _study_head(spec: Spec, conds: list[Condition], runs: int, seconds: float) -> list[str]:
+    """The report's opening for a scenario or a study file: what was run, with which settings."""
+    base = conds[0].base if conds else None
+    sc = spec.scenario()
+    what = f"the scenario {sc.name} ({sc.file})" if sc is not None else "the case study of Yoo & Yang (2005)"
+    settings = conds[0].settings if conds else {}
+    chosen = [w for w in settings if not spec.laws or w in spec.laws]
+
+    def show(v):
+        return "[" + ", ".join(show(x) for x in v) + "]" if isinstance(v, (list, tuple)) else f"{v:g}"
+
+    mods = "; ".join(f"{law}: " + ", ".join(f"{k} = {show(v)}" for k, v in settings[law].items()) for law in chosen)
+    source = (f"the conditions of the study file {spec.study}" if spec.study else
+              "conditions set relative to the scenario: regulation with its noise, tracking under its current limit "
+              "and the scenario as given")  # fmt: skip
+    theta1 = float(base.law_plant.theta[0]) if base is not None else THETA[0]
+    return ["# The drift study", "",
+            f"The laws of {what} under {source} (`adaptcomp robust`; `docs/robust.md` reads it). Each law that "
+            f"takes them without and with each modification: {mods or '(none of the laws takes them)'}. "
+            f"theta_hat1(T) is the estimate of theta_1 at the end (nominal {theta1:g}); its slope is the least-squares "
+            "slope over the metrics' window; max |e1| is over t >= the metrics' `after`. Rows over seeds are mean ± "
+            "std.", "", f"{runs} runs in {seconds:.1f} s.", ""]  # fmt: skip
+
+
+def run_study(out: Path, *, seeds: int = 20, only: list[str] | None = None, progress=print, scenario=None,
+              study=None, laws=None) -> dict:  # fmt: skip
+    """Run the study; write robust.md, robust.csv and a figure per condition under ``out``.
+
+    ``scenario`` (a Scenario, a file or a shipped name; None: the paper's case) sets the conditions relative to
+    it, ``study`` (a study file) gives them instead, and ``laws`` chooses laws by label.
+    """
     import pandas as pd
 
     tic = time.perf_counter()
+    spec = Spec.of(scenario, study=study, seeds=seeds)
+    chosen = relative.select_laws(law_labels(spec), laws)
+    if chosen is not None:
+        spec = Spec(text=spec.text, file=spec.file, study=spec.study, laws=tuple(chosen), seeds=seeds)
+    conds = study_conditions(spec)
     out.mkdir(parents=True, exist_ok=True)
     frames, report, timings = [], [], {}
-    for cond in conditions(seeds):
+    for cond in conds:
         if only and cond.name not in only:
             continue
-        table, lines, sec = run_condition(cond, out, progress)
+        table, lines, sec = run_condition(cond, out, progress, chosen)
         frames.append(table)
         report += lines
         timings[cond.name] = sec
@@ -218,14 +482,18 @@ def run_study(out: Path, *, seeds: int = 20, only: list[str] | None = None, prog
             progress(f"{cond.name}: {len(table)} runs in {sec:.1f} s")
     table = pd.concat(frames, ignore_index=True)
     seconds = time.perf_counter() - tic
-    settings = "; ".join(f"{law}: " + ", ".join(f"{k} = {v}" for k, v in s.items()) for law, s in SETTINGS.items())
-    head = ["# The drift study", "",
-            "The case study's plant at Ts = 1 ms (`adaptcomp robust`; `docs/robust.md` reads it). Each law "
-            "(gradient and sg with Gamma = 120, Huang with q = 1) without and with each modification: "
-            f"{settings}. theta_hat1(T) is the Coulomb estimate at the end (true 0.3); its slope is the "
-            "least-squares slope over [100, 300] s ([30, 60] s when tracking for 60 s); max |e1| is over the "
-            "run (after 100 s when tracking under saturation, after 30 s when tracking). Noise rows are "
-            "mean ± std over the seeds.", "", f"{len(table)} runs in {seconds:.1f} s.", ""]  # fmt: skip
+    if spec.text is None and spec.study is None:
+        settings = "; ".join(f"{law}: " + ", ".join(f"{k} = {v}" for k, v in s.items())
+                             for law, s in SETTINGS.items() if not chosen or law in chosen)  # fmt: skip
+        head = ["# The drift study", "",
+                "The case study's plant at Ts = 1 ms (`adaptcomp robust`; `docs/robust.md` reads it). Each law "
+                "(gradient and sg with Gamma = 120, Huang with q = 1) without and with each modification: "
+                f"{settings}. theta_hat1(T) is the Coulomb estimate at the end (true 0.3); its slope is the "
+                "least-squares slope over [100, 300] s ([30, 60] s when tracking for 60 s); max |e1| is over the "
+                "run (after 100 s when tracking under saturation, after 30 s when tracking). Noise rows are "
+                "mean ± std over the seeds.", "", f"{len(table)} runs in {seconds:.1f} s.", ""]  # fmt: skip
+    else:
+        head = _study_head(spec, conds, len(table), seconds)
     files = [write_text(out / "robust.md", "\n".join(head + report) + "\n")]
     csv_frame(table).to_csv(out / "robust.csv", index=False)
     files.append(out / "robust.csv")
