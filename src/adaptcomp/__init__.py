@@ -28,7 +28,8 @@ LAYOUT = {
                "engine", "_memo", "_numba_cache", "integrators", "metrics", "accumulators", "batch"),
     "parts": ("part", "plant", "friction", "sensors", "actuator", "sampled", "model", "reference", "reference_model",
               "realism", "control", "stiffness"),
-    "studies": ("reproduce", "claims", "realism_study", "robust_study", "compare", "design", "tables", "plots"),
+    "studies": ("reproduce", "claims", "realism_study", "robust_study", "relative", "compare", "design", "tables",
+                "plots"),
     "deploy": ("controller", "export", "cprint", "cfiles", "interop"),
     "files": ("scenario", "scenario_text", "result", "result_files"),
 }  # fmt: skip

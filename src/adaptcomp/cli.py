@@ -5,6 +5,8 @@
     adaptcomp compare FILE [--out DIR] rank every law of a scenario on one table
     adaptcomp sweep SPEC --out DIR     Monte-Carlo studies and parameter sweeps (resumable, Dask)
     adaptcomp reproduce [--out DIR]    the paper's case study, figures and report
+    adaptcomp realism [SCENARIO]       the laws under sampling, noise, an encoder, saturation, real friction
+    adaptcomp robust [SCENARIO]        the drift of the laws, and the robust modifications
     adaptcomp export FILE --law L      one law as a discrete controller in C (and an example loop)
     adaptcomp list                     the shipped scenarios (every FILE may be one of their names)
     adaptcomp init NAME [--from S]     write a commented scenario to start from
@@ -116,13 +118,21 @@ def build_parser() -> argparse.ArgumentParser:
     q.set_defaults(func=cmd_reproduce)
     rz = sub.add_parser(
         "realism",
-        help="the paper's laws under sampling, noise, an encoder, saturation and real friction",
-        description="Run the case study of Yoo & Yang (2005) for 30 s under one condition at a time: "
-        "sampled-data control at Ts = 1-20 ms, velocity noise (20 seeds), an encoder, saturation, Stribeck "
-        "and LuGre friction, and a scan for the coarsest Ts before divergence; write realism.md (a table per "
-        "condition), realism.csv (every run) and a figure per condition.",
+        help="the laws of a scenario under sampling, noise, an encoder, saturation and real friction",
+        description="Run the laws of a scenario (by default the case study of Yoo & Yang (2005), 30 s) under one "
+        "condition at a time and write realism.md (a table per condition), realism.csv (every run) and a figure per "
+        "condition. The paper's case: sampled-data control at Ts = 1-20 ms, velocity noise (20 seeds), an encoder, "
+        "saturation, Stribeck and LuGre friction, and a scan for the coarsest Ts before divergence. A scenario's: "
+        "the same questions relative to it: Ts = 1/2/5/10 x its Ts and a scan to divergence at its plant step, its "
+        "noise x 1/3/10, its encoder's quantum x 1/4, |u| <= its u_max x 1/0.5/0.25, and its truth's friction as "
+        "each other model with the same static parameters; or the conditions of a study file (--study).",
     )
-    rz.add_argument("--out", metavar="DIR", default="out/realism", help="output folder (default: out/realism)")
+    rz.add_argument("scenario", nargs="?", metavar="SCENARIO",
+                    help="a scenario TOML file, or the name of a shipped one (default: the paper's case)")  # fmt: skip
+    rz.add_argument("--study", metavar="FILE", help="a study file: [[conditions]] to run instead (name, axes, ...)")
+    rz.add_argument("--laws", metavar="LIST", help="a comma-separated subset of the laws, by label")
+    rz.add_argument("--out", metavar="DIR",
+                    help="output folder (default: out/realism, or out/<scenario name>-realism)")  # fmt: skip
     rz.add_argument("--seeds", type=int, default=20, metavar="N", help="noise seeds per level (default: 20)")
     rz.add_argument("--only", metavar="LIST", help="a comma-separated subset of the conditions")
     rz.add_argument("--jobs", type=int, default=2, metavar="N",
@@ -131,11 +141,19 @@ def build_parser() -> argparse.ArgumentParser:
     rb = sub.add_parser(
         "robust",
         help="the drift of the laws under noise and saturation, and the robust modifications",
-        description="Regulation with velocity noise (300 s and 1500 s, 20 seeds), an infeasible saturation and "
-        "plain tracking, for the gradient, sg and Huang laws without and with sigma-, e-modification, "
-        "projection and a dead zone; write robust.md, robust.csv and a figure per condition.",
+        description="Run each law of a scenario that takes them (by default the paper's gradient, sg and Huang laws) "
+        "without and with sigma-, e-modification, projection and a dead zone, and write robust.md, robust.csv and a "
+        "figure per condition. The paper's case: regulation with velocity noise (300 s and 1500 s, 20 seeds), an "
+        "infeasible saturation and plain tracking. A scenario's: regulation from rest with its noise x 1 and 10 "
+        "over its span and 5 times it, its tracking with |u| <= its u_max x 1/0.5/0.25, and the scenario as given; "
+        "or the conditions of a study file (--study).",
     )
-    rb.add_argument("--out", metavar="DIR", default="out/robust", help="output folder (default: out/robust)")
+    rb.add_argument("scenario", nargs="?", metavar="SCENARIO",
+                    help="a scenario TOML file, or the name of a shipped one (default: the paper's case)")  # fmt: skip
+    rb.add_argument("--study", metavar="FILE", help="a study file: [[conditions]] to run instead (name, axes, ...)")
+    rb.add_argument("--laws", metavar="LIST", help="a comma-separated subset of the laws, by label")
+    rb.add_argument("--out", metavar="DIR",
+                    help="output folder (default: out/robust, or out/<scenario name>-robust)")  # fmt: skip
     rb.add_argument("--seeds", type=int, default=20, metavar="N", help="noise seeds per condition (default: 20)")
     rb.add_argument("--only", metavar="LIST", help="a comma-separated subset of the conditions")
     rb.set_defaults(func=cmd_robust)

@@ -272,6 +272,7 @@ def cmd_reproduce(args) -> int:
 
 def _study_options(args, conditions: list[str]) -> list[str] | None:
     """The --only subset (checked against the study's conditions) and the --seeds range of a shipped study."""
+    _check_seeds(args)
     only = None
     if args.only:
         only = [c.strip() for c in args.only.split(",") if c.strip()]
@@ -279,33 +280,66 @@ def _study_options(args, conditions: list[str]) -> list[str] | None:
         if bad:
             raise InputError(f"--only: unknown condition {show(bad[0])}; the conditions are: {', '.join(conditions)}",
                              field="--only")  # fmt: skip
-    if not 2 <= args.seeds <= 1000:
-        raise InputError(f"--seeds must be from 2 to 1000, got {args.seeds}", field="--seeds")
     return only
 
 
-def cmd_realism(args) -> int:
-    """adaptcomp realism: the paper's laws under sampling, noise, quantization, saturation and real friction."""
-    from .studies.realism_study import CONDITIONS, run_study
+def _check_seeds(args) -> None:
+    if not 2 <= args.seeds <= 1000:
+        raise InputError(f"--seeds must be from 2 to 1000, got {args.seeds}", field="--seeds")
 
-    only = _study_options(args, CONDITIONS)
+
+def _study_spec(args, study_module):
+    """A study's scenario (None: the paper's case), its spec (study file, laws, seeds) and its conditions, each
+    checked before anything is written."""
+    from .studies.relative import Spec, resolve, select_laws
+
+    _check_seeds(args)
+    sc = resolve(args.scenario) if args.scenario else None
+    spec = Spec.of(sc, study=args.study, seeds=args.seeds)
+    laws = select_laws(study_module.law_labels(spec), args.laws)
+    spec = Spec.of(sc, study=args.study, laws=laws, seeds=args.seeds)
+    names = [c.name for c in study_module.study_conditions(spec)]
+    return sc, spec, names
+
+
+def _study_out(args, sc, study: str) -> Path:
+    if args.out:
+        return _output(args.out)
+    return _output(Path("out") / (study if sc is None else f"{safe_name(sc.name)}-{study}"))
+
+
+def _study_says(study: str, sc, spec, conditions: list[str]) -> str:
+    of = "" if sc is None else f" of {sc.name}"
+    laws = f" (laws: {', '.join(spec.laws)})" if spec.laws else ""
+    return f"the {study} study{of}{laws}: {', '.join(conditions)}"
+
+
+def cmd_realism(args) -> int:
+    """adaptcomp realism: the laws of a scenario under sampling, noise, quantization, saturation and real friction."""
+    from .studies import realism_study
+
     if not 1 <= args.jobs <= 64:
         raise InputError(f"--jobs must be from 1 to 64, got {args.jobs}", field="--jobs")
-    out = _output(args.out)
-    print(f"the realism study: {', '.join(only or CONDITIONS)}")
-    result = run_study(out, seeds=args.seeds, only=only, jobs=args.jobs)
+    sc, spec, names = _study_spec(args, realism_study)
+    only = _study_options(args, names)
+    out = _study_out(args, sc, "realism")
+    print(_study_says("realism", sc, spec, only or names))
+    result = realism_study.run_study(out, seeds=args.seeds, only=only, jobs=args.jobs, scenario=sc, study=args.study,
+                                     laws=list(spec.laws) if spec.laws else None)  # fmt: skip
     print(f"wrote {out / 'realism.md'}, {out / 'realism.csv'} and the figures in {result['seconds']:.1f} s")
     return EXIT_OK
 
 
 def cmd_robust(args) -> int:
     """adaptcomp robust: the drift of the laws under noise and saturation, and the modifications that cure it."""
-    from .studies.robust_study import CONDITIONS, run_study
+    from .studies import robust_study
 
-    only = _study_options(args, CONDITIONS)
-    out = _output(args.out)
-    print(f"the drift study: {', '.join(only or CONDITIONS)}")
-    result = run_study(out, seeds=args.seeds, only=only)
+    sc, spec, names = _study_spec(args, robust_study)
+    only = _study_options(args, names)
+    out = _study_out(args, sc, "robust")
+    print(_study_says("drift", sc, spec, only or names))
+    result = robust_study.run_study(out, seeds=args.seeds, only=only, scenario=sc, study=args.study,
+                                    laws=list(spec.laws) if spec.laws else None)  # fmt: skip
     print(f"wrote {out / 'robust.md'}, {out / 'robust.csv'} and the figures in {result['seconds']:.1f} s")
     return EXIT_OK
 

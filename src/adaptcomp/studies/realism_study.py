@@ -196,9 +196,10 @@ def _friction_conditions(sc: Scenario, base: Scenario, pre: str) -> list[Conditi
     shown = f"Fc = {fc:g}, Fs = {fs:g}, vs = {vs:g}, sigma2 = {s2:g}"
     kept = f"the compensator's model [{', '.join(model['basis'])}] kept"
     out = []
-    for name, table_of in (("coulomb", {"Fc": fc, "sigma2": s2}), ("stribeck", {"Fc": fc, "Fs": fs, "vs": vs, "sigma2": s2}),
-                           ("lugre", {"sigma0": SIGMA0, "sigma1": SIGMA1, "sigma2": s2, "Fc": fc, "Fs": fs, "vs": vs}),
-                           ("karnopp", {"Fc": fc, "Fs": fs, "dv": DV, "sigma2": s2})):  # fmt: skip
+    models = (("coulomb", {"Fc": fc, "sigma2": s2}), ("stribeck", {"Fc": fc, "Fs": fs, "vs": vs, "sigma2": s2}),
+              ("lugre", {"sigma0": SIGMA0, "sigma1": SIGMA1, "sigma2": s2, "Fc": fc, "Fs": fs, "vs": vs}),
+              ("karnopp", {"Fc": fc, "Fs": fs, "dv": DV, "sigma2": s2}))  # fmt: skip
+    for name, table_of in models:
         if name == own or (name == "lugre" and not (fc > 0 and fs > 0)):
             continue
         changes = {"plant": {**table, "friction": {"model": name, **table_of}}, "model": model}
@@ -263,10 +264,11 @@ def scenario_conditions(sc: Scenario, seeds: int = 20) -> list[Condition]:
     else:
         ks = [k for k in TS_MULTIPLES if divides(span, k * ctl.ts)]
         out.append(Condition("ts", f"Ts = {_multiples(ks)} × the scenario's {period(ctl.ts)} at its plant step h = "
-                             f"{ctl.h:.3g} s (substeps × the multiple)", base, {"controller.ts": [k * ctl.ts for k in ks]},
-                             by="controller.ts", hold_h=True))  # fmt: skip
+                             f"{ctl.h:.3g} s (substeps × the multiple)", base,
+                             {"controller.ts": [k * ctl.ts for k in ks]}, by="controller.ts", hold_h=True))  # fmt: skip
         scan = [k * ctl.ts for k in SCAN_MULTIPLES if divides(span, k * ctl.ts) and k * ctl.ts <= span / 10]
-        scan_title = f"the coarsest Ts before divergence, Ts = 1 .. {scan[-1] / ctl.ts:g} × the scenario's at h = {ctl.h:.3g} s"
+        scan_title = (f"the coarsest Ts before divergence, Ts = 1 .. {scan[-1] / ctl.ts if scan else 1:g} × the "
+                      f"scenario's at h = {ctl.h:.3g} s")  # fmt: skip
     for name, what, table in relative.noise_levels(base, NOISE_MULTIPLES):
         out.append(Condition(name, f"{pre}{what} ({seeds} seeds)", derive(base, {"sensors": table}),
                              {"sensors.seed": list(range(seeds))}, seeds=True))  # fmt: skip

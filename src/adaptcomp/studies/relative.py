@@ -37,7 +37,8 @@ from ..files.scenario_text import _typename, parse_toml, read_text
 from ..parts.sampled import MAX_SUBSTEPS
 
 __all__ = ["StudyError", "Spec", "OVERRIDES", "resolve", "derive", "tables", "part", "select_laws", "read_study",
-           "sampled_base", "noise_levels", "velocity_spread", "sweep_held", "divides", "describe", "period"]  # fmt: skip
+           "sampled_base", "noise_levels", "velocity_spread", "sweep_held", "divides", "describe",
+           "period"]  # fmt: skip
 
 #: the tables of a scenario a study file's condition may change
 OVERRIDES = ("plant", "reference", "control", "simulation", "metrics", "model", "controller", "sensors", "actuator")
@@ -358,8 +359,8 @@ def read_study(path: str | Path, sc: Scenario, *, seeds: int, laws: list[str] | 
                 raise StudyError(file, f"{key}.{k}", f"unknown key; the keys of a condition are: {', '.join(KEYS)}")
         for k, required in KEYS.items():
             if required and k not in entry:
-                what = {"name": "a name for its section and figure, e.g. name = \"slow\"",
-                        "axes": "the numbers it varies, e.g. axes = {\"controller.ts\" = [0.002, 0.004]}"}[k]
+                what = {"name": 'a name for its section and figure, e.g. name = "slow"',
+                        "axes": 'the numbers it varies, e.g. axes = {"controller.ts" = [0.002, 0.004]}'}[k]  # fmt: skip
                 raise StudyError(file, f"{key}.{k}", f"missing; give {what}")  # fmt: skip
         name = entry["name"]
         if not isinstance(name, str) or not NAME.fullmatch(name) or len(name) > MAX_NAME:
@@ -379,7 +380,8 @@ def read_study(path: str | Path, sc: Scenario, *, seeds: int, laws: list[str] | 
             if section in entry:
                 if not isinstance(entry[section], dict):
                     raise StudyError(file, f"{key}.{section}", f"must be a table merged into the scenario's "
-                                     f"[{section}], e.g. {section} = {{...}}, got {_typename(entry[section])}")  # fmt: skip
+                                     f"[{section}], e.g. {section} = {{...}}, got "
+                                     f"{_typename(entry[section])}")  # fmt: skip
                 changed[section] = {**base.get(section, {}), **entry[section]}
         try:
             csc = loads(_dump(changed), file=f"{file}: {key}")

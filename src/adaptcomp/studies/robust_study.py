@@ -40,7 +40,7 @@ from ..parts.reference import Reference
 from ..parts.sampled import Sampled
 from ..parts.sensors import Sensors
 from . import relative
-from .relative import Spec, derive, part, sampled_base, tables
+from .relative import Spec, derive, part, sampled_base
 from .tables import csv_frame
 
 __all__ = ["VARIANTS", "run_study", "conditions", "CONDITIONS", "scenario_conditions", "study_conditions"]
@@ -233,10 +233,12 @@ def scenario_conditions(sc: Scenario, seeds: int = 20, laws: list[str] | None = 
     out = []
     for k in REGULATION_SPANS:
         T = k * span
-        metrics = {"after": t0, "window_start": t0 + span / 3, "window_end": t0 + span, "tail_start": t0 + T - span / 30}
+        metrics = {"after": t0, "window_start": t0 + span / 3, "window_end": t0 + span,
+                   "tail_start": t0 + T - span / 30}  # fmt: skip
         for tag, what, table in relative.noise_levels(base, NOISE_MULTIPLES):
-            csc = derive(base, {"reference": {"x1d": "0"}, "plant": {**plant, "x0": [0.0] * n},
-                                "simulation": {**sim, "t_end": t0 + T}, "sensors": table, "metrics": metrics})  # fmt: skip
+            changes = {"reference": {"x1d": "0"}, "plant": {**plant, "x0": [0.0] * n},
+                       "simulation": {**sim, "t_end": t0 + T}, "sensors": table, "metrics": metrics}  # fmt: skip
+            csc = derive(base, changes)
             out.append(_condition(f"{tag}-{T:g}s", f"{pre}regulation (x1d = 0 from rest), {what}, {T:g} s ({seeds} "
                                   "seeds)", csc, seed_axis, settings))  # fmt: skip
     act = part(base, "actuator")
@@ -244,7 +246,8 @@ def scenario_conditions(sc: Scenario, seeds: int = 20, laws: list[str] | None = 
     fractions = " / ".join(f"{f:g}" for f in U_FRACTIONS)
     if u:
         out.append(_condition("saturation", f"{pre}tracking with |u| <= {fractions} × the scenario's {u:g}", base,
-                              {"actuator.u_max": [f * u for f in U_FRACTIONS]}, settings, by="actuator.u_max"))  # fmt: skip
+                              {"actuator.u_max": [f * u for f in U_FRACTIONS]}, settings,
+                              by="actuator.u_max"))  # fmt: skip
     else:
         label = (laws or [s.label for s in base.laws])[0]
         need = _need(base, label)
