@@ -46,7 +46,7 @@ from ..parts.reference import Reference
 from ..parts.sampled import Sampled
 from ..parts.sensors import Sensors
 from . import relative
-from .relative import Spec, derive, describe, divides, part, period, sampled_base
+from .relative import Spec, derive, describe, divides, num, part, period, sampled_base
 from .tables import csv_frame
 
 __all__ = ["CONDITIONS", "Condition", "run_study", "METRICS", "scenario_conditions", "study_conditions"]
@@ -154,7 +154,7 @@ def _truth_friction(sc: Scenario):
     fr = pl.friction
     if fr is not None:
         table.pop("friction", None)
-        static = {"Fc": fr.Fc, "Fs": getattr(fr, "Fs", FS_OVER_FC * fr.Fc), "vs": getattr(fr, "vs", VS),
+        static = {"Fc": fr.Fc, "Fs": getattr(fr, "Fs", num(FS_OVER_FC * fr.Fc)), "vs": getattr(fr, "vs", VS),
                   "sigma2": fr.sigma2}  # fmt: skip
         return static, fr.name, table, ""
     if not pl.has_basis or pl.n < 2:
@@ -177,7 +177,7 @@ def _truth_friction(sc: Scenario):
         for k in ("basis", "theta", "names"):
             table.pop(k, None)
     fc = float(pl.theta[sign[0]])
-    static = {"Fc": fc, "Fs": FS_OVER_FC * fc, "vs": VS, "sigma2": float(pl.theta[visc[0]]) if visc else 0.0}
+    static = {"Fc": fc, "Fs": num(FS_OVER_FC * fc), "vs": VS, "sigma2": float(pl.theta[visc[0]]) if visc else 0.0}
     return static, "coulomb", table, f"; Fs = {FS_OVER_FC:g} Fc and vs = {VS:g} assumed"
 
 
@@ -265,8 +265,9 @@ def scenario_conditions(sc: Scenario, seeds: int = 20) -> list[Condition]:
         ks = [k for k in TS_MULTIPLES if divides(span, k * ctl.ts)]
         out.append(Condition("ts", f"Ts = {_multiples(ks)} × the scenario's {period(ctl.ts)} at its plant step h = "
                              f"{ctl.h:.3g} s (substeps × the multiple)", base,
-                             {"controller.ts": [k * ctl.ts for k in ks]}, by="controller.ts", hold_h=True))  # fmt: skip
-        scan = [k * ctl.ts for k in SCAN_MULTIPLES if divides(span, k * ctl.ts) and k * ctl.ts <= span / 10]
+                             {"controller.ts": [num(k * ctl.ts) for k in ks]}, by="controller.ts",
+                             hold_h=True))  # fmt: skip
+        scan = [num(k * ctl.ts) for k in SCAN_MULTIPLES if divides(span, k * ctl.ts) and k * ctl.ts <= span / 10]
         scan_title = (f"the coarsest Ts before divergence, Ts = 1 .. {scan[-1] / ctl.ts if scan else 1:g} × the "
                       f"scenario's at h = {ctl.h:.3g} s")  # fmt: skip
     for name, what, table in relative.noise_levels(base, NOISE_MULTIPLES):
@@ -277,7 +278,7 @@ def scenario_conditions(sc: Scenario, seeds: int = 20) -> list[Condition]:
     if q:
         out.append(Condition("encoder", f"encoder q = {_multiples(QUANTUM_MULTIPLES)} × the scenario's {q:.3g}, "
                              f"velocity {_velocity(sens)}", base,
-                             {"sensors.quantize.x1": [k * q for k in QUANTUM_MULTIPLES]},
+                             {"sensors.quantize.x1": [num(k * q) for k in QUANTUM_MULTIPLES]},
                              by="sensors.quantize.x1"))  # fmt: skip
     else:
         enc = {**sens, "quantize": {**(sens.get("quantize") or {}), "x1": 1e-4}}
@@ -291,7 +292,7 @@ def scenario_conditions(sc: Scenario, seeds: int = 20) -> list[Condition]:
     u = act.get("u_max")
     if u:
         out.append(Condition("saturation", f"|u| <= {_multiples(U_FRACTIONS)} × the scenario's {u:g}", base,
-                             {"actuator.u_max": [f * u for f in U_FRACTIONS]}, by="actuator.u_max"))  # fmt: skip
+                             {"actuator.u_max": [num(f * u) for f in U_FRACTIONS]}, by="actuator.u_max"))  # fmt: skip
     else:
         out.append(Condition("saturation", f"{pre}|u| <= 3 and |u| <= 1.5 (the scenario has no limit)",
                              derive(base, {"actuator": {**act, "u_max": 3.0}}), {"actuator.u_max": [3.0, 1.5]},

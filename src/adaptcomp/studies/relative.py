@@ -38,7 +38,7 @@ from ..parts.sampled import MAX_SUBSTEPS
 
 __all__ = ["StudyError", "Spec", "OVERRIDES", "resolve", "derive", "tables", "part", "select_laws", "read_study",
            "sampled_base", "noise_levels", "velocity_spread", "sweep_held", "divides", "describe",
-           "period"]  # fmt: skip
+           "period", "num"]  # fmt: skip
 
 #: the tables of a scenario a study file's condition may change
 OVERRIDES = ("plant", "reference", "control", "simulation", "metrics", "model", "controller", "sensors", "actuator")
@@ -157,6 +157,11 @@ def select_laws(labels: list[str], chosen) -> list[str] | None:
     return chosen
 
 
+def num(x: float) -> float:
+    """A derived number (a multiple, a fraction) to 12 digits: 0.45, not 0.44999999999999996, in a table and a file."""
+    return float(f"{x:.12g}")
+
+
 def divides(span: float, ts: float) -> bool:
     """Whether ``ts`` is a sample period of a run of length ``span`` (the sweep's own rule)."""
     steps = round(span / ts)
@@ -197,19 +202,19 @@ def noise_levels(sc: Scenario, multiples) -> list[tuple[str, str, dict]]:
     if noise and any(v > 0 for v in noise):
         shown = "[" + ", ".join(f"{v:g}" for v in noise) + "]"
         return [(f"noise-x{k:g}", f"noise sigma = {k:g} × the scenario's {shown}",
-                 {**sens, "noise": [k * v for v in noise]}) for k in multiples]  # fmt: skip
+                 {**sens, "noise": [num(k * v) for v in noise]}) for k in multiples]  # fmt: skip
     n, ts = sc.plant.n, sc.realism.controller.ts
     q = (sens.get("quantize") or {}).get("x1")
     if n >= 2 and q and sens.get("velocity", "measured") != "measured":  # below the quantum noise would not show
         return [(f"noise-{k:g}q", f"position noise sigma1 = {k:g} × the encoder's quantum {q:g}",
-                 {**sens, "noise": [k * q] + [0.0] * (n - 1)}) for k in QUANTUM_NOISE]  # fmt: skip
+                 {**sens, "noise": [num(k * q)] + [0.0] * (n - 1)}) for k in QUANTUM_NOISE]  # fmt: skip
     out = []
     for level in DEFAULT_NOISE:
         sigma = [0.0] * n
         if n >= 2 and sens.get("velocity", "measured") == "measured":
             sigma[1], what = level, f"velocity noise sigma = {level:g}"
         elif n >= 2:
-            sigma[0] = level * ts / math.sqrt(2.0)
+            sigma[0] = num(level * ts / math.sqrt(2.0))
             what = (f"position noise sigma1 = {sigma[0]:.3g} (its backward difference at Ts: velocity noise "
                     f"{level:g})")  # fmt: skip
         else:

@@ -40,7 +40,7 @@ from ..parts.reference import Reference
 from ..parts.sampled import Sampled
 from ..parts.sensors import Sensors
 from . import relative
-from .relative import Spec, derive, part, sampled_base
+from .relative import Spec, derive, num, part, sampled_base
 from .tables import csv_frame
 
 __all__ = ["VARIANTS", "run_study", "conditions", "CONDITIONS", "scenario_conditions", "study_conditions"]
@@ -152,8 +152,9 @@ def mod_settings(sc: Scenario, spread: float) -> dict[str, dict]:
     for spec in sc.laws:
         if not takes_modifications(spec.law):
             continue
-        lo = np.where(nominal > 0, 0.0, np.where(nominal < 0, 3.0 * nominal, -1.0))
-        hi = np.where(nominal > 0, 3.0 * nominal, np.where(nominal < 0, 0.0, 1.0))
+        box = np.array([num(3.0 * v) for v in nominal])
+        lo = np.where(nominal > 0, 0.0, np.where(nominal < 0, box, -1.0))
+        hi = np.where(nominal > 0, box, np.where(nominal < 0, 0.0, 1.0))
         th0 = getattr(spec.law, "theta_hat0", None)
         if th0 is not None:
             lo, hi = np.minimum(lo, th0), np.maximum(hi, th0)
@@ -181,12 +182,33 @@ def _spread(sc: Scenario) -> float:
     return max(relative.velocity_spread(t, ts, n) for _, _, t in relative.noise_levels(base, NOISE_MULTIPLES))
 
 
-def _need(sc: Scenario, label: str) -> float:
-    """The largest |u| a law's tracking needs over the scenario's window (no limit)."""
+def _need(sc: Scenario, label: str) -> tuple[float, str]:
+    """The largest |u| the scenario's tracking needs over its metrics' window, and what it is.
+
+    A formula x1d(t): the model's own answer, max |x1d^(n) + theta^T phi(x1d, ..., x1d^(n-1))| with its nominal
+    theta (1.25 for cos t in the paper's case). A reference model: the largest |u| of the law's run (no limit).
+    """
+    import sympy as sp
+
+    from ..expr import TIME
+    from ..kernel.metrics import resolve_options
+
+    sim, ref, lp, n = sc.simulation, sc.reference, sc.law_plant, sc.plant.n
+    o = resolve_options(sim.t0, sim.t_end, **sc.metrics)
+    if hasattr(ref, "derivatives"):
+        d = ref.derivatives(n)
+        values = {c: float(ref.constants[k]) for k, c in ref.constant_symbols.items()}
+        values.update({c: float(lp.constants[k]) for k, c in lp.constant_symbols.items()})
+        expr = d[n] + sum(float(th) * phi for th, phi in zip(lp.theta, lp.phi))
+        expr = expr.subs({x: d[i] for i, x in enumerate(lp.x)}).subs(values)
+        times = np.linspace(o["window_start"], o["window_end"], 2001)
+        with np.errstate(all="ignore"):
+            u = np.broadcast_to(np.asarray(sp.lambdify(TIME, expr, "numpy")(times), dtype=float), times.shape)
+        return float(np.nanmax(np.abs(u))), "the reference needs with the model's nominal theta"
     from ..sweep import sweep
 
     df = sweep(sc, {"plant.x0[0]": [float(sc.x0[0])]}, laws=[label], metrics=["max_abs_u_window"], progress=False)
-    return float(df["max_abs_u_window"].iloc[0])
+    return float(df["max_abs_u_window"].iloc[0]), f"{label}'s tracking needs"
 
 
 def _condition(name: str, title: str, sc: Scenario, axes: dict, settings: dict, **kw) -> Condition:
@@ -207,7 +229,7 @@ def scenario_conditions(sc: Scenario, seeds: int = 20, laws: list[str] | None = 
       with its noise and 10 times it, over the seeds; without noise, velocity noise of 1e-3 and 1e-2
       (``noise-1e-3-Ts``, ...); the metrics' window is [T/3, T] of the shorter span, the tail its last 1/30;
     * ``saturation``: its tracking with |u| <= its u_max times 1, 0.5 and 0.25 (without a limit, of 96 % of the
-      largest |u| the first law's tracking needs over the window);
+      largest |u| the reference needs over the window with the model's nominal theta, :func:`_need`);
     * ``scenario``: the scenario as given, the price of each modification (over the seeds if it has noise).
 
     Parameters
@@ -233,8 +255,8 @@ def scenario_conditions(sc: Scenario, seeds: int = 20, laws: list[str] | None = 
     out = []
     for k in REGULATION_SPANS:
         T = k * span
-        metrics = {"after": t0, "window_start": t0 + span / 3, "window_end": t0 + span,
-                   "tail_start": t0 + T - span / 30}  # fmt: skip
+        metrics = {"after": t0, "window_start": num(t0 + span / 3), "window_end": t0 + span,
+                   "tail_start": num(t0 + T - span / 30)}  # fmt: skip
         for tag, what, table in relative.noise_levels(base, NOISE_MULTIPLES):
             changes = {"reference": {"x1d": "0"}, "plant": {**plant, "x0": [0.0] * n},
                        "simulation": {**sim, "t_end": t0 + T}, "sensors": table, "metrics": metrics}  # fmt: skip
@@ -246,17 +268,16 @@ def scenario_conditions(sc: Scenario, seeds: int = 20, laws: list[str] | None = 
     fractions = " / ".join(f"{f:g}" for f in U_FRACTIONS)
     if u:
         out.append(_condition("saturation", f"{pre}tracking with |u| <= {fractions} × the scenario's {u:g}", base,
-                              {"actuator.u_max": [f * u for f in U_FRACTIONS]}, settings,
+                              {"actuator.u_max": [num(f * u) for f in U_FRACTIONS]}, settings,
                               by="actuator.u_max"))  # fmt: skip
     else:
-        label = (laws or [s.label for s in base.laws])[0]
-        need = _need(base, label)
+        need, what = _need(base, (laws or [s.label for s in base.laws])[0])
         if math.isfinite(need) and need > 0:
             level = float(f"{NEED * need:.3g}")
             csc = derive(base, {"actuator": {**act, "u_max": level}})
             out.append(_condition("saturation", f"{pre}tracking with |u| <= {fractions} × {level:g} ({NEED:.0%} of the "
-                                  f"{need:.3g} that {label}'s tracking needs; the scenario has no limit)", csc,
-                                  {"actuator.u_max": [f * level for f in U_FRACTIONS]}, settings,
+                                  f"{need:.3g} {what}; the scenario has no limit)", csc,
+                                  {"actuator.u_max": [num(f * level) for f in U_FRACTIONS]}, settings,
                                   by="actuator.u_max"))  # fmt: skip
     noisy = sc.realism.sensors is not None and sc.realism.sensors.noise is not None and sc.realism.sensors.noise.any()
     out.append(_condition("scenario", f"the scenario as given ({relative.describe(sc)}): the price of each "
