@@ -364,3 +364,16 @@ def test_the_paper_s_case_with_laws_runs_only_those(tmp_path):
     md = (out / "realism.md").read_text()
     assert md.startswith("# The realism study\n\nThe case study of Yoo & Yang (2005), 30 s")
     assert math.isclose(df["max_abs_e1_after"].iloc[0], 0.00108, rel_tol=5e-3)  # docs/realism.md's ideal row
+
+
+def test_the_example_scenario_and_study_file_are_valid():
+    """examples/studies: the servo the docs study, and a study file with a seeds-only condition (no axes)."""
+    from pathlib import Path
+
+    here = Path(__file__).resolve().parents[1] / "examples" / "studies"
+    spec = Spec.of(here / "servo_lugre.toml", study=here / "servo_study.toml", seeds=3)
+    conds = realism_study.study_conditions(spec)
+    assert [c.name for c in conds] == ["slow", "coarse-encoder", "limit"]
+    assert conds[1].axes == {"sensors.seed": [0, 1, 2]} and conds[1].seeds and conds[2].by == "actuator.u_max"
+    assert conds[1].scenario.realism.sensors.quantize == {"x1": 2**-13}
+    assert [c.name for c in robust_study.study_conditions(spec)] == ["slow", "coarse-encoder", "limit"]

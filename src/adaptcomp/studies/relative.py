@@ -8,10 +8,11 @@ file* gives conditions of one's own instead (``--study FILE``)::
     [[conditions]]
     name = "slow"                                   # names the report's section and the figure
     title = "Ts = 2 and 4 ms"                        # optional (the name by default)
-    axes = {"controller.ts" = [0.002, 0.004]}        # what varies: the paths of adaptcomp.sweep
+    axes = {"controller.ts" = [0.002, 0.004]}        # what varies: the paths of adaptcomp.sweep (lists)
     by = "controller.ts"                             # optional: the axis the table groups by
     hold_h = true                                    # optional: controller.ts swept at the scenario's plant step
     seeds = true                                     # optional: sensors.seed over --seeds seeds, mean ± std
+                                                     # (then axes may be left out)
     sensors = {noise = [1e-4, 0.0]}                  # optional: a table merged into the scenario's, key by key
 
 The tables a condition may change are those of a scenario file (:data:`OVERRIDES`); each is merged into
@@ -43,7 +44,7 @@ __all__ = ["StudyError", "Spec", "OVERRIDES", "resolve", "derive", "tables", "pa
 #: the tables of a scenario a study file's condition may change
 OVERRIDES = ("plant", "reference", "control", "simulation", "metrics", "model", "controller", "sensors", "actuator")
 #: the keys of a ``[[conditions]]`` entry, and whether each is required
-KEYS = {"name": True, "title": False, "axes": True, "by": False, "hold_h": False, "seeds": False,
+KEYS = {"name": True, "title": False, "axes": False, "by": False, "hold_h": False, "seeds": False,
         **dict.fromkeys(OVERRIDES, False)}  # fmt: skip
 TOP = ("conditions", "description")
 MAX_NAME = 60
@@ -362,11 +363,11 @@ def read_study(path: str | Path, sc: Scenario, *, seeds: int, laws: list[str] | 
         for k in entry:
             if k not in KEYS:
                 raise StudyError(file, f"{key}.{k}", f"unknown key; the keys of a condition are: {', '.join(KEYS)}")
-        for k, required in KEYS.items():
-            if required and k not in entry:
-                what = {"name": 'a name for its section and figure, e.g. name = "slow"',
-                        "axes": 'the numbers it varies, e.g. axes = {"controller.ts" = [0.002, 0.004]}'}[k]  # fmt: skip
-                raise StudyError(file, f"{key}.{k}", f"missing; give {what}")  # fmt: skip
+        for k, what in (("name", 'a name for its section and figure, e.g. name = "slow"'),
+                        ("axes", 'the numbers it varies, e.g. axes = {"controller.ts" = [0.002, 0.004]} (or seeds = '
+                         'true alone)')):  # fmt: skip
+            if k not in entry and not (k == "axes" and entry.get("seeds") is True):
+                raise StudyError(file, f"{key}.{k}", f"missing; give {what}")
         name = entry["name"]
         if not isinstance(name, str) or not NAME.fullmatch(name) or len(name) > MAX_NAME:
             raise StudyError(file, f"{key}.name", f"must be a text of letters, digits, '-', '_' and '.' (at most "
@@ -392,8 +393,8 @@ def read_study(path: str | Path, sc: Scenario, *, seeds: int, laws: list[str] | 
             csc = loads(_dump(changed), file=f"{file}: {key}")
         except FileError as exc:
             raise StudyError(file, f"{key}.{exc.key}" if exc.key else key, _message(exc)) from None
-        axes = entry["axes"]
-        if not isinstance(axes, dict) or not axes:
+        axes = entry.get("axes", {})
+        if not isinstance(axes, dict) or not (axes or entry.get("seeds") is True):
             raise StudyError(file, f"{key}.axes", f"must be a non-empty table of paths to values, e.g. axes = "
                              f"{{\"controller.ts\" = [0.002, 0.004]}}, got {_typename(axes)}")  # fmt: skip
         axes = dict(axes)
