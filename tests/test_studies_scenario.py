@@ -92,6 +92,14 @@ def _section(md: str, name: str) -> str:
     return md.split(f"## {name}: ", 1)[1].split("\n## ", 1)[0]
 
 
+def _rows(section: str) -> dict[str, dict[str, str]]:
+    """A section's markdown table: its first column -> {header: cell} (read by header, whatever columns it has)."""
+    lines = [line for line in section.splitlines() if line.startswith("|") and not line.startswith("|---")]
+    head = [c.strip() for c in lines[0].strip("|").split("|")]
+    cells = [[c.strip() for c in line.strip("|").split("|")] for line in lines[1:]]
+    return {row[0]: dict(zip(head, row)) for row in cells}
+
+
 def _direct(servo, label: str, **overrides) -> dict:
     """The metrics of one law of the scenario simulated directly (not through a study)."""
     sc = load(servo)
@@ -122,8 +130,9 @@ def test_realism_s_scenario_condition_is_the_scenario_simulated_directly(realism
         direct = _direct(servo, label)
         for key in ("max_abs_e1_after", "rms_e1", "theta_tilde_final_norm", "theta_hat_slope1", "max_abs_u_window"):
             assert row[key] == pytest.approx(direct[key], rel=1e-12, abs=1e-15), (label, key)
-        cells = f"| {label} | 0/1 | {direct['max_abs_e1_after']:.3g} | {direct['rms_e1']:.3g} |"
-        assert cells in _section(md, "scenario")
+        cells = _rows(_section(md, "scenario"))[label]
+        assert cells["diverged"] == "0/1" and cells["max_abs_e1_after"] == f"{direct['max_abs_e1_after']:.3g}"
+        assert cells["rms_e1"] == f"{direct['rms_e1']:.3g}"
     # the conditions at x 1 are the scenario itself: its Ts, its quantum, its u_max give its numbers
     base = df[df["condition"] == "scenario"].set_index("law")["max_abs_e1_after"]
     for name, axis, value in (("ts", "controller.ts", 1e-3), ("encoder", "sensors.quantize.x1", 1e-4),
@@ -202,7 +211,9 @@ def test_robust_s_scenario_condition_is_the_scenario_simulated_directly(robust, 
     direct = _direct(servo, "sg")
     for key in ("theta_hat_final1", "theta_hat_slope1", "max_abs_u_tail", "max_abs_e1_after"):
         assert row[key] == pytest.approx(direct[key], rel=1e-12, abs=1e-15), key
-    assert f"| sg | 0/1 | {direct['theta_hat_final1']:.3g} | {direct['theta_hat_slope1']:.3g} |" in md
+    cells = _rows(_section(md, "scenario"))["sg"]
+    assert cells["diverged"] == "0/1" and cells["theta_hat1(T)"] == f"{direct['theta_hat_final1']:.3g}"
+    assert cells["slope of theta_hat1 [1/s]"] == f"{direct['theta_hat_slope1']:.3g}"
     # the variant with a modification is the law with it, simulated directly
     sc = load(servo)
     law = ac.laws.SpeedGradient(gamma=120, projection=([0.0, 0.0, 0.0], [0.9, 0.3, 0.9]))
