@@ -352,8 +352,14 @@ class Controller:
         Continues from the controller's state (resetting from Y[0] at t[0] if never reset).
         Returns U (m,) and Theta_hat (m, r): the applied u and the estimate of each sample.
         """
-        T = check.vector("t", t)
-        Yin = np.ascontiguousarray(check.numbers_array("Y", Y, kind=f"an array of shape ({T.size}, {self.n})"))
+        # a log as NumPy float arrays (the common case) is read as it is: no copy, and one pass over t for its
+        # order, which with finite ends makes every time finite; anything else takes the checks entry by entry
+        plain_t = type(t) is np.ndarray and t.dtype is _F64 and t.ndim == 1
+        T = t if plain_t else check.vector("t", t)
+        if type(Y) is np.ndarray and Y.dtype is _F64:
+            Yin = np.ascontiguousarray(Y)  # a NaN in it is refused at its sample, as from any other Y
+        else:
+            Yin = np.ascontiguousarray(check.numbers_array("Y", Y, kind=f"an array of shape ({T.size}, {self.n})"))
         if Yin.shape != (T.size, self.n):
             raise InputError(f"Y has shape {Yin.shape}, expected ({T.size}, {self.n}): one row of x1..x{self.n} per "
                              "time", field="Y")  # fmt: skip
@@ -369,20 +375,23 @@ class Controller:
             raise InputError("ref: this controller computes its reference from its formula", field="ref")
         else:
             R = np.zeros((0, self.n + 1))
-        if T.size > 1 and not np.all(T[1:] > T[:-1]):
-            i = int(np.flatnonzero(~(T[1:] > T[:-1]))[0]) + 1
+        later = T[1:] > T[:-1]
+        if plain_t and T.size and not (math.isfinite(T[0]) and math.isfinite(T[-1]) and later.all()):
+            check.vector("t", t)  # which refuses a time that is not finite, naming it
+        if not later.all():
+            i = int(np.flatnonzero(~later)[0]) + 1
             raise InputError(f"run: t[{i}] = {float(T[i])!r} is not after t[{i - 1}] = {float(T[i - 1])!r}; the "
                              "samples' times must increase", field="t")  # fmt: skip
         if T.size and self._k >= 0:
             self._time(T[0], "run")
-        U = np.full(T.size, math.nan)
-        TH = np.full((T.size, self.r), math.nan)
+        U, TH = np.empty(T.size), np.empty((T.size, self.r))  # every row is written, or the run is refused
         if T.size == 0:
             return U, TH
         if self._k < 0:
             self.reset(Yin[0], T[0], R[0] if self._given else None)
         done, bad = self._run_fn(T, self._k, self.ts, Yin, R, self._y, self._p, self._rb, self._ym, self._o,
                                  self._dz, self._mn, self._given, self._skip, self._iu, self._ith, U, TH)  # fmt: skip
+        U[done:], TH[done:] = math.nan, math.nan
         self._k += int(done)
         if done:
             self._t_prev = float(T[int(done) - 1])
