@@ -49,7 +49,10 @@ def __getattr__(name: str):
 
 BACKENDS = ("auto", "c", "numba")
 
-CFLAGS = ("-O2", "-ffp-contract=off", "-fPIC", "-shared", "-std=c99", "-fno-math-errno")
+# -fno-tree-slp-vectorize: GCC 12's -O2 packs pairs of the generated scalar statements (y - x^d, the copies
+# of y into ym) into vectors and unpacks them again, which cost a controller's sample some 5 ns of its 50 (10 %);
+# it changes no number (no reassociation either way).  Clang takes the same flag.
+CFLAGS = ("-O2", "-ffp-contract=off", "-fno-tree-slp-vectorize", "-fPIC", "-shared", "-std=c99", "-fno-math-errno")
 
 
 @functools.cache
