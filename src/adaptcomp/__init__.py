@@ -28,8 +28,8 @@ LAYOUT = {
                "engine", "_memo", "_numba_cache", "integrators", "metrics", "accumulators", "batch"),
     "parts": ("part", "plant", "friction", "sensors", "actuator", "sampled", "model", "reference", "reference_model",
               "realism", "control", "stiffness", "noise_gain"),
-    "studies": ("reproduce", "claims", "realism_study", "robust_study", "relative", "compare", "design", "tables",
-                "plots", "verdicts"),
+    "studies": ("reproduce", "claims", "realism_conditions", "realism_study", "robust_conditions", "robust_study",
+                "relative", "compare", "design", "tables", "plots", "verdicts"),
     "deploy": ("controller", "export", "cprint", "cfiles", "interop"),
     "files": ("scenario", "scenario_text", "result", "result_files"),
 }  # fmt: skip
