@@ -47,6 +47,19 @@ from .errors import ContractError, DivergenceError, InputError, OutputError
 EXIT_OK, EXIT_FAILED, EXIT_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
+def _study_arguments(p, study: str, seeds: str) -> None:
+    """The arguments the realism and drift studies share: the scenario, a study file, the laws, the output, the
+    seeds and the conditions."""
+    p.add_argument("scenario", nargs="?", metavar="SCENARIO",
+                   help="a scenario TOML file, or the name of a shipped one (default: the paper's case)")  # fmt: skip
+    p.add_argument("--study", metavar="FILE", help="a study file: [[conditions]] to run instead (name, axes, ...)")
+    p.add_argument("--laws", metavar="LIST", help="a comma-separated subset of the laws, by label")
+    p.add_argument("--out", metavar="DIR",
+                   help=f"output folder (default: out/{study}, or out/<scenario name>-{study})")  # fmt: skip
+    p.add_argument("--seeds", type=int, default=20, metavar="N", help=f"{seeds} (default: 20)")
+    p.add_argument("--only", metavar="LIST", help="a comma-separated subset of the conditions")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the command."""
     p = argparse.ArgumentParser(
@@ -132,14 +145,7 @@ def build_parser() -> argparse.ArgumentParser:
         "noise x 1/3/10, its encoder's quantum x 1/4, |u| <= its u_max x 1/0.5/0.25, and its truth's friction as "
         "each other model with the same static parameters; or the conditions of a study file (--study).",
     )
-    rz.add_argument("scenario", nargs="?", metavar="SCENARIO",
-                    help="a scenario TOML file, or the name of a shipped one (default: the paper's case)")  # fmt: skip
-    rz.add_argument("--study", metavar="FILE", help="a study file: [[conditions]] to run instead (name, axes, ...)")
-    rz.add_argument("--laws", metavar="LIST", help="a comma-separated subset of the laws, by label")
-    rz.add_argument("--out", metavar="DIR",
-                    help="output folder (default: out/realism, or out/<scenario name>-realism)")  # fmt: skip
-    rz.add_argument("--seeds", type=int, default=20, metavar="N", help="noise seeds per level (default: 20)")
-    rz.add_argument("--only", metavar="LIST", help="a comma-separated subset of the conditions")
+    _study_arguments(rz, "realism", "noise seeds per level")
     rz.add_argument("--jobs", type=int, default=2, metavar="N",
                     help="processes that run the conditions side by side (default: 2)")  # fmt: skip
     rz.set_defaults(func=cmd_realism)
@@ -153,14 +159,7 @@ def build_parser() -> argparse.ArgumentParser:
         "over its span and 5 times it, its tracking with |u| <= its u_max x 1/0.5/0.25, and the scenario as given; "
         "or the conditions of a study file (--study).",
     )
-    rb.add_argument("scenario", nargs="?", metavar="SCENARIO",
-                    help="a scenario TOML file, or the name of a shipped one (default: the paper's case)")  # fmt: skip
-    rb.add_argument("--study", metavar="FILE", help="a study file: [[conditions]] to run instead (name, axes, ...)")
-    rb.add_argument("--laws", metavar="LIST", help="a comma-separated subset of the laws, by label")
-    rb.add_argument("--out", metavar="DIR",
-                    help="output folder (default: out/robust, or out/<scenario name>-robust)")  # fmt: skip
-    rb.add_argument("--seeds", type=int, default=20, metavar="N", help="noise seeds per condition (default: 20)")
-    rb.add_argument("--only", metavar="LIST", help="a comma-separated subset of the conditions")
+    _study_arguments(rb, "robust", "noise seeds per condition")
     rb.set_defaults(func=cmd_robust)
     ex = sub.add_parser(
         "export",
