@@ -70,6 +70,19 @@ def test_a_range_with_one_sample_has_no_steps_and_its_step_metrics_are_nan():
         StepRMS(where="after")
 
 
+def test_an_empty_range_is_nan_and_the_shortest_ranges_are_numbers_both_ways():
+    empty = {**OPTS, "window_start": 10.0, "window_end": 11.0}  # no sample of t = 0..6 in it
+    for acc, s in ((FractionAtLeast(), np.abs(U) / 5.0), (StepRMS(), U), (ReversalRate(), U)):
+        for value in (acc.series(T7, s, empty), on_the_fly(acc, T7, s, empty)):
+            assert isinstance(value, float) and math.isnan(value), (acc, value)
+    one = {**OPTS, "window_start": 1.0, "window_end": 1.0}  # t = 1 alone, where u = 5 = u_max
+    acc = FractionAtLeast()
+    assert acc.series(T7, np.abs(U) / 5.0, one) == on_the_fly(acc, T7, np.abs(U) / 5.0, one) == 1.0
+    two = {**OPTS, "window_start": 1.0, "window_end": 2.0}  # t = 1, 2: one step, -4, against the rise before it
+    for acc, expected in ((StepRMS(), 4.0), (ReversalRate(), 1.0)):
+        assert acc.series(T7, U, two) == on_the_fly(acc, T7, U, two) == expected, acc
+
+
 def synthetic(u, u_max=None, **info):
     n = u.size
     e = np.zeros((n, 2))
