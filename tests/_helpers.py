@@ -55,3 +55,17 @@ def encoder_text(tau: float = 5e-4, t_end: float = 4.0, extra: str = "") -> str:
              f'velocity = "filtered"\ntau = {tau!r}\n\n[actuator]\nu_max = 5.0\n\n[metrics]\n{extra}')  # fmt: skip
     text = text.replace("[metrics]\n", parts).replace("t_end = 10.0", f"t_end = {t_end!r}")
     return text.replace('name = "yoo-yang-2005"', 'name = "encoder-4096"')
+
+
+def encoder_runs():
+    """The encoder loop of :func:`encoder_text` run once per law: (the scenario, {label: result})."""
+    import warnings
+
+    import adaptcomp as ac
+    from adaptcomp.files.scenario import loads
+
+    sc = loads(encoder_text())
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ac.SaturationWarning)  # the loop is the warning's own case
+        results = {spec.label: sc.run(spec) for spec in sc.laws}
+    return sc, results

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import adaptcomp as ac
-from _helpers import encoder_text
+from _helpers import encoder_runs, encoder_text
 from adaptcomp.files.scenario import loads
 from adaptcomp.kernel import cbackend
 from adaptcomp.kernel.accumulators import SATURATED, FractionAtLeast, ReversalRate, StepRMS
@@ -109,11 +109,7 @@ def test_a_result_measures_u_against_its_u_max_and_a_decimated_one_has_no_steps(
 
 @pytest.fixture(scope="module")
 def encoder():
-    sc = loads(encoder_text())
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", ac.SaturationWarning)
-        results = {spec.label: sc.run(spec) for spec in sc.laws}
-    return sc, results
+    return encoder_runs()
 
 
 def test_the_4096_count_encoder_loop_is_at_its_limit_half_the_time_and_chatters(encoder):

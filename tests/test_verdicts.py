@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 
 import adaptcomp as ac
-from _helpers import encoder_text
+from _helpers import encoder_runs, encoder_text
 from adaptcomp.cli import main
 from adaptcomp.errors import InputError
 from adaptcomp.files.scenario import load, loads, packaged
@@ -32,11 +32,7 @@ def synthetic(u):
 
 @pytest.fixture(scope="module")
 def encoder():
-    sc = loads(encoder_text())
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", ac.SaturationWarning)
-        results = {spec.label: sc.run(spec) for spec in sc.laws}
-    return sc, results
+    return encoder_runs()
 
 
 def test_the_encoder_loop_is_rated_saturated_and_chattering_and_the_thresholds_decide(encoder):
