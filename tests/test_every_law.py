@@ -249,11 +249,11 @@ def test_a_user_law_may_use_the_time():
 NO_MODIFICATION = {"sigma": None, "e_mod": None, "projection": None, "dead_zone": None}  # robust.py's settings
 DEFAULTS = {  # each law's settings when none is given (the docstrings and docs/math.md state them)
     "friedland_park": {"alpha": 1.0, "mu": 1.0, "v_eps": 1e-4, "theta_hat0": None},
-    "gradient": {"gamma": 1.0, "theta_hat0": None, **NO_MODIFICATION},
+    "gradient": {"gamma": 1.0, "theta_hat0": None, **NO_MODIFICATION, "anti_windup": None},
     "huang": {"q": "1", "constants": {}, "theta_hat0": None, **NO_MODIFICATION},
     "liao_chien": {"g": "v", "k_min": 0.1, "k_max": 10.0, "v_max": 10.0, "constants": {}, "theta_hat0": None},
     "none": {"theta_hat0": None},
-    "sg": {"gamma": 120.0, "gamma_p": 1.0, "theta_hat0": None, **NO_MODIFICATION},
+    "sg": {"gamma": 120.0, "gamma_p": 1.0, "theta_hat0": None, **NO_MODIFICATION, "anti_windup": None},
     "sg_design": {
         "aim": "lyapunov",
         "psi": "gamma_p*grad_w",

@@ -35,6 +35,11 @@ class _CPrinter(C99CodePrinter):
     def _print_Float(self, expr):
         return self.lit(float(expr))
 
+    def _print_Or(self, expr):
+        """a || b with every operand that is itself a condition of two or more in parentheses (-Wparentheses)."""
+        args = sorted(expr.args, key=sp.default_sort_key)
+        return " || ".join(f"({self._print(a)})" if isinstance(a, sp.And) else self._print(a) for a in args)
+
     def _print_Rational(self, expr):
         return self.lit(float(expr))
 

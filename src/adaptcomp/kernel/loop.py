@@ -297,12 +297,15 @@ def _build(plant, control, law, reference, key, values, realism: Realism = IDEAL
     theta_hat = [sp.Symbol(f"theta_hat{i + 1}", real=True) for i in range(r)]
     u = sp.Symbol("u", real=True)
     u_cmd = sp.Symbol("u_cmd", real=True)
+    act = realism.actuator
+    limited = act is not None and act.u_max is not None
+    u_excess = sp.Symbol("u_excess", real=True) if limited else None  # u_cmd - sat(u_cmd), for a law that asks
     phi_expr = [p.subs(model_consts) for p in lawp.phi]
 
     law_values = {k[4:]: v for k, v in values.items() if k.startswith("law_")}
     ctx = LawContext(
         n=n, r=r, t=t, x=list(x), xd=xd, e=e, s=s, phi=phi, phi_expr=phi_expr, u=u,
-        theta_hat=theta_hat, theta=theta_b.symbols, P=P, values=law_values,
+        theta_hat=theta_hat, theta=theta_b.symbols, P=P, values=law_values, u_excess=u_excess,
     )  # fmt: skip
     eqs = law.equations(ctx)
     # the law's parameter blocks, in the order of law.parameters() (so that pack() matches)
@@ -339,10 +342,12 @@ def _build(plant, control, law, reference, key, values, realism: Realism = IDEAL
     assignments += [(theta_hat[i], sp.sympify(eqs.theta_hat[i])) for i in range(r)]
     k = k_b.symbols
     command = x1d_n - sum(k[i] * e[i] for i in range(n)) + sum(theta_hat[i] * phi[i] for i in range(r))
-    act = realism.actuator
-    if act is not None and act.u_max is not None:
+    if limited:
         u_max = block("act_u_max", (1,)).symbols[0]
         assignments += [(u_cmd, command), (u, sp.Max(sp.Min(u_cmd, u_max), -u_max))]
+        if any(u_excess in sp.sympify(d).free_symbols for d in eqs.dz):  # the saturation the law sees, from u_cmd
+            # alone: in a sampled loop u is then the applied u (after a rate limit, a delay), not sat(u_cmd)
+            assignments.append((u_excess, u_cmd - sp.Max(sp.Min(u_cmd, u_max), -u_max)))
     else:
         assignments.append((u, command))
     if realism.model is None and plant.is_ideal:  # the paper's plant, exactly as it always was

@@ -144,7 +144,9 @@ def controller_items(loop: ClosedLoop) -> ControllerItems:
     _check_inputs("ctrl", signals + outs, seen)
 
     u = sp.Symbol("u", real=True)
-    law_signals = [(sym.name, e) for sym, e in loop.assignments if sym.name not in ("u", "u_cmd") and sym not in hidden]
+    # u is the applied u here (bound from o); u_cmd is computed again only where a law's u_excess needs it
+    skip = {"u"} if any(sym.name == "u_excess" for sym, _ in loop.assignments) else {"u", "u_cmd"}
+    law_signals = [(sym.name, e) for sym, e in loop.assignments if sym.name not in skip and sym not in hidden]
     dzs = [(f"dz[{j}]", d) for j, d in enumerate(loop.derivatives[loop.part("law")])]
     _check_inputs("law_rate", law_signals + dzs, seen | {u})
     extra = []

@@ -75,6 +75,9 @@ class LawContext:
         The states declared by :meth:`state`: name and size.
     signals : list of (sympy.Symbol, sympy.Expr)
         The named signals declared by :meth:`signal`.
+    u_excess : sympy.Symbol or None
+        delta = u_cmd - sat(u_cmd), the command beyond the actuator's limit (0 inside it), where the
+        actuator has a limit (None without one): :meth:`saturation_excess`.
     """
 
     n: int
@@ -94,6 +97,7 @@ class LawContext:
     symbols: dict[str, sp.Matrix] = field(default_factory=dict)
     states: list[tuple[str, int]] = field(default_factory=list)
     signals: list[tuple[sp.Symbol, sp.Expr]] = field(default_factory=list)
+    u_excess: sp.Symbol | None = None  # u_cmd - sat(u_cmd), where the actuator has a limit
 
     def param(self, name: str) -> sp.Matrix:
         """The symbols of the law's numeric parameter ``name`` (a column or a matrix)."""
@@ -111,6 +115,13 @@ class LawContext:
             ]
             self.symbols[name] = sp.Matrix(syms)
         return self.symbols[name]
+
+    def saturation_excess(self, setting: str) -> sp.Symbol:
+        """delta = u_cmd - sat(u_cmd), for a setting that needs it; refused where the actuator has no limit."""
+        if self.u_excess is None:
+            raise InputError(f"{setting} needs an actuator limit (actuator.u_max): without one the command is never "
+                             "saturated, and there is nothing to stop", field=setting)  # fmt: skip
+        return self.u_excess
 
     def signal(self, name: str, expr) -> sp.Symbol:
         """A named signal of the law, computed once before theta_hat (from x, e, s, phi and parameters)."""
@@ -202,13 +213,13 @@ def _bad_settings(cls, args: tuple, kwargs: dict) -> InputError | None:
     has = f"its settings are: {', '.join(names) or '(none)'}"
     unknown = [k for k in kwargs if k not in sig.parameters]
     if unknown:
-        from .robust import SETTINGS as ROBUST
+        from .robust import MODIFICATIONS as ROBUST
 
         key = unknown[0]
         extra = ""
         if key in ROBUST:
             takers = [n for n, c in REGISTRY.items() if key in c.setting_names()]
-            extra = (f"; the robust modifications ({', '.join(ROBUST)}) are settings of the laws "
+            extra = (f"; {key} is one of the robust modifications ({', '.join(ROBUST)}), a setting of the laws "
                      f"{', '.join(takers)}")  # fmt: skip
         return InputError(f"{cls.__name__} has no setting {key!r}; {has}{extra}", field=key)
     return InputError(f"{cls.__name__}: {why}; {has}")
@@ -267,13 +278,17 @@ class Law(abc.ABC, metaclass=_LawType):
     def __init__(self, theta_hat0=None):
         self.theta_hat0 = None if theta_hat0 is None else check.vector("theta_hat0", theta_hat0)
 
-    def _set_robust(self, sigma=None, e_mod=None, projection=None, dead_zone=None) -> None:
-        """Keep the robust modifications (:mod:`adaptcomp.laws.robust`) of a law that takes them."""
+    def _set_robust(self, sigma=None, e_mod=None, projection=None, dead_zone=None, **integral) -> None:
+        """Keep the robust modifications (:mod:`adaptcomp.laws.robust`) of a law that takes them; ``integral``:
+        ``anti_windup``, for a law with an integral part of u (it is a setting of those laws only)."""
         from .robust import Robust
 
         self.sigma, self.e_mod, self.projection, self.dead_zone = sigma, e_mod, projection, dead_zone
-        self._robust = Robust(sigma=sigma, e_mod=e_mod, projection=projection, dead_zone=dead_zone)  # its repr, which
-        # names the modifications present, is the structure's part of them (structure() reads every attribute)
+        if "anti_windup" in integral:
+            self.anti_windup = integral["anti_windup"]
+        # its repr, which names the modifications present, is the structure's part of them (structure() reads every
+        # attribute)
+        self._robust = Robust(sigma=sigma, e_mod=e_mod, projection=projection, dead_zone=dead_zone, **integral)
 
     @property
     def robust(self):

@@ -29,13 +29,17 @@ class Gradient(Law):
         A box for the adapted state: two numbers or two lists of r numbers, lo < hi.
     dead_zone : float, optional
         A dead zone on the adaptation signal: s_a = sgn(s) max(|s| - d, 0), d >= 0.
+    anti_windup : bool, optional
+        Conditional integration under saturation: each component of the law's state stops while its motion
+        would drive u further into the actuator's limit (needs ``actuator.u_max``; docs/math.md).
     """
 
     name = "gradient"
 
-    def __init__(self, gamma=1.0, theta_hat0=None, *, sigma=None, e_mod=None, projection=None, dead_zone=None):
+    def __init__(self, gamma=1.0, theta_hat0=None, *, sigma=None, e_mod=None, projection=None, dead_zone=None,
+                 anti_windup=None):  # fmt: skip
         super().__init__(theta_hat0)
-        self._set_robust(sigma, e_mod, projection, dead_zone)
+        self._set_robust(sigma, e_mod, projection, dead_zone, anti_windup=anti_windup)
         check.gain_shape("gamma", gamma)
         self.gamma = gamma
         self._diagonal = check.is_diagonal_gain(gamma)
@@ -61,7 +65,7 @@ class Gradient(Law):
         V = (e.T * ctx.P * e)[0] + (tt.T * Ginv * tt)[0]
         return LawEquations(
             theta_hat=list(z),
-            dz=list(dz),
+            dz=R.conditional(ctx, list(dz), list(z), list(z)),
             z0=list(th0),
             V=V,
             V_text="e^T P e + theta_tilde^T Gamma^-1 theta_tilde",

@@ -10,10 +10,16 @@ theta_hat itself for Huang's observer), ``docs/math.md`` ("Robust modifications"
 * e-modification ``e_mod = nu``: a leakage -Gamma nu |s| c (Huang: -nu |s| theta_hat);
 * projection ``projection = (lo, hi)``: c is kept in the box [lo, hi] (per component, scalars
   or vectors of r values); the kernel clips it after every step (continuous) and before its
-  use at every sample (sampled), and a law whose state is not c resets its state to match.
+  use at every sample (sampled), and a law whose state is not c resets its state to match;
+* anti-windup ``anti_windup = True`` (the laws with an integral part: gradient, sg): conditional
+  integration.  While the command is beyond the actuator's limit (delta = u_cmd - sat(u_cmd) != 0),
+  each component z_j of the law's state whose motion would drive u further into the limit,
+  delta (d u / d z_j) z_j' > 0, stops; the others go on.  Without saturation delta = 0 and the law is
+  the unmodified one bit for bit.
 
-Each setting is None (absent: not in the compiled code) or a number; a number changes no code,
-and 0 (sigma, e_mod, dead_zone) gives the unmodified law's trajectory bit for bit.
+Each setting is None (absent: not in the compiled code) or a number (a flag for anti_windup, where
+False is absent); a number changes no code, and 0 (sigma, e_mod, dead_zone) gives the unmodified
+law's trajectory bit for bit.
 """
 
 from __future__ import annotations
@@ -27,15 +33,22 @@ import sympy as sp
 from .. import _validate as check
 from ..errors import InputError
 
-__all__ = ["SETTINGS", "Robust", "clip", "inside"]
+__all__ = ["SETTINGS", "ANTI_WINDUP", "MODIFICATIONS", "Robust", "clip", "inside"]
 
+#: the modifications every law that takes modifications takes (gradient, sg, Huang)
 SETTINGS = ("sigma", "e_mod", "projection", "dead_zone")
+#: conditional integration, taken by the laws with an integral part of u (gradient, sg)
+ANTI_WINDUP = "anti_windup"
+MODIFICATIONS = (*SETTINGS, ANTI_WINDUP)
 
 
 class Robust:
     """The modifications a law was given: validated numbers, and their symbols in a law's equations."""
 
-    def __init__(self, sigma=None, e_mod=None, projection=None, dead_zone=None):
+    def __init__(self, sigma=None, e_mod=None, projection=None, dead_zone=None, anti_windup=None):
+        if anti_windup is not None and not isinstance(anti_windup, (bool, np.bool_)):
+            raise InputError(f"anti_windup must be true or false, got {check.show(anti_windup)}", field="anti_windup")
+        self.anti_windup = True if anti_windup else None  # False: absent, the same code as without it
         self.sigma = None if sigma is None else check.real("sigma", sigma, nonnegative=True)
         self.e_mod = None if e_mod is None else check.real("e_mod", e_mod, nonnegative=True)
         self.dead_zone = None if dead_zone is None else check.real("dead_zone", dead_zone, nonnegative=True)
@@ -62,7 +75,7 @@ class Robust:
     @property
     def present(self) -> tuple[str, ...]:
         """The names of the modifications given (what changes the compiled code)."""
-        return tuple(k for k in SETTINGS if getattr(self, k) is not None)
+        return tuple(k for k in MODIFICATIONS if getattr(self, k) is not None)
 
     def box(self, r: int) -> tuple[np.ndarray, np.ndarray]:
         """The projection box as two arrays of r values."""
@@ -103,6 +116,27 @@ class Robust:
         if self.e_mod is not None:
             terms.append(ctx.param("e_mod")[0] * sp.Abs(ctx.s))
         return sp.Add(*terms) if terms else None
+
+    def conditional(self, ctx, dz: list, theta_hat: list, z: list) -> list:
+        """z' with conditional integration (anti-windup): each z_j' stopped where it drives u into the limit.
+
+        The law's part of the command is theta_hat^T phi, so z_j moves u at the rate g_j z_j' with
+        g_j = d(theta_hat^T phi)/d z_j (phi_j for the gradient law, -(Gamma^T phi)_j for sg's integral).
+        With delta = u_cmd - sat(u_cmd) (:meth:`LawContext.saturation_excess`), z_j' becomes 0 where
+        delta g_j z_j' > 0 and is kept as it is elsewhere, so delta = 0 (no saturation) gives z' itself.
+        Without the modification, dz is returned as it is.
+        """
+        if self.anti_windup is None:
+            return dz
+        delta = ctx.saturation_excess(ANTI_WINDUP)
+        part = sum(theta_hat[i] * ctx.phi[i] for i in range(ctx.r))
+        out = []
+        for j, rate in enumerate(dz):
+            dg = delta * sp.diff(part, z[j])  # the rate is kept whole (not multiplied out with delta g), so that
+            # delta = 0 computes it in the same operations as the unmodified law
+            further = sp.Or(sp.And(dg > 0, rate > 0), sp.And(dg < 0, rate < 0))
+            out.append(sp.Piecewise((sp.Integer(0), further), (rate, True)))
+        return out
 
     def bounds(self, ctx) -> tuple[list, list] | None:
         """The symbols of the box (lo_i, hi_i), or None without a projection."""

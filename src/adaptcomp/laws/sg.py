@@ -46,14 +46,17 @@ class SpeedGradient(Law):
         A box for the adapted state: two numbers or two lists of r numbers, lo < hi.
     dead_zone : float, optional
         A dead zone on the adaptation signal: s_a = sgn(s) max(|s| - d, 0), d >= 0.
+    anti_windup : bool, optional
+        Conditional integration under saturation: each component of the law's state stops while its motion
+        would drive u further into the actuator's limit (needs ``actuator.u_max``; docs/math.md).
     """
 
     name = "sg"
 
     def __init__(self, gamma=120.0, gamma_p=1.0, theta_hat0=None, *, sigma=None, e_mod=None, projection=None,
-                 dead_zone=None):  # fmt: skip
+                 dead_zone=None, anti_windup=None):  # fmt: skip
         super().__init__(theta_hat0)
-        self._set_robust(sigma, e_mod, projection, dead_zone)
+        self._set_robust(sigma, e_mod, projection, dead_zone, anti_windup=anti_windup)
         check.gain_shape("gamma", gamma)
         check.gain_shape("gamma_p", gamma_p, semi=True)
         self.gamma = gamma
@@ -105,7 +108,7 @@ class SpeedGradient(Law):
             project=project,
             dz_extra=leak,
             theta_hat=list(theta_hat),
-            dz=list(dz),
+            dz=R.conditional(ctx, list(dz), list(theta_hat), list(z)),
             z0=[0] * ctx.r,
             V=V,
             V_text="(1/2) e^T P e + (1/2) (theta_tilde + psi)^T Gamma^-1 (theta_tilde + psi)",
