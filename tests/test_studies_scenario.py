@@ -186,8 +186,9 @@ def test_robust_on_a_user_scenario_writes_its_report_csv_and_figures(robust, ser
     assert list(dict.fromkeys(df["condition"])) == list(ROBUST)
     for name, runs in ROBUST.items():
         rows = df[df["condition"] == name]
-        assert list(dict.fromkeys(rows["law"])) == VARIANTS, name
-        assert len(rows) == 5 * runs, name
+        variants = VARIANTS + ["sg + anti_windup"] if name == "saturation" else VARIANTS
+        assert list(dict.fromkeys(rows["law"])) == variants, name
+        assert len(rows) == len(variants) * runs, name
         assert (out / "figures" / f"{name}.png").stat().st_size > 10_000, name
     assert (df["status"] == "ok").all()
     assert _section(md, "noise-2q-10s").count(" | 0/2 | ") == 5
@@ -203,6 +204,10 @@ def test_robust_on_a_user_scenario_writes_its_report_csv_and_figures(robust, ser
     assert sorted(set(sat["actuator.u_max"])) == [0.5, 1.0, 2.0]
     assert (sat["max_abs_u_tail"] <= sat["actuator.u_max"] * (1 + 1e-12)).all()
     assert "| sg, u_max = 0.5 | 0/1 |" in _section(md, "saturation")
+    # below its limit of 2 the unmodified sg winds up (theta_hat1 8 and 15); anti-windup holds it under 1
+    held = sat.set_index(["law", "actuator.u_max"])["max_abs_theta_hat1"]
+    assert held["sg", 1.0] > 5 and held["sg", 0.5] > 10
+    assert held["sg + anti_windup", 1.0] < 1 and held["sg + anti_windup", 0.5] < 1
 
 
 def test_robust_s_scenario_condition_is_the_scenario_simulated_directly(robust, servo):

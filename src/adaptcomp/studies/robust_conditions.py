@@ -26,11 +26,13 @@ THETA = [0.3, 0.1, 0.3]
 BOX = [0.0, 1.0]  # holds the true theta
 #: the settings of each modification, chosen from the noise level (docs/robust.md says how)
 SETTINGS = {
-    "gradient": {"sigma": 0.01, "e_mod": 10.0, "projection": BOX, "dead_zone": 3e-3},
-    "sg": {"sigma": 0.01, "e_mod": 10.0, "projection": BOX, "dead_zone": 3e-3},
+    "gradient": {"sigma": 0.01, "e_mod": 10.0, "projection": BOX, "dead_zone": 3e-3, "anti_windup": True},
+    "sg": {"sigma": 0.01, "e_mod": 10.0, "projection": BOX, "dead_zone": 3e-3, "anti_windup": True},
     "huang": {"sigma": 0.1, "e_mod": 10.0, "projection": BOX, "dead_zone": 3e-3},
 }
 MODS = ["none", "sigma", "e_mod", "projection", "dead_zone"]
+#: the saturation conditions' modifications: anti-windup too, for the laws that take it (gradient, sg)
+SATURATION_MODS = [*MODS, "anti_windup"]
 METRICS = ["theta_hat_final1", "theta_hat_slope1", "max_abs_u_tail", "max_abs_e1_after", "theta_tilde_final_norm",
            "max_abs_theta_hat1"]  # fmt: skip
 METRICS += [m for m in verdicts.METRICS if m not in METRICS]  # the verdict's: saturation and chatter
@@ -45,9 +47,9 @@ def _law(name: str, mod: str):
     return Huang(q="1", **extra)
 
 
-def variants(law: str) -> dict:
-    """The variants of one law, by label (``sg``, ``sg + sigma``, ...)."""
-    return {law if m == "none" else f"{law} + {m}": _law(law, m) for m in MODS}
+def variants(law: str, mods: list[str] = MODS) -> dict:
+    """The variants of one law, by label (``sg``, ``sg + sigma``, ...): as given and with each of ``mods`` it takes."""
+    return {law if m == "none" else f"{law} + {m}": _law(law, m) for m in mods if m == "none" or m in SETTINGS[law]}
 
 
 VARIANTS = [label for law in SETTINGS for label in variants(law)]
@@ -71,6 +73,7 @@ class Condition:
     by: str | None = None  # the axis the table groups by
     hold_h: bool = False  # controller.ts swept at the scenario's plant step
     settings: dict = field(default_factory=dict)  # a scenario's condition: each modification's setting, by law label
+    mods: list = field(default_factory=lambda: list(MODS))  # the modifications each law runs with (those it takes)
 
     @property
     def sweep_axes(self) -> dict:
@@ -89,7 +92,7 @@ def conditions(seeds: int = 20) -> list[Condition]:
                                   "tail_start": t_end - 10.0}))  # fmt: skip
     out.append(Condition("saturation", "tracking cos t with |u| <= 1.2 (it needs 1.25), 300 s", 1.0, [0.5, 0.0],
                          300.0, 0.0, 1.2, 1, {"after": 100.0, "window_start": 100.0, "window_end": 300.0,
-                                              "tail_start": 290.0}))  # fmt: skip
+                                              "tail_start": 290.0}, mods=SATURATION_MODS))  # fmt: skip
     out.append(Condition("tracking", "tracking cos t, no noise, no limit: the price of each modification, 60 s",
                          1.0, [0.5, 0.0], 60.0, 0.0, 1e6, 1,
                          {"after": 30.0, "window_start": 30.0, "window_end": 60.0, "tail_start": 50.0}))  # fmt: skip
@@ -138,18 +141,21 @@ def mod_settings(sc: Scenario, spread: float) -> dict[str, dict]:
         sigma = SETTINGS["huang" if spec.law.name == "huang" else "sg"]["sigma"]
         out[spec.label] = {"sigma": sigma, "e_mod": 10.0, "projection": [lo.tolist(), hi.tolist()],
                            "dead_zone": float(f"{DEAD_ZONE * p * spread:.3g}")}  # fmt: skip
+        if "anti_windup" in type(spec.law).setting_names():
+            out[spec.label]["anti_windup"] = True
     return out
 
 
-def scenario_variants(sc: Scenario, label: str, settings: dict) -> dict:
-    """The variants of one law of a scenario, by label: as given, and with each modification added (``sg + sigma``);
-    a law that takes none is itself only."""
+def scenario_variants(sc: Scenario, label: str, settings: dict, mods: list[str] = MODS) -> dict:
+    """The variants of one law of a scenario, by label: as given, and with each of ``mods`` it takes added
+    (``sg + sigma``); a law that takes none is itself only."""
     law = next(s.law for s in sc.laws if s.label == label)
     if label not in settings:
         return {label: law}
     params = law.get_params()
     return {label if m == "none" else f"{label} + {m}": law if m == "none" else
-            type(law)(**{**params, m: settings[label][m]}) for m in MODS}  # fmt: skip
+            type(law)(**{**params, m: settings[label][m]}) for m in mods
+            if m == "none" or m in settings[label]}  # fmt: skip
 
 
 def _spread(sc: Scenario) -> float:
@@ -246,7 +252,7 @@ def scenario_conditions(sc: Scenario, seeds: int = 20, laws: list[str] | None = 
     if u:
         out.append(_condition("saturation", f"{pre}tracking with |u| <= {fractions} × the scenario's {u:g}", base,
                               {"actuator.u_max": [num(f * u) for f in U_FRACTIONS]}, settings,
-                              by="actuator.u_max"))  # fmt: skip
+                              by="actuator.u_max", mods=SATURATION_MODS))  # fmt: skip
     else:
         need, what = _need(base, (laws or [s.label for s in base.laws])[0])
         if math.isfinite(need) and need > 0:
@@ -255,7 +261,7 @@ def scenario_conditions(sc: Scenario, seeds: int = 20, laws: list[str] | None = 
             out.append(_condition("saturation", f"{pre}tracking with |u| <= {fractions} × {level:g} ({NEED:.0%} of the "
                                   f"{need:.3g} {what}; the scenario has no limit)", csc,
                                   {"actuator.u_max": [num(f * level) for f in U_FRACTIONS]}, settings,
-                                  by="actuator.u_max"))  # fmt: skip
+                                  by="actuator.u_max", mods=SATURATION_MODS))  # fmt: skip
     noisy = sc.realism.sensors is not None and sc.realism.sensors.noise is not None and sc.realism.sensors.noise.any()
     out.append(_condition("scenario", f"the scenario as given ({relative.describe(sc)}): the price of each "
                           "modification" + (f" ({seeds} seeds)" if noisy else ""), sc,
@@ -308,10 +314,10 @@ def law_labels(spec: Spec) -> list[str]:
 def _scenario(cond: Condition, law: str) -> Scenario:
     """One law's variants under a condition: one structure per variant, one sweep."""
     if cond.base is not None:
-        variants_of = scenario_variants(cond.base, law, cond.settings)
+        variants_of = scenario_variants(cond.base, law, cond.settings, cond.mods)
         entries = [{"law": v.name, "label": label, **v.get_params()} for label, v in variants_of.items()]
         return derive(cond.base, {"laws": entries})
-    return Scenario.build(Plant(2, BASIS, THETA), LinearizingControl(gains=[10.0, 5.0]), variants(law),
+    return Scenario.build(Plant(2, BASIS, THETA), LinearizingControl(gains=[10.0, 5.0]), variants(law, cond.mods),
                           Reference("A*cos(t)", constants={"A": cond.amplitude}), cond.x0,
                           simulation={"t_end": cond.t_end, "dt": 1e-3},
                           metrics=cond.metrics, name=f"robust-{cond.name}-{law}", controller=Sampled(ts=1e-3),
