@@ -332,7 +332,9 @@ def test_the_c_is_printed_by_sympy_and_names_its_layout():
     ex = export_c(GAINS, ac.laws.SpeedGradient(gamma=120.0), COS, model=plant, ts=1e-3, precision="float")
     h, c = ex.files["fc_controller.h"], ex.files["fc_controller.c"]
     assert "typedef float fc_real;" in h and "fc_real law_Gamma[3];" in h and "int_phi_s1" in h
-    assert "rb[0] = cosf(t);" in c and "copysignf(1.0F, x2)" in c and "p->law_Gamma[0] = 120.0F;" in c
+    # the reference in double at the controller's double clock, the rest in float
+    assert "rb[0] = (fc_real)(cos(t));" in c and "void fc_reference(const fc_params *p, double t, fc_real *rb)" in c
+    assert "copysignf(1.0F, x2)" in c and "p->law_Gamma[0] = 120.0F;" in c
     assert "malloc" not in c and "static fc_real" not in c and "#include <math.h>" in c
     assert [f for f, *_ in ex.params] == ["k", "P", "law_theta_hat0", "law_Gamma", "law_Gamma_P", "ts"]
 

@@ -71,13 +71,23 @@ def _header(ex: CExport, loop: ClosedLoop) -> str:
  *   - ref: {ref_doc};{extra}
  *   - {P}step's u is the applied control of sample k; s.theta_hat the estimate that produced it;
  *   - a nonzero return ({G}ERR_*) leaves s and u unchanged.
+ *
+ * Time.  {P}reset keeps t_0; {P}step then runs on its own clock, t_k = t_0 + (wraps 2^32 + k) {G}TS in
+ * double (the t it is given is not read), so a float t cannot lose resolution and no sum of Ts drifts.
+ * k is unsigned and wraps after 2^32 samples ({_wrap_days(ex.ts)} days at Ts = {ex.ts!r} s), a defined wrap
+ * that wraps counts.  t_k is exact to half an ulp for 2^53 samples; after a year it is within
+ * {_ulp_after(3.15576e7):.1g} s of the exact time, after ten years within {_ulp_after(3.15576e8):.1g} s.  The
+ * reference is evaluated at t_k in double, in --float too.
  */
 #ifndef {G}CONTROLLER_H
 #define {G}CONTROLLER_H
 
+#include <stdint.h>
+
 typedef {R} {P}real;
 
 #define {G}N {n}        /* the order: measured states x1..x{n} */
+#define {G}TS {ex.ts!r}     /* the designed sample period Ts [s], in double: the clock's step */
 #define {G}R {r}        /* basis functions: theta_hat has {r} values */
 #define {G}NZ {nz}       /* the law's states: {znames} */
 #define {G}NREF {n + 1}     /* the reference: x1d, x1d', ..., x1d^({n}) */
@@ -96,13 +106,16 @@ typedef struct {{
     {P}real theta_hat[{r}];  /* the estimate that produced the last u */
     {P}real u;             /* the last applied u */
     {P}real u_cmd;         /* the last command before saturation (= u without one) */{mfields}
-    long k;                /* samples since the reset */
+    double t0;             /* the time of the reset [s] */
+    uint32_t k;            /* samples since the reset, modulo 2^32 */
+    uint32_t wraps;        /* how many times k wrapped: t_k = t0 + (wraps 2^32 + k) TS */
 }} {P}state;
 
 void {P}default_params({P}params *p);
 int {P}reset({P}state *s, const {P}params *p, {P}real t, const {P}real *y, const {P}real *ref);
 int {P}step({P}state *s, const {P}params *p, {P}real t, const {P}real *y, const {P}real *ref, {P}real *u);
-{f"void {P}reference(const {P}params *p, {P}real t, {P}real *rb);" if ex.generated_reference else ""}
+{f"void {P}reference(const {P}params *p, double t, {P}real *rb);" if ex.generated_reference else ""}
+double {P}time(const {P}state *s);  /* t_k of the next sample, by the controller's clock */
 #endif
 """.replace("fc_real", f"{P}real")
 
@@ -151,7 +164,12 @@ void {P}default_params({P}params *p)
 {clip}
 {programs}
 
-static int {P}ref_at(const {P}params *p, {P}real t, const {P}real *ref, {P}real *rb)
+double {P}time(const {P}state *s)
+{{
+    return s->t0 + ((double)s->wraps * 4294967296.0 + (double)s->k) * {G}TS;
+}}
+
+static int {P}ref_at(const {P}params *p, double t, const {P}real *ref, {P}real *rb)
 {{
     int i;
     (void)p; (void)t;
@@ -174,7 +192,7 @@ int {P}reset({P}state *s, const {P}params *p, {P}real t, const {P}real *y, const
     for (i = 0; i < {G}N; ++i)
         if (!isfinite(y[i]))
             return {G}ERR_MEASUREMENT;
-    if (!{P}ref_at(p, t, ref, rb))
+    if (!{P}ref_at(p, (double)t, ref, rb))
         return {G}ERR_REFERENCE;
 {clear.replace("s->", "w.")}
     {P}measure(p, &w, y, ym, mn);
@@ -192,29 +210,33 @@ int {P}reset({P}state *s, const {P}params *p, {P}real t, const {P}real *y, const
         s->theta_hat[i] = {zero};
     s->u = s->u_cmd = {zero};
 {chr(10).join(f"    s->{name} = w.{name};" for name, _ in ex.memories)}
+    s->t0 = (double)t;
     s->k = 0;
+    s->wraps = 0;
     return {G}OK;
 }}
 
 int {P}step({P}state *s, const {P}params *p, {P}real t, const {P}real *y, const {P}real *ref, {P}real *u)
 {{
     {P}real ym[{G}N], rb[{G}NREF], th[{G}R], dz[{max(nz, 1)}], mn[{nm}], unew, ucmd, ua;
+    const double tk = {P}time(s);
     int i;
+    (void)t;  /* the controller's own clock: see {P}controller.h */
     for (i = 0; i < {G}N; ++i)
         if (!isfinite(y[i]))
             return {G}ERR_MEASUREMENT;
-    if (!{P}ref_at(p, t, ref, rb))
+    if (!{P}ref_at(p, tk, ref, rb))
         return {G}ERR_REFERENCE;
     {P}measure(p, s, y, ym, mn);
 {proj}
-    {P}ctrl(p, t, ym, s->z, rb, th, &unew, &ucmd);
+    {P}ctrl(p, ({P}real)tk, ym, s->z, rb, th, &unew, &ucmd);
     {P}actuate(p, s, ym, unew, &ua, mn);
     for (i = 0; i < {G}R; ++i)
         if (!isfinite(th[i]))
             return {G}ERR_SIGNAL;
     if (!isfinite(ua) || !isfinite(ucmd))
         return {G}ERR_SIGNAL;
-    {P}law_rate(p, t, ym, s->z, ua, rb, dz);
+    {P}law_rate(p, ({P}real)tk, ym, s->z, ua, rb, dz);
     for (i = 0; i < {G}NZ; ++i)
         s->z[i] += p->ts * dz[i];
     {P}remember(s, mn);
@@ -222,12 +244,26 @@ int {P}step({P}state *s, const {P}params *p, {P}real t, const {P}real *y, const 
         s->theta_hat[i] = th[i];
     s->u = ua;
     s->u_cmd = ucmd;
-    s->k += 1;
+    s->k += 1u;  /* unsigned: 2^32 - 1 + 1 is 0, defined */
+    if (s->k == 0u)
+        s->wraps += 1u;
     *u = ua;
     return {G}OK;
 }}
 """
     return _tidy(text.replace("fc_real", f"{P}real").replace(f"typedef {P}real {P}real;\n\n", ""))
+
+
+def _wrap_days(ts: float) -> str:
+    """How long the 32-bit sample counter runs before it wraps, in days, as the header says it."""
+    return f"{2.0**32 * ts / 86400.0:.4g}"
+
+
+def _ulp_after(seconds: float) -> float:
+    """Half an ulp of a double time of ``seconds``: how far the clock's t_k is from the exact time then."""
+    import math
+
+    return math.ulp(seconds) / 2.0
 
 
 def _tidy(text: str) -> str:

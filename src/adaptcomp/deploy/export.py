@@ -25,11 +25,12 @@ import sympy as sp
 
 from .. import _validate as check
 from ..errors import InputError, NotApplicable
+from ..expr import TIME
 from ..kernel.loop import ClosedLoop
 from ..kernel.printing import assignments
 from ..kernel.sampled_code import controller_items
 from .cfiles import CExport, _example, _header, _readme, _source
-from .cprint import _CPrinter, _Emitter, _program_functions, _prune
+from .cprint import _c_lines, _CPrinter, _Emitter, _program_functions, _prune
 
 __all__ = ["CExport", "export_c", "export_scenario", "ctypes_structs", "PRECISIONS"]
 
@@ -169,8 +170,13 @@ def export_c(control, law, reference=None, *, model, ts: float, delay: bool = Fa
         refs = [(sym.name, sp.sympify(e)) for sym, e in loop.ref_assignments]
         rt = {sym.name: f"rb[{k}]" for k, (sym, _) in enumerate(loop.ref_assignments)}
         saved = {s: em.bind.pop(s) for s, _ in loop.ref_assignments}
-        fn_ref = [f"void {P}reference(const {P}params *p, {R} t, {R} *rb)", "{", "    (void)p; (void)t;"]
-        fn_ref += em.body(refs, rt, set()) + ["}"]
+        # in double whatever the precision, at the controller's double clock (fc_controller.h, "Time")
+        rt = {name: f"{target} = ({R})({{}})" for name, target in rt.items()}
+        why = "a discrete controller does not have (a state of the plant or of a reference model)"
+        lines, used = _c_lines(refs, rt, em.bind, _CPrinter(False), "double", {TIME.name}, why)
+        em.used_params |= used & set(em.fields)
+        fn_ref = [f"void {P}reference(const {P}params *p, double t, {R} *rb)", "{", "    (void)p; (void)t;"]
+        fn_ref += lines + ["}"]
         em.bind.update(saved)
 
     fn_prog = _program_functions(loop, pr, P, em)
@@ -268,6 +274,7 @@ def ctypes_structs(ex: CExport):
 
     class State(ctypes.Structure):
         _fields_ = [("z", real_t * max(ex.n_z, 1)), ("theta_hat", real_t * ex.r), ("u", real_t), ("u_cmd", real_t),
-                    *[(name, real_t) for name, _ in ex.memories], ("k", ctypes.c_long)]  # fmt: skip
+                    *[(name, real_t) for name, _ in ex.memories], ("t0", ctypes.c_double), ("k", ctypes.c_uint32),
+                    ("wraps", ctypes.c_uint32)]  # fmt: skip
 
     return Params, State
