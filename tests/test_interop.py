@@ -150,3 +150,72 @@ def test_with_sign_x2_python_control_s_default_tolerances_finish_and_agree_to_th
     resp = ct.input_output_response(sys_, T, 0, y0)  # python-control's defaults
     gap = np.max(np.abs(resp.states[:2].T - res.x))
     assert gap < 2e-3 and np.max(np.abs(res.x - fine.x)) > 1e-3  # both first-order: no 1e-6 to be had here
+
+
+# -- the sampled-data controller as a discrete system (issue 27, item 10) ------------------------------------
+
+
+CASE = ac.Plant(2, ["sign(x2)", "x1", "x2"], [0.3, 0.1, 0.3])
+
+
+def _discrete_plant(plant, theta, ts, substeps):
+    """The plant x1' = x2, x2' = u - theta^T phi(x) as a discrete system: RK4 substeps of Ts with u held (ZOH),
+    as a sampled-data run integrates it; its outputs are the true x (y1, y2)."""
+    h = ts / substeps
+    th = np.asarray(theta, dtype=float)
+
+    def f(x, u):
+        return np.array([x[1], u - (th[0] * np.sign(x[1]) + th[1] * x[0] + th[2] * x[1])])
+
+    def upd(t, x, u, params):
+        for _ in range(substeps):
+            k1 = f(x, u[0])
+            k2 = f(x + 0.5 * h * k1, u[0])
+            k3 = f(x + 0.5 * h * k2, u[0])
+            k4 = f(x + h * k3, u[0])
+            x = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        return x
+
+    return ct.nlsys(upd, lambda t, x, u, params: x, inputs=["u"], outputs=["y1", "y2"], states=["x1", "x2"],
+                    dt=ts, name="plant")  # fmt: skip
+
+
+@pytest.mark.parametrize("law", [ac.laws.SpeedGradient(gamma=120.0), ac.laws.Huang(q="1")], ids=["sg", "huang"])
+def test_the_discrete_controller_in_a_python_control_loop_gives_the_sampled_run_s_u(law):
+    """controller_system(..., ts=Ts) with a current limit and a filtered velocity, closed by control.interconnect
+    around a discretized plant: u_k and theta_hat_k are the sampled-data run's to 1e-12 (the plant's RK4 here is
+    NumPy's, which rounds in other places than the kernel's: measured ~1e-15)."""
+    ts, sub, t_end = 1e-3, 10, 3.0
+    act, sens = ac.Actuator(u_max=3.0), ac.Sensors(velocity="filtered", tau=5e-3)
+    res = ac.simulate(CASE, K, law, ac.Reference("cos(t)"), x0=[0.5, 0.0], t_end=t_end,
+                      controller=ac.Sampled(ts=ts, substeps=sub), sensors=sens, actuator=act)  # fmt: skip
+    ctrl = interop.controller_system(CASE, K, law, ts=ts, reference=ac.Reference("cos(t)"), actuator=act,
+                                     sensors=sens)  # fmt: skip
+    assert ctrl.isdtime(strict=True) and ctrl.dt == ts
+    assert list(ctrl.input_labels) == ["y1", "y2"] and list(ctrl.output_labels)[:2] == ["u", "u_cmd"]
+    assert list(ctrl.state_labels) == ctrl.controller.loop.names_of("law", "memory")
+    loop = ct.interconnect([_discrete_plant(CASE, [0.3, 0.1, 0.3], ts, sub), ctrl], inplist=[],
+                           outlist=["u", "controller.u_cmd", *[f"controller.theta_hat{i + 1}" for i in range(3)]],
+                           dt=ts)  # fmt: skip
+    x0 = np.concatenate([[0.5, 0.0], ctrl.initial_state([0.5, 0.0])])
+    T = np.arange(res.time.size) * ts
+    resp = ct.input_output_response(loop, T, 0, x0)
+    U, TH = resp.outputs[0], resp.outputs[2:].T
+    assert np.abs(U).max() == 3.0 and np.abs(resp.outputs[1]).max() > 3.0  # it saturated: u_cmd beyond the limit
+    assert np.abs(U - res.u).max() <= 1e-12 * np.abs(res.u).max()
+    assert np.abs(TH - res.theta_hat).max() <= 1e-12 * max(1.0, np.abs(res.theta_hat).max())
+
+
+def test_the_discrete_controller_takes_the_reference_as_inputs_without_a_formula():
+    ts = 1e-3
+    res = ac.simulate(CASE, K, ac.laws.SpeedGradient(gamma=120.0), ac.Reference("cos(t)"), x0=[0.5, 0.0], t_end=0.5,
+                      controller=ac.Sampled(ts=ts))  # fmt: skip
+    ctrl = interop.controller_system(CASE, K, ac.laws.SpeedGradient(gamma=120.0), ts=ts)
+    assert list(ctrl.input_labels) == ["y1", "y2", "xd1", "xd2", "x1d_n"]
+    Y = np.column_stack([res.extra["y1"], res.extra["y2"]])
+    R = np.column_stack([np.cos(res.time), -np.sin(res.time), -np.cos(res.time)])
+    x = ctrl.initial_state(Y[0], 0.0, R[0])
+    for k, t in enumerate(res.time):
+        u = ctrl.output(t, x, np.concatenate([Y[k], R[k]]))
+        x = ctrl.dynamics(t, x, np.concatenate([Y[k], R[k]]))
+        assert abs(u[0] - res.u[k]) <= 1e-12 * max(1.0, abs(res.u[k]))

@@ -7,6 +7,9 @@
   ``x1d_n`` (the feed-forward x1d^(n)), states the law's z, outputs ``u`` and ``theta_hat1..r``.
   Interconnected with :func:`plant_system` by ``control.interconnect`` (the signal names match),
   it is the closed loop, so users can add their own filters, saturations or observers between.
+  With ``ts=Ts`` it is the sampled-data controller instead, the one :func:`adaptcomp.export_c`
+  prints: a discrete system (dt = Ts) on :class:`adaptcomp.Controller`, with its actuator, its
+  velocity estimator and its memories as states.
 * :func:`closed_loop_system` is the whole loop with its reference: no inputs, states
   [x, z, (the reference model's states)], outputs x, x^d, e, theta_hat and u.
 
@@ -34,7 +37,7 @@ from ..kernel.loop import ClosedLoop, assemble_with_values
 from ..parts.reference import Reference
 from ..parts.reference_model import Interpolated, sample_values
 
-__all__ = ["to_timeresponse", "plant_system", "controller_system", "closed_loop_system"]
+__all__ = ["to_timeresponse", "plant_system", "controller_system", "discrete_controller_system", "closed_loop_system"]
 
 
 def _control():
@@ -202,10 +205,13 @@ def plant_system(plant, *, name: str = "plant"):
     return system
 
 
-def controller_system(plant, control, law, *, name: str = "controller"):
+def controller_system(plant, control, law, *, name: str = "controller", ts: float | None = None, reference=None,
+                      delay: bool = False, actuator=None, velocity: str = "measured", tau: float | None = None,
+                      sensors=None):  # fmt: skip
     """The adaptive controller (the linearizing control and the law) as a ``control.NonlinearIOSystem``.
 
-    It uses the plant's basis and order, never its true theta.
+    It uses the plant's basis and order, never its true theta.  Without ``ts`` it is the continuous
+    controller; with ``ts`` the sampled-data one (:func:`discrete_controller_system`).
 
     Parameters
     ----------
@@ -218,6 +224,11 @@ def controller_system(plant, control, law, *, name: str = "controller"):
         The update law.
     name : str
         The system's name.
+    ts : float, optional
+        The sample period: the discrete controller of :func:`discrete_controller_system`, which the
+        remaining arguments configure.
+    reference, delay, actuator, velocity, tau, sensors
+        With ``ts`` only: as :class:`adaptcomp.Controller` takes them.
 
     Returns
     -------
@@ -227,6 +238,10 @@ def controller_system(plant, control, law, *, name: str = "controller"):
         xd0 = [xd1..xdn, x1d_n] at t0.
     """
     _plant(plant)
+    if ts is not None:
+        return discrete_controller_system(plant, control, law, ts=ts, reference=reference, delay=delay,
+                                          actuator=actuator, velocity=velocity, tau=tau, sensors=sensors,
+                                          name=name)  # fmt: skip
     control = _as_control(control)
     ct = _control()
     loop, values = assemble_with_values(plant, control, law, Reference("0"))  # x^d comes in as inputs
@@ -254,6 +269,75 @@ def controller_system(plant, control, law, *, name: str = "controller"):
         return init(0.0, [*x0, *check.vector("xd0", xd0, n + 1, what="xd1..xdn and x1d_n")])
 
     system.initial_state = initial_state
+    return system
+
+
+def discrete_controller_system(model, control, law, *, ts: float, reference=None, delay: bool = False,
+                               actuator=None, velocity: str = "measured", tau: float | None = None, sensors=None,
+                               name: str = "controller"):  # fmt: skip
+    """The sampled-data controller as a discrete ``control.NonlinearIOSystem`` (dt = Ts).
+
+    It is :class:`adaptcomp.Controller` (and so the exported C and the controller of a sampled-data run):
+    at sample k its output is the applied u_k and the estimate that produced it, from the measurement
+    y_k, and its update is the law's Euler step and the memories for the next sample.
+
+    Parameters
+    ----------
+    model : Plant or Model
+        The compensator's model (its basis; its theta for nothing but V).
+    control : LinearizingControl or sequence of float
+        The linearizing control, or its gains.
+    law : adaptcomp.laws.Law
+        The update law.
+    ts : float
+        The sample period, the system's dt.
+    reference : Reference, optional
+        The reference formula; None (the default): x^d and x1d^(n) are inputs at each sample.
+    delay, actuator, velocity, tau, sensors
+        As :class:`adaptcomp.Controller` takes them.
+    name : str
+        The system's name.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        Inputs ``y1..yn`` (the measured x1..xn), and ``xd1..xdn``, ``x1d_n`` when the reference is given;
+        states the law's and the memories' (``state_names``); outputs ``u``, ``u_cmd`` and
+        ``theta_hat1..r``. Its ``initial_state(y0, t0=0.0, ref0=None)`` is the controller's state after
+        its reset from the first measurement.
+    """
+    from .controller import Controller
+
+    control = _as_control(control)
+    ct = _control()
+    ctl = Controller(control, law, reference, model=model, ts=ts, delay=delay, actuator=actuator,
+                     velocity=velocity, tau=tau, sensors=sensors)  # fmt: skip
+    loop, n, r = ctl.loop, ctl.n, ctl.r
+    idx = loop.indices("law", "memory")
+    given = reference is None
+    inputs = [f"y{i + 1}" for i in range(n)] + ([f"xd{i + 1}" for i in range(n)] + ["x1d_n"] if given else [])
+
+    def sample(t, x, inp):
+        """One sample of the controller from the state x and the inputs: (its outputs, its next state)."""
+        ctl._y[idx] = x
+        ctl._k = max(ctl._k, 1)
+        ctl._t_prev = -np.inf  # python-control's t is the sample's: the controller's order check is its own
+        ref = inp[n:] if given else None
+        ctl.step(float(t), [float(v) for v in inp[:n]], ref)
+        out = np.array([ctl.u, ctl.u_cmd, *ctl.theta_hat])
+        return out, ctl._y[idx].copy()
+
+    system = ct.nlsys(lambda t, x, inp, params: sample(t, x, inp)[1],
+                      lambda t, x, inp, params: sample(t, x, inp)[0],
+                      inputs=inputs, outputs=["u", "u_cmd"] + [f"theta_hat{i + 1}" for i in range(r)],
+                      states=loop.names_of("law", "memory"), dt=ctl.ts, name=name)  # fmt: skip
+
+    def initial_state(y0, t0: float = 0.0, ref0=None):
+        ctl.reset(y0, t0, ref0)
+        return ctl._y[idx].copy()
+
+    system.initial_state = initial_state
+    system.controller = ctl
     return system
 
 
