@@ -81,8 +81,9 @@ def controller_loop(control: LinearizingControl, law: Law, reference: Reference 
     if isinstance(reference, ReferenceModel):
         raise NotApplicable(
             "a Controller takes a Reference formula (x1d(t), differentiated n times) or reference=None (x^d and "
-            "x1d^(n) given at each step, e.g. from the drive's trajectory generator); a ReferenceModel's states "
-            "would be integrated with the plant, which a controller does not have",
+            "x1d^(n) given at each step, e.g. from the drive's trajectory generator, or from the reference model's "
+            "own C block that adaptcomp export --reference input writes); a ReferenceModel's states would be "
+            "integrated with the plant, which a controller does not have (from_scenario: reference='input')",
             field="reference",
         )
     if reference is not None and not isinstance(reference, Reference):
@@ -202,14 +203,17 @@ class Controller:
             self._step_fn = lambda t, k, ts, given, skip, f=m.ctl_step: f(t, k, ts, *arrays, given, skip)
 
     @classmethod
-    def from_scenario(cls, scenario, law: str | None = None, *, ts: float | None = None) -> Controller:
+    def from_scenario(cls, scenario, law: str | None = None, *, ts: float | None = None,
+                      reference: str = "generated") -> Controller:  # fmt: skip
         """The controller of one law of a scenario (by its label; the only law if there is one).
 
         ``scenario`` is a :class:`~adaptcomp.scenario.Scenario`, the path of a scenario file or
         the name of a shipped scenario (``"yoo-yang-2005"``).  The scenario's model (or its
         plant, when truth = model), control, reference and actuator are taken; ``ts`` defaults
         to its ``[controller] ts``, and its ``[sensors] velocity`` (and ``tau``) to the
-        controller's velocity.
+        controller's velocity.  ``reference``: ``"generated"`` (the scenario's formula) or
+        ``"input"`` (x^d and x1d^(n) given at each step, as ``reference=None``: the way for a
+        scenario whose reference is a reference model).
         """
         from ..files.scenario import Scenario, find, load
 
@@ -221,8 +225,11 @@ class Controller:
         if law is not None and not isinstance(law, str):
             raise InputError(f"law must be the label of one of the scenario's laws, got {check.show(law)}",
                              field="law")  # fmt: skip
-        return cls(scenario.control, pick_law(scenario, law).law, scenario.reference,
-                   **scenario_settings(scenario, ts))  # fmt: skip
+        if reference not in ("generated", "input"):
+            raise InputError(f"reference must be 'generated' or 'input', got {check.show(reference)}",
+                             field="reference")  # fmt: skip
+        return cls(scenario.control, pick_law(scenario, law).law, scenario.reference if reference == "generated"
+                   else None, **scenario_settings(scenario, ts))  # fmt: skip
 
     # -- the state ---------------------------------------------------------------------------
 

@@ -232,9 +232,13 @@ def export_scenario(scenario, law: str | None = None, *, ts: float | None = None
     spec = pick_law(scenario, law)
     if reference not in ("generated", "input"):
         raise InputError(f"reference must be 'generated' or 'input', got {check.show(reference)}", field="reference")
-    if not isinstance(scenario.reference, Reference):
-        raise NotApplicable(f"{scenario.file}: the reference is a reference model, whose states a controller does "
-                            "not integrate; give [reference] x1d = a formula", field="reference")  # fmt: skip
+    model_ref = not isinstance(scenario.reference, Reference)
+    if model_ref and reference == "generated":
+        raise NotApplicable(f"{scenario.file}: the reference is a reference model, which is not a formula the "
+                            "controller can generate: export with reference = 'input' (--reference input), and the "
+                            "drive's trajectory generator, or the reference model's own block (<prefix>refmodel.c, "
+                            "written beside the controller), gives x^d and x1d^(n) at each sample",
+                            field="reference")  # fmt: skip
     settings = scenario_settings(scenario, ts)
     ts = settings["ts"]
     sim = scenario.simulation
@@ -253,8 +257,8 @@ def export_scenario(scenario, law: str | None = None, *, ts: float | None = None
                        delay=settings["delay"]), "sensors": None})  # fmt: skip
     loop, values = assemble_with_values(scenario.plant, scenario.control, spec.law, scenario.reference, truth)
     example = {"loop": loop, "p": loop.pack(values), "x0": scenario.x0, "t_end": span, "substeps": substeps,
-               "every": max(1, samples // 100)}  # fmt: skip
-    return export_c(
+               "every": max(1, samples // 100), "refmodel": model_ref}  # fmt: skip
+    ex = export_c(
         scenario.control,
         spec.law,
         scenario.reference if reference == "generated" else None,
@@ -263,6 +267,11 @@ def export_scenario(scenario, law: str | None = None, *, ts: float | None = None
         prefix=prefix,
         example=example,
     )
+    if model_ref:  # the reference model as a block of its own, for a drive without a trajectory generator
+        from .crefmodel import refmodel_files
+
+        ex.files.update(refmodel_files(loop, example["p"], prefix=prefix, ts=ts, substeps=substeps))
+    return ex
 
 
 def ctypes_structs(ex: CExport):

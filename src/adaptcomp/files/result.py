@@ -345,7 +345,7 @@ class Result:
         control.TimeResponseData
             Outputs x, e, theta_hat (and V); input u; states x and z.
         """
-        from ..deploy.interop import to_timeresponse
+        from ..deploy.timeresponse import to_timeresponse
 
         return to_timeresponse(self)
 
