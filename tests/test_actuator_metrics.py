@@ -23,16 +23,20 @@ NEW = ["saturated_fraction_window", "saturated_fraction_tail", "rms_du_window", 
 
 
 def on_the_fly(acc, t, s, opts):
-    """An accumulator's kernel lines run as plain Python over (t, s), one sample at a time, as the batch does."""
-    raw = [0.0] * acc.slots
+    """An accumulator's kernel lines run as plain Python over (t, s), one sample at a time, as the batch does:
+    its slots NaN until its start lines set them, at an offset of 8 among other accumulators' slots, which it
+    must leave alone."""
+    k = 8  # more than any slot index an accumulator writes past its own: k - j must not wrap round
+    raw = [math.nan] * (acc.slots + 2 * k)
     env = {"math": math, "raw": raw, "opts": [opts[k] for k in OPTIONS]}
     for i in range(t.size):
         ti = float(t[i])
         env.update(s=float(s[i]), t=ti, h=float(t[i] - t[i - 1]) if i else 0.0, late=ti >= opts["after"] - 1e-12,
                    inwin=opts["window_start"] - 1e-12 <= ti <= opts["window_end"] + 1e-12,
                    intail=ti >= opts["tail_start"] - 1e-12)  # fmt: skip
-        exec("\n".join(acc.start_code(0) if i == 0 else acc.step_code(0)) or "pass", env)
-    return float(acc.finish(np.array([raw]), opts)[0])
+        exec("\n".join(acc.start_code(k) if i == 0 else acc.step_code(k)) or "pass", env)
+    assert all(math.isnan(v) for v in raw[:k] + raw[k + acc.slots :]), raw  # the other accumulators' slots
+    return float(acc.finish(np.array([raw[k : k + acc.slots]]), opts)[0])
 
 
 # u over t = 0..6 s; its steps are +4, -4, +4, 0, -4, 0: the step of 0 at t = 4 neither reverses nor forgets
@@ -166,3 +170,36 @@ def test_the_new_metrics_are_declared_once_for_every_loop():
     names = metric_names(2, 3)
     assert [n for n in names if n in NEW] == NEW
     assert set(NEW) <= set(metric_names(3, 1))
+
+
+# -- the level itself, and reversals at the start of a run (written in the mutation run of the accumulators) --
+
+
+def test_a_sample_exactly_at_the_level_counts_as_at_the_limit_both_ways():
+    acc = FractionAtLeast()
+    at = np.full(7, SATURATED)
+    assert acc.series(T7, at, OPTS) == on_the_fly(acc, T7, at, OPTS) == 1.0
+
+
+ALL = {**OPTS, "window_start": 0.0, "window_end": 6.0}  # t = 0..6, every step in the window
+START = [  # signal, its reversals over the 6 s
+    # a fall first (nothing before it to reverse), a pause, then a rise: one reversal, across the pause
+    (np.array([1.0, 0.0, 0.0, 1.0, 1.0, 1.0, 1.0]), 1 / 6),
+    # a pause first (no direction yet), a fall (not a reversal), a pause, a rise, a pause, a fall: two
+    (np.array([1.0, 1.0, 0.0, 0.0, 1.0, 1.0, 0.0]), 2 / 6),
+]
+
+
+@pytest.mark.parametrize("s, expected", START, ids=["fall-first", "pause-first"])
+def test_the_first_steps_of_a_run_reverse_only_a_direction_already_taken_both_ways(s, expected):
+    acc = ReversalRate()
+    assert acc.series(T7, s, ALL) == on_the_fly(acc, T7, s, ALL) == expected
+
+
+@pytest.mark.parametrize("acc, s, expected", [
+    (FractionAtLeast(), np.abs(U) / 5.0, 3 / 7),  # at the limit at t = 1, 3, 4 of t = 0..6
+    (StepRMS(), U, math.sqrt(4 * 16 / 6)),  # the steps +4, -4, +4, 0, -4, 0
+    (ReversalRate(), U, 3 / 6),  # reversals at t = 2, 3 and 5
+], ids=["FractionAtLeast", "StepRMS", "ReversalRate"])  # fmt: skip
+def test_a_range_that_holds_the_run_s_first_sample_counts_it_both_ways(acc, s, expected):
+    assert acc.series(T7, s, ALL) == on_the_fly(acc, T7, s, ALL) == expected

@@ -3,6 +3,7 @@ times what one count or 3 sigma of noise moves each measured channel by, the vel
 estimator, against u_max; in ``adaptcomp check``, ``simulate`` and ``sweep``."""
 
 import math
+import os
 import warnings
 
 import numpy as np
@@ -12,6 +13,8 @@ import adaptcomp as ac
 from _helpers import encoder_text
 from adaptcomp.cli import main
 from adaptcomp.files.scenario import loads
+from adaptcomp.parts.noise_gain import check_noise_gain, noise_terms
+from adaptcomp.parts.realism import Realism
 
 
 def test_the_velocity_gains_are_those_of_the_estimators_equations():
@@ -84,3 +87,66 @@ def test_simulate_and_sweep_give_the_same_warning():
         ac.simulate(sc.plant, sc.control, ac.laws.NoCompensation(), sc.reference, x0=[0.5, 0.0], t_end=0.1,
                     controller=ac.Sampled(ts=1e-3, substeps=1), sensors=ac.Sensors(noise=[0.0, 0.1]),
                     actuator=ac.Actuator(u_max=5.0))  # fmt: skip
+
+
+# -- each channel's term, and the warning's edges (written in the mutation run of noise_gain.py) -----------
+
+
+CONTROL = ac.LinearizingControl(gains=[10, 5])
+
+
+def test_noise_terms_number_each_measured_channel_with_its_count_and_its_noise():
+    sensors = ac.Sensors(noise=[0.1, 0.0], quantize={"x1": 0.01, "x2": 0.02})  # a measured velocity
+    (i1, v1, w1), (i2, v2, w2) = noise_terms(sensors, CONTROL, 1e-3)
+    assert (i1, i2) == (1, 2)
+    assert v1 == pytest.approx(10 * (0.01 + 3 * 0.1), rel=1e-12) and v2 == pytest.approx(5 * 0.02, rel=1e-12)
+    assert w1 == "k1 = 10 times 0.31 (one count on y1: 0.01; 3 sigma of the noise on y1: 0.3)"
+    assert w2 == "k2 = 5 times 0.02 (one count on y2: 0.02)"
+
+
+def test_an_estimated_velocity_with_no_quantum_on_x1_carries_x1_s_noise_alone():
+    ts, sigma = 1e-3, 1e-4
+    sensors = ac.Sensors(noise=[sigma, 0.0], velocity="difference")  # y2 = (y1_k - y1_(k-1)) / Ts: g_n = sqrt 2 / Ts
+    (i1, v1, w1), (i2, v2, w2) = noise_terms(sensors, CONTROL, ts)
+    assert (i1, i2) == (1, 2)
+    assert v1 == pytest.approx(10 * 3 * sigma, rel=1e-12)
+    assert v2 == pytest.approx(5 * 3 * math.sqrt(2) / ts * sigma, rel=1e-12)  # 2.12
+    assert w1 == "k1 = 10 times 0.0003 (3 sigma of the noise on y1: 0.0003)"
+    assert w2 == "k2 = 5 times 0.424 (3 sigma of x1's noise on the difference velocity y2: 0.424)"
+
+
+def test_the_warning_holds_at_u_max_exactly_and_names_the_gain_of_the_largest_term():
+    sampled = ac.Sampled(ts=1e-3, substeps=1)
+    at_limit = Realism(controller=sampled, sensors=ac.Sensors(noise=[0.0, 0.5]), actuator=ac.Actuator(u_max=7.5))
+    with pytest.warns(ac.SaturationWarning) as got:  # 5 x 3 x 0.5 = 7.5 >= 7.5: reached
+        (message,) = check_noise_gain(CONTROL, at_limit)
+    assert [str(w.message) for w in got] == [message]
+    assert "= 7.5 >= u_max = 7.5 at Ts = 0.001" in message and message.endswith("or a smaller k2 lowers it")
+    # k1 x 3 x 0.2 = 6 on y1 against k2 x 0.01 = 0.05 on y2: k1's term is the larger, though k2's comes last
+    k1_worst = Realism(controller=sampled, sensors=ac.Sensors(noise=[0.2, 0.0], quantize={"x2": 0.01}),
+                       actuator=ac.Actuator(u_max=5.0))  # fmt: skip
+    with pytest.warns(ac.SaturationWarning):
+        (message,) = check_noise_gain(CONTROL, k1_worst)
+    assert "= 6.05 >= u_max = 5" in message and message.endswith("or a smaller k1 lowers it")
+
+
+def test_no_warning_without_a_limit_on_u_sensors_or_a_control():
+    noisy, sampled = ac.Sensors(noise=[0.0, 0.5]), ac.Sampled(ts=1e-3, substeps=1)
+    rate_only, limited = ac.Actuator(rate_max=1.0), ac.Actuator(u_max=1.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ac.SaturationWarning)
+        assert check_noise_gain(CONTROL, Realism(controller=sampled, sensors=noisy, actuator=rate_only)) == []
+        assert check_noise_gain(CONTROL, Realism(controller=sampled, actuator=limited)) == []
+        assert check_noise_gain(None, Realism(controller=sampled, sensors=noisy, actuator=limited)) == []
+
+
+def test_simulate_s_warning_points_at_the_line_that_called_simulate():
+    if "MUTANT_UNDER_TEST" in os.environ:  # mutmut's trampolines add frames between simulate and the warning
+        pytest.skip("the stack is mutmut's under mutation testing; this test is checked on plain copies")
+    sc = loads(encoder_text(t_end=2.0))
+    with pytest.warns(ac.SaturationWarning) as got:
+        ac.simulate(sc.plant, sc.control, ac.laws.NoCompensation(), sc.reference, x0=[0.5, 0.0], t_end=0.01,
+                    controller=ac.Sampled(ts=1e-3, substeps=1), sensors=ac.Sensors(noise=[0.0, 0.5]),
+                    actuator=ac.Actuator(u_max=5.0))  # fmt: skip
+    (w,) = [w for w in got if issubclass(w.category, ac.SaturationWarning)]
+    assert w.filename == __file__

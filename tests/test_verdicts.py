@@ -138,3 +138,29 @@ def test_the_realism_and_robust_tables_carry_the_verdict():
     assert "| 0/1 | ok |" in lines[3]
     row = robust_study._row("sg", df[df["law"] == "none"].assign(theta_hat_final1=0.3, max_abs_u_tail=1.0), seeds=False)
     assert row.startswith("| sg | 0/1 | ok |") and robust_study.HEAD[0].count("|") == robust_study.HEAD[1].count("|")
+
+
+# -- the edges of a verdict (written in the mutation run of verdicts.py) ----------------------------------
+
+
+def test_a_verdict_holds_at_its_thresholds_exactly_and_a_u_of_zero_never_chatters():
+    edge = {"saturated_fraction_window": 0.01, "chatter_rate_window": 20.0, "rms_du_window": 0.5,
+            "max_abs_u_window": 5.0}  # fmt: skip
+    # 1 % at the limit, 20 reversals per second, steps of 0.5 = 0.1 x 5: each at its default threshold
+    assert verdicts.verdict(edge, {}) == "saturated 1 %, chattering"
+    below = {"saturated_fraction_window": 0.0099, "chatter_rate_window": 19.9}
+    assert verdicts.verdict({**edge, **below}, {}) == "ok"
+    assert verdicts.verdict({**edge, "rms_du_window": 0.499}, {}) == "saturated 1 %"
+    # no steps and no u: 0 >= 0.1 x 0, but a u that never moves does not chatter
+    assert verdicts.verdict({**edge, "rms_du_window": 0.0, "max_abs_u_window": 0.0}, {}) == "saturated 1 %"
+
+
+def test_a_group_s_verdict_uses_the_thresholds_given_and_a_missing_metric_decides_nothing():
+    bang = {"saturated_fraction_window": 0.45, "chatter_rate_window": 800.0, "rms_du_window": 3.5,
+            "max_abs_u_window": 5.0}  # fmt: skip
+    df = pd.DataFrame([{"status": "ok", **bang}, {"status": "ok", **bang}])
+    assert verdicts.group_verdict(df) == verdicts.group_verdict(df, {}) == "saturated 45 %, chattering"
+    assert verdicts.group_verdict(df, {"saturated_warn": 0.5, "chatter_warn": 900.0}) == "ok"
+    assert verdicts.group_verdict(df, {"saturated_warn": 0.5}) == "chattering"
+    # without max |u| the steps cannot be weighed: no chatter is called
+    assert verdicts.group_verdict(df.drop(columns=["max_abs_u_window"])) == "saturated 45 %"
