@@ -293,6 +293,8 @@ def _example(ex: CExport, pr: _CPrinter, *, loop: ClosedLoop, p: np.ndarray, x0,
         bind.setdefault(sym, dpr.lit(float(p[i])))  # the plant's numbers, as literals
     lines, _ = _c_lines(body, {t: t for t, _ in dys}, bind, dpr, "double", {"u", "t"},
                         "the example's plant cannot compute")  # fmt: skip
+    sense_fn, measure, sensed = _sense(loop, p, P, G)
+    measured = f"the scenario's sensors measure it ({sensed})" if sense_fn else "the controller measures y = x exactly"
     nx = len(plant_states)
     z0 = [0.0] * nx
     for j, i in enumerate(pos):
@@ -322,7 +324,8 @@ def _example(ex: CExport, pr: _CPrinter, *, loop: ClosedLoop, p: np.ndarray, x0,
  *
  * The plant (its truth: x1' = x2, ..., xn' = b u - F(x, w, t)) is integrated in double by
  * {substeps} RK4 substeps per sample with u held (zero-order hold), as adaptcomp's sampled-data
- * runs do; the controller measures y = x exactly.  Build and run:
+ * runs do; {measured}.
+ * Build and run:
  *     cc -std=c99 -O2 -o example example_main.c {sources} -lm && ./example
  * It prints t, u and theta_hat every {every} samples (and at the end).
  */
@@ -339,7 +342,7 @@ static void plant_rhs(double t, const double *x, double u, double *dx)
 }}
 
 {chr(10).join(ref_fn)}
-
+{sense_fn}
 int main(void)
 {{
     {P}params p;
@@ -354,8 +357,7 @@ int main(void)
     printf("# t u{"".join(f" theta_hat{j + 1}" for j in range(ex.r))}\\n");
     for (k = 0; k <= samples; ++k) {{
         const double t = (double)k * ts;
-        for (i = 0; i < {G}N; ++i)
-            y[i] = ({P}real)x[i];
+{measure}
 {ref_call}        if (k == 0 && (err = {P}reset(&s, &p, ({P}real)t, y, {ref_arg})) != {G}OK) {{
             fprintf(stderr, "reset failed (%d)\\n", err);
             return 1;
@@ -383,6 +385,62 @@ int main(void)
     return 0;
 }}
 """
+
+
+class _SensePrinter(_CPrinter):
+    """The example's sensors in double: the run's seeded noise is :func:`normal` of the kernel's C template."""
+
+    def _print_Normal(self, expr):
+        seed, run, k, ch = (self._print(a) for a in expr.args)
+        return f"normal((int64_t)({seed}), (int64_t)({run}), (int64_t)({k}), (int64_t)({ch}))"
+
+
+def _normal_c() -> str:
+    """The C of the run's noise (``mix`` and ``normal``), as the C kernel's template defines it."""
+    from ..kernel.cbackend import template
+
+    text = template()
+    start = text.index("static uint64_t mix(uint64_t x) {")
+    body = text.index("static double normal(i64 seed, i64 run, i64 k, i64 ch) {", start)
+    end = text.index("\n}\n", body) + 3
+    return "typedef int64_t i64;\n\n" + text[start:end]
+
+
+def _sense(loop: ClosedLoop, p: np.ndarray, P: str, G: str) -> tuple[str, str, str]:
+    """The example's sensors, printed from the truth loop's program (its measurement stage: the noise and the
+    encoder, with the loop's numbers as literals): the function, its call in the sample loop and what it is.
+    ("", y = x, "") where the scenario has neither."""
+    prog = loop.sampled.program
+    items = [(sym.name, sp.sympify(e)) for sym, e in prog.stage("measure")]
+    if all(sp.sympify(e) == x for (_, e), x in zip(items, prog.x)) and len(items) == len(prog.x):
+        return "", f"        for (i = 0; i < {G}N; ++i)\n            y[i] = ({P}real)x[i];", ""
+    pr = _SensePrinter(False)
+    bind = {x: f"x[{i}]" for i, x in enumerate(prog.x)}
+    for i, sym in enumerate(s for b in loop.blocks for s in b.symbols):
+        bind.setdefault(sym, pr.lit(float(p[i])))
+    targets = {y.name: f"ym[{i}]" for i, y in enumerate(prog.y)}
+    lines, _ = _c_lines(items, targets, bind, pr, "double", {prog.k.name}, "the example's sensors cannot compute")
+    fn = [
+        '/* the scenario\'s sensors, as its sampled-data run applies them (docs/realism.md, "Measurements") */',
+        "#include <stdint.h>",
+        _normal_c(),
+        "",
+        f"static void sense(long {prog.k.name}_, const double *x, double *ym)",
+        "{",
+        f"    const double {prog.k.name} = (double){prog.k.name}_;",
+        *lines,
+        "}",
+        "",
+    ]
+    call = [
+        "        {",
+        f"            double ym[{G}N];",
+        "            sense(k, x, ym);",
+        f"            for (i = 0; i < {G}N; ++i)",
+        f"                y[i] = ({P}real)ym[i];",
+        "        }",
+    ]
+    return "\n".join(fn), "\n".join(call), "its noise, seeded as the run's, and its encoder"
 
 
 def _readme(ex: CExport, example: dict) -> str:

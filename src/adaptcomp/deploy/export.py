@@ -252,9 +252,10 @@ def export_scenario(scenario, law: str | None = None, *, ts: float | None = None
                          field="ts") from None  # fmt: skip
     rz = scenario.realism
     substeps = rz.controller.substeps if rz.controller is not None else 1
-    # the example's plant: the scenario's truth under this controller, measured exactly
+    # the example's plant: the scenario's truth under this controller, measured by the scenario's sensors (their
+    # noise, seeded as the run's, and their quantization; the velocity estimator is the controller's)
     truth = Realism(**{**realism_kwargs(rz), "controller": Sampled(ts=ts, substeps=substeps,
-                       delay=settings["delay"]), "sensors": None})  # fmt: skip
+                       delay=settings["delay"]), "sensors": _sensed(rz.sensors)})  # fmt: skip
     loop, values = assemble_with_values(scenario.plant, scenario.control, spec.law, scenario.reference, truth)
     example = {"loop": loop, "p": loop.pack(values), "x0": scenario.x0, "t_end": span, "substeps": substeps,
                "every": max(1, samples // 100), "refmodel": model_ref}  # fmt: skip
@@ -272,6 +273,16 @@ def export_scenario(scenario, law: str | None = None, *, ts: float | None = None
 
         ex.files.update(refmodel_files(loop, example["p"], prefix=prefix, ts=ts, substeps=substeps))
     return ex
+
+
+def _sensed(sensors):
+    """The scenario's sensors as the example's plant side applies them: the noise and the encoder, with every
+    channel measured (the controller estimates the velocity); None where they add neither."""
+    from ..parts.sensors import Sensors
+
+    if sensors is None or (sensors.noise is None and not sensors.quantize):
+        return None
+    return Sensors(noise=sensors.noise, seed=sensors.seed, run=sensors.run, quantize=sensors.quantize)
 
 
 def ctypes_structs(ex: CExport):
