@@ -178,6 +178,8 @@ def cmd_check(args) -> int:
     if rz.model is not None:
         print(f"model (what the laws assume): phi = [{', '.join(rz.model.basis)}], nominal theta = "
               f"{[float(v) for v in rz.model.nominal]}")  # fmt: skip
+        for note in rz.model.describe(sc.plant.n):
+            print(f"  {note}")
     for name, part in (("controller", rz.controller), ("sensors", rz.sensors), ("actuator", rz.actuator)):
         if part is not None:
             print(f"{name}: {part!r}" + (f" (plant step h = {part.h:g}; "

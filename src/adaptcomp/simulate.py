@@ -337,6 +337,8 @@ def simulate(plant: Plant, control: LinearizingControl, law: Law, reference: Ref
                           parts=dict(prep.parts))  # fmt: skip
     if realism.controller is not None:
         res.info["controller"] = controller_info(realism)
+    if realism.model is not None and (realism.model.b is not None or realism.model.units):
+        res.info["model"] = {"b": realism.model.b, "units": dict(realism.model.units)}  # into the result's files
     warned += stiffness.check_after(plant, loop, run)
     if warned:
         res.info["warnings"] = warned

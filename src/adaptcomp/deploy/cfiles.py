@@ -489,6 +489,7 @@ if ({P}step(&s, &p, t_k, y_k, {refk}, &u) == 0) {{ /* apply u until t_(k+1) */ }
 ```
 
 `s.theta_hat` is the estimate that produced u, `s.z` the law's state ({", ".join(ex.state_names) or "none"}).
+{"".join(f"{chr(10)}- {note[0].upper() + note[1:]}." for note in ex.notes if note.startswith(("units", "u is")))}
 {ref_text}
 
 ## Parameters (`{P}params`)

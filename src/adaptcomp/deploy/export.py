@@ -197,6 +197,7 @@ def export_c(control, law, reference=None, *, model, ts: float, delay: bool = Fa
              for i, x in enumerate(prog.x) if x not in read]  # fmt: skip
     notes.append(f"{'; '.join(repr(x) for x in (realism.controller, realism.actuator) if x is not None)}: the laws "
                  "see the applied u")  # fmt: skip
+    notes += [] if realism.model is None else realism.model.describe(n)
     ex = CExport(prefix=P, precision=precision, n=n, r=r, n_z=nz, ts=realism.controller.ts,
                  generated_reference=generated, params=params, state_names=loop.names_of("law"),
                  memories=[(m.name, m.doc) for m in prog.memories], notes=notes)  # fmt: skip

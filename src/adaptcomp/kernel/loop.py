@@ -300,11 +300,13 @@ def _build(plant, control, law, reference, key, values, realism: Realism = IDEAL
     act = realism.actuator
     limited = act is not None and act.u_max is not None
     u_excess = sp.Symbol("u_excess", real=True) if limited else None  # u_cmd - sat(u_cmd), for a law that asks
+    gain = realism.model is not None and realism.model.b is not None  # the model x_n' = b u - theta^T phi
+    u_law = sp.Symbol("u_b", real=True) if gain else u  # what the law sees as u: b u (the name keeps its place)
     phi_expr = [p.subs(model_consts) for p in lawp.phi]
 
     law_values = {k[4:]: v for k, v in values.items() if k.startswith("law_")}
     ctx = LawContext(
-        n=n, r=r, t=t, x=list(x), xd=xd, e=e, s=s, phi=phi, phi_expr=phi_expr, u=u,
+        n=n, r=r, t=t, x=list(x), xd=xd, e=e, s=s, phi=phi, phi_expr=phi_expr, u=u_law,
         theta_hat=theta_hat, theta=theta_b.symbols, P=P, values=law_values, u_excess=u_excess,
     )  # fmt: skip
     eqs = law.equations(ctx)
@@ -342,6 +344,9 @@ def _build(plant, control, law, reference, key, values, realism: Realism = IDEAL
     assignments += [(theta_hat[i], sp.sympify(eqs.theta_hat[i])) for i in range(r)]
     k = k_b.symbols
     command = x1d_n - sum(k[i] * e[i] for i in range(n)) + sum(theta_hat[i] * phi[i] for i in range(r))
+    if gain:  # the command is the acceleration above over b, and the law sees b u
+        b_hat = block("model_b", (1,)).symbols[0]
+        command = command / b_hat
     if limited:
         u_max = block("act_u_max", (1,)).symbols[0]
         assignments += [(u_cmd, command), (u, sp.Max(sp.Min(u_cmd, u_max), -u_max))]
@@ -350,6 +355,8 @@ def _build(plant, control, law, reference, key, values, realism: Realism = IDEAL
             assignments.append((u_excess, u_cmd - sp.Max(sp.Min(u_cmd, u_max), -u_max)))
     else:
         assignments.append((u, command))
+    if gain:
+        assignments.append((u_law, b_hat * u))  # in a sampled loop's law_rate, u is the applied u
     if realism.model is None and plant.is_ideal:  # the paper's plant, exactly as it always was
         dxn = plant.acceleration(u, theta_b.symbols, phi, plant_consts)
         fric = None

@@ -72,6 +72,8 @@ class Realism:
     def check(self, plant: Plant) -> None:
         if self.sensors is not None:
             self.sensors.check_order(plant.n)
+        if self.model is not None:
+            self.model.check_order(plant.n)
 
     def structure(self, n: int) -> tuple:
         if self.is_ideal:
@@ -89,6 +91,8 @@ class Realism:
             view = self.model.view(plant.n)
             out["theta"] = view.theta
             out.update({f"model_c_{k}": np.array([float(v)]) for k, v in view.constants.items()})
+            if self.model.b is not None:
+                out["model_b"] = np.array([self.model.b])
         for part in (self.controller, self.actuator):
             if part is not None:
                 out.update(part.parameters())
@@ -105,6 +109,10 @@ class Realism:
                 m["constants"] = dict(self.model.constants)
             if self.model.names:
                 m["names"] = list(self.model.names)
+            if self.model.b is not None:
+                m["b"] = self.model.b
+            if self.model.units:
+                m["units"] = dict(self.model.units)
             out["model"] = m
         for name, part in (("controller", self.controller), ("sensors", self.sensors), ("actuator", self.actuator)):
             if part is not None:

@@ -72,7 +72,7 @@ _PATHS = [
     (re.compile(r"^laws(?:\[(\d+)\]|\.([^\[\]]+?))\.([A-Za-z]\w*)(?:\[(\d+)\])?$"), "law"),
     (
         re.compile(
-            r"^(plant\.friction\.\w+|plant\.b|model\.nominal\[\d+\]|(?:controller|sensors|actuator)\.[\w.\[\]]+)$"
+            r"^(plant\.friction\.\w+|plant\.b|model\.nominal\[\d+\]|model\.b|(?:controller|sensors|actuator)\.[\w.\[\]]+)$"
         ),
         "realism",
     ),
@@ -81,11 +81,11 @@ _PATHS = [
 _PARTS = {"controller": Sampled, "sensors": Sensors, "actuator": Actuator}
 ALLOWED = ("plant.theta[i], plant.x0[i], plant.constants.NAME, reference.constants.NAME, control.gains[i], "
            "control.poles[i], laws.LABEL.SETTING or laws[j].SETTING (SETTING[i] for a vector setting), "
-           "laws.LABEL.constants.NAME, plant.friction.FIELD, plant.b, model.nominal[i], "
+           "laws.LABEL.constants.NAME, plant.friction.FIELD, plant.b, model.nominal[i], model.b, "
            + ", ".join(f"{name}.{path}" for name, cls in _PARTS.items() for path in cls.PATHS))  # fmt: skip
 
 # what a realism axis' values must be: "positive", "nonnegative", "real", "integer" (>= 0), "count" (>= 1)
-RULES = {"plant_b": "nonzero", "theta": "real", "friction": "nonnegative"}
+RULES = {"plant_b": "nonzero", "model_b": "positive", "theta": "real", "friction": "nonnegative"}
 
 
 def _realism_target(path: str, sc: Scenario, ax: Axis, fail) -> None:
@@ -108,6 +108,12 @@ def _realism_target(path: str, sc: Scenario, ax: Axis, fail) -> None:
     elif head == "model":
         if rz.model is None:
             raise fail("the base scenario has no [model]")
+        if rest == "b":
+            if rz.model.b is None:
+                raise fail("the base model gives no input gain b; set model.b in the base scenario to vary it")
+            ax.name, ax.index = "model_b", 0
+            ax.rule = RULES["model_b"]
+            return
         i = int(re.search(r"\[(\d+)\]", rest).group(1))
         if i >= rz.model.r:
             raise fail(f"index {i} is out of range: model.nominal has {rz.model.r} values")
