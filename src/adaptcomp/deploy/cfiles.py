@@ -12,6 +12,7 @@ import sympy as sp
 from ..kernel.loop import ClosedLoop
 from ..kernel.printing import assignments
 from .cprint import _c_lines, _CPrinter, _prune
+from .cstate import header_part, source_part
 
 
 @dataclass
@@ -29,6 +30,9 @@ class CExport:
     state_names: list[str]
     memories: list[tuple[str, str]] = field(default_factory=list)  # the sample program's memories: field, doc
     notes: list[str] = field(default_factory=list)  # what the header says of the measurement and the actuator
+    u_memories: list[str] = field(default_factory=list)  # the memories a bumpless start seats at the previous u
+    layout: int = 0  # the state image's layout id (adaptcomp.deploy.cstate.layout_id)
+    project_call: str = ""  # the projection's call in a trial sample (none without a projection)
     files: dict[str, str] = field(default_factory=dict)
 
     def write(self, out: str | Path) -> list[Path]:
@@ -116,6 +120,7 @@ int {P}reset({P}state *s, const {P}params *p, {P}real t, const {P}real *y, const
 int {P}step({P}state *s, const {P}params *p, {P}real t, const {P}real *y, const {P}real *ref, {P}real *u);
 {f"void {P}reference(const {P}params *p, double t, {P}real *rb);" if ex.generated_reference else ""}
 double {P}time(const {P}state *s);  /* t_k of the next sample, by the controller's clock */
+{header_part(ex)}
 #endif
 """.replace("fc_real", f"{P}real")
 
@@ -251,6 +256,7 @@ int {P}step({P}state *s, const {P}params *p, {P}real t, const {P}real *y, const 
     return {G}OK;
 }}
 """
+    text += source_part(ex)
     return _tidy(text.replace("fc_real", f"{P}real").replace(f"typedef {P}real {P}real;\n\n", ""))
 
 

@@ -297,14 +297,19 @@ class Controller:
                              "at or after it", field="t")  # fmt: skip
         return t
 
-    def reset(self, y0: Sequence[float], t: float = 0.0, ref: Sequence[float] | None = None) -> Controller:
+    def reset(self, y0: Sequence[float], t: float = 0.0, ref: Sequence[float] | None = None, *,
+              theta_hat: Sequence[float] | None = None, u_prev: float | None = None) -> Controller:  # fmt: skip
         """Start again: the law's state from the first measurement y0 at t (as a sampled-data run at k = 0).
 
         The next :meth:`step` is sample 0 (call it with the same y0 and t for a run's first u).
+        A bumpless start (:mod:`adaptcomp.deploy.bumpless`): ``theta_hat``, the estimate to start
+        from (one saved at power-down, another controller's), seats the law's state where its estimate
+        at y0 is theta_hat; ``u_prev``, the u applied before, starts the rate limit and the delay.
         """
         t = check.real("t", t)
         self._ref(ref, "reset")
         yin = self._measurement(y0)
+        saved = (self._y.copy(), self._o.copy(), self._k, self._t_prev)  # a refused bumpless start restores them
         bad = self._reset_fn(t, self.ts, yin, self._y, self._p, self._rb, self._ym, self._given)
         if bad >= 0:
             if bad < self.n:
@@ -314,6 +319,29 @@ class Controller:
         self._o[:] = math.nan
         self._k = 0
         self._t_prev = t  # the first sample is at or after it
+        if theta_hat is not None or u_prev is not None:
+            from .bumpless import seat
+
+            try:
+                seat(self, yin, t, theta_hat, u_prev)
+            except Exception:  # a refused start leaves the controller as it was before this reset
+                self._y[:], self._o[:] = saved[0], saved[1]
+                self._k, self._t_prev = saved[2], saved[3]
+                raise
+        return self
+
+    def state_bytes(self) -> bytes:
+        """The controller's state as a versioned, checksummed image (:mod:`adaptcomp.deploy.state_image`)."""
+        from .state_image import encode
+
+        return encode(self)
+
+    def from_state_bytes(self, data: bytes) -> Controller:
+        """Continue from an image of :meth:`state_bytes` (of a controller of this structure): the next
+        :meth:`step` is the one the saved controller would have made."""
+        from .state_image import decode
+
+        decode(self, data)
         return self
 
     def step(self, t: float, y: Sequence[float], ref: Sequence[float] | None = None) -> float:

@@ -31,6 +31,7 @@ from ..kernel.printing import assignments
 from ..kernel.sampled_code import controller_items
 from .cfiles import CExport, _example, _header, _readme, _source
 from .cprint import _c_lines, _CPrinter, _Emitter, _program_functions, _prune
+from .cstate import layout_id
 
 __all__ = ["CExport", "export_c", "export_scenario", "ctypes_structs", "PRECISIONS"]
 
@@ -200,7 +201,10 @@ def export_c(control, law, reference=None, *, model, ts: float, delay: bool = Fa
     notes += [] if realism.model is None else realism.model.describe(n)
     ex = CExport(prefix=P, precision=precision, n=n, r=r, n_z=nz, ts=realism.controller.ts,
                  generated_reference=generated, params=params, state_names=loop.names_of("law"),
-                 memories=[(m.name, m.doc) for m in prog.memories], notes=notes)  # fmt: skip
+                 memories=[(m.name, m.doc) for m in prog.memories], notes=notes,
+                 u_memories=[m.name for m in prog.memories if m.holds_u],
+                 project_call=f"{P}project(p, ym, w.z);" if fn_proj else "")  # fmt: skip
+    ex.layout = layout_id(ex, loop.structure)
     header = _header(ex, loop)
     source = _source(ex, loop, pr, fn_ctrl, fn_law, fn_init, fn_proj, fn_ref, fn_prog)
     ex.files[f"{P}controller.h"] = header

@@ -74,7 +74,9 @@ class Memory:
 
     ``name`` is its C name (a field of the exported state struct), ``state`` its name among
     the loop's states (a column of a result), ``doc`` what it holds; ``start`` is its value
-    after a reset and ``next`` the symbol of its value for the next sample.
+    after a reset and ``next`` the symbol of its value for the next sample.  ``holds_u``: it
+    holds a u (applied or commanded), so that a bumpless start seats it at the previous
+    controller's u.
     """
 
     name: str
@@ -83,6 +85,7 @@ class Memory:
     symbol: sp.Symbol
     next: sp.Symbol
     start: sp.Expr = sp.Integer(0)
+    holds_u: bool = False
 
 
 @dataclass
@@ -160,13 +163,15 @@ class SampleContext:
             self.docs[name] = doc
         return self._params[name]
 
-    def memory(self, name: str, state: str, doc: str, start: sp.Expr = sp.Integer(0)) -> sp.Symbol:
-        """A memory state: its symbol (its value at this sample); its value after a reset is ``start``."""
+    def memory(self, name: str, state: str, doc: str, start: sp.Expr = sp.Integer(0), *,
+               holds_u: bool = False) -> sp.Symbol:  # fmt: skip
+        """A memory state: its symbol (its value at this sample); its value after a reset is ``start``
+        (a bumpless start gives the previous controller's u to those that ``holds_u``)."""
         if any(m.name == name for m in self.memories):
             raise ContractError(f"the sampled-data controller has two memories named {name!r}")
         sym = self._local(name)
         mem = Memory(name=name, state=state, doc=doc, symbol=sym, next=self._local(f"{name}_next"),
-                     start=sp.sympify(start))  # fmt: skip
+                     start=sp.sympify(start), holds_u=holds_u)  # fmt: skip
         self.memories.append(mem)
         return sym
 

@@ -44,7 +44,7 @@ class Actuator(Part):
             return
         from ..kernel.program import Clip  # the program's modules: imported when a sampled loop is built
 
-        up = ctx.memory("u_prev", "mem_u", "the applied u at the previous sample (the rate limit)")
+        up = ctx.memory("u_prev", "mem_u", "the applied u at the previous sample (the rate limit)", holds_u=True)
         rate = ctx.param("act_rate_max", 1, "the rate limit [1/s]: |u_k - u_{k-1}| <= rate_max Ts")[0]
         lim = ctx.assign("lim", rate * ctx.ts)
         ctx.remember(up, ctx.apply("u_rated", Clip(ctx.u, up - lim, up + lim)))

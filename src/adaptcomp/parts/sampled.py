@@ -77,7 +77,8 @@ class Sampled(Part):
         ctx.param("ctl_ts", 2, "the sample period Ts [s] (the law's Euler step, the velocity difference, the rate "
                   "limit)")  # fmt: skip
         if self.delay:
-            ud = ctx.memory("u_delayed", "mem_ud", "the command computed at the previous sample (the delay)")
+            ud = ctx.memory("u_delayed", "mem_ud", "the command computed at the previous sample (the delay)",
+                            holds_u=True)  # fmt: skip
             ctx.apply("u_delay", ud)
             ctx.remember(ud, ctx.command)
 

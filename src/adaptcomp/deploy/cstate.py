@@ -1,0 +1,198 @@
+"""The exported controller's bumpless start and its state image (issue 27, "Bumpless start and state
+persistence"): the C twins of :mod:`adaptcomp.deploy.bumpless` and :mod:`adaptcomp.deploy.state_image`.
+
+* ``<prefix>reset_bumpless(s, p, t, y, ref, theta_hat, u_prev)``: :func:`reset`, then the law's state
+  seated where its estimate at y is theta_hat, found as :mod:`~adaptcomp.deploy.bumpless` finds it (r + 1
+  trial samples, undone, and one r x r solve: no law by name), and the memories that hold a u at u_prev.
+  Either pointer may be NULL.  ``<PREFIX>ERR_SEAT``: no state gives theta_hat (outside the projection's
+  box, or the law's estimate is not affine in its state); the state is then the plain reset's.
+* ``<prefix>state_save(s, buf, size)`` writes the image (``<PREFIX>STATE_IMAGE_SIZE`` bytes: "FCST", the
+  version, the layout id, the payload's size, the state struct's bytes, the CRC-32 of all before it,
+  every integer little-endian) and returns its size (0: buf too small); ``<prefix>state_load(s, buf,
+  size)`` reads it back, or returns ``<PREFIX>ERR_IMAGE`` and leaves s as it was for an image that is not
+  one, of another version or layout (another controller, precision or compiler's struct), cut short or
+  damaged.  The layout id is the FNV-1a of the state struct's description: its fields and what they
+  mean (the controller's structure), and the precision.
+"""
+
+from __future__ import annotations
+
+import hashlib
+
+__all__ = ["layout_id", "header_part", "source_part", "IMAGE_VERSION"]
+
+IMAGE_VERSION = 1
+
+
+def layout_id(ex, structure) -> int:
+    """FNV-1a (32 bits) of what the state struct holds and means."""
+    text = repr((ex.precision, ex.n_z, ex.r, [name for name, _ in ex.memories],
+                 hashlib.sha256(repr(structure).encode()).hexdigest()))  # fmt: skip
+    h = 0x811C9DC5
+    for byte in text.encode():
+        h = ((h ^ byte) * 0x01000193) & 0xFFFFFFFF
+    return h
+
+
+def header_part(ex) -> str:
+    P, G = ex.prefix, ex.prefix.upper()
+    seat = ""
+    if ex.n_z == ex.r:
+        seat = (f"int {P}reset_bumpless({P}state *s, const {P}params *p, {P}real t, const {P}real *y, "
+                f"const {P}real *ref,\n    const {P}real *theta_hat, const {P}real *u_prev);\n")  # fmt: skip
+    return f"""
+#define {G}ERR_IMAGE 5        /* a state image that is not one, of another version or layout, or damaged */
+#define {G}ERR_SEAT 6         /* no state of the law gives the theta_hat of a bumpless start */
+#define {G}STATE_VERSION {IMAGE_VERSION}u
+#define {G}STATE_LAYOUT 0x{ex.layout:08x}u  /* what the state struct holds and means */
+#define {G}STATE_IMAGE_SIZE (20u + (unsigned)sizeof({P}state))
+{seat}unsigned {P}state_save(const {P}state *s, unsigned char *buf, unsigned size);
+int {P}state_load({P}state *s, const unsigned char *buf, unsigned size);
+"""
+
+
+def source_part(ex) -> str:
+    P, G, R = ex.prefix, ex.prefix.upper(), f"{ex.prefix}real"
+    eps = "1e-4" if ex.precision == "float" else "1e-9"
+    u_mems = "".join(f"        s->{name} = *u_prev;\n" for name in ex.u_memories)
+    seat = ""
+    if ex.n_z == ex.r:
+        seat = f"""
+/* theta_hat at sample 0 from the law's state z: the step's own measure, projection and control, on a copy */
+static void {P}estimate(const {P}state *s, const {P}params *p, double tk, const {R} *y, const {R} *ref,
+                         const double *z, double *th)
+{{
+    {P}state w = *s;
+    {R} ym[{G}N], rb[{G}NREF], t_hat[{G}R], mn[{max(len(ex.memories), 1)}], unew, ucmd;
+    int i;
+    for (i = 0; i < {G}NZ; ++i)
+        w.z[i] = ({R})z[i];
+    (void){P}ref_at(p, tk, ref, rb);
+    {P}measure(p, &w, y, ym, mn);
+    {ex.project_call}
+    {P}ctrl(p, ({R})tk, ym, w.z, rb, t_hat, &unew, &ucmd);
+    for (i = 0; i < {G}R; ++i)
+        th[i] = (double)t_hat[i];
+}}
+
+int {P}reset_bumpless({P}state *s, const {P}params *p, {R} t, const {R} *y, const {R} *ref,
+                   const {R} *theta_hat, const {R} *u_prev)
+{{
+    double z0[{G}R], f0[{G}R], J[{G}R][{G}R + 1], z[{G}R], th[{G}R];
+    int i, j, c, err = {P}reset(s, p, t, y, ref);
+    const double tk = (double)t;
+    if (err != {G}OK)
+        return err;
+    if (u_prev) {{
+{u_mems}        (void)0;
+    }}
+    if (!theta_hat)
+        return {G}OK;
+    for (i = 0; i < {G}R; ++i)
+        z0[i] = (double)s->z[i];
+    {P}estimate(s, p, tk, y, ref, z0, f0);
+    for (j = 0; j < {G}R; ++j) {{  /* J = d theta_hat / d z, column by column; the right side theta - F(z0) */
+        for (i = 0; i < {G}R; ++i)
+            z[i] = z0[i] + (i == j ? 1.0 : 0.0);
+        {P}estimate(s, p, tk, y, ref, z, th);
+        for (i = 0; i < {G}R; ++i)
+            J[i][j] = th[i] - f0[i];
+    }}
+    for (i = 0; i < {G}R; ++i)
+        J[i][{G}R] = (double)theta_hat[i] - f0[i];
+    for (c = 0; c < {G}R; ++c) {{  /* Gaussian elimination with partial pivoting */
+        int best = c;
+        for (i = c + 1; i < {G}R; ++i)
+            if (fabs(J[i][c]) > fabs(J[best][c]))
+                best = i;
+        if (!(fabs(J[best][c]) > 0.0))
+            return {G}ERR_SEAT;
+        for (j = 0; j <= {G}R; ++j) {{
+            const double tmp = J[c][j];
+            J[c][j] = J[best][j];
+            J[best][j] = tmp;
+        }}
+        for (i = c + 1; i < {G}R; ++i) {{
+            const double f = J[i][c] / J[c][c];
+            for (j = c; j <= {G}R; ++j)
+                J[i][j] -= f * J[c][j];
+        }}
+    }}
+    for (i = {G}R - 1; i >= 0; --i) {{
+        double acc = J[i][{G}R];
+        for (j = i + 1; j < {G}R; ++j)
+            acc -= J[i][j] * z[j];
+        z[i] = acc / J[i][i];
+    }}
+    for (i = 0; i < {G}R; ++i)
+        z[i] += z0[i];
+    {P}estimate(s, p, tk, y, ref, z, th);
+    for (i = 0; i < {G}R; ++i)
+        if (!(fabs(th[i] - (double)theta_hat[i]) <= {eps} * fmax(1.0, fabs((double)theta_hat[i]))))
+            return {G}ERR_SEAT;
+    for (i = 0; i < {G}NZ; ++i)
+        s->z[i] = ({R})z[i];
+    return {G}OK;
+}}
+"""
+    return f"""{seat}
+/* the CRC-32 of zlib (polynomial 0xEDB88320), bit by bit */
+static uint32_t {P}crc32(const unsigned char *b, unsigned n)
+{{
+    uint32_t c = 0xFFFFFFFFu;
+    unsigned i;
+    int k;
+    for (i = 0; i < n; ++i) {{
+        c ^= b[i];
+        for (k = 0; k < 8; ++k)
+            c = (c >> 1) ^ (0xEDB88320u & (0u - (c & 1u)));
+    }}
+    return c ^ 0xFFFFFFFFu;
+}}
+
+static void {P}put32(unsigned char *b, uint32_t v)
+{{
+    b[0] = (unsigned char)(v & 0xFFu);
+    b[1] = (unsigned char)((v >> 8) & 0xFFu);
+    b[2] = (unsigned char)((v >> 16) & 0xFFu);
+    b[3] = (unsigned char)((v >> 24) & 0xFFu);
+}}
+
+static uint32_t {P}get32(const unsigned char *b)
+{{
+    return (uint32_t)b[0] | ((uint32_t)b[1] << 8) | ((uint32_t)b[2] << 16) | ((uint32_t)b[3] << 24);
+}}
+
+unsigned {P}state_save(const {P}state *s, unsigned char *buf, unsigned size)
+{{
+    const unsigned n = (unsigned)sizeof({P}state);
+    const unsigned char *src = (const unsigned char *)s;
+    unsigned i;
+    if (size < {G}STATE_IMAGE_SIZE)
+        return 0u;
+    buf[0] = 'F'; buf[1] = 'C'; buf[2] = 'S'; buf[3] = 'T';
+    {P}put32(buf + 4, {G}STATE_VERSION);
+    {P}put32(buf + 8, {G}STATE_LAYOUT);
+    {P}put32(buf + 12, (uint32_t)n);
+    for (i = 0; i < n; ++i)
+        buf[16u + i] = src[i];
+    {P}put32(buf + 16u + n, {P}crc32(buf, 16u + n));
+    return {G}STATE_IMAGE_SIZE;
+}}
+
+int {P}state_load({P}state *s, const unsigned char *buf, unsigned size)
+{{
+    const unsigned n = (unsigned)sizeof({P}state);
+    unsigned char *dst = (unsigned char *)s;
+    unsigned i;
+    if (size != {G}STATE_IMAGE_SIZE || buf[0] != 'F' || buf[1] != 'C' || buf[2] != 'S' || buf[3] != 'T')
+        return {G}ERR_IMAGE;
+    if ({P}get32(buf + 4) != {G}STATE_VERSION || {P}get32(buf + 8) != {G}STATE_LAYOUT || {P}get32(buf + 12) != n)
+        return {G}ERR_IMAGE;
+    if ({P}crc32(buf, 16u + n) != {P}get32(buf + 16u + n))
+        return {G}ERR_IMAGE;
+    for (i = 0; i < n; ++i)
+        dst[i] = buf[16u + i];
+    return {G}OK;
+}}
+"""
