@@ -13,6 +13,8 @@ from ..kernel.loop import ClosedLoop
 from ..kernel.printing import assignments
 from .cprint import _c_lines, _CPrinter, _prune
 from .cstate import header_part, source_part
+from .ctune import header_part as tune_header
+from .ctune import source_part as tune_source
 
 
 @dataclass
@@ -33,6 +35,7 @@ class CExport:
     u_memories: list[str] = field(default_factory=list)  # the memories a bumpless start seats at the previous u
     layout: int = 0  # the state image's layout id (adaptcomp.deploy.cstate.layout_id)
     project_call: str = ""  # the projection's call in a trial sample (none without a projection)
+    Q: list = field(default_factory=list)  # the design's Q (row-major), for retuning the gains
     files: dict[str, str] = field(default_factory=dict)
 
     def write(self, out: str | Path) -> list[Path]:
@@ -120,7 +123,7 @@ int {P}reset({P}state *s, const {P}params *p, {P}real t, const {P}real *y, const
 int {P}step({P}state *s, const {P}params *p, {P}real t, const {P}real *y, const {P}real *ref, {P}real *u);
 {f"void {P}reference(const {P}params *p, double t, {P}real *rb);" if ex.generated_reference else ""}
 double {P}time(const {P}state *s);  /* t_k of the next sample, by the controller's clock */
-{header_part(ex)}
+{header_part(ex)}{tune_header(ex)}
 #endif
 """.replace("fc_real", f"{P}real")
 
@@ -256,7 +259,7 @@ int {P}step({P}state *s, const {P}params *p, {P}real t, const {P}real *y, const 
     return {G}OK;
 }}
 """
-    text += source_part(ex)
+    text += source_part(ex) + tune_source(ex, np.array(ex.Q))
     return _tidy(text.replace("fc_real", f"{P}real").replace(f"typedef {P}real {P}real;\n\n", ""))
 
 

@@ -205,6 +205,7 @@ def export_c(control, law, reference=None, *, model, ts: float, delay: bool = Fa
                  u_memories=[m.name for m in prog.memories if m.holds_u],
                  project_call=f"{P}project(p, ym, w.z);" if fn_proj else "")  # fmt: skip
     ex.layout = layout_id(ex, loop.structure)
+    ex.Q = control.Q.tolist()
     header = _header(ex, loop)
     source = _source(ex, loop, pr, fn_ctrl, fn_law, fn_init, fn_proj, fn_ref, fn_prog)
     ex.files[f"{P}controller.h"] = header

@@ -1,0 +1,77 @@
+"""Retuning the exported controller at run time (issue 27, item 6): fc_set_gains solves P for the new gains
+in C, and refuses gains that do not make A Hurwitz with an error code, the parameters unchanged."""
+
+import ctypes
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+import adaptcomp as ac
+from adaptcomp.deploy.export import ctypes_structs, export_c
+
+CC = shutil.which("cc")
+pytestmark = pytest.mark.skipif(CC is None, reason="no C compiler (cc) on this machine: the exported C is not built")
+CASE, THETA = ["sign(x2)", "x1", "x2"], [0.3, 0.1, 0.3]
+COS = ac.Reference("cos(t)")
+
+
+def _lib(tmp_path, control, plant, precision="double"):
+    ex = export_c(control, ac.laws.SpeedGradient(gamma=120.0), COS, model=plant, ts=1e-3, precision=precision)
+    ex.write(tmp_path)
+    lib = tmp_path / "lib.so"
+    subprocess.run([CC, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wconversion", "-shared",
+                    "-fPIC", "-o", str(lib), str(tmp_path / "fc_controller.c"), "-lm"], check=True)  # fmt: skip
+    c = ctypes.CDLL(str(lib))
+    Params, State = ctypes_structs(ex)
+    c.fc_set_gains.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
+    p = Params()
+    c.fc_default_params(ctypes.byref(p))
+    return c, p, State, (ctypes.c_float if precision == "float" else ctypes.c_double)
+
+
+GAINS = [(2, [6.0, 5.0]), (2, [100.0, 2.0]), (3, [6.0, 11.0, 6.0]), (3, [60.0, 47.0, 12.0])]
+
+
+@pytest.mark.parametrize("n, gains", GAINS)
+def test_set_gains_solves_p_as_the_design_does(tmp_path, n, gains):
+    basis = ["sign(x2)", "x1", "x2"] if n == 2 else ["sign(x3)", "x1", "x3"]
+    plant = ac.Plant(n, basis, THETA)
+    base = ac.LinearizingControl(gains=[10.0, 5.0] if n == 2 else [8.0, 14.0, 7.0], Q=np.diag(np.arange(1.0, n + 1)))
+    c, p, _, real = _lib(tmp_path, base, plant)
+    assert c.fc_set_gains(ctypes.byref(p), (real * n)(*gains)) == 0
+    want = ac.LinearizingControl(gains=gains, Q=np.diag(np.arange(1.0, n + 1))).P(n)
+    assert list(p.k) == gains
+    assert np.allclose(np.array(list(p.P)).reshape(n, n), want, rtol=1e-12, atol=1e-14)
+
+
+def test_a_retuned_controller_is_the_controller_designed_with_those_gains(tmp_path):
+    plant = ac.Plant(2, CASE, THETA)
+    res = ac.simulate(plant, ac.LinearizingControl(gains=[6.0, 5.0]), ac.laws.SpeedGradient(gamma=120.0), COS,
+                      x0=[0.5, 0.0], t_end=2.0, controller=ac.Sampled(ts=1e-3))  # fmt: skip
+    Y = np.column_stack([res.extra["y1"], res.extra["y2"]])
+    c, p, State, real = _lib(tmp_path, ac.LinearizingControl(gains=[10.0, 5.0]), plant)
+    assert c.fc_set_gains(ctypes.byref(p), (real * 2)(6.0, 5.0)) == 0
+    s, u, y = State(), ctypes.c_double(), (ctypes.c_double * 2)()
+    vp = ctypes.c_void_p
+    c.fc_reset.argtypes = [vp, vp, ctypes.c_double, vp, vp]
+    c.fc_step.argtypes = [vp, vp, ctypes.c_double, vp, vp, vp]
+    U = []
+    for i, t in enumerate(res.time):
+        y[:] = Y[i].tolist()
+        if i == 0:
+            assert c.fc_reset(ctypes.byref(s), ctypes.byref(p), t, y, None) == 0
+        assert c.fc_step(ctypes.byref(s), ctypes.byref(p), t, y, None, ctypes.byref(u)) == 0
+        U.append(u.value)
+    assert np.abs(np.array(U) - res.u).max() <= 1e-10 * np.abs(res.u).max()
+
+
+@pytest.mark.parametrize("precision", ["double", "float"])
+def test_gains_that_do_not_make_a_hurwitz_are_refused_and_change_nothing(tmp_path, precision):
+    c, p, _, real = _lib(tmp_path, ac.LinearizingControl(gains=[10.0, 5.0]), ac.Plant(2, CASE, THETA), precision)
+    before = bytes(p)
+    for gains in ([-1.0, 5.0], [6.0, -5.0], [6.0, 0.0], [0.0, 5.0], [float("nan"), 5.0], [float("inf"), 1.0]):
+        assert c.fc_set_gains(ctypes.byref(p), (real * 2)(*gains)) == 7, gains  # FC_ERR_GAINS
+        assert bytes(p) == before, gains
+    assert c.fc_set_gains(ctypes.byref(p), (real * 2)(6.0, 5.0)) == 0 and bytes(p) != before
