@@ -4,7 +4,8 @@
 
 Measured side by side in one run (the machine drifts by 20-30 %): the case study's sg controller
 (Ts = 1 ms) as ``Controller.step`` called from Python once per sample, ``Controller.run`` over a
-10 s log (per sample), the exported C's ``fc_step`` per call (``cc -O2``, 10^6 calls in a C loop),
+10 s log (per sample), the exported C's ``fc_step`` per call (``cc -O2``, 10^6 calls in a C loop), in
+double and with ``--float``,
 and the plain C loop of the case study (``../shared/bench/case_study_rk4.c``: one RK4 step with the
 law inside, four evaluations of the closed loop) per step.  Best and median of the rounds.
 Needs ``cc``.
@@ -75,12 +76,14 @@ def main() -> None:
     cc = shutil.which("cc")
     tmp = Path(tempfile.mkdtemp())
     if cc:
-        export_scenario(sc, "proposed", ts=1e-3).write(tmp)
-        (tmp / "driver.c").write_text(DRIVER)
-        subprocess.run([cc, "-O2", "-std=c99", "-D_POSIX_C_SOURCE=199309L", "-o", str(tmp / "drv"),
-                        str(tmp / "driver.c"), str(tmp / "fc_controller.c"), "-lm"], check=True)  # fmt: skip
+        for precision in ("double", "float"):
+            d = tmp / precision
+            export_scenario(sc, "proposed", ts=1e-3, precision=precision).write(d)
+            (d / "driver.c").write_text(DRIVER)
+            subprocess.run([cc, "-O2", "-std=c99", "-D_POSIX_C_SOURCE=199309L", "-o", str(d / "drv"),
+                            str(d / "driver.c"), str(d / "fc_controller.c"), "-lm"], check=True)  # fmt: skip
         subprocess.run([cc, "-O2", "-o", str(tmp / "rk4"), str(SHARED), "-lm"], check=True)
-    step_us, run_us, c_us, loop_us = [], [], [], []
+    step_us, run_us, c_us, cf_us, loop_us = [], [], [], [], []
     for r in range(args.rounds):
         ctl.reset(Y[0], 0.0)
         tic = time.perf_counter()
@@ -94,19 +97,25 @@ def main() -> None:
             ctl.run(T, Y)
         run_us.append((time.perf_counter() - tic) / (10 * T.size) * 1e6)
         if cc:
-            out = subprocess.run([str(tmp / "drv")], capture_output=True, text=True, check=True).stdout
-            c_us.append(float(re.search(r"([0-9.]+) us per call", out).group(1)))
+            for precision, into in (("double", c_us), ("float", cf_us)):
+                out = subprocess.run([str(tmp / precision / "drv")], capture_output=True, text=True, check=True).stdout
+                into.append(float(re.search(r"([0-9.]+) us per call", out).group(1)))
             out = subprocess.run([str(tmp / "rk4"), "300"], capture_output=True, text=True, check=True).stdout
             loop_us.append(float(re.search(r"([0-9.]+) ms per", out).group(1)) * 1e3 / 10_000)
         print(
             f"round {r + 1}: step {step_us[-1]:.3f} us, run {run_us[-1]:.4f} us/sample"
-            + (f", C fc_step {c_us[-1]:.4f} us, C case-study loop {loop_us[-1]:.4f} us/step" if cc else "")
+            + (
+                f", C fc_step {c_us[-1]:.4f} us (float {cf_us[-1]:.4f}), C case-study loop {loop_us[-1]:.4f} us/step"
+                if cc
+                else ""
+            )
         )
     print("\nper sample (best / median of", args.rounds, "rounds):")
     print(f"  Controller.step from Python  {stats(step_us)[0]:8.3f} / {stats(step_us)[1]:8.3f} us")
     print(f"  Controller.run over a log    {stats(run_us)[0]:8.4f} / {stats(run_us)[1]:8.4f} us")
     if cc:
         print(f"  exported C fc_step           {stats(c_us)[0]:8.4f} / {stats(c_us)[1]:8.4f} us")
+        print(f"  the same, --float            {stats(cf_us)[0]:8.4f} / {stats(cf_us)[1]:8.4f} us")
         print(
             f"  C loop of the case study     {stats(loop_us)[0]:8.4f} / {stats(loop_us)[1]:8.4f} us per RK4 step "
             "(plant + law, 4 evaluations)"
