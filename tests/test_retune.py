@@ -75,3 +75,34 @@ def test_gains_that_do_not_make_a_hurwitz_are_refused_and_change_nothing(tmp_pat
         assert c.fc_set_gains(ctypes.byref(p), (real * 2)(*gains)) == 7, gains  # FC_ERR_GAINS
         assert bytes(p) == before, gains
     assert c.fc_set_gains(ctypes.byref(p), (real * 2)(6.0, 5.0)) == 0 and bytes(p) != before
+
+
+def test_derived_constants_are_precomputed_and_follow_their_parameters(tmp_path):
+    """The filter's a = exp(-Ts/tau) and the rate limit's rate_max Ts are computed once into the state (not at every
+    sample), and again at the next step after p.sens_tau or p.act_rate_max changed."""
+    import math
+
+    act, sens = ac.Actuator(u_max=3.0, rate_max=100.0), ac.Sensors(velocity="filtered", tau=5e-3)
+    ex = export_c(ac.LinearizingControl(gains=[10.0, 5.0]), ac.laws.SpeedGradient(gamma=120.0), COS,
+                  model=ac.Plant(2, CASE, THETA), ts=1e-3, actuator=act, sensors=sens)  # fmt: skip
+    c = ex.files["fc_controller.c"]
+    measure = c[c.index("static void fc_measure") : c.index("static void fc_start")]
+    assert "exp(" not in measure and "const fc_real a = s->d_a;" in measure
+    assert [name for name, _ in ex.derived] == ["a", "lim"]
+    ex.write(tmp_path)
+    lib = tmp_path / "lib.so"
+    subprocess.run([CC, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wconversion", "-shared",
+                    "-fPIC", "-o", str(lib), str(tmp_path / "fc_controller.c"), "-lm"], check=True)  # fmt: skip
+    so = ctypes.CDLL(str(lib))
+    Params, State = ctypes_structs(ex)
+    p, s, u, y = Params(), State(), ctypes.c_double(), (ctypes.c_double * 2)(0.5, 0.0)
+    vp = ctypes.c_void_p
+    so.fc_reset.argtypes = [vp, vp, ctypes.c_double, vp, vp]
+    so.fc_step.argtypes = [vp, vp, ctypes.c_double, vp, vp, vp]
+    so.fc_default_params(ctypes.byref(p))
+    assert so.fc_reset(ctypes.byref(s), ctypes.byref(p), 0.0, y, None) == 0
+    assert s.d_a == math.exp(-1e-3 / 5e-3) and s.d_lim == 100.0 * 1e-3
+    p.sens_tau[0], p.act_rate_max[0] = 2e-2, 50.0  # retuned by hand between two samples
+    assert so.fc_step(ctypes.byref(s), ctypes.byref(p), 0.0, y, None, ctypes.byref(u)) == 0
+    assert s.d_a == math.exp(-1e-3 / 2e-2) and s.d_lim == 50.0 * 1e-3 and list(s.d_a_of) == [2e-2, 1e-3]
+    assert abs(u.value) <= 50.0 * 1e-3 * (1 + 1e-12)  # the first step from u = 0 is within the new rate limit

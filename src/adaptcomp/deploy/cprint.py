@@ -105,6 +105,7 @@ class _Emitter:
             self.bind[sym] = f"rb[{k}]"
         self.bind.update(fields)
         self.used_params: set[sp.Symbol] = set()
+        self.derived: list[tuple[str, int]] = []  # the derived constants: name, number of inputs
 
     def body(self, items: list[tuple[str, sp.Expr]], targets: dict[str, str], inputs: set[str]) -> list[str]:
         """C lines of the kept assignments (see :func:`_c_lines`); records the parameters they read."""
@@ -141,21 +142,48 @@ def _c_lines(items, targets: dict[str, str], bind: dict, pr: _CPrinter, real: st
 
 
 def _program_functions(loop: ClosedLoop, pr: _CPrinter, P: str, em: _Emitter) -> dict[str, list[str]]:
-    """The sample program's stages (:mod:`adaptcomp.program`) as C functions: measure, start, actuate, remember.
+    """The sample program's stages (:mod:`adaptcomp.program`) as C functions: measure, start, actuate, remember,
+    and ``derive``, the constants derived from the parameters alone.
 
-    The memories are fields of the state struct, named as the parts declare them.
+    The memories are fields of the state struct, named as the parts declare them.  An assignment of a stage that
+    reads parameters only (a filter's a = exp(-Ts/tau), say) is a derived constant:
+    computed once into the state's ``d_<name>`` by ``derive``, and again whenever one of its inputs
+    (``d_<name>_of``) changed, so that it is precomputed and always in step with the parameters.
     """
     prog = loop.sampled.program
     R = "fc_real"
     bind = {**{x: f"y[{i}]" for i, x in enumerate(prog.x)}, **{y: f"ym[{i}]" for i, y in enumerate(prog.y)},
             **{m.symbol: f"s->{m.name}" for m in prog.memories}, prog.ts: "p->ts", **em.fields}  # fmt: skip
     why = "the sampled-data controller does not have"
+    from ..kernel.program import STAGES
+
+    params = set(em.fields) | {prog.ts}
+    derived = [(sym, sp.sympify(e)) for stage in STAGES for sym, e in prog.stage(stage)
+               if sp.sympify(e).free_symbols and sp.sympify(e).free_symbols <= params
+               and not isinstance(sp.sympify(e), sp.Symbol)]  # fmt: skip
+    cache = {sym: f"s->d_{sym.name}" for sym, _ in derived}
 
     def body(stage: str) -> list[str]:
-        items = [(sym.name, sp.sympify(e)) for sym, e in prog.stage(stage)]
-        lines, used = _c_lines(items, {}, bind, pr, R, {prog.u.name}, why)
+        items = [(sym.name, sp.sympify(e)) for sym, e in prog.stage(stage) if sym not in cache]
+        lines, used = _c_lines(items, {}, {**bind, **cache}, pr, R, {prog.u.name}, why)
         em.used_params |= used & set(em.fields)
         return lines
+
+    derive = [f"static void {P}derive({P}state *s, const {P}params *p, int force)", "{",
+              "    (void)s; (void)p; (void)force;"]  # fmt: skip
+    for sym, e in derived:
+        inputs = sorted(e.free_symbols, key=lambda v: v.name)
+        lines, used = _c_lines([(sym.name, e)], {sym.name: f"s->d_{sym.name}"}, bind, pr, R, set(), why)
+        em.used_params |= used & set(em.fields)
+        changed = " || ".join(f"s->d_{sym.name}_of[{j}] != {bind[v]}" for j, v in enumerate(inputs))
+        derive += [
+            f"    if (force || {changed}) {{",
+            *["    " + line for line in lines],
+            *[f"        s->d_{sym.name}_of[{j}] = {bind[v]};" for j, v in enumerate(inputs)],
+            "    }",
+        ]
+        em.derived.append((sym.name, len(inputs)))
+    derive.append("}")
 
     def nexts(stage: str) -> list[str]:
         return [f"    mn[{j}] = {m.next.name};" for j, m in enumerate(prog.memories) if prog.assigns(stage, m.next)]
@@ -174,4 +202,5 @@ def _program_functions(loop: ClosedLoop, pr: _CPrinter, P: str, em: _Emitter) ->
                     *body("actuate"), f"    *ua = {prog.applied.name};", *nexts("actuate"), "}"],
         "remember": [f"static void {P}remember({P}state *s, const {R} *mn)", "{", "    (void)s; (void)mn;",
                      *[f"    s->{m.name} = mn[{j}];" for j, m in enumerate(prog.memories)], "}"],
+        "derive": derive,
     }  # fmt: skip

@@ -26,7 +26,7 @@ IMAGE_VERSION = 1
 
 def layout_id(ex, structure) -> int:
     """FNV-1a (32 bits) of what the state struct holds and means."""
-    text = repr((ex.precision, ex.n_z, ex.r, [name for name, _ in ex.memories],
+    text = repr((ex.precision, ex.n_z, ex.r, [name for name, _ in ex.memories], ex.derived,
                  hashlib.sha256(repr(structure).encode()).hexdigest()))  # fmt: skip
     h = 0x811C9DC5
     for byte in text.encode():

@@ -204,6 +204,7 @@ def export_c(control, law, reference=None, *, model, ts: float, delay: bool = Fa
                  memories=[(m.name, m.doc) for m in prog.memories], notes=notes,
                  u_memories=[m.name for m in prog.memories if m.holds_u],
                  project_call=f"{P}project(p, ym, w.z);" if fn_proj else "")  # fmt: skip
+    ex.derived = list(em.derived)
     ex.layout = layout_id(ex, loop.structure)
     ex.Q = control.Q.tolist()
     header = _header(ex, loop)
@@ -300,7 +301,9 @@ def ctypes_structs(ex: CExport):
 
     class State(ctypes.Structure):
         _fields_ = [("z", real_t * max(ex.n_z, 1)), ("theta_hat", real_t * ex.r), ("u", real_t), ("u_cmd", real_t),
-                    *[(name, real_t) for name, _ in ex.memories], ("t0", ctypes.c_double), ("k", ctypes.c_uint32),
+                    *[(name, real_t) for name, _ in ex.memories],
+                    *[f for name, m in ex.derived for f in ((f"d_{name}", real_t), (f"d_{name}_of", real_t * m))],
+                    ("t0", ctypes.c_double), ("k", ctypes.c_uint32),
                     ("wraps", ctypes.c_uint32)]  # fmt: skip
 
     return Params, State
