@@ -69,3 +69,91 @@ def encoder_runs():
         warnings.simplefilter("ignore", ac.SaturationWarning)  # the loop is the warning's own case
         results = {spec.label: sc.run(spec) for spec in sc.laws}
     return sc, results
+
+
+STRICT_C = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wconversion"]
+
+
+def compile_export(folder, ex, extra_sources=()):
+    """An export written into ``folder`` and compiled strictly into a shared library, with the argument types of
+    the controller's calls set: (the library, its params, its state, its real type)."""
+    import ctypes
+    import shutil
+    import subprocess
+
+    from adaptcomp.deploy.export import ctypes_structs
+
+    ex.write(folder)
+    lib = folder / f"{ex.prefix}lib.so"
+    sources = [str(folder / f"{ex.prefix}controller.c"), *(str(folder / s) for s in extra_sources)]
+    subprocess.run([shutil.which("cc"), *STRICT_C, "-shared", "-fPIC", "-o", str(lib), *sources, "-lm"], check=True)
+    c = ctypes.CDLL(str(lib))
+    real = ctypes.c_float if ex.precision == "float" else ctypes.c_double
+    vp, P = ctypes.c_void_p, ex.prefix
+    for name, args in (("reset", [vp, vp, real, vp, vp]), ("step", [vp, vp, real, vp, vp, vp]),
+                       ("reset_bumpless", [vp, vp, real, vp, vp, vp, vp]), ("set_gains", [vp, vp]),
+                       ("state_save", [vp, vp, ctypes.c_uint]), ("state_load", [vp, vp, ctypes.c_uint]),
+                       ("time", [vp])):  # fmt: skip
+        fn = getattr(c, P + name, None)
+        if fn is not None:
+            fn.argtypes = args
+    getattr(c, P + "state_save").restype = ctypes.c_uint  # getattr: CDLL[name] would be a new, bare function
+    getattr(c, P + "time").restype = ctypes.c_double
+    Params, State = ctypes_structs(ex)
+    p = Params()
+    getattr(c, P + "default_params")(ctypes.byref(p))
+    return c, p, State, real
+
+
+def drive_export(c, p, s, T, Y, real, prefix="fc_"):
+    """The compiled controller over the samples T, Y from its state s (reset already): the applied u of each."""
+    import ctypes
+
+    import numpy as np
+
+    u, y, out = real(), (real * Y.shape[1])(), []
+    step = getattr(c, prefix + "step")
+    for t, row in zip(T, Y):
+        y[:] = row.tolist()
+        assert step(ctypes.byref(s), ctypes.byref(p), t, y, None, ctypes.byref(u)) == 0
+        out.append(u.value)
+    return np.array(out)
+
+
+SG_LAW = '[[laws]]\nlaw = "sg"\nlabel = "proposed"\ngamma = 120.0\n'
+
+
+def lugre_servo(*, sigma0: float, sigma1: float, t_end: float, substeps: int, u_max: float, sensors: str,
+                laws: str = SG_LAW, name: str = "lugre-drive") -> str:  # fmt: skip
+    """A servo's scenario: a LuGre truth with a spring behind the paper's model, a 1 kHz controller, |u| <= u_max."""
+    return f"""
+name = "{name}"
+[plant]
+order = 2
+forces = ["0.1*x1"]
+x0 = [0.5, 0.0]
+[plant.friction]
+model = "lugre"
+sigma0 = {sigma0!r}
+sigma1 = {sigma1!r}
+sigma2 = 0.3
+Fc = 0.3
+Fs = 0.45
+vs = 0.01
+[model]
+basis = ["sign(x2)", "x1", "x2"]
+nominal = [0.3, 0.1, 0.3]
+[reference]
+x1d = "cos(t)"
+[control]
+gains = [10.0, 5.0]
+[simulation]
+t_end = {t_end!r}
+[controller]
+ts = 0.001
+substeps = {substeps}
+[actuator]
+u_max = {u_max!r}
+[sensors]
+{sensors}
+{laws}"""

@@ -8,13 +8,13 @@ bit for bit, and it is one program: numba, C, the Controller and the exported C 
 
 import ctypes
 import shutil
-import subprocess
 
 import numpy as np
 import pytest
 
 import adaptcomp as ac
-from adaptcomp.deploy.export import ctypes_structs, export_c
+from _helpers import compile_export
+from adaptcomp.deploy.export import export_c
 from adaptcomp.errors import InputError
 from adaptcomp.kernel import cbackend
 
@@ -142,21 +142,10 @@ def test_the_exported_c_with_anti_windup_compiles_strictly_and_equals_the_run(tm
     act = ac.Actuator(u_max=1.2)
     res = _run(LAWS[law](anti_windup=True), 1.2, 20.0, **SAMPLED)
     ex = export_c(K, LAWS[law](anti_windup=True), COS, model=PLANT, ts=1e-3, actuator=act)
-    ex.write(tmp_path)
-    lib = tmp_path / "lib.so"
-    strict = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wconversion"]
-    subprocess.run([CC, *strict, "-shared", "-fPIC", "-o", str(lib), str(tmp_path / f"{ex.prefix}controller.c"), "-lm"],
-                   check=True)  # fmt: skip
-    c = ctypes.CDLL(str(lib))
-    Params, State = ctypes_structs(ex)
-    p, s, u = Params(), State(), ctypes.c_double()
-    c.fc_default_params(ctypes.byref(p))
-    vp = ctypes.c_void_p
-    c.fc_reset.argtypes = [vp, vp, ctypes.c_double, vp, vp]
-    c.fc_step.argtypes = [vp, vp, ctypes.c_double, vp, vp, vp]
+    c, p, State, real = compile_export(tmp_path, ex)
+    s, u, y = State(), real(), (real * 2)()
     Y = _measured(res)
     U, TH = np.empty(res.time.size), np.empty((res.time.size, 3))
-    y = (ctypes.c_double * 2)()
     for i, t in enumerate(res.time):
         y[:] = Y[i].tolist()
         if i == 0:

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import adaptcomp as ac
+from _helpers import compile_export, drive_export
 from adaptcomp.errors import InputError
 
 CASE, THETA = ["sign(x2)", "x1", "x2"], [0.3, 0.1, 0.3]
@@ -119,43 +120,20 @@ def test_u_prev_starts_the_rate_limit_and_the_delay():
 
 
 def _c(tmp_path, law, **kw):
-    import ctypes
     import shutil
-    import subprocess
 
-    from adaptcomp.deploy.export import ctypes_structs, export_c
+    from adaptcomp.deploy.export import export_c
 
-    cc = shutil.which("cc")
-    if cc is None:
+    if shutil.which("cc") is None:
         pytest.skip("no C compiler (cc) on this machine: the exported C is not built")
-    ex = export_c(K, law, COS, model=PLANT, ts=1e-3, **kw)
-    ex.write(tmp_path)
-    lib = tmp_path / "lib.so"
-    subprocess.run([cc, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wconversion", "-shared",
-                    "-fPIC", "-o", str(lib), str(tmp_path / "fc_controller.c"), "-lm"], check=True)  # fmt: skip
-    c = ctypes.CDLL(str(lib))
-    Params, State = ctypes_structs(ex)
-    vp, d = ctypes.c_void_p, ctypes.c_double
-    c.fc_reset.argtypes = [vp, vp, d, vp, vp]
-    c.fc_step.argtypes = [vp, vp, d, vp, vp, vp]
-    c.fc_reset_bumpless.argtypes = [vp, vp, d, vp, vp, vp, vp]
-    c.fc_state_save.argtypes = [vp, vp, ctypes.c_uint]
-    c.fc_state_save.restype = ctypes.c_uint
-    c.fc_state_load.argtypes = [vp, vp, ctypes.c_uint]
-    p = Params()
-    c.fc_default_params(ctypes.byref(p))
+    c, p, State, _ = compile_export(tmp_path, export_c(K, law, COS, model=PLANT, ts=1e-3, **kw))
     return c, p, State
 
 
 def _drive(c, p, s, T, Y):
     import ctypes
 
-    U, u, y = [], ctypes.c_double(), (ctypes.c_double * 2)()
-    for t, row in zip(T, Y):
-        y[:] = row.tolist()
-        assert c.fc_step(ctypes.byref(s), ctypes.byref(p), t, y, None, ctypes.byref(u)) == 0
-        U.append(u.value)
-    return np.array(U)
+    return drive_export(c, p, s, T, Y, ctypes.c_double)
 
 
 @pytest.mark.parametrize("name", ["sg", "huang"])

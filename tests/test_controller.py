@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 import adaptcomp as ac
+from _helpers import lugre_servo
 from adaptcomp.deploy.export import ctypes_structs, export_c, export_scenario
 from adaptcomp.errors import NotApplicable
 from adaptcomp.files.scenario import find, load, loads
@@ -367,41 +368,7 @@ def test_export_command_refuses_bad_requests_with_exit_2(tmp_path, capsys):
                                                                   "fc_controller.h"]  # fmt: skip
 
 
-LUGRE = """
-name = "lugre-drive"
-[plant]
-order = 2
-forces = ["0.1*x1"]
-x0 = [0.5, 0.0]
-[plant.friction]
-model = "lugre"
-sigma0 = 1e5
-sigma1 = 316.2
-sigma2 = 0.3
-Fc = 0.3
-Fs = 0.45
-vs = 0.01
-[model]
-basis = ["sign(x2)", "x1", "x2"]
-nominal = [0.3, 0.1, 0.3]
-[reference]
-x1d = "cos(t)"
-[control]
-gains = [10.0, 5.0]
-[simulation]
-t_end = 1.0
-[controller]
-ts = 0.001
-substeps = 1000
-[actuator]
-u_max = 3.0
-[sensors]
-velocity = "difference"
-[[laws]]
-law = "sg"
-label = "proposed"
-gamma = 120.0
-"""
+LUGRE = lugre_servo(sigma0=1e5, sigma1=316.2, t_end=1.0, substeps=1000, u_max=3.0, sensors='velocity = "difference"')
 
 
 @needs_cc

@@ -5,13 +5,13 @@ unsigned 32-bit sample counter whose wrap is defined, and the reference evaluate
 
 import ctypes
 import shutil
-import subprocess
 
 import numpy as np
 import pytest
 
 import adaptcomp as ac
-from adaptcomp.deploy.export import ctypes_structs, export_c
+from _helpers import compile_export
+from adaptcomp.deploy.export import export_c
 
 CC = shutil.which("cc")
 pytestmark = pytest.mark.skipif(CC is None, reason="no C compiler (cc) on this machine: the exported C is not built")
@@ -27,21 +27,8 @@ class _C:
 
     def __init__(self, tmp_path, precision):
         self.ex = export_c(GAINS, ac.laws.SpeedGradient(gamma=120.0), COS, model=PLANT, ts=TS, precision=precision)
-        self.ex.write(tmp_path)
-        lib = tmp_path / f"{precision}.so"
-        subprocess.run([CC, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wconversion", "-shared",
-                        "-fPIC", "-o", str(lib), str(tmp_path / "fc_controller.c"), "-lm"], check=True)  # fmt: skip
-        self.lib = ctypes.CDLL(str(lib))
-        self.real = ctypes.c_float if precision == "float" else ctypes.c_double
-        Params, State = ctypes_structs(self.ex)
-        self.p, self.s, self.u = Params(), State(), self.real()
-        vp = ctypes.c_void_p
-        self.lib.fc_reset.argtypes = [vp, vp, self.real, vp, vp]
-        self.lib.fc_step.argtypes = [vp, vp, self.real, vp, vp, vp]
-        self.lib.fc_time.argtypes = [vp]
-        self.lib.fc_time.restype = ctypes.c_double
-        self.lib.fc_default_params(ctypes.byref(self.p))
-        self.y = (self.real * 2)()
+        self.lib, self.p, State, self.real = compile_export(tmp_path / precision, self.ex)
+        self.s, self.u, self.y = State(), self.real(), (self.real * 2)()
 
     def reset(self, t0, y0):
         self.y[:] = list(y0)

@@ -11,6 +11,7 @@ import subprocess
 import numpy as np
 import pytest
 
+from _helpers import SG_LAW, lugre_servo
 from adaptcomp.deploy.export import export_scenario
 from adaptcomp.files.scenario import loads
 
@@ -18,49 +19,9 @@ CC = shutil.which("cc")
 pytestmark = pytest.mark.skipif(CC is None, reason="no C compiler (cc) on this machine: the example is not built")
 STRICT = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wconversion"]
 
-SERVO = """
-name = "encoder-servo"
-[plant]
-order = 2
-forces = ["0.1*x1"]
-x0 = [0.5, 0.0]
-[plant.friction]
-model = "lugre"
-sigma0 = 1e4
-sigma1 = 100.0
-sigma2 = 0.3
-Fc = 0.3
-Fs = 0.45
-vs = 0.01
-[model]
-basis = ["sign(x2)", "x1", "x2"]
-nominal = [0.3, 0.1, 0.3]
-[reference]
-x1d = "cos(t)"
-[control]
-gains = [10.0, 5.0]
-[simulation]
-t_end = 2.0
-[controller]
-ts = 0.001
-substeps = 25
-[actuator]
-u_max = 2.0
-[sensors]
-noise = [5e-5, 0.0]
-seed = 3
-quantize = {x1 = 1e-4}
-velocity = "filtered"
-tau = 0.002
-[[laws]]
-law = "sg"
-label = "proposed"
-gamma = 120.0
-[[laws]]
-law = "huang"
-label = "Huang"
-q = "1"
-"""
+SERVO = lugre_servo(sigma0=1e4, sigma1=100.0, t_end=2.0, substeps=25, u_max=2.0, name="encoder-servo",
+                    sensors='noise = [5e-5, 0.0]\nseed = 3\nquantize = {x1 = 1e-4}\nvelocity = "filtered"\ntau = 0.002',
+                    laws=SG_LAW + '[[laws]]\nlaw = "huang"\nlabel = "Huang"\nq = "1"\n')  # fmt: skip
 
 
 def _example(folder):

@@ -6,14 +6,14 @@ Model(b=...) the model is x_n' = b u - theta^T phi(x): the command is u = (x1d^(
 
 import ctypes
 import shutil
-import subprocess
 
 import numpy as np
 import pytest
 
 import adaptcomp as ac
+from _helpers import compile_export, drive_export
 from adaptcomp.cli import main
-from adaptcomp.deploy.export import ctypes_structs, export_c
+from adaptcomp.deploy.export import export_c
 from adaptcomp.errors import InputError
 from adaptcomp.files.scenario import loads, packaged
 
@@ -79,24 +79,11 @@ def test_the_controller_and_the_exported_c_take_b_and_tune_it():
     ex = export_c(K, law, COS, model=model, ts=1e-3, actuator=act)
     assert "model_b" in [f for f, *_ in ex.params] and "b = 2.5" in ex.files["fc_controller.h"]
     with tempfile.TemporaryDirectory() as d:
-        ex.write(d)
-        lib = Path(d) / "lib.so"
-        subprocess.run([CC, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wconversion", "-shared",
-                        "-fPIC", "-o", str(lib), str(Path(d) / "fc_controller.c"), "-lm"], check=True)  # fmt: skip
-        c = ctypes.CDLL(str(lib))
-        Params, State = ctypes_structs(ex)
-        p, s, u, y = Params(), State(), ctypes.c_double(), (ctypes.c_double * 2)()
-        c.fc_default_params(ctypes.byref(p))
+        c, p, State, real = compile_export(Path(d), ex)
         assert p.model_b[0] == 2.5
-        vp = ctypes.c_void_p
-        c.fc_reset.argtypes = [vp, vp, ctypes.c_double, vp, vp]
-        c.fc_step.argtypes = [vp, vp, ctypes.c_double, vp, vp, vp]
-        for i, t in enumerate(res.time):
-            y[:] = Y[i].tolist()
-            if i == 0:
-                assert c.fc_reset(ctypes.byref(s), ctypes.byref(p), t, y, None) == 0
-            assert c.fc_step(ctypes.byref(s), ctypes.byref(p), t, y, None, ctypes.byref(u)) == 0
-            assert abs(u.value - res.u[i]) <= 1e-12
+        s = State()
+        assert c.fc_reset(ctypes.byref(s), ctypes.byref(p), 0.0, (real * 2)(*Y[0]), None) == 0
+        assert np.abs(drive_export(c, p, s, res.time, Y, real) - res.u).max() <= 1e-12
 
 
 def test_a_bad_gain_or_bad_units_are_refused_naming_the_field():

@@ -3,13 +3,13 @@ in C, and refuses gains that do not make A Hurwitz with an error code, the param
 
 import ctypes
 import shutil
-import subprocess
 
 import numpy as np
 import pytest
 
 import adaptcomp as ac
-from adaptcomp.deploy.export import ctypes_structs, export_c
+from _helpers import compile_export, drive_export
+from adaptcomp.deploy.export import export_c
 
 CC = shutil.which("cc")
 pytestmark = pytest.mark.skipif(CC is None, reason="no C compiler (cc) on this machine: the exported C is not built")
@@ -19,16 +19,7 @@ COS = ac.Reference("cos(t)")
 
 def _lib(tmp_path, control, plant, precision="double"):
     ex = export_c(control, ac.laws.SpeedGradient(gamma=120.0), COS, model=plant, ts=1e-3, precision=precision)
-    ex.write(tmp_path)
-    lib = tmp_path / "lib.so"
-    subprocess.run([CC, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wconversion", "-shared",
-                    "-fPIC", "-o", str(lib), str(tmp_path / "fc_controller.c"), "-lm"], check=True)  # fmt: skip
-    c = ctypes.CDLL(str(lib))
-    Params, State = ctypes_structs(ex)
-    c.fc_set_gains.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
-    p = Params()
-    c.fc_default_params(ctypes.byref(p))
-    return c, p, State, (ctypes.c_float if precision == "float" else ctypes.c_double)
+    return compile_export(tmp_path, ex)
 
 
 GAINS = [(2, [6.0, 5.0]), (2, [100.0, 2.0]), (3, [6.0, 11.0, 6.0]), (3, [60.0, 47.0, 12.0])]
@@ -53,18 +44,10 @@ def test_a_retuned_controller_is_the_controller_designed_with_those_gains(tmp_pa
     Y = np.column_stack([res.extra["y1"], res.extra["y2"]])
     c, p, State, real = _lib(tmp_path, ac.LinearizingControl(gains=[10.0, 5.0]), plant)
     assert c.fc_set_gains(ctypes.byref(p), (real * 2)(6.0, 5.0)) == 0
-    s, u, y = State(), ctypes.c_double(), (ctypes.c_double * 2)()
-    vp = ctypes.c_void_p
-    c.fc_reset.argtypes = [vp, vp, ctypes.c_double, vp, vp]
-    c.fc_step.argtypes = [vp, vp, ctypes.c_double, vp, vp, vp]
-    U = []
-    for i, t in enumerate(res.time):
-        y[:] = Y[i].tolist()
-        if i == 0:
-            assert c.fc_reset(ctypes.byref(s), ctypes.byref(p), t, y, None) == 0
-        assert c.fc_step(ctypes.byref(s), ctypes.byref(p), t, y, None, ctypes.byref(u)) == 0
-        U.append(u.value)
-    assert np.abs(np.array(U) - res.u).max() <= 1e-10 * np.abs(res.u).max()
+    s = State()
+    assert c.fc_reset(ctypes.byref(s), ctypes.byref(p), 0.0, (real * 2)(*Y[0]), None) == 0
+    U = drive_export(c, p, s, res.time, Y, real)
+    assert np.abs(U - res.u).max() <= 1e-10 * np.abs(res.u).max()
 
 
 @pytest.mark.parametrize("precision", ["double", "float"])
@@ -89,17 +72,8 @@ def test_derived_constants_are_precomputed_and_follow_their_parameters(tmp_path)
     measure = c[c.index("static void fc_measure") : c.index("static void fc_start")]
     assert "exp(" not in measure and "const fc_real a = s->d_a;" in measure
     assert [name for name, _ in ex.derived] == ["a", "lim"]
-    ex.write(tmp_path)
-    lib = tmp_path / "lib.so"
-    subprocess.run([CC, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wconversion", "-shared",
-                    "-fPIC", "-o", str(lib), str(tmp_path / "fc_controller.c"), "-lm"], check=True)  # fmt: skip
-    so = ctypes.CDLL(str(lib))
-    Params, State = ctypes_structs(ex)
-    p, s, u, y = Params(), State(), ctypes.c_double(), (ctypes.c_double * 2)(0.5, 0.0)
-    vp = ctypes.c_void_p
-    so.fc_reset.argtypes = [vp, vp, ctypes.c_double, vp, vp]
-    so.fc_step.argtypes = [vp, vp, ctypes.c_double, vp, vp, vp]
-    so.fc_default_params(ctypes.byref(p))
+    so, p, State, real = compile_export(tmp_path, ex)
+    s, u, y = State(), real(), (real * 2)(0.5, 0.0)
     assert so.fc_reset(ctypes.byref(s), ctypes.byref(p), 0.0, y, None) == 0
     assert s.d_a == math.exp(-1e-3 / 5e-3) and s.d_lim == 100.0 * 1e-3
     p.sens_tau[0], p.act_rate_max[0] = 2e-2, 50.0  # retuned by hand between two samples
