@@ -85,6 +85,25 @@ def test_the_integral_part_never_moves_u_further_into_the_limit(windup):
     assert np.allclose(dz[inside], free, rtol=1e-9, atol=1e-15)
 
 
+def test_beyond_the_limit_a_rate_that_moves_u_back_is_the_unmodified_law_s(windup):
+    """Only z_j' that drive u further into the limit stop: beyond it, where w phi_j z_j' < 0 (z_j moves u back
+    towards the limit), z moves as the unmodified law, z_{k+1} - z_k = -Ts Gamma phi s, for either sign of w."""
+    res, _ = windup["gradient", True]
+    dz = np.diff(res.theta_hat, axis=0)
+    w = res.extra["u_cmd"][:-1] - np.clip(res.extra["u_cmd"][:-1], -1.2, 1.2)
+    free = -1e-3 * 120.0 * res.phi[:-1] * res.s[:-1, None]
+    for side in (w > 0, w < 0):
+        back = side[:, None] & (w[:, None] * res.phi[:-1] * free < 0)
+        assert back.sum() > 100
+        assert np.allclose(dz[back], free[back], rtol=1e-9, atol=1e-15)
+
+
+def test_a_bad_anti_windup_is_shown_as_given():
+    with pytest.raises(InputError) as err:
+        LAWS["gradient"](anti_windup="yes")
+    assert str(err.value) == "anti_windup must be true or false, got 'yes'"
+
+
 def test_anti_windup_is_refused_without_a_limit_by_a_law_without_an_integral_part_and_when_not_a_flag():
     with pytest.raises(InputError, match="anti_windup needs an actuator limit") as err:
         ac.simulate(PLANT, K, LAWS["sg"](anti_windup=True), COS, x0=[0.5, 0.0], t_end=1.0)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import adaptcomp as ac
-from adaptcomp.errors import InputError
+from adaptcomp.errors import InputError, NotApplicable
 
 CASE, THETA = ["sign(x2)", "x1", "x2"], [0.3, 0.1, 0.3]
 PLANT = ac.Plant(2, CASE, THETA)
@@ -113,6 +113,68 @@ def test_u_prev_starts_the_rate_limit_and_the_delay():
     late = ac.Controller(K, LAWS["sg"](), COS, model=PLANT, ts=1e-3, delay=True)
     late.reset([0.5, 0.0], 0.0, u_prev=-1.5)
     assert late.step(0.0, [0.5, 0.0]) == -1.5  # the delay's first applied u is the previous controller's
+
+
+def test_a_bad_image_s_refusal_names_its_length_and_its_start_or_what_its_header_says():
+    ctl = ac.Controller(K, LAWS["sg"](), COS, model=PLANT, ts=1e-3)
+    ctl.step(0.0, [0.5, 0.0])
+    image = ctl.state_bytes()  # 28 bytes of header, 16 + 8 x 5 of payload (3 states, 2 memories), 4 of CRC
+    assert len(image) == 88 and ctl._y.size == 5
+    other = ac.Controller(K, LAWS["sg"](), COS, model=PLANT, ts=1e-3)
+    before = other.state_bytes()
+    for data, says in ((image[:-3], "cut short or too long: 85 bytes where its header says 88"),
+                       (image + b"\0", "cut short or too long: 89 bytes where its header says 88"),
+                       (b"nonsense", r"it has 8 bytes and starts b'nons', not b'ACST'"),
+                       (image[:24], r"it has 24 bytes and starts b'ACST'"),  # a magic, then less than a header
+                       (image[:31], r"it has 31 bytes and starts b'ACST'"),  # a header, then less than a CRC
+                       (b"XCST" + image[4:], r"it has 88 bytes and starts b'XCST'"),
+                       ("text", "must be the bytes of Controller.state_bytes\\(\\), got 'text'")):  # fmt: skip
+        with pytest.raises(InputError, match=says) as err:
+            other.from_state_bytes(data)
+        assert err.value.field == "state" and other.state_bytes() == before
+
+
+def test_an_image_of_this_structure_with_no_payload_is_refused_as_another_number_of_states():
+    """The smallest image (a header and a CRC, 32 bytes) is one: it is its payload of 0 bytes that is refused."""
+    import struct
+    import zlib
+
+    ctl = ac.Controller(K, LAWS["sg"](), COS, model=PLANT, ts=1e-3)
+    before = ctl.state_bytes()
+    head = before[:8] + struct.pack("<I", 0) + before[12:28]  # the magic, the version, a length of 0, the digest
+    empty = head + struct.pack("<I", zlib.crc32(head))
+    assert len(empty) == 32
+    with pytest.raises(InputError, match="holds another number of states than this controller") as err:
+        ctl.from_state_bytes(empty)
+    assert err.value.field == "state" and ctl.state_bytes() == before
+
+
+def test_a_bumpless_start_s_refusals_name_the_estimate_s_size_and_why_no_state_gives_it():
+    ctl = ac.Controller(K, LAWS["sg"](), COS, model=PLANT, ts=1e-3)
+    with pytest.raises(InputError, match=r"theta_hat has 2 values but 3 are needed \(the estimate, 3 values\)"):
+        ctl.reset([0.5, 0.0], 0.0, theta_hat=[0.1, 0.2])
+    none = ac.Controller(K, ac.laws.NoCompensation(), COS, model=PLANT, ts=1e-3)
+    with pytest.raises(NotApplicable, match="the law none has 0 states for 3 estimates; a start from an estimate "
+                       "needs one state per estimate") as err:  # fmt: skip
+        none.reset([0.5, 0.0], 0.0, theta_hat=[0.1, 0.2, 0.3])
+    assert err.value.field == "theta_hat"
+    # started at the box's upper corner, the law's state cannot move up: dF/dz is 0, no state is solved for
+    law = ac.laws.Gradient(gamma=1.0, theta_hat0=[1.0, 1.0, 1.0], projection=([0, 0, 0], [1, 1, 1]))
+    boxed = ac.Controller(K, law, COS, model=PLANT, ts=1e-3)
+    with pytest.raises(NotApplicable, match="the law gradient's estimate does not depend on its state one-to-one "
+                       "here, so no state gives a chosen estimate") as err:  # fmt: skip
+        boxed.reset([0.5, 0.0], 0.0, theta_hat=[0.5, 0.5, 0.5])
+    assert err.value.field == "theta_hat"
+
+
+def test_a_large_estimate_is_seated_to_the_rounding_of_its_size():
+    """Huang's z = theta_hat + g(y0) at |theta_hat| ~ 1e5 seats the estimate to 7e-12, within 1e-9 of its size
+    (the tolerance is relative: an absolute 1e-9 / |theta_hat| would refuse it)."""
+    target = [123456.789, -98765.4321, 55555.5]
+    ctl = ac.Controller(K, LAWS["huang"](), COS, model=PLANT, ts=1e-3)
+    ctl.reset([0.7, -0.3], 0.0, theta_hat=target)
+    _, TH = ctl.run(np.array([0.0]), np.array([[0.7, -0.3]]))
+    assert np.abs(TH[0] - target).max() <= 1e-9 * 123456.789
 
 
 # -- the exported C: fc_reset_bumpless, fc_state_save and fc_state_load -----------------------------------

@@ -168,3 +168,42 @@ def test_the_model_s_gain_is_a_sweep_axis_whose_rows_are_single_runs():
         assert row["theta_hat_final1"] == pytest.approx(direct["theta_hat_final1"], rel=1e-12)
     with pytest.raises(InputError, match="model.b"):
         ac.sweep(sc, {"model.b": [0.0]}, progress=False)
+
+
+def test_a_model_s_bad_units_are_shown_as_given_and_called_per_state_or_per_parameter():
+    basis, nominal = ["sign(x2)", "x1", "x2"], [0.3, 0.1, 0.3]
+    for units, field, says in (
+        (5, "units", 'units must be a table of x, u and theta, e.g. {u = "A"}, got 5'),
+        ({"u": 3}, "units.u", 'units.u must be a text such as "A" or "N m", got 3'),
+        ({"x": "rad"}, "units.x", "units.x must be a list of texts, one per state, got 'rad'"),
+        ({"theta": [1, 2, 3]}, "units.theta", "units.theta must be a list of texts, one per parameter, got [1, 2, 3]"),
+    ):
+        with pytest.raises(InputError) as err:
+            ac.Model(basis, nominal, units=units)
+        assert err.value.field == field and str(err.value) == says
+
+
+def test_a_model_s_repr_shows_each_setting_given_and_no_other():
+    assert repr(ac.Model(["sign(x2)", "x1"], [0.3, 1])) == "Model(basis=['sign(x2)', 'x1'], nominal=[0.3, 1.0])"
+    m = ac.Model(["a*x1", "x2"], [1, 2], constants={"a": 2.0}, names=["k [1/s^2]", "c [1/s]"], b=2.5,
+                 units={"u": "A"})  # fmt: skip
+    assert repr(m) == ("Model(basis=['a*x1', 'x2'], nominal=[1.0, 2.0], constants={'a': 2.0}, "
+                       "names=['k [1/s^2]', 'c [1/s]'], b=2.5, units={'u': 'A'})")  # fmt: skip
+
+
+def test_a_model_s_view_is_a_plant_of_its_constants_and_names_and_its_errors_say_nominal_for_theta():
+    m = ac.Model(["a*x1", "x2"], [1, 2], constants={"a": 2.0}, names=["k [1/s^2]", "c [1/s]"])
+    p = m.view(2)
+    assert p.constants == {"a": 2.0} and p.names == ["k [1/s^2]", "c [1/s]"] and p.theta.tolist() == [1.0, 2.0]
+    with pytest.raises(InputError) as err:
+        ac.Model(["sign(x2)", "x1", "x2"], [0.3, "x", 0.3])
+    assert err.value.field == "nominal[1]" and str(err.value) == "nominal[1] must be a number, got 'x'"
+    # only the first "theta", the setting's name, is the nominal: a constant named theta... in the basis stays
+    with pytest.raises(InputError) as err:
+        ac.Model(["thetac*x1", "x2"], [1.0], constants={"thetac": 2.0})
+    assert err.value.field == "nominal" and str(err.value) == (
+        "nominal has 1 values but 2 are needed (one per basis function; the basis has 2: ['thetac*x1', 'x2'])"
+    )
+    with pytest.raises(InputError) as err:  # an error of the basis is the basis's
+        ac.Model(["sign(x2)", "x1", "foo(x2)"], [0.3, 0.1, 0.3])
+    assert err.value.field == "basis[2]" and str(err.value).startswith("basis function 3 (phi3) 'foo(x2)'")
