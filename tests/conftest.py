@@ -24,11 +24,21 @@ def _fresh_loops_under_mutation_testing(monkeypatch):
     changes the source's hash, so the kernels on disk are safe; but the C backend's index finds a
     kernel by the structure of the parts and the hash of adaptcomp's files, which mutmut's
     trampolines leave the same for every mutant: each mutant gets its own index, so that its
-    kernels are generated from its own code.
+    kernels are generated from its own code.  And its own kernel cache folder: the tenth session's
+    run found 7 mutants of the anti-windup (one removed it whole) reported as survivors while the
+    suite kills them with an empty cache, the shared folder's kernels standing in for theirs.
     """
     mutant = os.environ.get("MUTANT_UNDER_TEST")
     if mutant:
         import importlib
+        import re
+        import tempfile
+        from pathlib import Path
+
+        folder = Path(tempfile.gettempdir()) / "adaptcomp-mutants"
+        folder.mkdir(mode=0o700, exist_ok=True)
+        (folder / re.sub(r"[^\w.-]", "_", mutant)).mkdir(mode=0o700, exist_ok=True)
+        monkeypatch.setenv("ADAPTCOMP_CACHE_DIR", str(folder / re.sub(r"[^\w.-]", "_", mutant)))
 
         from adaptcomp.kernel import _memo, cbackend
 

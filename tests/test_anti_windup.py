@@ -173,3 +173,19 @@ def test_the_exported_c_with_anti_windup_compiles_strictly_and_equals_the_run(tm
         U[i], TH[i] = u.value, list(s.theta_hat)
     assert np.abs(res.u).max() == 1.2  # it saturated
     assert np.abs(U - res.u).max() <= 1e-12 and np.abs(TH - res.theta_hat).max() <= 1e-12 * np.abs(TH).max()
+
+
+def test_with_a_full_gamma_no_component_of_the_integral_moves_u_further_into_the_limit():
+    """sg's g_j = d(theta_hat^T phi)/dz_j = -(Gamma^T phi)_j for a full Gamma: at every sample beyond the limit
+    delta g_j (z_{k+1} - z_k)_j <= 0 (from the mutation run: phi_i / theta_hat_i in place of their product lived,
+    every other test having a diagonal Gamma)."""
+    G = np.array([[120.0, 40.0, 0.0], [40.0, 120.0, 20.0], [0.0, 20.0, 90.0]])
+    res = _run(ac.laws.SpeedGradient(gamma=G, gamma_p=1.0, anti_windup=True), 1.2, 60.0, **SAMPLED)
+    dz = np.diff(res.z, axis=0)
+    u_cmd = res.extra["u_cmd"][:-1]
+    delta = u_cmd - np.clip(u_cmd, -1.2, 1.2)
+    g = -(res.phi[:-1] @ G)  # row k: -(Gamma^T phi_k)
+    assert np.all(delta[:, None] * g * dz <= 1e-18)
+    beyond = delta != 0
+    assert beyond.mean() > 0.2 and np.any(dz[beyond] == 0.0)
+    assert np.abs(res.theta_hat).max() < 2.0  # bounded, where the unmodified law reaches 5.4 in 60 s
