@@ -247,3 +247,22 @@ def test_the_c_bumpless_start_gives_the_running_controller_s_u(tmp_path, name):
     assert np.abs(U - res.u[k : k + 100]).max() <= 1e-9 * np.abs(res.u).max()
     far = (ctypes.c_double * 3)(1e3, 0.0, 0.0)  # with a projection's box it could not be seated; here it can
     assert c.fc_reset_bumpless(ctypes.byref(State()), ctypes.byref(p), 0.0, y, None, far, None) == 0
+
+
+def test_a_refused_c_bumpless_start_leaves_the_state_as_it_was(tmp_path):
+    import ctypes
+
+    law = ac.laws.Gradient(gamma=120.0, projection=([0, 0, 0], [1, 1, 1]))
+    c, p, State = _c(tmp_path, law)
+    s, y = State(), (ctypes.c_double * 2)(0.5, 0.0)
+    assert c.fc_reset(ctypes.byref(s), ctypes.byref(p), 0.0, y, None) == 0
+    _drive(c, p, s, np.arange(10) * 1e-3, np.tile([0.5, 0.0], (10, 1)))
+    before = bytes(s)
+    far, inside = (ctypes.c_double * 3)(2.0, 0.1, 0.3), (ctypes.c_double * 3)(0.5, 0.1, 0.3)
+    assert c.fc_reset_bumpless(ctypes.byref(s), ctypes.byref(p), 0.01, y, None, far, None) == 6  # FC_ERR_SEAT
+    assert bytes(s) == before
+    bad = (ctypes.c_double * 2)(float("nan"), 0.0)
+    assert c.fc_reset_bumpless(ctypes.byref(s), ctypes.byref(p), 0.01, bad, None, inside, None) == 1
+    assert bytes(s) == before
+    assert c.fc_reset_bumpless(ctypes.byref(s), ctypes.byref(p), 0.01, y, None, inside, None) == 0
+    assert list(s.z) == pytest.approx([0.5, 0.1, 0.3], abs=1e-12)  # theta_hat = z for the gradient law

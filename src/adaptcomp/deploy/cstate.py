@@ -5,7 +5,8 @@ persistence"): the C twins of :mod:`adaptcomp.deploy.bumpless` and :mod:`adaptco
   seated where its estimate at y is theta_hat, found as :mod:`~adaptcomp.deploy.bumpless` finds it (r + 1
   trial samples, undone, and one r x r solve: no law by name), and the memories that hold a u at u_prev.
   Either pointer may be NULL.  ``<PREFIX>ERR_SEAT``: no state gives theta_hat (outside the projection's
-  box, or the law's estimate is not affine in its state); the state is then the plain reset's.
+  box, or the law's estimate is not affine in its state); a refused start, as every nonzero return,
+  leaves s as it was.
 * ``<prefix>state_save(s, buf, size)`` writes the image (``<PREFIX>STATE_IMAGE_SIZE`` bytes: "FCST", the
   version, the layout id, the payload's size, the state struct's bytes, the CRC-32 of all before it,
   every integer little-endian) and returns its size (0: buf too small); ``<prefix>state_load(s, buf,
@@ -54,7 +55,7 @@ int {P}state_load({P}state *s, const unsigned char *buf, unsigned size);
 def source_part(ex) -> str:
     P, G, R = ex.prefix, ex.prefix.upper(), f"{ex.prefix}real"
     eps = "1e-4" if ex.precision == "float" else "1e-9"
-    u_mems = "".join(f"        s->{name} = *u_prev;\n" for name in ex.u_memories)
+    u_mems = "".join(f"        w.{name} = *u_prev;\n" for name in ex.u_memories)
     seat = ""
     if ex.n_z == ex.r:
         seat = f"""
@@ -79,22 +80,25 @@ int {P}reset_bumpless({P}state *s, const {P}params *p, {R} t, const {R} *y, cons
                    const {R} *theta_hat, const {R} *u_prev)
 {{
     double z0[{G}R], f0[{G}R], J[{G}R][{G}R + 1], z[{G}R], th[{G}R];
-    int i, j, c, err = {P}reset(s, p, t, y, ref);
+    {P}state w = *s;  /* the start is made on a copy: a refused one leaves s as it was */
+    int i, j, c, err = {P}reset(&w, p, t, y, ref);
     const double tk = (double)t;
     if (err != {G}OK)
         return err;
     if (u_prev) {{
 {u_mems}        (void)0;
     }}
-    if (!theta_hat)
+    if (!theta_hat) {{
+        *s = w;
         return {G}OK;
+    }}
     for (i = 0; i < {G}R; ++i)
-        z0[i] = (double)s->z[i];
-    {P}estimate(s, p, tk, y, ref, z0, f0);
+        z0[i] = (double)w.z[i];
+    {P}estimate(&w, p, tk, y, ref, z0, f0);
     for (j = 0; j < {G}R; ++j) {{  /* J = d theta_hat / d z, column by column; the right side theta - F(z0) */
         for (i = 0; i < {G}R; ++i)
             z[i] = z0[i] + (i == j ? 1.0 : 0.0);
-        {P}estimate(s, p, tk, y, ref, z, th);
+        {P}estimate(&w, p, tk, y, ref, z, th);
         for (i = 0; i < {G}R; ++i)
             J[i][j] = th[i] - f0[i];
     }}
@@ -126,12 +130,13 @@ int {P}reset_bumpless({P}state *s, const {P}params *p, {R} t, const {R} *y, cons
     }}
     for (i = 0; i < {G}R; ++i)
         z[i] += z0[i];
-    {P}estimate(s, p, tk, y, ref, z, th);
+    {P}estimate(&w, p, tk, y, ref, z, th);
     for (i = 0; i < {G}R; ++i)
         if (!(fabs(th[i] - (double)theta_hat[i]) <= {eps} * fmax(1.0, fabs((double)theta_hat[i]))))
             return {G}ERR_SEAT;
     for (i = 0; i < {G}NZ; ++i)
-        s->z[i] = ({R})z[i];
+        w.z[i] = ({R})z[i];
+    *s = w;
     return {G}OK;
 }}
 """
