@@ -80,7 +80,8 @@ def _header(ex: CExport, loop: ClosedLoop) -> str:
  *   - y: the measured x1..x{n} (position, velocity, ... in the plant's units), {n} values;
  *   - ref: {ref_doc};{extra}
  *   - {P}step's u is the applied control of sample k; s.theta_hat the estimate that produced it;
- *   - a nonzero return ({G}ERR_*) leaves s and u unchanged.
+ *   - a nonzero return ({G}ERR_*) leaves s and u unchanged (but the cache of the constants derived from p:
+ *     d_* follow p whatever the step returns).
  *
  * Time.  {P}reset keeps t_0; {P}step then runs on its own clock, t_k = t_0 + (wraps 2^32 + k) {G}TS in
  * double (the t it is given is not read), so a float t cannot lose resolution and no sum of Ts drifts.
