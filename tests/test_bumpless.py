@@ -159,13 +159,15 @@ def test_a_bumpless_start_s_refusals_name_the_estimate_s_size_and_why_no_state_g
                        "needs one state per estimate") as err:  # fmt: skip
         none.reset([0.5, 0.0], 0.0, theta_hat=[0.1, 0.2, 0.3])
     assert err.value.field == "theta_hat"
-    # started at the box's upper corner, the law's state cannot move up: dF/dz is 0, no state is solved for
-    law = ac.laws.Gradient(gamma=1.0, theta_hat0=[1.0, 1.0, 1.0], projection=([0, 0, 0], [1, 1, 1]))
-    boxed = ac.Controller(K, law, COS, model=PLANT, ts=1e-3)
-    with pytest.raises(NotApplicable, match="the law gradient's estimate does not depend on its state one-to-one "
-                       "here, so no state gives a chosen estimate") as err:  # fmt: skip
-        boxed.reset([0.5, 0.0], 0.0, theta_hat=[0.5, 0.5, 0.5])
-    assert err.value.field == "theta_hat"
+    # started at the box's upper corner the state cannot move up (a step up is clipped back), but it can move
+    # down: the slope is taken on the side the box allows, and an estimate inside a narrow box is seated
+    for box, start, target in ((([0, 0, 0], [1, 1, 1]), [1.0, 1.0, 1.0], [0.5, 0.5, 0.5]),
+                               ((-0.5, 0.5), [0.0, 0.0, 0.0], [0.2, 0.1, 0.3])):  # fmt: skip
+        law = ac.laws.Gradient(gamma=1.0, theta_hat0=start, projection=box)
+        boxed = ac.Controller(K, law, COS, model=PLANT, ts=1e-3)
+        boxed.reset([0.5, 0.0], 0.0, theta_hat=target)
+        _, TH = boxed.run(np.array([0.0]), np.array([[0.5, 0.0]]))
+        assert np.abs(TH[0] - target).max() <= 1e-12
 
 
 def test_a_large_estimate_is_seated_to_the_rounding_of_its_size():
@@ -266,3 +268,27 @@ def test_a_refused_c_bumpless_start_leaves_the_state_as_it_was(tmp_path):
     assert bytes(s) == before
     assert c.fc_reset_bumpless(ctypes.byref(s), ctypes.byref(p), 0.01, y, None, inside, None) == 0
     assert list(s.z) == pytest.approx([0.5, 0.1, 0.3], abs=1e-12)  # theta_hat = z for the gradient law
+
+
+def test_the_c_bumpless_start_seats_an_estimate_inside_a_narrow_box(tmp_path):
+    import ctypes
+
+    c, p, State = _c(tmp_path, ac.laws.Gradient(gamma=120.0, projection=(-0.5, 0.5)))
+    s, y, th = State(), (ctypes.c_double * 2)(0.5, 0.0), (ctypes.c_double * 3)(0.2, 0.1, 0.3)
+    assert c.fc_reset_bumpless(ctypes.byref(s), ctypes.byref(p), 0.0, y, None, th, None) == 0
+    assert list(s.z) == pytest.approx([0.2, 0.1, 0.3], abs=1e-12)
+
+
+def test_a_refused_c_step_is_a_sample_period_of_the_clock_too(tmp_path):
+    """An encoder glitch (three NaN measurements) does not put the controller's own clock, and so its reference,
+    behind the drive's time: every call of fc_step is one sample period."""
+    import ctypes
+
+    c, p, State = _c(tmp_path, LAWS["sg"]())
+    s, u = State(), ctypes.c_double()
+    good, bad = (ctypes.c_double * 2)(0.5, 0.0), (ctypes.c_double * 2)(float("nan"), 0.0)
+    assert c.fc_reset(ctypes.byref(s), ctypes.byref(p), 0.0, good, None) == 0
+    assert c.fc_step(ctypes.byref(s), ctypes.byref(p), 0.0, good, None, ctypes.byref(u)) == 0
+    for _ in range(3):
+        assert c.fc_step(ctypes.byref(s), ctypes.byref(p), 0.0, bad, None, ctypes.byref(u)) == 1
+    assert c.fc_time(ctypes.byref(s)) == 4 * 1e-3 and s.k == 4

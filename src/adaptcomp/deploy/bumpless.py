@@ -3,7 +3,8 @@ memories that hold a u at the previous controller's u (issue 27, "Bumpless start
 
 Every law states theta_hat = F(z, y, x^d, ...) (``docs/math.md``).  A start from an estimate theta
 seats z where F(z, y0) = theta.  This module knows no law: it reads F through the controller's own
-compiled sample (a trial sample, undone), finds the Jacobian dF/dz from r + 1 such samples and solves
+compiled sample (a trial sample, undone), finds the Jacobian dF/dz from 2r + 1 such samples (a small step each
+way per component, the side a projection does not clip) and solves
 one linear system, z = z0 + J^-1 (theta - F(z0)).  That is exact for the laws whose estimate is affine
 in their state (gradient, sg, Huang and the friction observers: theta_hat = c + terms of y), and checked:
 a law for which the seated estimate is not theta (to 1e-9 of its size) is refused, as is an estimate
@@ -57,10 +58,11 @@ def seat(ctl: Controller, y0: np.ndarray, t: float, theta_hat, u_prev) -> None:
     z0 = ctl._y[law].copy()
     f0 = _estimate(ctl, z0, t, law)
     J = np.empty((ctl.r, ctl.r))
-    for j in range(ctl.r):
+    for j in range(ctl.r):  # a step each way: a projection's face clips one of them, and the other is the slope
         step = np.zeros(ctl.r)
-        step[j] = 1.0
-        J[:, j] = _estimate(ctl, z0 + step, t, law) - f0
+        step[j] = 1e-3 * max(1.0, abs(z0[j]))
+        up, down = _estimate(ctl, z0 + step, t, law) - f0, f0 - _estimate(ctl, z0 - step, t, law)
+        J[:, j] = (up if np.abs(up).sum() >= np.abs(down).sum() else down) / step[j]
     try:
         z = z0 + np.linalg.solve(J, target - f0)
     except np.linalg.LinAlgError:

@@ -2,18 +2,20 @@
 persistence"): the C twins of :mod:`adaptcomp.deploy.bumpless` and :mod:`adaptcomp.deploy.state_image`.
 
 * ``<prefix>reset_bumpless(s, p, t, y, ref, theta_hat, u_prev)``: :func:`reset`, then the law's state
-  seated where its estimate at y is theta_hat, found as :mod:`~adaptcomp.deploy.bumpless` finds it (r + 1
+  seated where its estimate at y is theta_hat, found as :mod:`~adaptcomp.deploy.bumpless` finds it (2r + 1
   trial samples, undone, and one r x r solve: no law by name), and the memories that hold a u at u_prev.
   Either pointer may be NULL.  ``<PREFIX>ERR_SEAT``: no state gives theta_hat (outside the projection's
   box, or the law's estimate is not affine in its state); a refused start, as every nonzero return,
   leaves s as it was.
 * ``<prefix>state_save(s, buf, size)`` writes the image (``<PREFIX>STATE_IMAGE_SIZE`` bytes: "FCST", the
-  version, the layout id, the payload's size, the state struct's bytes, the CRC-32 of all before it,
-  every integer little-endian) and returns its size (0: buf too small); ``<prefix>state_load(s, buf,
+  version, the layout id, the payload's size, the state struct's bytes, the CRC-32 of all before it;
+  the header's integers little-endian, the struct as the target holds it, its padding zeroed by the
+  reset) and returns its size (0: buf too small); ``<prefix>state_load(s, buf,
   size)`` reads it back, or returns ``<PREFIX>ERR_IMAGE`` and leaves s as it was for an image that is not
   one, of another version or layout (another controller, precision or compiler's struct), cut short or
-  damaged.  The layout id is the FNV-1a of the state struct's description: its fields and what they
-  mean (the controller's structure), and the precision.
+  damaged.  The layout id is the FNV-1a of the state struct's description (its fields and what they
+  mean: the controller's structure, and the precision), mixed with the target's size of a real, place
+  of t0 and byte order, so that an image of another target's struct is refused too.
 """
 
 from __future__ import annotations
@@ -96,11 +98,20 @@ int {P}reset_bumpless({P}state *s, const {P}params *p, {R} t, const {R} *y, cons
         z0[i] = (double)w.z[i];
     {P}estimate(&w, p, tk, y, ref, z0, f0);
     for (j = 0; j < {G}R; ++j) {{  /* J = d theta_hat / d z, column by column; the right side theta - F(z0) */
+        const double h = 1e-3 * fmax(1.0, fabs(z0[j]));  /* a step each way: a box's face clips one of them */
+        double up = 0.0, down = 0.0, fu[{G}R], fd[{G}R];
         for (i = 0; i < {G}R; ++i)
-            z[i] = z0[i] + (i == j ? 1.0 : 0.0);
-        {P}estimate(&w, p, tk, y, ref, z, th);
+            z[i] = z0[i] + (i == j ? h : 0.0);
+        {P}estimate(&w, p, tk, y, ref, z, fu);
         for (i = 0; i < {G}R; ++i)
-            J[i][j] = th[i] - f0[i];
+            z[i] = z0[i] - (i == j ? h : 0.0);
+        {P}estimate(&w, p, tk, y, ref, z, fd);
+        for (i = 0; i < {G}R; ++i) {{
+            up += fabs(fu[i] - f0[i]);
+            down += fabs(f0[i] - fd[i]);
+        }}
+        for (i = 0; i < {G}R; ++i)
+            J[i][j] = (up >= down ? fu[i] - f0[i] : f0[i] - fd[i]) / h;
     }}
     for (i = 0; i < {G}R; ++i)
         J[i][{G}R] = (double)theta_hat[i] - f0[i];
@@ -168,6 +179,15 @@ static uint32_t {P}get32(const unsigned char *b)
     return (uint32_t)b[0] | ((uint32_t)b[1] << 8) | ((uint32_t)b[2] << 16) | ((uint32_t)b[3] << 24);
 }}
 
+/* the layout id with what this target's struct is: the size of a real, the place of t0, the byte order */
+static uint32_t {P}layout(void)
+{{
+    const uint32_t one = 1u;
+    const unsigned char little = *(const unsigned char *)&one;
+    const uint32_t abi = (uint32_t)sizeof({R}) | ((uint32_t)offsetof({P}state, t0) << 8) | ((uint32_t)little << 24);
+    return {G}STATE_LAYOUT ^ (abi * 0x9E3779B1u);
+}}
+
 unsigned {P}state_save(const {P}state *s, unsigned char *buf, unsigned size)
 {{
     const unsigned n = (unsigned)sizeof({P}state);
@@ -177,7 +197,7 @@ unsigned {P}state_save(const {P}state *s, unsigned char *buf, unsigned size)
         return 0u;
     buf[0] = 'F'; buf[1] = 'C'; buf[2] = 'S'; buf[3] = 'T';
     {P}put32(buf + 4, {G}STATE_VERSION);
-    {P}put32(buf + 8, {G}STATE_LAYOUT);
+    {P}put32(buf + 8, {P}layout());
     {P}put32(buf + 12, (uint32_t)n);
     for (i = 0; i < n; ++i)
         buf[16u + i] = src[i];
@@ -192,7 +212,7 @@ int {P}state_load({P}state *s, const unsigned char *buf, unsigned size)
     unsigned i;
     if (size != {G}STATE_IMAGE_SIZE || buf[0] != 'F' || buf[1] != 'C' || buf[2] != 'S' || buf[3] != 'T')
         return {G}ERR_IMAGE;
-    if ({P}get32(buf + 4) != {G}STATE_VERSION || {P}get32(buf + 8) != {G}STATE_LAYOUT || {P}get32(buf + 12) != n)
+    if ({P}get32(buf + 4) != {G}STATE_VERSION || {P}get32(buf + 8) != {P}layout() || {P}get32(buf + 12) != n)
         return {G}ERR_IMAGE;
     if ({P}crc32(buf, 16u + n) != {P}get32(buf + 16u + n))
         return {G}ERR_IMAGE;

@@ -4,10 +4,10 @@
 :class:`~adaptcomp.loop.ClosedLoop` and the same assignments
 (:func:`adaptcomp.kernel.sampled_code.controller_items`, common subexpressions included) as the
 numba kernel that :func:`adaptcomp.simulate` and :class:`adaptcomp.Controller` run -- as
-C99 with no dynamic memory, no globals and only ``<math.h>``: a parameter struct and a
-state struct that the caller owns, ``reset`` from the first measurement and ``step`` once
-per sample.  The measurement, the actuator and the memory are the sample program's stages
-(:mod:`adaptcomp.kernel.program`), printed by :mod:`adaptcomp.deploy.cprint`; the skeleton of
+C99 with no dynamic memory, no mutable globals and only ``<math.h>``, ``<stdint.h>`` and
+``<stddef.h>``: a parameter struct and a state struct that the caller owns, ``reset`` from the
+first measurement and ``step`` once per sample.  The measurement, the actuator and the memory are the sample
+program's stages (:mod:`adaptcomp.kernel.program`), printed by :mod:`adaptcomp.deploy.cprint`; the skeleton of
 ``reset`` and ``step`` (:mod:`adaptcomp.deploy.cfiles`) is ``kernel_template.py``'s
 ``ctl_reset``/``ctl_step`` and names no feature.
 
