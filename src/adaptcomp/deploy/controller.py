@@ -309,7 +309,9 @@ class Controller:
         t = check.real("t", t)
         self._ref(ref, "reset")
         yin = self._measurement(y0)
-        saved = (self._y.copy(), self._o.copy(), self._k, self._t_prev)  # a refused bumpless start restores them
+        bumpless = theta_hat is not None or u_prev is not None
+        # what a refused bumpless start restores
+        saved = (self._y.copy(), self._o.copy(), self._k, self._t_prev) if bumpless else None
         bad = self._reset_fn(t, self.ts, yin, self._y, self._p, self._rb, self._ym, self._given)
         if bad >= 0:
             if bad < self.n:
@@ -319,7 +321,7 @@ class Controller:
         self._o[:] = math.nan
         self._k = 0
         self._t_prev = t  # the first sample is at or after it
-        if theta_hat is not None or u_prev is not None:
+        if bumpless:
             from .bumpless import seat
 
             try:

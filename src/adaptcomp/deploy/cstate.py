@@ -83,7 +83,7 @@ int {P}reset_bumpless({P}state *s, const {P}params *p, {R} t, const {R} *y, cons
 {{
     double z0[{G}R], f0[{G}R], J[{G}R][{G}R + 1], z[{G}R], th[{G}R];
     {P}state w = *s;  /* the start is made on a copy: a refused one leaves s as it was */
-    int i, j, c, err = {P}reset(&w, p, t, y, ref);
+    int i, j, err = {P}reset(&w, p, t, y, ref);
     const double tk = (double)t;
     if (err != {G}OK)
         return err;
@@ -115,30 +115,8 @@ int {P}reset_bumpless({P}state *s, const {P}params *p, {R} t, const {R} *y, cons
     }}
     for (i = 0; i < {G}R; ++i)
         J[i][{G}R] = (double)theta_hat[i] - f0[i];
-    for (c = 0; c < {G}R; ++c) {{  /* Gaussian elimination with partial pivoting */
-        int best = c;
-        for (i = c + 1; i < {G}R; ++i)
-            if (fabs(J[i][c]) > fabs(J[best][c]))
-                best = i;
-        if (!(fabs(J[best][c]) > 0.0))
-            return {G}ERR_SEAT;
-        for (j = 0; j <= {G}R; ++j) {{
-            const double tmp = J[c][j];
-            J[c][j] = J[best][j];
-            J[best][j] = tmp;
-        }}
-        for (i = c + 1; i < {G}R; ++i) {{
-            const double f = J[i][c] / J[c][c];
-            for (j = c; j <= {G}R; ++j)
-                J[i][j] -= f * J[c][j];
-        }}
-    }}
-    for (i = {G}R - 1; i >= 0; --i) {{
-        double acc = J[i][{G}R];
-        for (j = i + 1; j < {G}R; ++j)
-            acc -= J[i][j] * z[j];
-        z[i] = acc / J[i][i];
-    }}
+    if (!{P}solve({G}R, &J[0][0], z))
+        return {G}ERR_SEAT;
     for (i = 0; i < {G}R; ++i)
         z[i] += z0[i];
     {P}estimate(&w, p, tk, y, ref, z, th);
@@ -151,7 +129,39 @@ int {P}reset_bumpless({P}state *s, const {P}params *p, {R} t, const {R} *y, cons
     return {G}OK;
 }}
 """
-    return f"""{seat}
+    return f"""
+/* the solution x of the n x n system M x = b, M with b as its last column (row-major, n + 1 columns), by
+   Gaussian elimination with partial pivoting in place; 0 where it is singular */
+static int {P}solve(int n, double *M, double *x)
+{{
+    int i, j, c;
+    for (c = 0; c < n; ++c) {{
+        int best = c;
+        for (i = c + 1; i < n; ++i)
+            if (fabs(M[i * (n + 1) + c]) > fabs(M[best * (n + 1) + c]))
+                best = i;
+        if (!(fabs(M[best * (n + 1) + c]) > 0.0))
+            return 0;
+        for (j = 0; j <= n; ++j) {{
+            const double tmp = M[c * (n + 1) + j];
+            M[c * (n + 1) + j] = M[best * (n + 1) + j];
+            M[best * (n + 1) + j] = tmp;
+        }}
+        for (i = c + 1; i < n; ++i) {{
+            const double f = M[i * (n + 1) + c] / M[c * (n + 1) + c];
+            for (j = c; j <= n; ++j)
+                M[i * (n + 1) + j] -= f * M[c * (n + 1) + j];
+        }}
+    }}
+    for (i = n - 1; i >= 0; --i) {{
+        double acc = M[i * (n + 1) + n];
+        for (j = i + 1; j < n; ++j)
+            acc -= M[i * (n + 1) + j] * x[j];
+        x[i] = acc / M[i * (n + 1) + i];
+    }}
+    return 1;
+}}
+{seat}
 /* the CRC-32 of zlib (polynomial 0xEDB88320), bit by bit */
 static uint32_t {P}crc32(const unsigned char *b, unsigned n)
 {{

@@ -3,11 +3,11 @@
 The gains k enter the controller twice: in u = x1d^(n) - k^T e + ..., and through P, which solves the
 Lyapunov equation A^T P + P A = -Q of the companion matrix A of k (``docs/math.md``, (13)) and gives
 s = B^T P e to the laws.  Changing ``p.k`` alone leaves a P of other gains, so the laws adapt on a wrong
-s.  ``<prefix>set_gains(p, k)`` sets the gains and solves P for them, in C, with no dynamic memory:
-the n^2 x n^2 linear system of the equation by Gaussian elimination with partial pivoting (n is the
-controller's fixed order), Q the design's.  Gains that do not make A Hurwitz (P not symmetric positive
-definite, or the system singular) and non-finite gains are refused with ``<PREFIX>ERR_GAINS``, the
-parameters unchanged.
+s.  ``<prefix>set_gains(p, k)`` sets the gains and solves P for them, in C, with no dynamic memory: the
+n^2 x n^2 linear system of the equation by the export's one Gaussian elimination (``solve``, in
+:mod:`adaptcomp.deploy.cstate`; n is the controller's fixed order), Q the design's.  Gains that do not
+make A Hurwitz (P not symmetric positive definite, or the system singular) and non-finite gains are
+refused with ``<PREFIX>ERR_GAINS``, the parameters unchanged.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ static const double {P}Q[{nn}] = {{{q}}};
 int {P}set_gains({P}params *p, const {R} *k)
 {{
     double A[{n}][{n}], M[{nn}][{nn + 1}], x[{nn}];
-    int i, j, m, c;
+    int i, j, m;
     for (i = 0; i < {G}N; ++i)
         if (!isfinite(k[i]))
             return {G}ERR_GAINS;
@@ -57,30 +57,8 @@ int {P}set_gains({P}params *p, const {R} *k)
             }}
             M[i * {G}N + j][{nn}] = -{P}Q[i * {G}N + j];
         }}
-    for (c = 0; c < {nn}; ++c) {{  /* Gaussian elimination with partial pivoting */
-        int best = c;
-        for (i = c + 1; i < {nn}; ++i)
-            if (fabs(M[i][c]) > fabs(M[best][c]))
-                best = i;
-        if (!(fabs(M[best][c]) > 1e-300))
-            return {G}ERR_GAINS;  /* singular: an eigenvalue pair of A sums to 0 */
-        for (j = 0; j <= {nn}; ++j) {{
-            const double tmp = M[c][j];
-            M[c][j] = M[best][j];
-            M[best][j] = tmp;
-        }}
-        for (i = c + 1; i < {nn}; ++i) {{
-            const double f = M[i][c] / M[c][c];
-            for (j = c; j <= {nn}; ++j)
-                M[i][j] -= f * M[c][j];
-        }}
-    }}
-    for (i = {nn} - 1; i >= 0; --i) {{
-        double acc = M[i][{nn}];
-        for (j = i + 1; j < {nn}; ++j)
-            acc -= M[i][j] * x[j];
-        x[i] = acc / M[i][i];
-    }}
+    if (!{P}solve({nn}, &M[0][0], x))
+        return {G}ERR_GAINS;  /* singular: an eigenvalue pair of A sums to 0 */
     {{  /* P symmetric positive definite (Cholesky) exactly when A is Hurwitz, Q being positive definite */
         double L[{n}][{n}];
         for (i = 0; i < {G}N; ++i)

@@ -284,15 +284,21 @@ def discrete_controller_system(model, control, law, *, ts: float, reference=None
     given = reference is None
     inputs = [f"y{i + 1}" for i in range(n)] + ([f"xd{i + 1}" for i in range(n)] + ["x1d_n"] if given else [])
 
+    last: list = [None, None]  # python-control asks for the outputs and the update of one sample apart: run it once
+
     def sample(t, x, inp):
         """One sample of the controller from the state x and the inputs: (its outputs, its next state)."""
+        key = (float(t), np.asarray(x, dtype=float).tobytes(), np.asarray(inp, dtype=float).tobytes())
+        if last[0] == key:
+            return last[1]
         ctl._y[idx] = x
         ctl._k = max(ctl._k, 1)
         ctl._t_prev = -np.inf  # python-control's t is the sample's: the controller's order check is its own
         ref = inp[n:] if given else None
         ctl.step(float(t), [float(v) for v in inp[:n]], ref)
         out = np.array([ctl.u, ctl.u_cmd, *ctl.theta_hat])
-        return out, ctl._y[idx].copy()
+        last[:] = [key, (out, ctl._y[idx].copy())]
+        return last[1]
 
     system = ct.nlsys(lambda t, x, inp, params: sample(t, x, inp)[1],
                       lambda t, x, inp, params: sample(t, x, inp)[0],
