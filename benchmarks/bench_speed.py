@@ -60,7 +60,10 @@ def stats(values: list[float]) -> str:
 
 def wall(cmd: list[str], env: dict, cwd: Path | None = None) -> float:
     t = time.perf_counter()
-    subprocess.run(cmd, env={**os.environ, **env}, cwd=cwd, check=True, capture_output=True)
+    done = subprocess.run(cmd, env={**os.environ, **env}, cwd=cwd, capture_output=True, text=True)
+    if done.returncode:  # say why, not only that it failed: the last lines of what the command printed
+        tail = "\n".join((done.stdout + done.stderr).splitlines()[-40:])
+        raise SystemExit(f"{' '.join(cmd[:4])} ... exited {done.returncode}:\n{tail}")
     return time.perf_counter() - t
 
 

@@ -45,7 +45,7 @@ BATCH = textwrap.dedent("""
     X0 = rng.uniform(-1, 1, (N, 2))
     sim = SimulationSettings(t_end=10.0, dt=1e-3)
     # what the C loop computes: IAE/ISE and max|e| after of e1, e2, e1's settling, theta_tilde's final norm and
-    # convergence, the effort, V's largest rise (None: every declared metric, 35 on this loop)
+    # convergence, the effort, V's largest rise (None: every declared metric, 41 on this loop)
     metrics = None if sys.argv[2] == "all" else ["iae_e1", "iae_e2", "ise_e1", "ise_e2", "max_abs_e1_after",
         "max_abs_e2_after", "settling_time_e1", "theta_tilde_final_norm", "theta_conv_time", "control_effort",
         "V_max_increase"]
@@ -110,7 +110,7 @@ def main() -> None:
           f"{a[:, 3].min() / a[:, 8].min():.2f}, median {np.median(a[:, 4] / a[:, 8]):.2f}")  # fmt: skip
     print(f"batch per core, C / adaptcomp (the C loop's metrics): best {a[:, 5].min() / a[:, 6].min():.2f}, "
           f"median {np.median(a[:, 5] / a[:, 6]):.2f}")  # fmt: skip
-    print(f"batch per core, C / adaptcomp (every metric, 35): best {a[:, 5].min() / a[:, 7].min():.2f}, "
+    print(f"batch per core, C / adaptcomp (every metric, 41): best {a[:, 5].min() / a[:, 7].min():.2f}, "
           f"median {np.median(a[:, 5] / a[:, 7]):.2f}")  # fmt: skip
 
 
