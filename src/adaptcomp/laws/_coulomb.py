@@ -159,6 +159,7 @@ class CoulombObserver(Law):
             theta_hat=[theta_hat],
             dz=[dz],
             z0=[th0[0] + g_x],
+            seat=[ctx.theta_hat[0] + g_x],  # z = theta_hat + g(|x2|), as z(0)
             V=Vf,
             V_text=vt,
             Vdot=vdot,

@@ -170,6 +170,10 @@ class LawEquations:
     dz_extra : list of sympy.Expr, optional
         Terms added to dz after it, as they are (a leakage), so that a zero term leaves the
         unmodified law's code and numbers unchanged.
+    seat : list of sympy.Expr, optional
+        The law's state at which its estimate is a given one (in the symbols ``ctx.theta_hat``) at the
+        current signals: where adaptation resumes after a freeze (Huang: z = theta_hat + g(x)).  None:
+        the loop solves theta_hat(z) = theta_hat for z, which needs an estimate affine in z.
     """
 
     theta_hat: list[sp.Expr]
@@ -182,6 +186,7 @@ class LawEquations:
     derived: dict[str, Any] = field(default_factory=dict)
     project: list[sp.Expr] | None = None  # the law's state after a projection onto its box (robust.py)
     dz_extra: list[sp.Expr] | None = None  # terms added to dz as they are, after it (robust.py's leakage)
+    seat: list[sp.Expr] | None = None  # z from an estimate (ctx.theta_hat's symbols): where adaptation resumes
 
 
 class _LawType(abc.ABCMeta):

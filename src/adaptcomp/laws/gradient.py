@@ -72,4 +72,5 @@ class Gradient(Law):
             Vdot="-e^T Q e" + (" + the modifications' terms (docs/math.md)" if R.present else ""),
             project=project,
             dz_extra=leak,
+            seat=list(ctx.theta_hat),  # z = theta_hat
         )

@@ -219,6 +219,7 @@ class Huang(Law):
                 for i in range(ctx.r)
             ]
         z0 = [th0[i] + g[i] for i in range(ctx.r)]
+        seat = [ctx.theta_hat[i] + g[i] for i in range(ctx.r)]  # z = theta_hat + g(x), as z(0)
         e = column(ctx.e)
         tt = column(ctx.theta_hat) - column(ctx.theta)
         V = (e.T * ctx.P * e)[0] + (tt.T * tt)[0]
@@ -232,6 +233,7 @@ class Huang(Law):
             Vdot=_VDOT + (" + the modifications' terms (docs/math.md)" if R.present else ""),
             Vdot_where="; ".join([_where(ctx.n), *map(str, found)]) if ctx.n > 1 else "",
             project=project,
+            seat=seat,
             dz_extra=None if lam is None else [-lam * th for th in ctx.theta_hat],  # the leakage -lambda theta_hat
             derived={"q(x)": q.subs(named), **{f"g{i + 1}(x)": gi.subs(named) for i, gi in enumerate(g)}},
         )

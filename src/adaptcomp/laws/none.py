@@ -21,4 +21,4 @@ class NoCompensation(Law):
 
     def equations(self, ctx: LawContext) -> LawEquations:
         th0 = ctx.param("theta_hat0")
-        return LawEquations(theta_hat=list(th0), V=None, Vdot="-")
+        return LawEquations(theta_hat=list(th0), V=None, Vdot="-", seat=[])

@@ -115,4 +115,5 @@ class SpeedGradient(Law):
             Vdot="-(1/2) e^T Q e - s^2 phi^T Gamma_P phi"
             + (" + the modifications' terms (docs/math.md)" if R.present else ""),
             derived={"psi": "Gamma_P phi(x) s", "grad_w": "phi(x) s"},
+            seat=list(Ginv * (th0 - psi - column(ctx.theta_hat))),  # theta_hat = theta_hat0 - psi - Gamma z
         )

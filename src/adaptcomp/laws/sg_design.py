@@ -180,6 +180,7 @@ class SpeedGradientDesign(Law):
             theta_hat=list(theta_hat),
             dz=list(grad_w),
             z0=[0] * ctx.r,
+            seat=list(Ginv * (th0 - psi - column(ctx.theta_hat))),  # theta_hat = theta_hat0 - psi - Gamma z
             V=V,
             V_text=f"{Qtext} + (1/2) (theta_tilde + psi)^T Gamma^-1 (theta_tilde + psi)",
             Vdot="-(1/2) e^T Q e - psi^T grad_w"
