@@ -25,9 +25,9 @@ from .errors import DerivationError, DesignError, DivergenceError, FormulaError,
 # controller outside the simulation, and what is read and written; the laws and the sweeps have their own.
 LAYOUT = {
     "kernel": ("loop", "program", "codegen", "printing", "sampled_code", "kernel_template", "ctranslate", "cbackend",
-               "engine", "_memo", "_numba_cache", "integrators", "metrics", "accumulators", "batch"),
+               "engine", "_memo", "_numba_cache", "integrators", "metrics", "accumulators", "batch", "gate"),
     "parts": ("part", "plant", "friction", "sensors", "actuator", "sampled", "model", "reference", "reference_model",
-              "realism", "control", "stiffness", "noise_gain"),
+              "realism", "control", "stiffness", "noise_gain", "adaptation"),
     "studies": ("reproduce", "claims", "realism_conditions", "realism_study", "robust_conditions", "robust_study",
                 "relative", "compare", "design", "tables", "plots", "verdicts"),
     "deploy": ("controller", "bumpless", "state_image", "export", "cprint", "cfiles", "cstate", "ctune", "crefmodel",
@@ -40,6 +40,7 @@ _MOVED = {name: f"{group}.{name}" for group, names in LAYOUT.items() for name in
 # sympy, scipy and numba are loaded by the first Plant, simulate or command that needs them.
 _LAZY = {
     "Actuator": "parts.actuator",
+    "Adaptation": "parts.adaptation",
     "LinearizingControl": "parts.control",
     "gains_from_poles": "parts.control",
     "Controller": "deploy.controller",
@@ -137,6 +138,7 @@ __all__ = [
     "Sampled",
     "Sensors",
     "Actuator",
+    "Adaptation",
     "StiffnessWarning",
     "SaturationWarning",
     "Reference",

@@ -23,6 +23,7 @@ from .kernel.loop import ClosedLoop, assemble_with_values
 from .laws.base import Law
 from .parts import stiffness
 from .parts.actuator import Actuator
+from .parts.adaptation import adaptation_of
 from .parts.control import LinearizingControl
 from .parts.model import Model
 from .parts.plant import Plant
@@ -128,13 +129,14 @@ def controller_info(realism: Realism) -> dict | None:
 def realism_kwargs(realism: Realism) -> dict:
     """The keyword arguments of :func:`simulate` for these parts."""
     return {"model": realism.model, "controller": realism.controller, "sensors": realism.sensors,
-            "actuator": realism.actuator}  # fmt: skip
+            "actuator": realism.actuator, "adapt": realism.adaptation or True}  # fmt: skip
 
 
 def realism_parts(realism: Realism) -> dict[str, str]:
     """The reprs of the parts beyond the paper's, for a result's provenance."""
     return {name: repr(part) for name, part in (("model", realism.model), ("controller", realism.controller),
-            ("sensors", realism.sensors), ("actuator", realism.actuator)) if part is not None}  # fmt: skip
+            ("sensors", realism.sensors), ("actuator", realism.actuator), ("adapt", realism.adaptation))
+            if part is not None}  # fmt: skip
 
 
 @dataclass
@@ -159,8 +161,9 @@ _KEEP = 16  # combinations kept: a notebook's few loops, not a sweep's every row
 def _prepare(plant, control, law, reference, model, controller, sensors, actuator, settings, x0) -> _Prepared:
     """Every check of the parts and settings, the loop assembled and the numbers packed, kept by the parts'
     ids for the next call with the same parts in the same state (:mod:`adaptcomp._snapshot`)."""
-    t_end, dt, method, record_every, bound, t0, memory_limit_mb, step_limit = settings[:8]
-    realism = Realism(model=model, controller=controller, sensors=sensors, actuator=actuator)
+    t_end, dt, method, record_every, bound, t0, memory_limit_mb, step_limit, adapt = settings[:9]
+    realism = Realism(model=model, controller=controller, sensors=sensors, actuator=actuator,
+                      adaptation=adaptation_of(adapt))  # fmt: skip
     sim = settings_for(realism, t_end=t_end, dt=dt, method=method, record_every=record_every, bound=bound, t0=t0,
                        memory_limit_mb=memory_limit_mb, step_limit=step_limit)  # fmt: skip
     if controller is not None and controller.substeps is None:  # chosen here, from dt, the span and x0
@@ -213,7 +216,7 @@ def simulate(plant: Plant, control: LinearizingControl, law: Law, reference: Ref
              t0: float = 0.0, memory_limit_mb: float = 1024.0, step_limit: float = 1e9, label: str | None = None,
              on_divergence: str = "raise", progress=None, model: Model | None = None,
              controller: Sampled | None = None, sensors: Sensors | None = None,
-             actuator: Actuator | None = None) -> Result:  # fmt: skip
+             actuator: Actuator | None = None, adapt=True) -> Result:  # fmt: skip
     """Simulate the closed loop of a plant, a linearizing control, an update law and a reference.
 
     The loop is assembled symbolically, compiled once per structure into a
@@ -275,6 +278,11 @@ def simulate(plant: Plant, control: LinearizingControl, law: Law, reference: Ref
         Noise, quantization and velocity estimation (a sampled-data controller only).
     actuator : Actuator, optional
         Saturation (and, sampled, a rate limit); the laws see the applied u.
+    adapt : bool, str, sequence of (t_on, t_off) or Adaptation
+        When the law adapts (:class:`adaptcomp.Adaptation`): always (True, the default), never, where a
+        formula in t is > 0 (``"10 - t"``), or in windows ``[(0, 10), (15, inf)]``.  Off, theta_hat is
+        held exactly and the law's state stands still; back on, the law's state is re-seated at the held
+        estimate, which continues without a jump (``docs/math.md``, "Adaptation on and off").
 
     Returns
     -------
@@ -302,7 +310,7 @@ def simulate(plant: Plant, control: LinearizingControl, law: Law, reference: Ref
             f"on_divergence must be 'raise' or 'return', got {check.show(on_divergence)}", field="on_divergence"
         )
     given = (plant, control, law, reference, model, controller, sensors, actuator)
-    settings = (t_end, dt, method, record_every, bound, t0, memory_limit_mb, step_limit)
+    settings = (t_end, dt, method, record_every, bound, t0, memory_limit_mb, step_limit, adapt)
     if isinstance(controller, Sampled) and controller.substeps is None:
         settings += (x0,)  # the substeps chosen depend on |v(0)| (a stiff friction's bound)
     ids = tuple(map(id, given))

@@ -45,6 +45,7 @@ from ..kernel.metrics import resolve_options
 from ..laws import REGISTRY
 from ..laws.base import Law
 from ..parts.actuator import Actuator
+from ..parts.adaptation import Adaptation
 from ..parts.control import LinearizingControl
 from ..parts.friction import from_table as friction_from_table
 from ..parts.model import Model
@@ -327,10 +328,13 @@ def loads(text: str, *, file: str = "<scenario>") -> Scenario:
         pl["friction"] = _build(file, "plant.friction.", lambda: friction_from_table(pl["friction"]))
     plant = _build(file, "plant.", lambda: Plant(**pl))
     parts = {}
-    for name, cls in (("model", Model), ("controller", Sampled), ("sensors", Sensors), ("actuator", Actuator)):
+    for name, cls in (("model", Model), ("controller", Sampled), ("sensors", Sensors), ("actuator", Actuator),
+                      ("adaptation", Adaptation)):  # fmt: skip
         if name in data:
             table = data[name]
             parts[name] = _build(file, f"{name}.", lambda cls=cls, table=table: cls(**table))
+    if "adaptation" in parts and not parts["adaptation"].gated:  # always on: the loop of no schedule
+        del parts["adaptation"]
     realism = _build(file, "", lambda: Realism(**parts))
     _build(file, "", lambda: realism.check(plant))
     law_plant = _build(file, "", lambda: realism.law_plant(plant))

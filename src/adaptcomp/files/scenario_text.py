@@ -68,8 +68,9 @@ SECTIONS: dict[str, dict[str, bool]] = {
     "controller": _keys_of(Sampled),
     "sensors": _keys_of(Sensors),
     "actuator": _keys_of(Actuator),
+    "adaptation": {"schedule": True},  # when the law adapts (parts/adaptation.py); the switch is a controller's
 }
-REALISM = ("model", "controller", "sensors", "actuator")  # the optional parts beyond the paper's
+REALISM = ("model", "controller", "sensors", "actuator", "adaptation")  # the optional parts beyond the paper's
 TOP = {
     "name": False,
     "description": False,

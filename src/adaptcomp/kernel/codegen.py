@@ -73,14 +73,16 @@ def loop_source(loop: ClosedLoop, options: CodegenOptions = CodegenOptions()) ->
     signals = [(sym.name, e) for sym, e in loop.assignments]
     dys = [(f"dy[{i}]", d) for i, d in enumerate(loop.derivatives)]
     outs = [(f"o[{i}]", o) for i, o in enumerate(loop.outputs)]
+    writes = loop.write_items()  # the adaptation gate's state, written where the loop records (a step's end)
     inputs = params | refsyms | set(loop.states) | {TIME}
-    _check_inputs("rhs", signals + dys + outs, inputs)
+    _check_inputs("rhs", signals + dys + outs + writes, inputs)
     extra = _extra_lines(loop, "dy", loop.n, inputs | {sym for sym, _ in loop.assignments})
     kept = _kept_outputs(loop, options)
-    roots = None if kept is None else {t for t, _ in dys} | {f"o[{i}]" for i in kept} | _extra_symbols(loop)
+    roots = None if kept is None else ({t for t, _ in dys} | {f"o[{i}]" for i in kept} | _extra_symbols(loop)
+                                       | {t for t, _ in writes})  # fmt: skip
     for name, args, items, live in (
         ("rhs", "t, y, p, rb, dy", signals + dys, None),
-        ("rhs_out", "t, y, p, rb, dy, o", signals + dys + outs, roots),
+        ("rhs_out", "t, y, p, rb, dy, o", signals + dys + outs + writes, roots),
     ):
         out += ["", "", JIT, f"def {name}({args}):"] + _unpack(loop, refs=True, states="y")
         out += _assign_lines(items, options.cse, live) + extra

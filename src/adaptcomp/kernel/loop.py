@@ -31,6 +31,7 @@ from ..parts.realism import IDEAL, Realism
 from ..parts.reference import Reference
 from ..parts.reference_model import Interpolated, RefEquations, ReferenceModel
 from ._memo import STRUCTURES, Entry, Key
+from .gate import Gate, build_gate
 
 if TYPE_CHECKING:  # the sample program is built for a sampled-data loop only: imported then
     from .program import SampleProgram
@@ -82,6 +83,12 @@ class ClosedLoop:
     sampled: SampledParts | None = None  # the pieces of a sampled-data loop (None: continuous)
     project: list[sp.Expr] | None = None  # the law's state after a projection (None: the law has none)
     dz_extra: list[sp.Expr] | None = None  # added to the law's z' after it, as they are (a leakage)
+    gate: Gate | None = None  # the adaptation gate (kernel/gate.py): its states follow the law's own
+    writes: list[tuple[sp.Symbol, sp.Expr]] = field(default_factory=list)  # state <- signal, where the loop records
+
+    def write_items(self) -> list[tuple[str, sp.Expr]]:
+        """The writes as assignments to y (``y[i] = value``), in the order of :attr:`writes`."""
+        return [(f"y[{self.states.index(sym)}]", value) for sym, value in self.writes]
 
     def law_rates(self) -> list[sp.Expr]:
         """The law's z' in full (with dz_extra added): for evaluators outside the kernel."""
@@ -341,7 +348,15 @@ def _build(plant, control, law, reference, key, values, realism: Realism = IDEAL
     # at t0 a reference model starts from its initial state, before e is formed
     init_assignments = list(zip(req.states, req.initial)) + list(assignments)
     assignments += list(ctx.signals)  # a law's own signals (s through a dead zone): before theta_hat
-    assignments += [(theta_hat[i], sp.sympify(eqs.theta_hat[i])) for i in range(r)]
+    gate = None
+    if realism.adaptation is not None:  # the estimate held while adaptation is off, re-seated when it resumes
+        seat = eqs.seat if eqs.seat is not None else _solve_seat(law.name, z, theta_hat, eqs.theta_hat)
+        gate = build_gate(law.name, realism.adaptation.gate(block), z, theta_hat, eqs.theta_hat, eqs.dz,
+                          eqs.dz_extra, eqs.z0, seat, ctx.signals)  # fmt: skip
+        assignments += gate.seated
+        assignments += [(theta_hat[i], gate.theta_hat[i]) for i in range(r)]
+    else:
+        assignments += [(theta_hat[i], sp.sympify(eqs.theta_hat[i])) for i in range(r)]
     k = k_b.symbols
     command = x1d_n - sum(k[i] * e[i] for i in range(n)) + sum(theta_hat[i] * phi[i] for i in range(r))
     if gain:  # the command is the acceleration above over b, and the law sees b u
@@ -365,7 +380,8 @@ def _build(plant, control, law, reference, key, values, realism: Realism = IDEAL
     dx = [x[i + 1] for i in range(n - 1)] + [dxn]
     fric_states = fric.states if fric else []
     assignments += fric.signals if fric else []  # functions of the truth's x and w only
-    derivatives = dx + [sp.sympify(d) for d in eqs.dz] + list(req.derivatives) + (fric.derivatives if fric else [])
+    law_dz = gate.dz if gate is not None else [sp.sympify(d) for d in eqs.dz]
+    derivatives = dx + law_dz + list(req.derivatives) + (fric.derivatives if fric else [])
 
     # the initial state may not use theta_hat, u or the law's own state
     allowed0 = set(x) | set(xd) | {x1d_n, t, s} | set(e) | set(phi) | {sym for b in blocks for sym in b.symbols}
@@ -383,9 +399,18 @@ def _build(plant, control, law, reference, key, values, realism: Realism = IDEAL
     if act is not None and act.u_max is not None:
         outputs.append(u_cmd)
         output_names.append("u_cmd")
+    project = None if eqs.project is None else [sp.sympify(v) for v in eqs.project]
+    dz_extra = None if eqs.dz_extra is None else [sp.sympify(v) for v in eqs.dz_extra]
+    z0_law = [sp.sympify(v) for v in eqs.z0]
+    if gate is not None:
+        z = z + gate.held + [gate.flag]
+        n_z = len(z)
+        z0_law += gate.z0
+        dz_extra = gate.dz_extra
+        project = None if project is None else project + gate.held + [gate.flag]  # h and f: not projected
     state_names = ([f"x{i + 1}" for i in range(n)] + [sym.name[2:] for sym in z] + list(req.state_names)
                    + (fric.state_names if fric else []))  # fmt: skip
-    z0_all = [sp.sympify(v) for v in eqs.z0] + list(req.initial) + (fric.initial if fric else [])
+    z0_all = z0_law + list(req.initial) + (fric.initial if fric else [])
     states = list(x) + z + list(req.states) + fric_states
     sampled = None
     n_m = 0
@@ -406,9 +431,27 @@ def _build(plant, control, law, reference, key, values, realism: Realism = IDEAL
         assignments=assignments, derivatives=derivatives, outputs=outputs, init_assignments=init_assignments,
         z0=z0_all, equations=eqs, structure=key, has_V=V is not None,
         n_w=len(req.states), n_f=len(fric_states), n_m=n_m, sampled=sampled,
-        project=None if eqs.project is None else [sp.sympify(v) for v in eqs.project],
-        dz_extra=None if eqs.dz_extra is None else [sp.sympify(v) for v in eqs.dz_extra],
+        project=project, dz_extra=dz_extra, gate=gate, writes=[] if gate is None else gate.writes,
     )  # fmt: skip
+
+
+def _solve_seat(law_name: str, z: list[sp.Symbol], theta_hat: list[sp.Symbol], estimate: list[sp.Expr]) -> list:
+    """The law's state from an estimate, for a law that does not state it: theta_hat(z) = theta_hat solved for z
+    (the estimate must be affine in z, with as many states as estimates)."""
+    if not z:
+        return []
+    try:
+        A, b = sp.linear_eq_to_matrix([sp.sympify(f) - th for f, th in zip(estimate, theta_hat)], z)
+        if A.shape[0] != A.shape[1] or A.det() == 0:
+            raise ValueError
+        return list(A.LUsolve(b))
+    except (ValueError, sp.PolynomialError, NotImplementedError):
+        raise InputError(
+            f"adapt: the law {law_name}'s estimate is not affine in its {len(z)} states one to one, so no "
+            "state gives the held estimate when adaptation resumes; state it in the law's "
+            "LawEquations(seat=...)",
+            field="adapt",
+        ) from None
 
 
 def _truth(plant: Plant, realism: Realism, u, phi, phi_expr, theta, plant_consts, block):

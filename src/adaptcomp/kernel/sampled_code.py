@@ -121,10 +121,10 @@ def _stage_lines(loop: ClosedLoop, stage: str) -> list[str]:
 class ControllerItems:
     """The assignments of a sampled-data controller, before printing: the kernel prints them as Python
     (:func:`sampled_source`), :mod:`adaptcomp.export` as C.  Targets are ``o[i]`` (the outputs),
-    ``dz[j]`` (the law's rates), ``y0[n + j]`` (the law's initial state) and ``new<j>`` (its projection);
-    the other targets are signals, named as their symbols."""
+    ``dz[j]`` (the law's rates), ``y0[n + j]`` (the law's initial state), ``new<j>`` (its projection) and ``y[i]``
+    (the adaptation gate's state, written by ctrl); the other targets are signals, named as their symbols."""
 
-    ctrl: list[tuple[str, sp.Expr]]  # the signals, then every output but the measured y
+    ctrl: list[tuple[str, sp.Expr]]  # the signals, then every output but the measured y, then the gate's writes
     law_rate: list[tuple[str, sp.Expr]]  # the signals but u, then z'
     extra: list[tuple[str, sp.Expr]]  # added to z' as they are (a leakage), after it
     init_law: list[tuple[str, sp.Expr]]  # the signals at t0, then z(0)
@@ -141,7 +141,8 @@ def controller_items(loop: ClosedLoop) -> ControllerItems:
     signals = [(sym.name, e) for sym, e in loop.assignments if sym not in hidden]
     n_out = len(loop.outputs) - n  # the measured y are written by the fixed code
     outs = [(f"o[{i}]", o) for i, o in enumerate(loop.outputs[:n_out])]
-    _check_inputs("ctrl", signals + outs, seen)
+    writes = loop.write_items()  # the adaptation gate's state: the control writes it (a repeated sample is the same)
+    _check_inputs("ctrl", signals + outs + writes, seen)
 
     u = sp.Symbol("u", real=True)
     # u is the applied u here (bound from o); u_cmd is computed again only where a law's u_excess needs it
@@ -161,8 +162,8 @@ def controller_items(loop: ClosedLoop) -> ControllerItems:
     if loop.project is not None:
         project = [(f"new{j}", e) for j, e in enumerate(loop.project)]
         _check_inputs("project", project, params | set(loop.symbols_of("plant", "law")) | {TIME})
-    return ControllerItems(ctrl=signals + outs, law_rate=law_signals + dzs, extra=extra, init_law=init_items + z0s,
-                           project=project)  # fmt: skip
+    return ControllerItems(ctrl=signals + outs + writes, law_rate=law_signals + dzs, extra=extra,
+                           init_law=init_items + z0s, project=project)  # fmt: skip
 
 
 def sampled_source(loop: ClosedLoop, options: CodegenOptions = CodegenOptions()) -> str:
@@ -183,7 +184,8 @@ def sampled_source(loop: ClosedLoop, options: CodegenOptions = CodegenOptions())
     kept = _kept_outputs(loop, options)
     out += ["", "", JIT, "def ctrl(t, ym, y, p, rb, o):"] + _unpack(loop, refs=True, states=None)
     out += _bind_controller(loop, "y")
-    out += _assign_lines(items.ctrl, options.cse, None if kept is None else {f"o[{i}]" for i in kept})
+    writes = {t for t, _ in loop.write_items()}
+    out += _assign_lines(items.ctrl, options.cse, None if kept is None else {f"o[{i}]" for i in kept} | writes)
 
     u = sp.Symbol("u", real=True)
     out += ["", "", JIT, "def law_rate(t, ym, y, p, rb, o, dz):"] + _unpack(loop, refs=True, states=None)

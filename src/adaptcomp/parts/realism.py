@@ -14,6 +14,7 @@ import numpy as np
 from .. import _validate as check
 from ..errors import InputError
 from .actuator import Actuator
+from .adaptation import Adaptation
 from .model import Model
 from .plant import Plant
 from .sampled import Sampled
@@ -30,6 +31,7 @@ class Realism:
     controller: Sampled | None = None
     sensors: Sensors | None = None
     actuator: Actuator | None = None
+    adaptation: Adaptation | None = None  # when the law adapts (None: always, no gate in the code)
     chosen: str | None = None  # how the controller's substeps were chosen by the run (None: given, or no controller)
 
     def __post_init__(self):
@@ -38,6 +40,7 @@ class Realism:
             (self.controller, Sampled, "controller"),
             (self.sensors, Sensors, "sensors"),
             (self.actuator, Actuator, "actuator"),
+            (self.adaptation, Adaptation, "adapt"),
         ):
             if value is not None and not isinstance(value, kind):
                 raise InputError(f"{name} must be an adaptcomp.{kind.__name__}, got {check.show(value)}", field=name)
@@ -55,7 +58,8 @@ class Realism:
 
     @property
     def is_ideal(self) -> bool:
-        return self.model is None and self.controller is None and self.sensors is None and self.actuator is None
+        return (self.model is None and self.controller is None and self.sensors is None and self.actuator is None
+                and self.adaptation is None)  # fmt: skip
 
     def law_plant(self, plant: Plant) -> Plant:
         """What the law is built from: the model's view of the plant, or the plant itself (truth = model)."""
@@ -83,7 +87,7 @@ class Realism:
             None if self.controller is None else self.controller.structure(),
             None if self.sensors is None else self.sensors.structure(n),
             None if self.actuator is None else self.actuator.structure(),
-        )
+        ) + (() if self.adaptation is None else (self.adaptation.structure(),))
 
     def parameters(self, plant: Plant) -> dict[str, np.ndarray]:
         out: dict[str, np.ndarray] = {}
@@ -98,6 +102,8 @@ class Realism:
                 out.update(part.parameters())
         if self.sensors is not None:
             out.update(self.sensors.parameters(plant.n))
+        if self.adaptation is not None:
+            out.update(self.adaptation.parameters())
         return out
 
     def as_tables(self) -> dict[str, dict]:
@@ -117,6 +123,8 @@ class Realism:
         for name, part in (("controller", self.controller), ("sensors", self.sensors), ("actuator", self.actuator)):
             if part is not None:
                 out[name] = part.as_dict()
+        if self.adaptation is not None:
+            out["adaptation"] = {"schedule": self.adaptation.as_value()}
         return out
 
 
