@@ -119,16 +119,17 @@ def test_u_prev_starts_the_rate_limit_and_the_delay():
 def test_a_bad_image_s_refusal_names_its_length_and_its_start_or_what_its_header_says():
     ctl = ac.Controller(K, LAWS["sg"](), COS, model=PLANT, ts=1e-3)
     ctl.step(0.0, [0.5, 0.0])
-    image = ctl.state_bytes()  # 28 bytes of header, 16 + 8 x 5 of payload (3 states, 2 memories), 4 of CRC
-    assert len(image) == 88 and ctl._y.size == 5
+    # 28 bytes of header, 16 + 8 x 9 of payload (2 measured, 3 law states, the gate's 3 held and its flag), 4 of CRC
+    image = ctl.state_bytes()
+    assert len(image) == 120 and ctl._y.size == 9
     other = ac.Controller(K, LAWS["sg"](), COS, model=PLANT, ts=1e-3)
     before = other.state_bytes()
-    for data, says in ((image[:-3], "cut short or too long: 85 bytes where its header says 88"),
-                       (image + b"\0", "cut short or too long: 89 bytes where its header says 88"),
+    for data, says in ((image[:-3], "cut short or too long: 117 bytes where its header says 120"),
+                       (image + b"\0", "cut short or too long: 121 bytes where its header says 120"),
                        (b"nonsense", r"it has 8 bytes and starts b'nons', not b'ACST'"),
                        (image[:24], r"it has 24 bytes and starts b'ACST'"),  # a magic, then less than a header
                        (image[:31], r"it has 31 bytes and starts b'ACST'"),  # a header, then less than a CRC
-                       (b"XCST" + image[4:], r"it has 88 bytes and starts b'XCST'"),
+                       (b"XCST" + image[4:], r"it has 120 bytes and starts b'XCST'"),
                        ("text", "must be the bytes of Controller.state_bytes\\(\\), got 'text'")):  # fmt: skip
         with pytest.raises(InputError, match=says) as err:
             other.from_state_bytes(data)
@@ -267,7 +268,8 @@ def test_a_refused_c_bumpless_start_leaves_the_state_as_it_was(tmp_path):
     assert c.fc_reset_bumpless(ctypes.byref(s), ctypes.byref(p), 0.01, bad, None, inside, None) == 1
     assert bytes(s) == before
     assert c.fc_reset_bumpless(ctypes.byref(s), ctypes.byref(p), 0.01, y, None, inside, None) == 0
-    assert list(s.z) == pytest.approx([0.5, 0.1, 0.3], abs=1e-12)  # theta_hat = z for the gradient law
+    # theta_hat = z for the gradient law; the adaptation gate holds the start's estimate, and adapts (1)
+    assert list(s.z) == pytest.approx([0.5, 0.1, 0.3, 0.5, 0.1, 0.3, 1.0], abs=1e-12)
 
 
 def test_the_c_bumpless_start_seats_an_estimate_inside_a_narrow_box(tmp_path):
@@ -276,7 +278,7 @@ def test_the_c_bumpless_start_seats_an_estimate_inside_a_narrow_box(tmp_path):
     c, p, State = _c(tmp_path, ac.laws.Gradient(gamma=120.0, projection=(-0.5, 0.5)))
     s, y, th = State(), (ctypes.c_double * 2)(0.5, 0.0), (ctypes.c_double * 3)(0.2, 0.1, 0.3)
     assert c.fc_reset_bumpless(ctypes.byref(s), ctypes.byref(p), 0.0, y, None, th, None) == 0
-    assert list(s.z) == pytest.approx([0.2, 0.1, 0.3], abs=1e-12)
+    assert list(s.z) == pytest.approx([0.2, 0.1, 0.3, 0.2, 0.1, 0.3, 1.0], abs=1e-12)
 
 
 def test_a_refused_c_step_is_a_sample_period_of_the_clock_too(tmp_path):

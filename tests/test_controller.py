@@ -53,7 +53,9 @@ def test_controller_replays_a_sampled_run_bit_for_bit_and_step_equals_run():
         assert np.array_equal(U2, res.u)
         assert np.array_equal(ctl.theta_hat, res.theta_hat[-1])
         assert ctl.samples == res.time.size
-        assert ctl.state.size == len(ctl.state_names) == (3 if law.name == "sg" else 3)
+        # the law's 3 states, then the adaptation gate's: the held estimate (3) and the flag
+        assert ctl.state.size == len(ctl.state_names) == 3 + 3 + 1
+        assert ctl.state_names[3:] == ["held1", "held2", "held3", "adapting"]
 
 
 def test_controller_on_a_realistic_run_truth_noise_encoder_saturation_rate_delay_and_a_robust_law():
@@ -337,7 +339,17 @@ def test_the_c_is_printed_by_sympy_and_names_its_layout():
     assert "rb[0] = (fc_real)(cos(t));" in c and "void fc_reference(const fc_params *p, double t, fc_real *rb)" in c
     assert "copysignf(1.0F, x2)" in c and "p->law_Gamma[0] = 120.0F;" in c
     assert "malloc" not in c and "static fc_real" not in c and "#include <math.h>" in c
-    assert [f for f, *_ in ex.params] == ["k", "P", "law_theta_hat0", "law_Gamma", "law_Gamma_P", "ts"]
+    # Gamma^-1: the re-seat of the adaptation gate, z = Gamma^-1 (theta_hat0 - psi - theta_hat); adapt: its switch
+    assert [f for f, *_ in ex.params] == [
+        "k",
+        "P",
+        "law_theta_hat0",
+        "law_Gamma",
+        "law_Gamma_inv",
+        "law_Gamma_P",
+        "adapt",
+        "ts",
+    ]
 
 
 def test_export_command_refuses_bad_requests_with_exit_2(tmp_path, capsys):

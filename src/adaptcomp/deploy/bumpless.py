@@ -52,10 +52,28 @@ def seat(ctl: Controller, y0: np.ndarray, t: float, theta_hat, u_prev) -> None:
         return
     target = check.vector("theta_hat", theta_hat, ctl.r, what=f"the estimate, {ctl.r} values")
     law = loop.indices("law")
+    gate = loop.gate
+    if gate is not None:  # the gate's h and f: the estimate held is the start's, and the law adapting (f = 1)
+        held = law[gate.own : gate.own + ctl.r]
+        ctl._y[held] = target
+        ctl._y[law[gate.own + ctl.r]] = 1.0
+        law = law[: gate.own]
     if len(law) != ctl.r:
         raise NotApplicable(f"theta_hat: the law {ctl.law.name} has {len(law)} states for {ctl.r} estimates; a start "
                             "from an estimate needs one state per estimate", field="theta_hat")  # fmt: skip
     z0 = ctl._y[law].copy()
+    switch = ctl._p[ctl._iadapt] if gate is not None else None
+    if switch is not None:  # the trial samples adapt (a frozen law's estimate is h, not of z)
+        ctl._p[ctl._iadapt] = 1.0
+    try:
+        ctl._y[law] = _seated(ctl, z0, t, law, target)
+    finally:
+        if switch is not None:
+            ctl._p[ctl._iadapt] = switch
+
+
+def _seated(ctl: Controller, z0: np.ndarray, t: float, law: list[int], target: np.ndarray) -> np.ndarray:
+    """The law's state z where its estimate at sample 0 is the target: one Newton step from z0, checked."""
     f0 = _estimate(ctl, z0, t, law)
     J = np.empty((ctl.r, ctl.r))
     for j in range(ctl.r):  # a step each way: a projection's face clips one of them, and the other is the slope
@@ -76,4 +94,4 @@ def seat(ctl: Controller, y0: np.ndarray, t: float, theta_hat, u_prev) -> None:
         raise InputError(f"theta_hat = {target.tolist()} cannot be seated: the law's estimate there is "
                          f"{got.tolist()} (outside the law's projection box, or not affine in its state)",
                          field="theta_hat")  # fmt: skip
-    ctl._y[law] = z
+    return z

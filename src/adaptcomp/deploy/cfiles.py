@@ -26,6 +26,7 @@ class CExport:
     n: int
     r: int
     n_z: int
+    n_law: int  # the law's own states; z[n_law..n_law + r) the estimate held while frozen, z[n_z - 1] 1 while adapting
     ts: float
     generated_reference: bool
     params: list[tuple[str, int, list[float], str]]  # field, size, default values, what it is
@@ -105,6 +106,7 @@ typedef {R} {P}real;
 #define {G}TS {ex.ts!r}     /* the designed sample period Ts [s], in double: the clock's step */
 #define {G}R {r}        /* basis functions: theta_hat has {r} values */
 #define {G}NZ {nz}       /* the law's states: {znames} */
+#define {G}NZ_LAW {ex.n_law}   /* the law's own; then the estimate held while p.adapt is 0, and 1 while adapting */
 #define {G}NREF {n + 1}     /* the reference: x1d, x1d', ..., x1d^({n}) */
 #define {G}OK 0
 #define {G}ERR_MEASUREMENT 1  /* a measurement is not finite */

@@ -34,6 +34,7 @@ from ..errors import InputError, NotApplicable
 from ..kernel.loop import ClosedLoop, assemble_with_values
 from ..laws.base import Law
 from ..parts.actuator import Actuator
+from ..parts.adaptation import Adaptation
 from ..parts.control import LinearizingControl
 from ..parts.model import Model
 from ..parts.plant import Plant
@@ -100,8 +101,10 @@ def controller_loop(control: LinearizingControl, law: Law, reference: Reference 
             field="model",
         )
     sensors = estimator_of(sensors, velocity, tau)
+    # a controller can always freeze its adaptation (Controller.adapt, the C's p->adapt[0]): the gate of
+    # kernel/gate.py, which changes no number while adaptation is on
     realism = Realism(model=realism_model, controller=Sampled(ts=ts, substeps=1, delay=delay), sensors=sensors,
-                      actuator=actuator)  # fmt: skip
+                      actuator=actuator, adaptation=Adaptation(switch=True))  # fmt: skip
     return assemble_with_values(plant, control, law, reference or Reference("0"), realism), realism
 
 
@@ -165,6 +168,7 @@ class Controller:
         self.loop: ClosedLoop = loop
         self.n, self.r = loop.n, loop.r
         self._p = loop.pack(values)
+        self._iadapt = loop.offsets()["adapt"][0]
         self._given = reference is None
         col = {name: i for i, name in enumerate(loop.output_names)}
         self._ith = col["theta_hat1"]
@@ -247,6 +251,19 @@ class Controller:
     def u_cmd(self) -> float:
         """The last command before the actuator's saturation (= u without one)."""
         return float(self._o[self._iucmd])
+
+    @property
+    def adapt(self) -> bool:
+        """Whether the law adapts; set False to freeze it: from the next sample on theta_hat is held exactly
+        and the law's state stands still, and set True again to resume, the law's state re-seated at the
+        held estimate so that theta_hat continues without a jump (``docs/math.md``, "Adaptation on and off")."""
+        return bool(self._p[self._iadapt] != 0.0)
+
+    @adapt.setter
+    def adapt(self, on: bool) -> None:
+        if not isinstance(on, (bool, np.bool_)):
+            raise InputError(f"adapt must be True or False, got {check.show(on)}", field="adapt")
+        self._p[self._iadapt] = 1.0 if on else 0.0
 
     @property
     def state(self) -> np.ndarray:

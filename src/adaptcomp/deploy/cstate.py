@@ -40,7 +40,7 @@ def layout_id(ex, structure) -> int:
 def header_part(ex) -> str:
     P, G = ex.prefix, ex.prefix.upper()
     seat = ""
-    if ex.n_z == ex.r:
+    if ex.n_law == ex.r:
         seat = (f"int {P}reset_bumpless({P}state *s, const {P}params *p, {P}real t, const {P}real *y, "
                 f"const {P}real *ref,\n    const {P}real *theta_hat, const {P}real *u_prev);\n")  # fmt: skip
     return f"""
@@ -59,7 +59,12 @@ def source_part(ex) -> str:
     eps = "1e-4" if ex.precision == "float" else "1e-9"
     u_mems = "".join(f"        w.{name} = *u_prev;\n" for name in ex.u_memories)
     seat = ""
-    if ex.n_z == ex.r:
+    gated = ex.n_z > ex.n_law  # the adaptation gate's states follow the law's (kernel/gate.py)
+    trial_p = (f"    {P}params q = *p;  /* the trial samples adapt: a frozen law's estimate is the held one */\n"
+               "    q.adapt[0] = 1;\n" if gated else f"    const {P}params q = *p;\n")  # fmt: skip
+    hold = (f"    for (i = 0; i < {G}R; ++i)  /* the gate: the estimate held is the start's, and the law adapting */\n"
+            f"        w.z[{G}NZ_LAW + i] = theta_hat[i];\n    w.z[{G}NZ - 1] = 1;\n" if gated else "")  # fmt: skip
+    if ex.n_law == ex.r:
         seat = f"""
 /* theta_hat at sample 0 from the law's state z: the step's own measure, projection and control, on a copy */
 static void {P}estimate(const {P}state *s, const {P}params *p, double tk, const {R} *y, const {R} *ref,
@@ -68,7 +73,7 @@ static void {P}estimate(const {P}state *s, const {P}params *p, double tk, const 
     {P}state w = *s;
     {R} ym[{G}N], rb[{G}NREF], t_hat[{G}R], mn[{max(len(ex.memories), 1)}], unew, ucmd;
     int i;
-    for (i = 0; i < {G}NZ; ++i)
+    for (i = 0; i < {G}NZ_LAW; ++i)
         w.z[i] = ({R})z[i];
     (void){P}ref_at(p, tk, ref, rb);
     {P}measure(p, &w, y, ym, mn);
@@ -83,7 +88,7 @@ int {P}reset_bumpless({P}state *s, const {P}params *p, {R} t, const {R} *y, cons
 {{
     double z0[{G}R], f0[{G}R], J[{G}R][{G}R + 1], z[{G}R], th[{G}R];
     {P}state w = *s;  /* the start is made on a copy: a refused one leaves s as it was */
-    int i, j, err = {P}reset(&w, p, t, y, ref);
+{trial_p}    int i, j, err = {P}reset(&w, p, t, y, ref);
     const double tk = (double)t;
     if (err != {G}OK)
         return err;
@@ -96,16 +101,16 @@ int {P}reset_bumpless({P}state *s, const {P}params *p, {R} t, const {R} *y, cons
     }}
     for (i = 0; i < {G}R; ++i)
         z0[i] = (double)w.z[i];
-    {P}estimate(&w, p, tk, y, ref, z0, f0);
+    {P}estimate(&w, &q, tk, y, ref, z0, f0);
     for (j = 0; j < {G}R; ++j) {{  /* J = d theta_hat / d z, column by column; the right side theta - F(z0) */
         const double h = 1e-3 * fmax(1.0, fabs(z0[j]));  /* a step each way: a box's face clips one of them */
         double up = 0.0, down = 0.0, fu[{G}R], fd[{G}R];
         for (i = 0; i < {G}R; ++i)
             z[i] = z0[i] + (i == j ? h : 0.0);
-        {P}estimate(&w, p, tk, y, ref, z, fu);
+        {P}estimate(&w, &q, tk, y, ref, z, fu);
         for (i = 0; i < {G}R; ++i)
             z[i] = z0[i] - (i == j ? h : 0.0);
-        {P}estimate(&w, p, tk, y, ref, z, fd);
+        {P}estimate(&w, &q, tk, y, ref, z, fd);
         for (i = 0; i < {G}R; ++i) {{
             up += fabs(fu[i] - f0[i]);
             down += fabs(f0[i] - fd[i]);
@@ -119,13 +124,13 @@ int {P}reset_bumpless({P}state *s, const {P}params *p, {R} t, const {R} *y, cons
         return {G}ERR_SEAT;
     for (i = 0; i < {G}R; ++i)
         z[i] += z0[i];
-    {P}estimate(&w, p, tk, y, ref, z, th);
+    {P}estimate(&w, &q, tk, y, ref, z, th);
     for (i = 0; i < {G}R; ++i)
         if (!(fabs(th[i] - (double)theta_hat[i]) <= {eps} * fmax(1.0, fabs((double)theta_hat[i]))))
             return {G}ERR_SEAT;
-    for (i = 0; i < {G}NZ; ++i)
+    for (i = 0; i < {G}NZ_LAW; ++i)
         w.z[i] = ({R})z[i];
-    *s = w;
+{hold}    *s = w;
     return {G}OK;
 }}
 """

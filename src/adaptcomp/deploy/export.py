@@ -20,6 +20,7 @@ theta_hat.
 from __future__ import annotations
 
 import ctypes
+import dataclasses
 
 import sympy as sp
 
@@ -49,6 +50,8 @@ _DOC = {
     "theta": "the nominal theta of the model (theta_tilde = theta_hat - theta)",
     "act_u_max": "the saturation level u_max: |u| <= u_max",
     "ts": "the sample period Ts [s] (the law's Euler step, the velocity difference, the rate limit)",
+    "adapt": "1: the law adapts; 0: theta_hat is held from the next sample on (z[NZ_LAW..] hold it), and back at 1 "
+    "the law's state is re-seated at it, so theta_hat continues without a jump",
 }
 
 
@@ -121,9 +124,10 @@ def export_c(control, law, reference=None, *, model, ts: float, delay: bool = Fa
     outs[f"o[{col['u']}]"] = "*out_u"
     if "u_cmd" in col:
         outs[f"o[{col['u_cmd']}]"] = "*out_ucmd"
+    outs.update({t: f"z[{int(t[2:-1]) - n}]" for t, _ in loop.write_items()})  # the adaptation gate's state
     ctrl = _prune(assignments(items.ctrl, cse=True), set(outs))
     fn_ctrl = [
-        f"static void {P}ctrl(const {P}params *p, {R} t, const {R} *ym, const {R} *z, const {R} *rb, "
+        f"static void {P}ctrl(const {P}params *p, {R} t, const {R} *ym, {R} *z, const {R} *rb, "
         f"{R} *th, {R} *out_u, {R} *out_ucmd)",
         "{",
         "    (void)p; (void)t; (void)ym; (void)z; (void)rb;",
@@ -199,7 +203,8 @@ def export_c(control, law, reference=None, *, model, ts: float, delay: bool = Fa
     notes.append(f"{'; '.join(repr(x) for x in (realism.controller, realism.actuator) if x is not None)}: the laws "
                  "see the applied u")  # fmt: skip
     notes += [] if realism.model is None else realism.model.describe(n)
-    ex = CExport(prefix=P, precision=precision, n=n, r=r, n_z=nz, ts=realism.controller.ts,
+    ex = CExport(prefix=P, precision=precision, n=n, r=r, n_z=nz, n_law=nz if loop.gate is None else loop.gate.own,
+                 ts=realism.controller.ts,
                  generated_reference=generated, params=params, state_names=loop.names_of("law"),
                  memories=[(m.name, m.doc) for m in prog.memories], notes=notes,
                  u_memories=[m.name for m in prog.memories if m.holds_u],
@@ -229,11 +234,9 @@ def export_scenario(scenario, law: str | None = None, *, ts: float | None = None
     or ``"input"`` (the caller passes them at each step).
     """
     from ..kernel.loop import assemble_with_values
-    from ..parts.realism import Realism
     from ..parts.reference import Reference
     from ..parts.sampled import Sampled
     from ..settings import steps_of
-    from ..simulate import realism_kwargs
     from .controller import pick_law, scenario_settings
 
     spec = pick_law(scenario, law)
@@ -261,8 +264,8 @@ def export_scenario(scenario, law: str | None = None, *, ts: float | None = None
     substeps = rz.controller.substeps if rz.controller is not None else 1
     # the example's plant: the scenario's truth under this controller, measured by the scenario's sensors (their
     # noise, seeded as the run's, and their quantization; the velocity estimator is the controller's)
-    truth = Realism(**{**realism_kwargs(rz), "controller": Sampled(ts=ts, substeps=substeps,
-                       delay=settings["delay"]), "sensors": _sensed(rz.sensors)})  # fmt: skip
+    truth = dataclasses.replace(rz, controller=Sampled(ts=ts, substeps=substeps, delay=settings["delay"]),
+                                sensors=_sensed(rz.sensors), chosen=None)  # fmt: skip
     loop, values = assemble_with_values(scenario.plant, scenario.control, spec.law, scenario.reference, truth)
     example = {"loop": loop, "p": loop.pack(values), "x0": scenario.x0, "t_end": span, "substeps": substeps,
                "every": max(1, samples // 100), "refmodel": model_ref}  # fmt: skip
