@@ -179,9 +179,13 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument(
         "--reference",
         choices=["generated", "input"],
-        default="generated",
-        help="generate x1d(t) and its derivatives in C (default), or take them as an input at each step",
+        default=None,
+        help="generate x1d(t) and its derivatives in C (the default), or take them as an input at each step (the "
+        "only way with --fixed)",
     )
+    ex.add_argument("--fixed", metavar="FORMAT", help="integer-only C for a part without an FPU: 'int32' (each "
+                    "signal's fraction length from its range in the scenario's run) or q<m>.<f> with m + f = 31 "
+                    "(every signal that format, e.g. q15.16); the reference is then an input")  # fmt: skip
     ex.set_defaults(func=cmd_export)
     ls = sub.add_parser("list", help="the shipped scenarios", description="List the scenarios shipped with "
                         "adaptcomp; every command takes their names in place of a file.")  # fmt: skip

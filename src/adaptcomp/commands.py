@@ -445,16 +445,28 @@ def cmd_export(args) -> int:
             ts = float(args.ts)
         except ValueError:
             raise InputError(f"--ts must be a number of seconds, got {show(args.ts)}", field="--ts") from None
+    fixed = getattr(args, "fixed", None)
+    if fixed is not None and args.float:
+        raise InputError("--fixed and --float: choose one (fixed point has no floating point at all)", field="--fixed")
+    if fixed is not None and args.reference == "generated":
+        raise InputError("--fixed takes the reference as an input (it has no libm for x1d(t)): leave out "
+                         "--reference generated", field="--reference")  # fmt: skip
     try:
-        ex = export_scenario(sc, args.law, ts=ts, precision="float" if args.float else "double", prefix=args.prefix,
-                             reference=args.reference)  # fmt: skip
+        if fixed is not None:
+            from .deploy.fixed import export_fixed
+
+            ex = export_fixed(sc, args.law, ts=ts, fixed=fixed, prefix=args.prefix)
+        else:
+            ex = export_scenario(sc, args.law, ts=ts, precision="float" if args.float else "double",
+                                 prefix=args.prefix, reference=args.reference or "generated")  # fmt: skip
     except InputError as exc:
-        if exc.field in ("ts", "prefix", "law", "reference"):
+        if exc.field in ("ts", "prefix", "law", "reference", "fixed"):
             raise InputError(f"--{exc.field}: {exc}", field=f"--{exc.field}") from None
         raise
     out = Path(args.out) if args.out else Path("out") / f"{safe_name(sc.name)}-controller"
     paths = ex.write(out)
-    print(f"wrote {', '.join(p.name for p in paths)} to {out}/ ({ex.precision}, Ts = {ex.ts:g} s, law "
+    kind = ex.precision if fixed is None else f"fixed point {ex.fmt.text}"
+    print(f"wrote {', '.join(p.name for p in paths)} to {out}/ ({kind}, Ts = {ex.ts:g} s, law "
           f"{args.law or sc.laws[0].label!r})")  # fmt: skip
     print(f"build and run the example loop: cd {out} && cc -std=c99 -O2 -o example example_main.c "
           f"{ex.prefix}controller.c -lm && ./example")  # fmt: skip

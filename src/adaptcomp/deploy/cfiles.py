@@ -11,6 +11,7 @@ import sympy as sp
 
 from ..kernel.loop import ClosedLoop
 from ..kernel.printing import assignments
+from ..kernel.program import Normal
 from .cprint import _c_lines, _CPrinter, _prune
 from .cstate import header_part, source_part
 from .ctune import header_part as tune_header
@@ -457,14 +458,15 @@ def _sense(loop: ClosedLoop, p: np.ndarray, P: str, G: str) -> tuple[str, str, s
         bind.setdefault(sym, pr.lit(float(p[i])))
     targets = {y.name: f"ym[{i}]" for i, y in enumerate(prog.y)}
     lines, _ = _c_lines(items, targets, bind, pr, "double", {prog.k.name}, "the example's sensors cannot compute")
+    noisy = any(sp.sympify(e).has(Normal) for _, e in items)  # an encoder alone needs neither the noise nor k
     fn = [
         '/* the scenario\'s sensors, as its sampled-data run applies them (docs/realism.md, "Measurements") */',
         "#include <stdint.h>",
-        _normal_c(),
+        _normal_c() if noisy else "",
         "",
         f"static void sense(long {prog.k.name}_, const double *x, double *ym)",
         "{",
-        f"    const double {prog.k.name} = (double){prog.k.name}_;",
+        f"    const double {prog.k.name} = (double){prog.k.name}_;" if noisy else f"    (void){prog.k.name}_;",
         *lines,
         "}",
         "",

@@ -69,6 +69,17 @@ def _doc(name: str, loop: ClosedLoop) -> str:
     return name
 
 
+def check_prefix(prefix) -> None:
+    """A C identifier short enough to start every C name and file name."""
+    if not isinstance(prefix, str) or not prefix.replace("_", "a").isalnum() or not prefix.isascii() or \
+            prefix[:1].isdigit():  # fmt: skip
+        raise InputError(f"prefix must be a C identifier (letters, digits and _, not starting with a digit), got "
+                         f"{check.show(prefix)}", field="prefix")  # fmt: skip
+    if len(prefix) > MAX_PREFIX:
+        raise InputError(f"prefix is {len(prefix)} characters long; it starts every C name and file name, and holds "
+                         f"at most {MAX_PREFIX}", field="prefix")  # fmt: skip
+
+
 def export_c(control, law, reference=None, *, model, ts: float, delay: bool = False, actuator=None,
              velocity: str = "measured", tau: float | None = None, sensors=None, precision: str = "double",
              prefix: str = "fc_",
@@ -95,13 +106,7 @@ def export_c(control, law, reference=None, *, model, ts: float, delay: bool = Fa
 
     if precision not in PRECISIONS:
         raise InputError(f"precision must be 'double' or 'float', got {check.show(precision)}", field="precision")
-    if not isinstance(prefix, str) or not prefix.replace("_", "a").isalnum() or not prefix.isascii() or \
-            prefix[:1].isdigit():  # fmt: skip
-        raise InputError(f"prefix must be a C identifier (letters, digits and _, not starting with a digit), got "
-                         f"{check.show(prefix)}", field="prefix")  # fmt: skip
-    if len(prefix) > MAX_PREFIX:
-        raise InputError(f"prefix is {len(prefix)} characters long; it starts every C name and file name, and holds "
-                         f"at most {MAX_PREFIX}", field="prefix")  # fmt: skip
+    check_prefix(prefix)
     (loop, values), realism = controller_loop(control, law, reference, model, ts=ts, delay=delay, actuator=actuator,
                                               velocity=velocity, tau=tau, sensors=sensors)  # fmt: skip
     pr = _CPrinter(precision == "float")
@@ -226,7 +231,8 @@ def export_c(control, law, reference=None, *, model, ts: float, delay: bool = Fa
 
 
 def export_scenario(scenario, law: str | None = None, *, ts: float | None = None, precision: str = "double",
-                    prefix: str = "fc_", reference: str = "generated") -> CExport:  # fmt: skip
+                    prefix: str = "fc_", reference: str = "generated",
+                    every: int | None = None) -> CExport:  # fmt: skip
     """The C files of one law of a scenario, with ``example_main.c`` around the scenario's plant.
 
     ``ts`` defaults to the scenario's ``[controller] ts``; it must divide the run's span
@@ -268,7 +274,7 @@ def export_scenario(scenario, law: str | None = None, *, ts: float | None = None
                                 sensors=_sensed(rz.sensors), chosen=None)  # fmt: skip
     loop, values = assemble_with_values(scenario.plant, scenario.control, spec.law, scenario.reference, truth)
     example = {"loop": loop, "p": loop.pack(values), "x0": scenario.x0, "t_end": span, "substeps": substeps,
-               "every": max(1, samples // 100), "refmodel": model_ref}  # fmt: skip
+               "every": every or max(1, samples // 100), "refmodel": model_ref}  # fmt: skip
     ex = export_c(
         scenario.control,
         spec.law,
