@@ -222,7 +222,7 @@ def test_a_bumpless_start_while_frozen_holds_the_given_estimate():
 
 
 @pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler (cc) on this machine: the C is not built")
-@pytest.mark.parametrize("name", ["huang", "sg", "gradient", "liao_chien"])
+@pytest.mark.parametrize("name", _laws())
 def test_the_exported_c_freezes_and_resumes_as_the_controller_does_bit_for_bit(tmp_path, name):
     plant = _plant(name)
     law = REGISTRY[name]()

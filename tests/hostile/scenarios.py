@@ -302,4 +302,12 @@ CASES: dict[str, tuple[dict | str, str]] = {
         "model.nominal[0]",
     ),
     "window reversed": ({"set": {"metrics": {"window_start": 0.15, "window_end": 0.05}}}, "metrics.window_start"),
+    # -- the adaptation schedule: a formula in t or windows in order
+    "adaptation of the state": ({"set": {"adaptation": {"schedule": "x1"}}}, "adaptation.schedule"),
+    "adaptation a number": ({"set": {"adaptation": {"schedule": 3}}}, "adaptation.schedule"),
+    "adaptation windows overlap": ({"set": {"adaptation": {"schedule": [[0, 2], [1, 3]]}}}, "adaptation.schedule[1]"),
+    "adaptation window reversed": ({"set": {"adaptation": {"schedule": [[2, 1]]}}}, "adaptation.schedule[0]"),
+    "adaptation window nan": ({"set": {"adaptation": {"schedule": [[0, float("nan")]]}}}, "adaptation.schedule[0][1]"),
+    "adaptation switch": ({"set": {"adaptation": {"schedule": True, "switch": True}}}, "adaptation.switch"),
+    "adaptation missing schedule": ({"set": {"adaptation": {}}}, "adaptation.schedule"),
 }
