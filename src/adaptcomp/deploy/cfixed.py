@@ -187,34 +187,47 @@ class Evaluator:
 
     def run(self, node, env: dict[str, np.ndarray], owner: str, memo: dict | None = None):
         memo = {} if memo is None else memo
-        return self._ev(node, env, owner, memo)
+        return self._ev(node, env, owner, memo, None)
 
-    def _ev(self, node, env, owner, memo):
-        got = memo.get(node)
-        if got is not None:
-            return got
+    def _ev(self, node, env, owner, memo, mask):
+        """The node's values on every sample; its peak over the samples where it is used (``mask``: a select's
+        branch only where the select takes it, as the C evaluates it only there)."""
         kind = node[0]
-        if kind == "sym":
-            if node[1] not in env:
-                raise NotApplicable(f"the fixed-point controller uses {node[1]}, which it does not have (in {owner})",
-                                    field="fixed")  # fmt: skip
-            v = np.asarray(env[node[1]], dtype=float)
-        elif kind == "const":
-            v = np.float64(node[1])
-        elif kind == "bool":
-            v = np.bool_(node[1])
+        if kind == "sel":
+            c = self._ev(node[1], env, owner, memo, mask)
+            c = np.broadcast_to(np.asarray(c, dtype=bool), np.shape(c))
+            on = c if mask is None else (mask & c)
+            off = ~c if mask is None else (mask & ~c)
+            args = [c, self._ev(node[2], env, owner, memo, on), self._ev(node[3], env, owner, memo, off)]
+        elif kind in ("sym", "const", "bool"):
+            args = None
         else:
-            a = [self._ev(x, env, owner, memo) if isinstance(x, tuple) else x for x in node[1:]]
-            with np.errstate(all="ignore"):
-                v = _OPS[kind](*a)
+            args = [self._ev(x, env, owner, memo, mask) if isinstance(x, tuple) else x for x in node[1:]]
+        v = memo.get(node)
+        if v is None:
+            if kind == "sym":
+                if node[1] not in env:
+                    raise NotApplicable(f"the fixed-point controller uses {node[1]}, which it does not have (in "
+                                        f"{owner})", field="fixed")  # fmt: skip
+                v = np.asarray(env[node[1]], dtype=float)
+            elif kind == "const":
+                v = np.float64(node[1])
+            elif kind == "bool":
+                v = np.bool_(node[1])
+            else:
+                with np.errstate(all="ignore"):
+                    v = _OPS[kind](*args)
+            memo[node] = v
         if not is_bool(node):
-            m = float(np.nanmax(np.abs(v))) if np.size(v) else 0.0
+            used = np.abs(np.asarray(v, dtype=float))
+            if mask is not None and used.shape == np.shape(mask):
+                used = used[mask]
+            m = float(used.max()) if used.size else 0.0
             if not math.isfinite(m):
                 raise ContractError(f"{owner}: a node of the program is not finite in the scenario's run")
             if m > self.peak.get(node, -1.0):
                 self.peak[node] = m
             self.owner.setdefault(node, owner)
-        memo[node] = v
         return v
 
 
@@ -232,7 +245,7 @@ _OPS = {
 
 def frac_for(peak: float, margin: float) -> int:
     """The longest fraction length f for which margin * peak * 2^f fits in an int32 (peak 0: as for 1)."""
-    m = peak * margin if peak > 0 else 1.0
+    m = (peak if peak > 0 else 1.0) * margin
     return max(-30, min(60, math.floor(math.log2(INT_MAX / m))))
 
 
