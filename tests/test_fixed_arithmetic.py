@@ -109,8 +109,8 @@ def test_the_c_helpers_round_half_away_from_zero_and_saturate_counting(tmp_path)
     text = C_TEST.replace("@HELPERS@", helpers("fc_div( fc_abs( fc_shr( fc_neg("))
     (tmp_path / "t.c").write_text(text)
     exe = tmp_path / "t"
-    subprocess.run(["cc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wconversion", "-Wno-unused-function",
-                    "-o", str(exe), str(tmp_path / "t.c")], check=True)  # fmt: skip
+    strict = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wconversion", "-Wno-unused-function"]
+    subprocess.run(["cc", *strict, "-o", str(exe), str(tmp_path / "t.c")], check=True)
     out = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split("\n")
     assert out[0].split() == ["3", "-3", "2", "-2", "2", "-2"]  # 2.5 -> 3, -2.5 -> -3, 1.5 -> 2, 1.75 -> 2
     assert out[1] == "0"
