@@ -5,7 +5,7 @@ PYTHON ?= $(shell command -v python3.11 2>/dev/null || command -v python3)
 VENV   := .venv
 BIN    := $(VENV)/bin
 
-.PHONY: demo test lint install bench mutation clean
+.PHONY: demo test lint install bench pil mutation clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -43,6 +43,11 @@ bench: install
 	$(BIN)/python benchmarks/bench_controller.py
 	$(BIN)/python benchmarks/bench_vs_c.py
 	$(BIN)/python benchmarks/bench_speed.py --suite
+
+# Processor in the loop: the exported controller on QEMU's Cortex-M3 and M4F (needs the Debian packages
+# gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm)
+pil: install
+	$(BIN)/python benchmarks/bench_pil.py
 
 # Mutation testing of the mathematical core ([tool.mutmut] in pyproject.toml); slow, not part of CI.
 # Writes mutation-report.txt: every mutant that survived, then the counts.

@@ -33,6 +33,7 @@ from .commands import (
     cmd_export,
     cmd_init,
     cmd_list,
+    cmd_pil,
     cmd_realism,
     cmd_reproduce,
     cmd_robust,
@@ -187,6 +188,22 @@ def build_parser() -> argparse.ArgumentParser:
                     "signal's fraction length from its range in the scenario's run) or q<m>.<f> with m + f = 31 "
                     "(every signal that format, e.g. q15.16); the reference is then an input")  # fmt: skip
     ex.set_defaults(func=cmd_export)
+    pl = sub.add_parser(
+        "pil",
+        help="run the exported controller on an emulated Cortex-M (processor in the loop)",
+        description="Export one law of a scenario, build it with the GNU Arm toolchain for a Cortex-M3 (double in "
+        "software, or --fixed) or a Cortex-M4F (--float, hard float), run it under QEMU on the scenario's "
+        "sampled-data run (its measurements and reference, over semihosting) and print the comparison with the run, "
+        "the flash, RAM and stack of the controller, and its instructions per step. Needs the Debian packages "
+        "gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm.",
+    )
+    pl.add_argument("file", metavar="FILE", help="a scenario TOML file, or the name of a shipped one")
+    pl.add_argument("--law", metavar="LABEL", help="the label of the law (needed if there are several)")
+    pl.add_argument("--ts", metavar="SECONDS", help="the sample period (default: the scenario's [controller] ts)")
+    pl.add_argument("--target", choices=["m3", "m4f"], default="m3", help="the core (default: m3)")
+    pl.add_argument("--fixed", metavar="FORMAT", help="the fixed-point controller on the M3 (int32 or q<m>.<f>)")
+    pl.add_argument("--out", metavar="DIR", help="where the build is kept (default: a temporary folder)")
+    pl.set_defaults(func=cmd_pil)
     ls = sub.add_parser("list", help="the shipped scenarios", description="List the scenarios shipped with "
                         "adaptcomp; every command takes their names in place of a file.")  # fmt: skip
     ls.set_defaults(func=cmd_list)

@@ -473,6 +473,36 @@ def cmd_export(args) -> int:
     return EXIT_OK
 
 
+def cmd_pil(args) -> int:
+    """adaptcomp pil: the exported controller on an emulated Cortex-M, compared with the scenario's run."""
+    from .deploy.pil import run_pil, tools_missing
+    from .files.scenario import find, load
+
+    why = tools_missing()
+    if why:
+        raise InputError(why, field="--target")
+    sc = load(find(args.file))
+    ts = None
+    if args.ts is not None:
+        try:
+            ts = float(args.ts)
+        except ValueError:
+            raise InputError(f"--ts must be a number of seconds, got {show(args.ts)}", field="--ts") from None
+    try:
+        res = run_pil(sc, args.law, ts=ts, target=args.target, fixed=args.fixed, folder=args.out)
+    except InputError as exc:
+        if exc.field in ("ts", "law", "target", "fixed"):
+            raise InputError(f"--{exc.field}: {exc}", field=f"--{exc.field}") from None
+        raise
+    except RuntimeError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    print(f"processor in the loop: {sc.name}, law {args.law or sc.laws[0].label!r}, Ts = {ts or 'the scenario'}s, "
+          f"{res.u.size} samples")  # fmt: skip
+    print(res.table())
+    return EXIT_OK
+
+
 def _output(path) -> Path:
     """The output folder, made and probed after the kernel cache was checked: no folder is left for a refusal."""
     from .kernel.engine import cache_dir

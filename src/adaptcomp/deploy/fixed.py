@@ -102,9 +102,7 @@ def export_fixed(scenario, law: str | None = None, *, ts: float | None = None, f
                          f"controller ({res.message})", field="ts")  # fmt: skip
     n = scenario.plant.n
     Yin = np.column_stack([res.extra[f"y{i + 1}"] for i in range(n)])
-    ref_exprs = scenario.reference.derivatives(n)
-    R = np.column_stack([np.broadcast_to(sp.lambdify(TIME, e.subs(_ref_consts(scenario.reference)), "numpy")(res.time),
-                                         res.time.shape).astype(float) for e in ref_exprs])  # fmt: skip
+    R = _ref_values(scenario, res.time)
 
     (loop, values), _ = controller_loop(scenario.control, spec.law, None, **settings)
     ctl = Controller(scenario.control, spec.law, None, **settings)
@@ -235,8 +233,12 @@ def export_fixed(scenario, law: str | None = None, *, ts: float | None = None, f
     return fx
 
 
-def _ref_consts(reference) -> dict:
-    return {sym: float(reference.constants[name]) for name, sym in reference.constant_symbols.items()}
+def _ref_values(scenario, time: np.ndarray) -> np.ndarray:
+    """x1d and its n derivatives at the times of a run, from the scenario's reference formula: (m, n + 1)."""
+    ref = scenario.reference
+    consts = {sym: float(ref.constants[name]) for name, sym in ref.constant_symbols.items()}
+    cols = [sp.lambdify(TIME, e.subs(consts), "numpy")(time) for e in ref.derivatives(scenario.plant.n)]
+    return np.column_stack([np.broadcast_to(np.asarray(c, dtype=float), time.shape) for c in cols])
 
 
 def _agree(a, b, what):
