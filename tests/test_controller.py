@@ -339,13 +339,12 @@ def test_the_c_is_printed_by_sympy_and_names_its_layout():
     assert "rb[0] = (fc_real)(cos(t));" in c and "void fc_reference(const fc_params *p, double t, fc_real *rb)" in c
     assert "copysignf(1.0F, x2)" in c and "p->law_Gamma[0] = 120.0F;" in c
     assert "malloc" not in c and "static fc_real" not in c and "#include <math.h>" in c
-    # Gamma^-1: the re-seat of the adaptation gate, z = Gamma^-1 (theta_hat0 - psi - theta_hat); adapt: its switch
+    # adapt: the adaptation gate's switch (its re-seat divides by the diagonal Gamma: no Gamma^-1 to keep in step)
     assert [f for f, *_ in ex.params] == [
         "k",
         "P",
         "law_theta_hat0",
         "law_Gamma",
-        "law_Gamma_inv",
         "law_Gamma_P",
         "adapt",
         "ts",

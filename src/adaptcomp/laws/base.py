@@ -452,3 +452,11 @@ def gain_and_inverse(G: np.ndarray, diagonal: bool) -> tuple[np.ndarray, np.ndar
         d = np.diag(G).copy()
         return d, 1.0 / d
     return G, np.linalg.inv(G)
+
+
+def inverse_gain_times(G: sp.Matrix, Ginv: sp.Matrix, c: sp.Matrix, diagonal: bool) -> list[sp.Expr]:
+    """Gamma^-1 c as the laws state it: with a diagonal Gamma, c_i / Gamma_ii (so that a Gamma tuned at run time
+    in the exported C is in step), else with the law's parameter Gamma^-1."""
+    if diagonal:
+        return [c[i] / G[i, i] for i in range(c.shape[0])]
+    return list(Ginv * c)

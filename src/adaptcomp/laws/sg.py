@@ -13,7 +13,7 @@ import sympy as sp
 
 from .. import _validate as check
 from . import robust
-from .base import Law, LawContext, LawEquations, column, gain, gain_and_inverse, gain_values
+from .base import Law, LawContext, LawEquations, column, gain, gain_and_inverse, gain_values, inverse_gain_times
 
 
 class SpeedGradient(Law):
@@ -115,5 +115,7 @@ class SpeedGradient(Law):
             Vdot="-(1/2) e^T Q e - s^2 phi^T Gamma_P phi"
             + (" + the modifications' terms (docs/math.md)" if R.present else ""),
             derived={"psi": "Gamma_P phi(x) s", "grad_w": "phi(x) s"},
-            seat=list(Ginv * (th0 - psi - column(ctx.theta_hat))),  # theta_hat = theta_hat0 - psi - Gamma z
+            seat=inverse_gain_times(
+                G, Ginv, th0 - psi - column(ctx.theta_hat), self._diagonal
+            ),  # theta_hat = th0 - psi - Gamma z
         )

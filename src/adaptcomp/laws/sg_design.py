@@ -25,7 +25,7 @@ from .. import _validate as check
 from ..errors import InputError
 from ..expr import TIME, constant_symbols, parse
 from ..studies.design import GAMMA_P, GRAD_W, check_design, enforce, error_symbols
-from .base import Law, LawContext, LawEquations, column, gain, gain_and_inverse
+from .base import Law, LawContext, LawEquations, column, gain, gain_and_inverse, inverse_gain_times
 
 LYAPUNOV = "lyapunov"
 MAX_N = 12  # the most error components an aim function may name
@@ -180,7 +180,9 @@ class SpeedGradientDesign(Law):
             theta_hat=list(theta_hat),
             dz=list(grad_w),
             z0=[0] * ctx.r,
-            seat=list(Ginv * (th0 - psi - column(ctx.theta_hat))),  # theta_hat = theta_hat0 - psi - Gamma z
+            seat=inverse_gain_times(
+                G, Ginv, th0 - psi - column(ctx.theta_hat), self._diagonal
+            ),  # theta_hat = th0 - psi - Gamma z
             V=V,
             V_text=f"{Qtext} + (1/2) (theta_tilde + psi)^T Gamma^-1 (theta_tilde + psi)",
             Vdot="-(1/2) e^T Q e - psi^T grad_w"
