@@ -31,7 +31,7 @@ LAYOUT = {
     "studies": ("reproduce", "claims", "realism_conditions", "realism_study", "robust_conditions", "robust_study",
                 "relative", "compare", "design", "tables", "plots", "verdicts"),
     "deploy": ("controller", "bumpless", "state_image", "export", "cprint", "cfiles", "cstate", "ctune", "crefmodel",
-               "interop", "timeresponse", "fixed", "cfixed", "pil"),
+               "interop", "timeresponse", "fixed", "cfixed", "pil", "fmu"),
     "files": ("scenario", "scenario_text", "result", "result_files"),
 }  # fmt: skip
 _MOVED = {name: f"{group}.{name}" for group, names in LAYOUT.items() for name in names}

@@ -446,6 +446,9 @@ def cmd_export(args) -> int:
         except ValueError:
             raise InputError(f"--ts must be a number of seconds, got {show(args.ts)}", field="--ts") from None
     fixed = getattr(args, "fixed", None)
+    fmu, plant_fmu = getattr(args, "fmu", None), getattr(args, "plant_fmu", None)
+    if fmu is not None or plant_fmu is not None:
+        return _export_fmus(sc, args, ts, fmu, plant_fmu)
     if fixed is not None and args.float:
         raise InputError("--fixed and --float: choose one (fixed point has no floating point at all)", field="--fixed")
     if fixed is not None and args.reference == "generated":
@@ -470,6 +473,33 @@ def cmd_export(args) -> int:
           f"{args.law or sc.laws[0].label!r})")  # fmt: skip
     print(f"build and run the example loop: cd {out} && cc -std=c99 -O2 -o example example_main.c "
           f"{ex.prefix}controller.c -lm && ./example")  # fmt: skip
+    return EXIT_OK
+
+
+def _export_fmus(sc, args, ts, fmu, plant_fmu) -> int:
+    """adaptcomp export --fmu / --plant-fmu: the controller and the truth as FMI 2.0 co-simulation FMUs."""
+    from .deploy.fmu import export_fmu, export_plant_fmu
+
+    for flag, given in (("--float", args.float), ("--fixed", getattr(args, "fixed", None) is not None),
+                        ("--out", args.out is not None)):  # fmt: skip
+        if given:
+            raise InputError(f"{flag} does not go with --fmu/--plant-fmu: an FMU is the double controller (or plant), "
+                             "written where --fmu and --plant-fmu say", field=flag)  # fmt: skip
+    for flag, path in (("--fmu", fmu), ("--plant-fmu", plant_fmu)):
+        if path is not None and not str(path).endswith(".fmu"):
+            raise InputError(f"{flag}: an FMU's file name ends in .fmu, got {show(path)}", field=flag)
+    written = []
+    try:
+        if fmu is not None:
+            written.append(export_fmu(sc, args.law, ts=ts, out=fmu, reference=args.reference or "generated",
+                                      prefix=args.prefix))  # fmt: skip
+        if plant_fmu is not None:
+            written.append(export_plant_fmu(sc, args.law, ts=ts, out=plant_fmu, prefix=args.prefix))
+    except InputError as exc:
+        if exc.field in ("ts", "prefix", "law", "reference", "fmu"):
+            raise InputError(f"--{exc.field}: {exc}", field=f"--{exc.field}") from None
+        raise
+    print(f"wrote {', '.join(str(p) for p in written)} (FMI 2.0 co-simulation, law {args.law or sc.laws[0].label!r})")
     return EXIT_OK
 
 

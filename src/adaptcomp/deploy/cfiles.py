@@ -319,24 +319,8 @@ def _example(ex: CExport, pr: _CPrinter, *, loop: ClosedLoop, p: np.ndarray, x0,
     """example_main.c: the controller closing the loop around the plant (in double, RK4 substeps, ZOH)."""
     P, G = ex.prefix, ex.prefix.upper()
     dpr = _CPrinter(False)
-    n = loop.n
-    plant_states = loop.symbols_of("plant", "friction")
-    idx = {sym: i for i, sym in enumerate(loop.states)}
-    pos = [idx[s] for s in plant_states]
-    items = [(sym.name, sp.sympify(e)) for sym, e in loop.sampled.plant_items]
-    dys = [(f"dx[{j}]", sp.sympify(loop.sampled.plant_derivatives[i])) for j, i in enumerate(pos)]
-    body = _prune(assignments(items + dys, cse=True), {t for t, _ in dys})
-    bind = {sym: f"x[{j}]" for j, sym in enumerate(plant_states)}
-    for i, sym in enumerate(s for b in loop.blocks for s in b.symbols):
-        bind.setdefault(sym, dpr.lit(float(p[i])))  # the plant's numbers, as literals
-    lines, _ = _c_lines(body, {t: t for t, _ in dys}, bind, dpr, "double", {"u", "t"},
-                        "the example's plant cannot compute")  # fmt: skip
-    sense_fn, measure, sensed = _sense(loop, p, P, G)
+    lines, sense_fn, measure, sensed, nx, z0 = plant_c(loop, p, x0, P, G)
     measured = f"the scenario's sensors measure it ({sensed})" if sense_fn else "the controller measures y = x exactly"
-    nx = len(plant_states)
-    z0 = [0.0] * nx
-    for j, i in enumerate(pos):
-        z0[j] = float(x0[j]) if j < n else float(sp.sympify(loop.z0[i - n]))
     ref_fn = []
     if refmodel:  # the scenario's reference model, the block written beside the controller
         ref_fn = [f'#include "{P}refmodel.h"']
@@ -442,6 +426,31 @@ def _normal_c() -> str:
     body = text.index("static double normal(i64 seed, i64 run, i64 k, i64 ch) {", start)
     end = text.index("\n}\n", body) + 3
     return "typedef int64_t i64;\n\n" + text[start:end]
+
+
+def plant_c(loop: ClosedLoop, p: np.ndarray, x0, P: str, G: str):
+    """The truth in C, with the loop's numbers as literals: the lines of ``plant_rhs(t, x, u, dx)``, the sensors'
+    function, its call in a sample loop and what they are (:func:`_sense`), the number of the truth's states (x,
+    then the friction's) and their initial values."""
+    dpr = _CPrinter(False)
+    n = loop.n
+    plant_states = loop.symbols_of("plant", "friction")
+    idx = {sym: i for i, sym in enumerate(loop.states)}
+    pos = [idx[s] for s in plant_states]
+    items = [(sym.name, sp.sympify(e)) for sym, e in loop.sampled.plant_items]
+    dys = [(f"dx[{j}]", sp.sympify(loop.sampled.plant_derivatives[i])) for j, i in enumerate(pos)]
+    body = _prune(assignments(items + dys, cse=True), {t for t, _ in dys})
+    bind = {sym: f"x[{j}]" for j, sym in enumerate(plant_states)}
+    for i, sym in enumerate(s for b in loop.blocks for s in b.symbols):
+        bind.setdefault(sym, dpr.lit(float(p[i])))  # the plant's numbers, as literals
+    lines, _ = _c_lines(body, {t: t for t, _ in dys}, bind, dpr, "double", {"u", "t"},
+                        "the example's plant cannot compute")  # fmt: skip
+    sense_fn, measure, sensed = _sense(loop, p, P, G)
+    nx = len(plant_states)
+    z0 = [0.0] * nx
+    for j, i in enumerate(pos):
+        z0[j] = float(x0[j]) if j < n else float(sp.sympify(loop.z0[i - n]))
+    return lines, sense_fn, measure, sensed, nx, z0
 
 
 def _sense(loop: ClosedLoop, p: np.ndarray, P: str, G: str) -> tuple[str, str, str]:
