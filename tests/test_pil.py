@@ -87,3 +87,20 @@ def test_the_pil_command_prints_the_table_and_refuses_fixed_point_on_the_m4f(cap
     assert main(["pil", "yoo-yang-2005", "--law", "proposed", "--ts", "1e-3", "--target", "m4f", "--fixed",
                  "int32"]) == 2  # fmt: skip
     assert "--fixed runs on the Cortex-M3" in capsys.readouterr().err
+
+
+def test_export_pil_writes_the_harness_beside_the_controller_and_wants_the_reference_as_an_input(tmp_path, capsys):
+    from adaptcomp.cli import main
+
+    out = tmp_path / "pil"
+    assert main(["export", "yoo-yang-2005", "--law", "proposed", "--ts", "1e-3", "--float", "--reference", "input",
+                 "--pil", "--out", str(out)]) == 0  # fmt: skip
+    names = {p.name for p in out.iterdir()}
+    assert {"pil_main.c", "pil_startup.c", "pil.ld", "fc_controller.c"} <= names
+    main_c = (out / "pil_main.c").read_text()
+    assert 'fopen("pil_in.bin", "rb")' in main_c and "fc_step(&s, &p, (fc_real)t, y, ref, &u)" in main_c
+    assert "0xE000ED88" in (out / "pil_startup.c").read_text()  # CP10/CP11 on before the first float instruction
+    capsys.readouterr()
+    assert main(["export", "yoo-yang-2005", "--law", "proposed", "--ts", "1e-3", "--pil", "--out",
+                 str(tmp_path / "no")]) == 2  # fmt: skip
+    assert "--pil: the harness feeds the reference" in capsys.readouterr().err and not (tmp_path / "no").exists()

@@ -187,6 +187,12 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--fixed", metavar="FORMAT", help="integer-only C for a part without an FPU: 'int32' (each "
                     "signal's fraction length from its range in the scenario's run) or q<m>.<f> with m + f = 31 "
                     "(every signal that format, e.g. q15.16); the reference is then an input")  # fmt: skip
+    ex.add_argument(
+        "--pil",
+        action="store_true",
+        help="also write the processor-in-the-loop harness (pil_main.c, "
+        "pil_startup.c, pil.ld) for a Cortex-M under QEMU beside the controller (adaptcomp pil runs it)",
+    )
     ex.add_argument("--fmu", metavar="OUT.fmu", help="write the controller as an FMI 2.0 co-simulation FMU (its C "
                     "sources and a binary for this platform) instead of the C folder")  # fmt: skip
     ex.add_argument("--plant-fmu", metavar="PLANT.fmu", help="also write the scenario's truth and sensors as an FMI "

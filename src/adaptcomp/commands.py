@@ -467,6 +467,13 @@ def cmd_export(args) -> int:
             raise InputError(f"--{exc.field}: {exc}", field=f"--{exc.field}") from None
         raise
     out = Path(args.out) if args.out else Path("out") / f"{safe_name(sc.name)}-controller"
+    if getattr(args, "pil", False):  # the harness beside the controller, read by adaptcomp pil's build
+        from .deploy.pil import pil_files
+
+        if not fixed and ex.generated_reference:
+            raise InputError("--pil: the harness feeds the reference at each sample: export with --reference input",
+                             field="--pil")  # fmt: skip
+        ex.files.update(pil_files(ex.prefix, ex.n, ex.r, fixed is not None))
     paths = ex.write(out)
     kind = ex.precision if fixed is None else f"fixed point {ex.fmt.text}"
     print(f"wrote {', '.join(p.name for p in paths)} to {out}/ ({kind}, Ts = {ex.ts:g} s, law "
