@@ -16,9 +16,9 @@ fraction length from its range) and ``q15.16`` (every signal Q15.16):
 from __future__ import annotations
 
 import ctypes
-import math
 import shutil
 import subprocess
+import sys
 import tempfile
 import warnings
 from pathlib import Path
@@ -30,47 +30,8 @@ from adaptcomp.deploy.fixed import export_fixed, replay
 from adaptcomp.errors import InputError
 from adaptcomp.files.scenario import find, load, loads
 
-Q4096 = 2 * math.pi / 4096
-SERVO = """
-name = "encoder-servo"
-[plant]
-order = 2
-forces = ["0.1*x1"]
-x0 = [0.5, 0.0]
-[plant.friction]
-model = "lugre"
-sigma0 = 1e4
-sigma1 = 100.0
-sigma2 = 0.3
-Fc = 0.3
-Fs = 0.45
-vs = 0.01
-[model]
-basis = ["sign(x2)", "x1", "x2"]
-nominal = [0.3, 0.1, 0.3]
-[reference]
-x1d = "cos(t)"
-[control]
-gains = [10.0, 5.0]
-[simulation]
-t_end = 3.0
-[controller]
-ts = 0.001
-substeps = 25
-[actuator]
-u_max = 2.0
-[sensors]
-quantize = {x1 = %r}
-%s
-[[laws]]
-law = "sg"
-label = "proposed"
-gamma = 120.0
-[[laws]]
-law = "huang"
-label = "Huang"
-q = "1"
-"""
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _servo import servo  # noqa: E402
 
 
 def _example(ex, folder: Path, cc: str):
@@ -88,7 +49,7 @@ def main() -> None:
         return
     warnings.simplefilter("ignore")
     cases = [("case study", load(find("yoo-yang-2005")))]
-    cases += [(f"LuGre encoder servo, {v.split(chr(10))[0].split('=')[1].strip()}", loads(SERVO % (Q4096, v)))
+    cases += [(f"LuGre encoder servo, {v.split(chr(10))[0].split('=')[1].strip()}", loads(servo(v)))
               for v in ('velocity = "difference"', 'velocity = "filtered"\ntau = 5e-4')]  # fmt: skip
     tmp = Path(tempfile.mkdtemp())
     print(

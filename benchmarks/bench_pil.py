@@ -13,50 +13,16 @@ libnewlib-arm-none-eabi qemu-system-arm).
 
 from __future__ import annotations
 
+import sys
 import time
 import warnings
+from pathlib import Path
 
 from adaptcomp.deploy.pil import run_pil, tools_missing
 from adaptcomp.files.scenario import find, load, loads
 
-SERVO = """
-name = "encoder-servo"
-[plant]
-order = 2
-forces = ["0.1*x1"]
-x0 = [0.5, 0.0]
-[plant.friction]
-model = "lugre"
-sigma0 = 1e4
-sigma1 = 100.0
-sigma2 = 0.3
-Fc = 0.3
-Fs = 0.45
-vs = 0.01
-[model]
-basis = ["sign(x2)", "x1", "x2"]
-nominal = [0.3, 0.1, 0.3]
-[reference]
-x1d = "cos(t)"
-[control]
-gains = [10.0, 5.0]
-[simulation]
-t_end = 3.0
-[controller]
-ts = 0.001
-substeps = 25
-[actuator]
-u_max = 2.0
-rate_max = 400.0
-[sensors]
-quantize = {x1 = 0.0015339807878856412}
-velocity = "filtered"
-tau = 5e-4
-[[laws]]
-law = "sg"
-label = "proposed"
-gamma = 120.0
-"""
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _servo import servo  # noqa: E402
 
 
 def main() -> None:
@@ -69,7 +35,10 @@ def main() -> None:
         f"{'scenario':14s} {'target':6s} {'kind':12s} {'|du| run':>9s} {'|du| host':>9s} {'flash B':>8s} {'RAM B':>6s} "
         f"{'stack B':>7s} {'instr/step':>10s} {'max':>6s} {'us @168MHz':>10s} {'wall s':>6s}"
     )
-    for name, sc in (("case study", load(find("yoo-yang-2005"))), ("LuGre servo", loads(SERVO))):
+    for name, sc in (
+        ("case study", load(find("yoo-yang-2005"))),
+        ("LuGre servo", loads(servo('velocity = "filtered"\ntau = 5e-4', "rate_max = 400.0"))),
+    ):
         for target, fixed in (("m3", None), ("m4f", None), ("m3", "int32")):
             tic = time.perf_counter()
             r = run_pil(sc, "proposed", ts=1e-3, target=target, fixed=fixed)

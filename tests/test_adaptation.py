@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import adaptcomp as ac
-from _helpers import compile_export
+from _helpers import case_scenario, compile_export
 from adaptcomp.deploy.export import export_c
 from adaptcomp.errors import InputError
 from adaptcomp.files.scenario import loads
@@ -102,23 +102,17 @@ def test_a_formula_schedule_and_never_adapting():
 
 
 def test_the_scenario_table_adaptation_schedule_runs_and_writes_itself_back():
-    text = f"""
-[plant]
-order = 2
-basis = ["sign(x2)", "x1", "x2"]
-theta = [0.3, 0.1, 0.3]
-x0 = [0.5, 0.0]
-[reference]
-x1d = "cos(t)"
-[control]
-gains = [10, 5]
+    text = case_scenario(
+        "adapting",
+        f"""
 [simulation]
 t_end = 4.0
 [adaptation]
 schedule = [[0, {OFF}], [{ON}, inf]]
 [[laws]]
 law = "huang"
-"""
+""",
+    )
     sc = loads(text)
     res = sc.run(sc.laws[0])
     _check_frozen_and_resumed(res.time, res.theta_hat)

@@ -38,6 +38,20 @@ def _run(sc, t_end):
                     controller=ac.Sampled(ts=1e-3))  # fmt: skip
 
 
+def _slave(path):
+    """The FMU instantiated and initialized by FMPy, and its value references by name."""
+    from fmpy.fmi2 import FMU2Slave
+
+    md = fmpy.read_model_description(str(path))
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=fmpy.extract(str(path)),
+                    modelIdentifier=md.coSimulation.modelIdentifier)  # fmt: skip
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    return fmu, {v.name: v.valueReference for v in md.modelVariables}
+
+
 @pytest.fixture(scope="module")
 def fmus(tmp_path_factory):
     out = {}
@@ -74,20 +88,10 @@ def test_the_two_fmus_closed_by_a_plain_fmpy_master_are_the_run(fmus, name):
 
 @pytest.mark.parametrize("name", ["case", "servo"])
 def test_the_controller_fmu_on_the_run_s_measurements_is_the_run(fmus, name):
-    from fmpy.fmi2 import FMU2Slave
-
     sc, ctl, _ = fmus[name]
     res = _run(sc, 1.0)
     Y = np.column_stack([res.extra["y1"], res.extra["y2"]]) if "y1" in res.extra else res.x
-    md = fmpy.read_model_description(str(ctl))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    fmu = FMU2Slave(
-        guid=md.guid, unzipDirectory=fmpy.extract(str(ctl)), modelIdentifier=md.coSimulation.modelIdentifier
-    )
-    fmu.instantiate()
-    fmu.setupExperiment(startTime=0.0)
-    fmu.enterInitializationMode()
-    fmu.exitInitializationMode()
+    fmu, vr = _slave(ctl)
     U, TH = [], []
     for k, t in enumerate(res.time):
         fmu.setReal([vr["y[1]"], vr["y[2]"]], list(Y[k]))
@@ -114,18 +118,9 @@ def test_simulate_fmu_on_the_plant_with_the_run_s_u_is_the_truth(fmus, name):
 
 def test_tuned_gains_solve_p_again_and_unstable_gains_or_another_step_are_errors(fmus):
     from fmpy.fmi1 import FMICallException
-    from fmpy.fmi2 import FMU2Slave
 
     _, ctl, _ = fmus["case"]
-    md = fmpy.read_model_description(str(ctl))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    fmu = FMU2Slave(
-        guid=md.guid, unzipDirectory=fmpy.extract(str(ctl)), modelIdentifier=md.coSimulation.modelIdentifier
-    )
-    fmu.instantiate()
-    fmu.setupExperiment(startTime=0.0)
-    fmu.enterInitializationMode()
-    fmu.exitInitializationMode()
+    fmu, vr = _slave(ctl)
     P = ["P[1]", "P[2]", "P[3]", "P[4]"]
     before = fmu.getReal([vr[p] for p in P])
     fmu.setReal([vr["k[1]"], vr["k[2]"]], [16.0, 8.0])

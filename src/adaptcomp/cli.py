@@ -171,9 +171,7 @@ def build_parser() -> argparse.ArgumentParser:
         "printed from the expressions of the simulation kernel: a sampled-data run at the same Ts computes the "
         "same u and theta_hat.",
     )
-    ex.add_argument("file", metavar="FILE", help="a scenario TOML file, or the name of a shipped one")
-    ex.add_argument("--law", metavar="LABEL", help="the label of the law to export (needed if there are several)")
-    ex.add_argument("--ts", metavar="SECONDS", help="the sample period (default: the scenario's [controller] ts)")
+    _controller_arguments(ex)
     ex.add_argument("--out", metavar="DIR", help="output folder (default: out/<scenario name>-controller)")
     ex.add_argument("--float", action="store_true", help="single precision (float literals and functions)")
     ex.add_argument("--prefix", default="fc_", help="the prefix of every C name and file (default: fc_)")
@@ -207,9 +205,7 @@ def build_parser() -> argparse.ArgumentParser:
         "the flash, RAM and stack of the controller, and its instructions per step. Needs the Debian packages "
         "gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm.",
     )
-    pl.add_argument("file", metavar="FILE", help="a scenario TOML file, or the name of a shipped one")
-    pl.add_argument("--law", metavar="LABEL", help="the label of the law (needed if there are several)")
-    pl.add_argument("--ts", metavar="SECONDS", help="the sample period (default: the scenario's [controller] ts)")
+    _controller_arguments(pl)
     pl.add_argument("--target", choices=["m3", "m4f"], default="m3", help="the core (default: m3)")
     pl.add_argument("--fixed", metavar="FORMAT", help="the fixed-point controller on the M3 (int32 or q<m>.<f>)")
     pl.add_argument("--out", metavar="DIR", help="where the build is kept (default: a temporary folder)")
@@ -232,6 +228,13 @@ def build_parser() -> argparse.ArgumentParser:
     k.add_argument("action", choices=["info", "clear"], help="info or clear")
     k.set_defaults(func=cmd_cache)
     return p
+
+
+def _controller_arguments(p) -> None:
+    """The scenario, the law and the sample period of a command that makes a controller (export, pil)."""
+    p.add_argument("file", metavar="FILE", help="a scenario TOML file, or the name of a shipped one")
+    p.add_argument("--law", metavar="LABEL", help="the label of the law (needed if there are several)")
+    p.add_argument("--ts", metavar="SECONDS", help="the sample period (default: the scenario's [controller] ts)")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -433,18 +433,23 @@ def cmd_sweep(args) -> int:
     return EXIT_OK
 
 
+def _ts_of(args) -> float | None:
+    """--ts as a number of seconds (None: the scenario's [controller] ts)."""
+    if args.ts is None:
+        return None
+    try:
+        return float(args.ts)
+    except ValueError:
+        raise InputError(f"--ts must be a number of seconds, got {show(args.ts)}", field="--ts") from None
+
+
 def cmd_export(args) -> int:
     """adaptcomp export: one law of a scenario as C (header, source, example_main.c, README.md)."""
     from .deploy.export import export_scenario
     from .files.scenario import find, load
 
     sc = load(find(args.file))
-    ts = None
-    if args.ts is not None:
-        try:
-            ts = float(args.ts)
-        except ValueError:
-            raise InputError(f"--ts must be a number of seconds, got {show(args.ts)}", field="--ts") from None
+    ts = _ts_of(args)
     fixed = getattr(args, "fixed", None)
     fmu, plant_fmu = getattr(args, "fmu", None), getattr(args, "plant_fmu", None)
     if fmu is not None or plant_fmu is not None:
@@ -519,12 +524,7 @@ def cmd_pil(args) -> int:
     if why:
         raise InputError(why, field="--target")
     sc = load(find(args.file))
-    ts = None
-    if args.ts is not None:
-        try:
-            ts = float(args.ts)
-        except ValueError:
-            raise InputError(f"--ts must be a number of seconds, got {show(args.ts)}", field="--ts") from None
+    ts = _ts_of(args)
     try:
         res = run_pil(sc, args.law, ts=ts, target=args.target, fixed=args.fixed, folder=args.out)
     except InputError as exc:
