@@ -272,3 +272,45 @@ def test_a_law_that_states_no_seat_has_it_solved_and_one_not_affine_in_its_state
     finally:
         R.pop("temporary_doubled_law", None)
         R.pop("temporary_squared_law", None)
+
+
+def test_a_law_without_a_seat_is_still_a_controller_and_its_switch_says_why_it_cannot_freeze(tmp_path):
+    from adaptcomp.laws.base import REGISTRY as R
+    from adaptcomp.laws.base import Law, LawEquations
+
+    class Squared(Law):  # theta_hat = z^2: no state gives every estimate
+        name = "temporary_squared_controller_law"
+
+        def equations(self, ctx):
+            z = ctx.state("z", ctx.r)
+            return LawEquations(theta_hat=[zi**2 for zi in z], dz=[-p * ctx.s for p in ctx.phi], z0=[0] * ctx.r)
+
+    try:
+        ctl = ac.Controller(K, Squared(), COS, model=CASE, ts=1e-3)
+        assert ctl.adapt is True and ctl.loop.gate is None and ctl.state.size == 3
+        ctl.step(0.0, [0.5, 0.0])
+        with pytest.raises(ac.NotApplicable, match="states no seat") as err:
+            ctl.adapt = False
+        assert err.value.field == "adapt"
+        ex = export_c(K, Squared(), COS, model=CASE, ts=1e-3)
+        assert "adapt" not in [f for f, *_ in ex.params]
+    finally:
+        R.pop("temporary_squared_controller_law", None)
+
+
+def test_a_scenario_s_schedule_is_the_simulation_s_and_the_fixed_point_export_scales_an_adapting_run():
+    from adaptcomp.deploy.fixed import export_fixed
+
+    text = case_scenario(
+        "scheduled",
+        f"""
+[simulation]
+t_end = 4.0
+[adaptation]
+schedule = [[0, {OFF}], [{ON}, inf]]
+[[laws]]
+law = "huang"
+""",
+    )
+    fx = export_fixed(loads(text), ts=1e-3)  # the controller follows p.adapt: its formats from a run that adapts
+    assert np.any(fx.run["theta_hat"][2500] != fx.run["theta_hat"][2000])

@@ -118,3 +118,17 @@ def test_the_c_helpers_round_half_away_from_zero_and_saturate_counting(tmp_path)
     assert out[3].split() == ["48", str(INT_MAX), "3"]  # 3 * 16; 2^28 * 16 saturates
     assert out[4].split() == ["2", "-3", "0"]  # 1/3 * 8 = 2.67 -> 2 (toward zero); -7/2 -> -3
     assert out[5].split() == [str(INT_MAX), "-2"]
+
+
+def test_a_branch_never_taken_in_the_run_keeps_the_range_of_all_its_values():
+    """The adaptation gate's seat is taken only at a resume, which the scenario's run never has: its format comes
+    from its values at the run's estimates, not from no sample at all (which would give it 28 fraction bits)."""
+    f, h, z = sp.symbols("f h z", real=True)
+    expr = sp.Piecewise((h + 10, sp.Eq(f, 0)), (z, True))
+    ev = Evaluator()
+    node = to_ir(expr, "seat")
+    ev.run(node, {"f": np.ones(4), "h": np.full(4, 20.0), "z": np.full(4, 1.0)}, "seat")
+    seat = to_ir(h + 10, "seat")
+    assert ev.peak[seat] == 30.0 and ev.peak[node] == 1.0
+    ev.run(node, {"f": np.array([1.0, 0.0]), "h": np.array([50.0, 2.0]), "z": np.array([1.0, 1.0])}, "seat")
+    assert ev.peak[seat] == 30.0  # taken at the second sample only: its peak there (12), below the first call's

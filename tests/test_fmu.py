@@ -149,3 +149,16 @@ def test_an_fmu_that_cannot_be_one_is_refused_and_nothing_is_written(tmp_path, c
     assert main(["export", "yoo-yang-2005", "--law", "proposed", "--ts", "1e-3", "--fmu", str(out), "--plant-fmu",
                  str(tmp_path / "p.fmu")]) == 0  # fmt: skip
     assert out.exists() and (tmp_path / "p.fmu").exists()
+
+
+def test_the_inputs_start_at_their_start_values_and_a_refused_call_changes_nothing(fmus):
+    from fmpy.fmi1 import FMICallException
+
+    _, ctl, _ = fmus["case"]
+    fmu, vr = _slave(ctl)
+    assert fmu.getReal([vr["y[1]"], vr["y[2]"]]) == [0.5, 0.0]  # the XML's start values, x0
+    gamma = fmu.getReal([vr["law_Gamma[1]"]])
+    with pytest.raises(FMICallException):
+        fmu.setReal([vr["law_Gamma[1]"], vr["k[1]"]], [99.0, -1.0])  # unstable gains in the same call
+    assert fmu.getReal([vr["law_Gamma[1]"]]) == gamma and fmu.getReal([vr["k[1]"]]) == [10.0]
+    fmu.freeInstance()

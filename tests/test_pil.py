@@ -104,3 +104,16 @@ def test_export_pil_writes_the_harness_beside_the_controller_and_wants_the_refer
     assert main(["export", "yoo-yang-2005", "--law", "proposed", "--ts", "1e-3", "--pil", "--out",
                  str(tmp_path / "no")]) == 2  # fmt: skip
     assert "--pil: the harness feeds the reference" in capsys.readouterr().err and not (tmp_path / "no").exists()
+
+
+def test_a_reference_model_is_refused_before_anything_is_built():
+    from adaptcomp.deploy.pil import run_pil
+    from adaptcomp.errors import NotApplicable
+
+    text = CASE.to_toml()
+    start = text.index("[reference]")
+    end = text.index("\n[", start + 1)
+    model = loads(text[:start] + '[reference]\ncommand = "0.5*sign(sin(0.5*t))"\nbandwidth = 8.0\n' + text[end:])
+    with pytest.raises(NotApplicable, match="reference model") as err:
+        run_pil(model, "proposed", ts=1e-3)
+    assert err.value.field == "reference"

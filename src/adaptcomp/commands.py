@@ -511,6 +511,9 @@ def _export_fmus(sc, args, ts, fmu, plant_fmu) -> int:
         if exc.field in ("ts", "prefix", "law", "reference", "fmu"):
             raise InputError(f"--{exc.field}: {exc}", field=f"--{exc.field}") from None
         raise
+    except RuntimeError as exc:  # the FMU's binary did not build
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_FAILED
     print(f"wrote {', '.join(str(p) for p in written)} (FMI 2.0 co-simulation, law {args.law or sc.laws[0].label!r})")
     return EXIT_OK
 
@@ -528,7 +531,7 @@ def cmd_pil(args) -> int:
     try:
         res = run_pil(sc, args.law, ts=ts, target=args.target, fixed=args.fixed, folder=args.out)
     except InputError as exc:
-        if exc.field in ("ts", "law", "target", "fixed"):
+        if exc.field in ("ts", "law", "target", "fixed", "reference"):
             raise InputError(f"--{exc.field}: {exc}", field=f"--{exc.field}") from None
         raise
     except RuntimeError as exc:

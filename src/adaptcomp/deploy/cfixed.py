@@ -220,8 +220,9 @@ class Evaluator:
             memo[node] = v
         if not is_bool(node):
             used = np.abs(np.asarray(v, dtype=float))
-            if mask is not None and used.shape == np.shape(mask):
-                used = used[mask]
+            if mask is not None and used.shape == np.shape(mask) and mask.any():
+                used = used[mask]  # a branch never taken in the run keeps the range of all its values (the
+                # adaptation gate's seat, taken only at a resume, evaluated at the run's estimates)
             m = float(used.max()) if used.size else 0.0
             if not math.isfinite(m):
                 raise ContractError(f"{owner}: a node of the program is not finite in the scenario's run")
@@ -288,7 +289,8 @@ class Printer:
     def wide(self, node, f: int) -> str:
         """The node's value as an int64_t at fraction length f, not saturated (f - its own <= 31)."""
         if node[0] == "const":
-            return f"INT64_C({round(node[1] * 2.0**f)})"
+            q = round(node[1] * 2.0**f)
+            return f"INT64_C({q})" if q >= 0 else f"(-INT64_C({-q}))"
         own = self.frac(node)
         text = self.natural(node)
         if f == own:
@@ -331,9 +333,7 @@ class Printer:
             return f"fc_div((int64_t){self.at(a, fa)}, {self.at(b, fb)}, {f + fb - fa}, ns)"
         if kind == "sign":
             a = node[1]
-            x = self.at(a, self.frac(a))
-            one = _lit(1.0, f)
-            return f"({x} > 0 ? {one} : ({x} < 0 ? -{one} : 0))"
+            return f"fc_sign({self.at(a, self.frac(a))}, {_lit(1.0, f)})"  # its argument computed once
         if kind == "abs":
             return f"fc_abs({self.at(node[1], f)})"
         if kind in ("min", "max"):
@@ -410,8 +410,9 @@ static int32_t fc_div(int64_t a, int32_t b, int d, uint32_t *ns)
     return fc_q((a * (INT64_C(1) << up)) / (int64_t)b, up - d, ns);
 }
 
-static int32_t fc_neg(int32_t a) { return -a; }  /* +-(2^31 - 1) only: a negation cannot overflow */
-static int32_t fc_abs(int32_t a) { return a < 0 ? -a : a; }
+static int32_t fc_neg(int32_t a) { return a == INT32_MIN ? INT32_MAX : -a; }  /* INT32_MIN: from an input only */
+static int32_t fc_abs(int32_t a) { return a < 0 ? fc_neg(a) : a; }
+static int32_t fc_sign(int32_t a, int32_t one) { return a > 0 ? one : (a < 0 ? -one : 0); }
 static int64_t fc_min64(int64_t a, int64_t b) { return a < b ? a : b; }
 static int64_t fc_max64(int64_t a, int64_t b) { return a > b ? a : b; }
 """
@@ -430,6 +431,6 @@ def helpers(text: str) -> str:
             singles.append(b)
     for b in singles:
         name = re.search(r"static \w+ (fc_\w+)\(", b).group(1)
-        if (name + "(") in text or name == "fc_q":
+        if (name + "(") in text or name == "fc_q" or (name == "fc_neg" and "fc_abs(" in text):
             out.append(b)
     return "\n\n".join(out)

@@ -23,6 +23,7 @@ prints the same expressions as C.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 from collections.abc import Sequence
@@ -105,6 +106,13 @@ def controller_loop(control: LinearizingControl, law: Law, reference: Reference 
     # kernel/gate.py, which changes no number while adaptation is on
     realism = Realism(model=realism_model, controller=Sampled(ts=ts, substeps=1, delay=delay), sensors=sensors,
                       actuator=actuator, adaptation=Adaptation(switch=True))  # fmt: skip
+    try:
+        return assemble_with_values(plant, control, law, reference or Reference("0"), realism), realism
+    except InputError as exc:
+        if exc.field != "adapt":
+            raise
+    # a law that states no seat and whose estimate is not affine in its state: no switch (Controller.adapt says so)
+    realism = dataclasses.replace(realism, adaptation=None)
     return assemble_with_values(plant, control, law, reference or Reference("0"), realism), realism
 
 
@@ -168,7 +176,7 @@ class Controller:
         self.loop: ClosedLoop = loop
         self.n, self.r = loop.n, loop.r
         self._p = loop.pack(values)
-        self._iadapt = loop.offsets()["adapt"][0]
+        self._iadapt = loop.offsets()["adapt"][0] if loop.gate is not None else None
         self._given = reference is None
         col = {name: i for i, name in enumerate(loop.output_names)}
         self._ith = col["theta_hat1"]
@@ -257,12 +265,16 @@ class Controller:
         """Whether the law adapts; set False to freeze it: from the next sample on theta_hat is held exactly
         and the law's state stands still, and set True again to resume, the law's state re-seated at the
         held estimate so that theta_hat continues without a jump (``docs/math.md``, "Adaptation on and off")."""
-        return bool(self._p[self._iadapt] != 0.0)
+        return True if self._iadapt is None else bool(self._p[self._iadapt] != 0.0)
 
     @adapt.setter
     def adapt(self, on: bool) -> None:
         if not isinstance(on, (bool, np.bool_)):
             raise InputError(f"adapt must be True or False, got {check.show(on)}", field="adapt")
+        if self._iadapt is None:
+            raise NotApplicable(f"adapt: the law {self.law.name} states no seat (LawEquations.seat) and its estimate "
+                                "is not affine in its state, so adaptation cannot resume where it was frozen; this "
+                                "controller always adapts", field="adapt")  # fmt: skip
         self._p[self._iadapt] = 1.0 if on else 0.0
 
     @property

@@ -11,6 +11,7 @@ evaluated on the samples (:class:`~adaptcomp.deploy.cfixed.Evaluator`).
 from __future__ import annotations
 
 import dataclasses
+import math
 import re
 from dataclasses import dataclass, field
 
@@ -88,11 +89,17 @@ def export_fixed(scenario, law: str | None = None, *, ts: float | None = None, f
     settings = scenario_settings(scenario, ts)
     ts = settings["ts"]
     sim = scenario.simulation
-    samples = steps_of(sim.t_end, ts, sim.t0)
+    try:
+        samples = steps_of(sim.t_end, ts, sim.t0)
+    except InputError:
+        m = (sim.t_end - sim.t0) / ts
+        raise InputError(f"Ts = {ts!r} does not divide the scenario's span t_end - t0 = {sim.t_end - sim.t0!r} s "
+                         f"({m:.6g} samples)", field="ts") from None  # fmt: skip
     rz = scenario.realism
     substeps = rz.controller.substeps if rz.controller is not None else None
+    # the exported controller follows p.adapt, not the scenario's schedule: its formats come from a run that adapts
     realism = dataclasses.replace(rz, controller=Sampled(ts=ts, substeps=substeps, delay=settings["delay"]),
-                                  chosen=None)  # fmt: skip
+                                  chosen=None, adaptation=None)  # fmt: skip
     kw = {**realism_kwargs(realism), **sim.asdict()}
     kw.update(dt=min(kw.get("dt", 1e-3), ts), record_every=1)
     res = simulate(scenario.plant, scenario.control, spec.law, scenario.reference, x0=scenario.x0,
@@ -330,7 +337,7 @@ def _refuse_overflow(fmt: FixedFormat, ev: Evaluator, slot_peak: dict[str, float
     limit = 2.0 ** (31 - fmt.frac)
     worst = [(peak, f"the signal {_slot_name(slot)}") for slot, peak in slot_peak.items() if peak >= limit]
     worst += [(peak, f"a term of {ev.owner[node]}") for node, peak in ev.peak.items()
-              if node[0] != "const" and peak >= limit]  # fmt: skip
+              if node[0] != "const" and peak >= limit and "(measure0)" not in ev.owner[node]]  # fmt: skip
     if worst:
         peak, name = max(worst)
         raise InputError(f"fixed = {fmt.text!r} holds |v| < {limit:g}, but {name} reaches {peak:.6g} in the "
@@ -340,6 +347,13 @@ def _refuse_overflow(fmt: FixedFormat, ev: Evaluator, slot_peak: dict[str, float
 
 _SLOT_NAMES = {"y": "y", "ref": "ref", "z": "z", "m": "memory", "ym": "ym", "th": "theta_hat", "dz": "dz",
                "ucmd_sat": "u", "ucmd": "u_cmd", "ua": "u (applied)"}  # fmt: skip
+
+
+def _fix(x: float, f: int) -> int:
+    """x * 2^f rounded half away from zero and truncated to int32, as the header's FC_FIX does."""
+    v = x * 2.0**f
+    q = int(math.floor(v + 0.5)) if v >= 0 else -int(math.floor(-v + 0.5))
+    return max(-(2**31), min(2**31 - 1, q))
 
 
 def _slot_name(slot: str) -> str:
@@ -381,9 +395,9 @@ def replay(fx: FixedExport, lib, Y=None, R=None, adapt=None):
     step, reset = getattr(lib, f"{fx.prefix}step"), getattr(lib, f"{fx.prefix}reset")
     for k in range(len(Y)):
         for i in range(fx.n):
-            y[i] = int(round(Y[k, i] * 2.0 ** fy[i]))
+            y[i] = _fix(Y[k, i], fy[i])
         for i in range(fx.n + 1):
-            r[i] = int(round(R[k, i] * 2.0 ** fr[i]))
+            r[i] = _fix(R[k, i], fr[i])
         if k == 0 and reset(ctypes.byref(s), ctypes.byref(p), y, r) != 0:
             raise ContractError("the fixed-point reset failed")
         if adapt is not None:

@@ -37,10 +37,17 @@ __all__ = ["export_fmu", "export_plant_fmu", "FMI_VERSION"]
 FMI_VERSION = "2.0"
 
 
-def _platform() -> str:
-    system = {"Linux": "linux", "Darwin": "darwin", "Windows": "win"}.get(platform.system(), platform.system().lower())
+def _platform() -> tuple[str, str]:
+    """FMI 2.0's name of this platform's binaries folder and its shared library's suffix; FMI 2.0 names x86 only."""
+    system = {"Linux": ("linux", ".so"), "Darwin": ("darwin", ".dylib"), "Windows": ("win", ".dll")}.get(
+        platform.system()
+    )
+    if system is None or platform.machine().lower() not in ("x86_64", "amd64", "i386", "i686", "x86"):
+        here = f"{platform.system()} on {platform.machine()}"
+        raise NotApplicable(f"FMI 2.0 names binaries for x86 Linux, macOS and Windows only; this is {here}: take "
+                            "the FMU's sources to your tool's build", field="fmu")  # fmt: skip
     bits = "64" if platform.architecture()[0] == "64bit" else "32"
-    return system + bits
+    return system[0] + bits, system[1]
 
 
 def _headers() -> dict[str, str]:
@@ -74,12 +81,13 @@ def _var(name, vr, causality, variability, start=None, description="", initial=N
     return f"    <ScalarVariable {attrs}>{real}</ScalarVariable>"
 
 
-def _model_description(name, identifier, description, variables, outputs, inputs, sources, ts, stop) -> str:
+def _model_description(name, identifier, description, variables, outputs, inputs, sources, ts, stop,
+                       start: float = 0.0) -> str:  # fmt: skip
     deps = " ".join(str(i) for i in inputs)
     unknowns = "\n".join(f'      <Unknown index="{i}"' + (f' dependencies="{deps}"' if deps else ' dependencies=""')
                          + "/>" for i in outputs)  # fmt: skip
     body = f"""<?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="{FMI_VERSION}" modelName="{escape(name)}" guid="@GUID@"
+<fmiModelDescription fmiVersion="{FMI_VERSION}" modelName="{escape(name, {chr(34): "&quot;"})}" guid="@GUID@"
   description="{escape(description, {chr(34): "&quot;"})}" generationTool="adaptcomp {__version__}"
   variableNamingConvention="structured" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="{identifier}" canHandleVariableCommunicationStepSize="false"
@@ -89,7 +97,7 @@ def _model_description(name, identifier, description, variables, outputs, inputs
 {chr(10).join(f'      <File name="{s}"/>' for s in sources)}
     </SourceFiles>
   </CoSimulation>
-  <DefaultExperiment startTime="0.0" stopTime="{stop!r}" stepSize="{ts!r}"/>
+  <DefaultExperiment startTime="{start!r}" stopTime="{stop!r}" stepSize="{ts!r}"/>
   <ModelVariables>
 {chr(10).join(variables)}
   </ModelVariables>
@@ -204,8 +212,9 @@ fmi2Status fmi2Reset(fmi2Component c)
 
 
 def _controller_glue(ex, n_in: int, params: list[tuple[str, int, int]], vr_u: int, vr_th: int, guid: str,
-                     given_ref: bool) -> str:  # fmt: skip
+                     given_ref: bool, starts: list[float]) -> str:  # fmt: skip
     P, G = ex.prefix, ex.prefix.upper()
+    start_in = "".join(f"    m->in[{i}] = ({P}real){v!r};\n" for i, v in enumerate(starts))
     get_params = "\n".join(f"        if (vr[i] >= {vr} && vr[i] < {vr + size}) {{ v[i] = (fmi2Real)m->p.{f}"
                            + ("" if f == "ts" and size == 1 else f"[vr[i] - {vr}]") + "; continue; }"
                            for f, size, vr in params)  # fmt: skip
@@ -213,10 +222,10 @@ def _controller_glue(ex, n_in: int, params: list[tuple[str, int, int]], vr_u: in
     for f, size, vr in params:
         if f == "k":
             set_params.append(f"        if (vr[i] >= {vr} && vr[i] < {vr + size}) {{ k[vr[i] - {vr}] = ({P}real)v[i]; "
-                              "gains = 1; m->computed = 0; continue; }")  # fmt: skip
+                              "gains = 1; continue; }")  # fmt: skip
         else:
             set_params.append(f"        if (vr[i] >= {vr} && vr[i] < {vr + size}) {{ "
-                              f"m->p.{f}[vr[i] - {vr}] = ({P}real)v[i]; m->computed = 0; continue; }}")  # fmt: skip
+                              f"q.{f}[vr[i] - {vr}] = ({P}real)v[i]; changed = 1; continue; }}")  # fmt: skip
     ref_arg = "m->ref" if given_ref else "NULL"
     return f"""/* fmu_controller.c: the FMI 2.0 co-simulation glue around {P}controller (adaptcomp export --fmu). */
 #include <stdlib.h>
@@ -248,7 +257,7 @@ static void start(Inst *m)
     m->started = m->computed = 0;
     m->u = 0.0;
     memset(m->th, 0, sizeof m->th);
-}}
+{start_in}}}
 {_COMMON}
 /* the sample at this communication point's inputs: from s0 (reset at the first), into s1 */
 static fmi2Status compute(Inst *m)
@@ -294,20 +303,29 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[])
 {{
     Inst *m = (Inst *)c;
-    {P}real k[{G}N];
-    int gains = 0;
+    {P}params q = m->p;  /* the call's parameters, on a copy: a refused call leaves them as they were */
+    {P}real k[{G}N], in[NIN];
+    int gains = 0, changed = 0;
     size_t i;
     for (i = 0; i < {G}N; ++i)
-        k[i] = m->p.k[i];
+        k[i] = q.k[i];
+    for (i = 0; i < NIN; ++i)
+        in[i] = m->in[i];
     for (i = 0; i < n; ++i) {{
-        if (vr[i] < NIN) {{ m->in[vr[i]] = ({P}real)v[i]; m->computed = 0; continue; }}
+        if (vr[i] < NIN) {{ in[vr[i]] = ({P}real)v[i]; changed = 1; continue; }}
 {chr(10).join(set_params)}
+        say(m, fmi2Error, "fmi2SetReal: a value reference that is not an input or a parameter of this FMU");
         return fmi2Error;
     }}
-    if (gains && {P}set_gains(&m->p, k) != {G}OK) {{  /* P solved for the new gains, or the gains refused */
+    if (gains && {P}set_gains(&q, k) != {G}OK) {{  /* P solved for the new gains, or the gains refused */
         say(m, fmi2Error, "gains k that do not make A Hurwitz: the parameters are unchanged");
         return fmi2Error;
     }}
+    m->p = q;
+    for (i = 0; i < NIN; ++i)
+        m->in[i] = in[i];
+    if (gains || changed)
+        m->computed = 0;
     return fmi2OK;
 }}
 
@@ -361,6 +379,7 @@ def export_fmu(scenario, law: str | None = None, *, ts: float | None = None, out
     """The controller of one law of a scenario as an FMI 2.0 co-simulation FMU at ``out`` (a .fmu file)."""
     from .export import export_scenario
 
+    _platform()  # refused before any work where FMI 2.0 has no name for this platform's binaries
     ex = export_scenario(scenario, law, ts=ts, prefix=prefix, reference=reference)
     n, r = ex.n, ex.r
     given = not ex.generated_reference
@@ -400,11 +419,13 @@ def export_fmu(scenario, law: str | None = None, *, ts: float | None = None, out
                             f"adaptcomp: the {law or scenario.laws[0].label} controller of {scenario.name}, Ts = "
                             f"{ex.ts!r} s", variables, outputs, list(range(1, n_in + 1)),
                             ["fmu_controller.c", f"{prefix}controller.c"], ex.ts,
-                            float(scenario.simulation.t_end))  # fmt: skip
+                            float(scenario.simulation.t_end), float(scenario.simulation.t0))  # fmt: skip
     guid = md.split('guid="', 1)[1].split('"', 1)[0]
-    sources["fmu_controller.c"] = _controller_glue(ex, n_in, params, vr_u, vr_th, guid, given)
+    starts = [float(x0[i]) for i in range(n)] + ([0.0] * (n + 1) if given else [])  # as the XML's start values
+    sources["fmu_controller.c"] = _controller_glue(ex, n_in, params, vr_u, vr_th, guid, given, starts)
     binary = _build(sources, identifier)
-    files = {"modelDescription.xml": md, f"binaries/{_platform()}/{identifier}.so": binary}
+    folder, suffix = _platform()
+    files = {"modelDescription.xml": md, f"binaries/{folder}/{identifier}{suffix}": binary}
     files.update({f"sources/{name}": text for name, text in sources.items()})
     return _zip(out, files)
 
@@ -421,8 +442,10 @@ def export_plant_fmu(scenario, law: str | None = None, *, ts: float | None = Non
     from ..parts.sampled import Sampled
     from .cfiles import plant_c
     from .controller import pick_law, scenario_settings
-    from .export import _sensed
+    from .export import _sensed, check_prefix
 
+    check_prefix(prefix)
+    _platform()
     spec = pick_law(scenario, law)
     settings = scenario_settings(scenario, ts)
     ts = settings["ts"]
@@ -454,7 +477,8 @@ def export_plant_fmu(scenario, law: str | None = None, *, ts: float | None = Non
     identifier = f"{prefix}plant_fmu"
     md = _model_description(f"{scenario.name}-plant", identifier, f"adaptcomp: the truth of {scenario.name} and its "
                             f"sensors, Ts = {ts!r} s in {substeps} RK4 substeps", variables, outputs, [],
-                            ["fmu_plant.c"], ts, float(scenario.simulation.t_end))  # fmt: skip
+                            ["fmu_plant.c"], ts, float(scenario.simulation.t_end),
+                            float(scenario.simulation.t0))  # fmt: skip
     guid = md.split('guid="', 1)[1].split('"', 1)[0]
     lit = ", ".join(repr(float(v)) for v in z0)
     measure = ("    sense(m->k, m->x, m->y);" if sense_fn else
@@ -554,6 +578,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
 """
     sources = {"fmu_plant.c": glue, **_headers()}
     binary = _build(sources, identifier)
-    files = {"modelDescription.xml": md, f"binaries/{_platform()}/{identifier}.so": binary}
+    folder, suffix = _platform()
+    files = {"modelDescription.xml": md, f"binaries/{folder}/{identifier}{suffix}": binary}
     files.update({f"sources/{name}": text for name, text in sources.items()})
     return _zip(out, files)

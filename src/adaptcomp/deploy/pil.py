@@ -267,6 +267,12 @@ def run_pil(scenario, law: str | None = None, *, ts: float | None = None, target
     tgt = TARGETS[target]
     if fixed is not None and target != "m3":
         raise InputError("--fixed runs on the Cortex-M3 (--target m3): the M4F's FPU runs --float", field="fixed")
+    from ..parts.reference import Reference
+
+    if not isinstance(scenario.reference, Reference):
+        raise NotApplicable(f"{scenario.file}: the reference is a reference model; the harness feeds x1d and its "
+                            "derivatives from the scenario's formula: give the scenario x1d = '...'",
+                            field="reference")  # fmt: skip
     why = tools_missing()
     if why:
         raise NotApplicable(why, field="target")
@@ -277,8 +283,9 @@ def run_pil(scenario, law: str | None = None, *, ts: float | None = None, target
 
     rz = scenario.realism
     substeps = rz.controller.substeps if rz.controller is not None else None
+    # the controller follows p.adapt (always on here), not the scenario's schedule
     realism = dataclasses.replace(rz, controller=Sampled(ts=ts, substeps=substeps, delay=settings["delay"]),
-                                  chosen=None)  # fmt: skip
+                                  chosen=None, adaptation=None)  # fmt: skip
     if fixed is not None:
         ex = export_fixed(scenario, spec.label, ts=ts, fixed=fixed)
         Y, R, run_u, run_th = ex.run["y"], ex.run["ref"], ex.run["u"], ex.run["theta_hat"]
@@ -290,6 +297,9 @@ def run_pil(scenario, law: str | None = None, *, ts: float | None = None, target
         kw.update(dt=min(kw.get("dt", 1e-3), ts), record_every=1)
         res = simulate(scenario.plant, scenario.control, spec.law, scenario.reference, x0=scenario.x0,
                        on_divergence="return", **kw)  # fmt: skip
+        if res.status != "ok":
+            raise InputError(f"the scenario's run of {spec.label} at Ts = {ts!r} {res.status}: there is no run to "
+                             f"compare the target with ({res.message})", field="ts")  # fmt: skip
         n = scenario.plant.n
         Y = np.column_stack([res.extra[f"y{i + 1}"] for i in range(n)])
         from .fixed import _ref_values
@@ -314,7 +324,10 @@ def run_pil(scenario, law: str | None = None, *, ts: float | None = None, target
           f"{ctrl}.o", "-lm"], out)  # fmt: skip
     qemu = ["qemu-system-arm", "-M", tgt.machine, "-nographic", "-semihosting-config", "enable=on,target=native",
             "-icount", "shift=0", "-kernel", "pil.elf"]  # fmt: skip
-    done = subprocess.run(qemu, cwd=out, capture_output=True, text=True, timeout=600)
+    try:
+        done = subprocess.run(qemu, cwd=out, capture_output=True, text=True, timeout=600)
+    except subprocess.TimeoutExpired:
+        raise RuntimeError(f"the PIL harness on QEMU {tgt.machine} did not finish in 600 s") from None
     if done.returncode != 0:
         raise RuntimeError(f"the PIL harness on QEMU {tgt.machine} exited with {done.returncode}: "
                            f"{(done.stderr or done.stdout)[-400:]}")  # fmt: skip
@@ -379,7 +392,10 @@ def _run(cmd, cwd) -> None:
 
 
 def _size(obj: Path) -> tuple[int, int, int]:
-    out = subprocess.run(["arm-none-eabi-size", str(obj)], capture_output=True, text=True, check=True).stdout
+    done = subprocess.run(["arm-none-eabi-size", str(obj)], capture_output=True, text=True)
+    if done.returncode != 0:
+        raise RuntimeError(f"arm-none-eabi-size {obj.name} failed: {done.stderr[-300:]}")
+    out = done.stdout
     text, data, bss = (int(v) for v in out.splitlines()[1].split()[:3])
     return text, data, bss
 
