@@ -73,9 +73,7 @@ def export_fixed(scenario, law: str | None = None, *, ts: float | None = None, f
     run that gives the ranges and for the example).
     """
     from ..parts.reference import Reference
-    from ..parts.sampled import Sampled
     from ..settings import steps_of
-    from ..simulate import realism_kwargs, simulate
     from .controller import Controller, controller_loop, pick_law, scenario_settings
     from .export import check_prefix
 
@@ -95,21 +93,8 @@ def export_fixed(scenario, law: str | None = None, *, ts: float | None = None, f
         m = (sim.t_end - sim.t0) / ts
         raise InputError(f"Ts = {ts!r} does not divide the scenario's span t_end - t0 = {sim.t_end - sim.t0!r} s "
                          f"({m:.6g} samples)", field="ts") from None  # fmt: skip
-    rz = scenario.realism
-    substeps = rz.controller.substeps if rz.controller is not None else None
-    # the exported controller follows p.adapt, not the scenario's schedule: its formats come from a run that adapts
-    realism = dataclasses.replace(rz, controller=Sampled(ts=ts, substeps=substeps, delay=settings["delay"]),
-                                  chosen=None, adaptation=None)  # fmt: skip
-    kw = {**realism_kwargs(realism), **sim.asdict()}
-    kw.update(dt=min(kw.get("dt", 1e-3), ts), record_every=1)
-    res = simulate(scenario.plant, scenario.control, spec.law, scenario.reference, x0=scenario.x0,
-                   on_divergence="return", **kw)  # fmt: skip
-    if res.status != "ok":
-        raise InputError(f"the scenario's run of {spec.label} at Ts = {ts!r} {res.status}: its ranges cannot scale a "
-                         f"controller ({res.message})", field="ts")  # fmt: skip
+    res, Yin, R = sampled_run(scenario, spec, settings, "its ranges cannot scale a controller")
     n = scenario.plant.n
-    Yin = np.column_stack([res.extra[f"y{i + 1}"] for i in range(n)])
-    R = _ref_values(scenario, res.time)
 
     (loop, values), _ = controller_loop(scenario.control, spec.law, None, **settings)
     ctl = Controller(scenario.control, spec.law, None, **settings)
@@ -235,9 +220,34 @@ def export_fixed(scenario, law: str | None = None, *, ts: float | None = None, f
                                                           "e1": res.e[:, 0], "y": Yin, "ref": R})  # fmt: skip
     fx.files[f"{prefix}controller.h"] = header
     fx.files[f"{prefix}controller.c"] = text
-    fx.files["example_main.c"] = _example(scenario, spec, fx, loop, realism, samples, every)
+    fx.files["example_main.c"] = _example(scenario, spec, fx, every)
     fx.files["README.md"] = _readme(fx, scenario, spec)
     return fx
+
+
+def sampled_run(scenario, spec, settings: dict, why: str):
+    """The scenario's sampled-data run of a law at the controller's Ts (every sample recorded), its measurements y
+    (what the drive gives the controller) and its reference (x1d and its n derivatives): (result, Y, R).
+
+    The controller follows its switch p.adapt, not the scenario's schedule: the run always adapts.  A run that
+    did not end is refused, ``why`` saying what it was for."""
+    from ..parts.sampled import Sampled
+    from ..simulate import realism_kwargs, simulate
+
+    ts = settings["ts"]
+    rz = scenario.realism
+    substeps = rz.controller.substeps if rz.controller is not None else None
+    realism = dataclasses.replace(rz, controller=Sampled(ts=ts, substeps=substeps, delay=settings["delay"]),
+                                  chosen=None, adaptation=None)  # fmt: skip
+    kw = {**realism_kwargs(realism), **scenario.simulation.asdict()}
+    kw.update(dt=min(kw.get("dt", 1e-3), ts), record_every=1)
+    res = simulate(scenario.plant, scenario.control, spec.law, scenario.reference, x0=scenario.x0,
+                   on_divergence="return", **kw)  # fmt: skip
+    if res.status != "ok":
+        raise InputError(f"the scenario's run of {spec.label} at Ts = {ts!r} {res.status}: {why} ({res.message})",
+                         field="ts")  # fmt: skip
+    Y = np.column_stack([res.extra[f"y{i + 1}"] for i in range(scenario.plant.n)])
+    return res, Y, _ref_values(scenario, res.time)
 
 
 def _ref_values(scenario, time: np.ndarray) -> np.ndarray:
@@ -659,7 +669,7 @@ int {P}step({P}state *s, const {P}params *p, const int32_t *y, const int32_t *re
 """
 
 
-def _example(scenario, spec, fx: FixedExport, loop, realism, samples: int, every: int | None) -> str:
+def _example(scenario, spec, fx: FixedExport, every: int | None) -> str:
     """example_main.c: the double example of the same scenario (its plant, sensors and trajectory), calling the
     fixed-point controller through conversions at its boundary."""
     from .export import export_scenario

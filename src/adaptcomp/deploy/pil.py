@@ -14,7 +14,6 @@ The time per step at 168 MHz assumes one instruction per cycle (no flash wait st
 
 from __future__ import annotations
 
-import dataclasses
 import re
 import shutil
 import struct
@@ -257,10 +256,9 @@ def run_pil(scenario, law: str | None = None, *, ts: float | None = None, target
             fixed: str | None = None, folder: str | Path | None = None,
             samples: int | None = None) -> PilResult:  # fmt: skip
     """Export, build for the target, run under QEMU on the scenario's sampled-data run, and compare."""
-    from ..simulate import realism_kwargs, simulate
     from .controller import pick_law, scenario_settings
     from .export import export_scenario
-    from .fixed import export_fixed, replay
+    from .fixed import export_fixed, replay, sampled_run
 
     if target not in TARGETS:
         raise InputError(f"target must be one of {', '.join(TARGETS)}, got {check.show(target)}", field="target")
@@ -279,13 +277,7 @@ def run_pil(scenario, law: str | None = None, *, ts: float | None = None, target
     spec = pick_law(scenario, law)
     settings = scenario_settings(scenario, ts)
     ts = settings["ts"]
-    from ..parts.sampled import Sampled
 
-    rz = scenario.realism
-    substeps = rz.controller.substeps if rz.controller is not None else None
-    # the controller follows p.adapt (always on here), not the scenario's schedule
-    realism = dataclasses.replace(rz, controller=Sampled(ts=ts, substeps=substeps, delay=settings["delay"]),
-                                  chosen=None, adaptation=None)  # fmt: skip
     if fixed is not None:
         ex = export_fixed(scenario, spec.label, ts=ts, fixed=fixed)
         Y, R, run_u, run_th = ex.run["y"], ex.run["ref"], ex.run["u"], ex.run["theta_hat"]
@@ -293,18 +285,7 @@ def run_pil(scenario, law: str | None = None, *, ts: float | None = None, target
         kind = f"fixed {ex.fmt.text}"
     else:
         ex = export_scenario(scenario, spec.label, ts=ts, precision=tgt.precision, reference="input")
-        kw = {**realism_kwargs(realism), **scenario.simulation.asdict()}
-        kw.update(dt=min(kw.get("dt", 1e-3), ts), record_every=1)
-        res = simulate(scenario.plant, scenario.control, spec.law, scenario.reference, x0=scenario.x0,
-                       on_divergence="return", **kw)  # fmt: skip
-        if res.status != "ok":
-            raise InputError(f"the scenario's run of {spec.label} at Ts = {ts!r} {res.status}: there is no run to "
-                             f"compare the target with ({res.message})", field="ts")  # fmt: skip
-        n = scenario.plant.n
-        Y = np.column_stack([res.extra[f"y{i + 1}"] for i in range(n)])
-        from .fixed import _ref_values
-
-        R = _ref_values(scenario, res.time)
+        res, Y, R = sampled_run(scenario, spec, settings, "there is no run to compare the target with")
         T, run_u, run_th = res.time, res.u, res.theta_hat
         kind = tgt.precision
     if samples is not None:
