@@ -30,6 +30,14 @@ COS = ac.Reference("cos(t)")
 INF = math.inf
 OFF, ON = 2.0, 3.5  # frozen in [OFF, ON)
 WINDOWS = [(0.0, OFF), (ON, INF)]
+SCHEDULED = case_scenario("scheduled", f"""
+[simulation]
+t_end = 4.0
+[adaptation]
+schedule = [[0, {OFF}], [{ON}, inf]]
+[[laws]]
+law = "huang"
+""")  # fmt: skip
 
 
 def _plant(name):
@@ -102,17 +110,7 @@ def test_a_formula_schedule_and_never_adapting():
 
 
 def test_the_scenario_table_adaptation_schedule_runs_and_writes_itself_back():
-    text = case_scenario(
-        "adapting",
-        f"""
-[simulation]
-t_end = 4.0
-[adaptation]
-schedule = [[0, {OFF}], [{ON}, inf]]
-[[laws]]
-law = "huang"
-""",
-    )
+    text = SCHEDULED
     sc = loads(text)
     res = sc.run(sc.laws[0])
     _check_frozen_and_resumed(res.time, res.theta_hat)
@@ -301,16 +299,6 @@ def test_a_law_without_a_seat_is_still_a_controller_and_its_switch_says_why_it_c
 def test_a_scenario_s_schedule_is_the_simulation_s_and_the_fixed_point_export_scales_an_adapting_run():
     from adaptcomp.deploy.fixed import export_fixed
 
-    text = case_scenario(
-        "scheduled",
-        f"""
-[simulation]
-t_end = 4.0
-[adaptation]
-schedule = [[0, {OFF}], [{ON}, inf]]
-[[laws]]
-law = "huang"
-""",
-    )
+    text = SCHEDULED
     fx = export_fixed(loads(text), ts=1e-3)  # the controller follows p.adapt: its formats from a run that adapts
     assert np.any(fx.run["theta_hat"][2500] != fx.run["theta_hat"][2000])
