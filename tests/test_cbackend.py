@@ -85,6 +85,19 @@ def test_c_equals_numba_on_a_third_order_plant_with_powers_and_a_sampled_referen
 
 
 @needs_cc
+@pytest.mark.parametrize("sampled", [False, True], ids=["continuous", "sampled"])
+def test_c_equals_numba_with_adaptation_frozen_and_resumed(monkeypatch, sampled):
+    """The adaptation gate writes its state where the loop records (rhs_out, ctrl): translated to C, the same."""
+    kw = dict(controller=ac.Sampled(ts=1e-3, substeps=1)) if sampled else {}
+    a, b = both(monkeypatch, ac.Plant(2, CASE, THETA), GAINS, ac.laws.Huang(q="1"), COS, x0=[0.5, 0.0], t_end=3.0,
+                dt=1e-3, adapt=[(0.0, 1.0), (2.0, float("inf"))], **kw)  # fmt: skip
+    assert_same(a, b)
+    assert np.array_equal(a.theta_hat, b.theta_hat) and np.array_equal(a.z, b.z)  # measured: bit for bit
+    frozen = a.theta_hat[(a.time >= 1.0) & (a.time < 2.0 - 1e-9)]
+    assert np.all(frozen == frozen[0])
+
+
+@needs_cc
 def test_c_equals_numba_on_a_realistic_sampled_data_loop(monkeypatch):
     plant = ac.Plant(
         2, friction=ac.friction.LuGre(sigma0=1e3, sigma1=30.0, sigma2=0.3, Fc=0.3, Fs=0.45, vs=0.1), forces=["0.1*x1"]
