@@ -40,12 +40,14 @@ def _fresh_loops_under_mutation_testing(monkeypatch):
         (folder / re.sub(r"[^\w.-]", "_", mutant)).mkdir(mode=0o700, exist_ok=True)
         monkeypatch.setenv("ADAPTCOMP_CACHE_DIR", str(folder / re.sub(r"[^\w.-]", "_", mutant)))
 
-        from adaptcomp.kernel import _memo, cbackend
+        from adaptcomp.kernel import _memo, cbackend, lanes
 
         importlib.import_module("adaptcomp.simulate")._PREPARED.clear()  # simulate's kept preparations, too
         _memo.clear()  # the loops, their generated blocks and their loaded kernels
         index = cbackend.index
         monkeypatch.setattr(cbackend, "index", lambda s, method, opts, folder: index((s, mutant), method, opts, folder))
+        lindex = lanes.index  # the lane libraries' index, the same way
+        monkeypatch.setattr(lanes, "index", lambda s, m, opts, folder, n: lindex((s, mutant), m, opts, folder, n))
     yield
 
 

@@ -45,6 +45,7 @@ class Entry:
     loop: Any  # the ClosedLoop assembled for it
     blocks: dict[tuple, dict[str, str]] = field(default_factory=dict)  # (method, options) -> generated blocks
     kernels: dict[tuple, Any] = field(default_factory=dict)  # (method, options, backend) -> engine.Kernel
+    lanes: dict[tuple, Any] = field(default_factory=dict)  # (method, options, L) -> lanes.LaneKernel or None
 
 
 STRUCTURES: dict[tuple, Entry] = {}

@@ -17,7 +17,7 @@ import numpy as np
 
 from ..settings import SimulationSettings
 from ..status import Status
-from .engine import default_options, guarded, kernel_for, seal
+from .engine import default_options, guarded, kernel_for, lanes_for, seal
 from .loop import ClosedLoop
 from .metrics import check_keep, finish, layout, resolve_options
 
@@ -66,7 +66,11 @@ def run_batch(loop: ClosedLoop, X0: np.ndarray, params: np.ndarray, *, sim: Simu
     args = (float(sim.t0), float(sim.dt), int(nsteps), float(sim.bound), skip,
             np.array(list(opts.values()), dtype=float), X0, params, raw, status, trace, int(trace_every))  # fmt: skip
     name = "run_batch_sampled" if loop.sampled is not None else "run_batch"
-    if not k.batch_loaded:  # the first call loads (or compiles) the machine code: guarded, then sealed
+    lk = lanes_for(loop, sim.method, codegen) if k.backend == "c" else None
+    if lk is not None:  # L runs in lockstep: the same numbers
+        ts_col = loop.offsets()["ctl_ts"][0] if loop.sampled is not None else None
+        lk.run_batch(*args, sampled=loop.sampled is not None, ts_col=ts_col)
+    elif not k.batch_loaded:  # the first call loads (or compiles) the machine code: guarded, then sealed
         k = guarded(k, loop, lambda m: getattr(m, name)(*args))
         k.batch_loaded = True
         seal(k)

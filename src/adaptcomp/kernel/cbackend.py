@@ -320,13 +320,13 @@ def _intact(so: Path, sums: Path) -> bool:
         return False
 
 
-def _compile(cc: str, source: str, folder: Path, so: Path, sums: Path) -> None:
+def _compile(cc: str, source: str, folder: Path, so: Path, sums: Path, flags: tuple[str, ...] = CFLAGS) -> None:
     with tempfile.TemporaryDirectory(dir=folder, prefix=".tmp_c_") as tmp:
         c = Path(tmp) / "kernel.c"
         c.write_text(source)
         out = Path(tmp) / "kernel.so"
         try:
-            proc = subprocess.run([cc, *CFLAGS, "-o", str(out), str(c), "-lm"], capture_output=True, text=True,
+            proc = subprocess.run([cc, *flags, "-o", str(out), str(c), "-lm"], capture_output=True, text=True,
                                   timeout=300)  # fmt: skip
         except (OSError, subprocess.SubprocessError) as exc:
             raise CompileError(f"{cc} could not be run: {exc}") from None

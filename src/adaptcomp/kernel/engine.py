@@ -378,6 +378,44 @@ def kernel_for(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | 
     return k
 
 
+def lanes_for(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | None = None):
+    """The lane library of a loop (:mod:`adaptcomp.kernel.lanes`) for its batches, or None: on the numba backend,
+    with ``ADAPTCOMP_LANES = off``, or where the lanes cannot be built (one warning line; the batch then runs on the
+    scalar kernel, with the same numbers)."""
+    from . import lanes as _lanes
+
+    n_lanes = _lanes.lanes()
+    choice = cbackend.backend()
+    if not n_lanes or choice == "numba" or cbackend.compiler() is None:
+        return None
+    options = options or default_options()
+    kernels = entry(loop).lanes
+    key = (method, options, n_lanes)
+    if key in kernels:
+        return kernels[key]
+    folder = cache_dir()
+    index = _lanes.index(loop.structure, method, options, folder, n_lanes)
+    try:
+        lk = _lanes.loaded(index.read_text().strip(), folder, n_lanes)
+    except OSError:
+        lk = None
+    try:
+        if lk is None:
+            from .clanes import lane_source
+
+            src = lane_source(blocks_of(loop, method, options), n_lanes, _header(loop, method, options, "C", "//"))
+            lk = _lanes.load(src, folder, n_lanes)
+            with contextlib.suppress(OSError, OutputError):
+                write_text(index, lk.digest)
+    except (cbackend.CompileError, cbackend.Untranslatable, OSError) as exc:
+        if ("lanes", loop.law_name) not in _FELL_BACK:
+            _FELL_BACK.add(("lanes", loop.law_name))
+            _warn(f"the batches of law {loop.law_name!r} cannot run in lanes ({exc}); running them one run at a time")
+        lk = None
+    kernels[key] = lk
+    return lk
+
+
 @dataclass
 class RunOutput:
     """What one recorded run returns: how it ended, and the recorded arrays.

@@ -1,0 +1,180 @@
+"""Batches in lanes: L runs in lockstep through one loop's lane library (:mod:`adaptcomp.kernel.clanes`).
+
+A batch on the C backend runs here: its rows are cut into chunks of L (of one sample period and substep count
+where the loop is sampled: a sweep whose ``controller.ts`` varies groups its runs by it), and every thread takes
+chunks from one counter until none is left.  The numbers are the scalar kernel's, bit for bit
+(``tests/test_lanes.py``); the library is compiled with :data:`FLAGS`, the machine's own vector units
+(``-march=native``) without contraction or fast-math.
+
+``ADAPTCOMP_LANES`` chooses L: ``auto`` (the default, :data:`DEFAULT_LANES`), 1, 2, 4, 8, 16 or 32, or ``off``
+(the scalar batch).  ``benchmarks/bench_lanes.py`` measures L and the flags on a machine.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+import hashlib
+import os
+import platform
+import re
+import threading
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import SetupError
+from . import cbackend
+from .cbackend import CompileError, _addr, _compile, _compiler_id, _intact, compiler, threads
+
+__all__ = ["DEFAULT_LANES", "FLAGS", "LaneKernel", "lanes", "load"]
+
+# measured with benchmarks/bench_lanes.py on the 2-core Xeon (AVX-512): L = 8 is fastest, as for batch_lanes.c
+DEFAULT_LANES = 8
+# -fno-trapping-math: GCC keeps a branch for a comparison that may raise an exception (the settling time's
+# select), which stops the vectorizer; no result changes (the tests compare with ==)
+FLAGS = ("-O3", "-march=native", "-ffp-contract=off", "-fno-math-errno", "-fno-trapping-math", "-fPIC", "-shared",
+         "-std=c99")  # fmt: skip
+PORTABLE = tuple(f for f in FLAGS if f != "-march=native")  # a compiler that does not know -march=native
+WIDE = "-mprefer-vector-width=512"  # where the processor has AVX-512: 8 doubles a vector (measured 20 % faster)
+ALLOWED = (1, 2, 4, 8, 16, 32)
+
+
+def lanes() -> int:
+    """``ADAPTCOMP_LANES`` checked: the lanes of a batch, 0 for the scalar batch."""
+    value = os.environ.get("ADAPTCOMP_LANES", "auto").strip().lower() or "auto"
+    if value == "auto":
+        return DEFAULT_LANES
+    if value in ("off", "0", "no", "false"):
+        return 0
+    if value.isdigit() and int(value) in ALLOWED:
+        return int(value)
+    raise SetupError(f"ADAPTCOMP_LANES = {value!r} is not a lane count; allowed: auto, off, "
+                     f"{', '.join(map(str, ALLOWED))}", field="ADAPTCOMP_LANES")  # fmt: skip
+
+
+@functools.cache
+def machine() -> str:
+    """What ``-march=native`` compiles for: the processor's model and its instruction-set flags (a cache shared
+    by two machines keeps a library of each)."""
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        text = ""
+    model = re.search(r"^model name\s*:\s*(.*)$", text, re.M)
+    flags = re.search(r"^(?:flags|Features)\s*:\s*(.*)$", text, re.M)
+    parts = [model.group(1) if model else platform.processor(), flags.group(1) if flags else "", platform.machine()]
+    return hashlib.sha256("|".join(parts).encode()).hexdigest()[:16]
+
+
+_i, _d, _V = ctypes.c_int64, ctypes.c_double, ctypes.c_void_p
+
+
+@dataclass
+class LaneKernel:
+    """A loaded lane library: ``run_batch`` on NumPy arrays, the scalar kernel's batch interface."""
+
+    lib: ctypes.CDLL
+    path: Path
+    digest: str
+    lanes: int
+    compiled: bool = False
+
+    def __post_init__(self):
+        f = self.lib.ac_lanes_batch
+        f.argtypes = [_d, _d, _i, _d, _i, _V, _V, _V, _V, _V, _V, _i, _V, _V, _i, _V, _i, _i, _i, _i, _i]
+        f.restype = None
+
+    def chunks(self, N: int, groups: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        """The rows in chunk order and the chunks (start, count): L rows each, of one group each."""
+        L = self.lanes
+        if groups is None:
+            order = np.arange(N, dtype=np.int64)
+            bounds = [(0, N)]
+        else:
+            _, inverse = np.unique(groups, axis=0, return_inverse=True)
+            order = np.argsort(inverse.ravel(), kind="stable").astype(np.int64)
+            counts = np.bincount(inverse.ravel())
+            ends = np.cumsum(counts)
+            bounds = list(zip(ends - counts, ends))
+        out = [(s, min(L, e - s)) for a, e in bounds for s in range(int(a), int(e), L)]
+        return order, np.array(out, dtype=np.int64).reshape(-1, 2)
+
+    def run_batch(self, t0, dt, nsteps, bound, skip, opts, X0, params, RAW, STATUS, TRACE, trace_every,
+                  sampled=False, ts_col=None):  # fmt: skip
+        """The scalar kernel's run_batch (run_batch_sampled if ``sampled``, its runs grouped by the sample period
+        and substep count at ``params[:, ts_col:ts_col + 2]``), in chunks of L over :func:`threads` threads."""
+        N = X0.shape[0]
+        if N == 0:
+            return
+        if STATUS.dtype != np.int64 or not STATUS.flags.c_contiguous:
+            raise TypeError("STATUS must be C-contiguous int64")
+        groups = params[:, ts_col : ts_col + 2] if sampled else None
+        order, chunks = self.chunks(N, groups)
+        counter = np.zeros(1, dtype=np.int64)
+        ntrace = TRACE.shape[1] if TRACE.ndim == 3 else 0
+        args = (t0, dt, nsteps, bound, skip, _addr(opts), _addr(X0), _addr(params), _addr(RAW), STATUS.ctypes.data,
+                _addr(TRACE), trace_every, order.ctypes.data, chunks.ctypes.data, len(chunks), counter.ctypes.data,
+                X0.shape[1], params.shape[1], RAW.shape[1], ntrace, int(sampled))  # fmt: skip
+        n = max(1, min(threads(), len(chunks)))
+        if n == 1:
+            self.lib.ac_lanes_batch(*args)
+            return
+        pool = [threading.Thread(target=self.lib.ac_lanes_batch, args=args) for _ in range(n)]
+        for th in pool:
+            th.start()
+        for th in pool:
+            th.join()
+
+
+def flags() -> tuple[str, ...]:
+    """:data:`FLAGS`, with :data:`WIDE` on a processor with AVX-512."""
+    return (*FLAGS, WIDE) if avx512() else FLAGS
+
+
+@functools.cache
+def avx512() -> bool:
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return False
+    return platform.machine() in ("x86_64", "AMD64") and re.search(r"^flags\s*:.*\bavx512f\b", text, re.M) is not None
+
+
+def load(source: str, folder: Path, n_lanes: int) -> LaneKernel:
+    """The lane library of a source: loaded from ``folder`` if its checksum holds, else compiled there (with
+    :data:`FLAGS`, or :data:`PORTABLE` where the compiler refuses ``-march=native``)."""
+    cc = compiler()
+    if cc is None:
+        raise CompileError("no C compiler (set CC, or install cc)")
+    digest = hashlib.sha256((source + _compiler_id(cc) + " ".join(flags()) + machine()).encode()).hexdigest()[:20]
+    k = loaded(digest, folder, n_lanes)
+    if k is not None:
+        return k
+    so, sums = folder / f"lanes_{digest}.so", folder / f"lanes_{digest}.so.sha256"
+    try:
+        _compile(cc, source, folder, so, sums, flags())
+    except CompileError:
+        _compile(cc, source, folder, so, sums, PORTABLE)
+    return LaneKernel(lib=ctypes.CDLL(str(so)), path=so, digest=digest, lanes=n_lanes, compiled=True)
+
+
+def loaded(digest: str, folder: Path, n_lanes: int) -> LaneKernel | None:
+    """The lane library of a digest if ``folder`` holds it intact, else None."""
+    if not re.fullmatch(r"[0-9a-f]{20}", digest):
+        return None
+    so, sums = folder / f"lanes_{digest}.so", folder / f"lanes_{digest}.so.sha256"
+    if not _intact(so, sums):
+        return None
+    try:
+        return LaneKernel(lib=ctypes.CDLL(str(so)), path=so, digest=digest, lanes=n_lanes)
+    except OSError:
+        return None
+
+
+def index(structure: tuple, method: str, options, folder: Path, n_lanes: int) -> Path:
+    """The file naming the lane library of a structure (cbackend.index's, for lanes on this machine)."""
+    key = repr((structure, method, options, cbackend._code_hash(), _compiler_id(compiler() or ""), flags(),
+                machine(), n_lanes))  # fmt: skip
+    return folder / f"lindex_{hashlib.sha256(key.encode()).hexdigest()[:20]}.txt"

@@ -1,0 +1,189 @@
+"""Batches in lanes (issue 29): L runs in lockstep give every run's numbers bit for bit.
+
+The lane library (:mod:`adaptcomp.kernel.clanes`, :mod:`adaptcomp.kernel.lanes`) runs the scalar kernel's
+operations in its order for each lane.  These tests hold, with ``==``: every metric and every status of a lane
+batch against the scalar batch (``ADAPTCOMP_LANES=off``), for every law, continuous and sampled (LuGre
+substeps, noise per seed and run, quantization, each velocity estimator, saturation and rate limits, sample
+periods that differ in one batch); the trace of a lane against ``simulate()`` of its run; runs that stop at
+different steps while their neighbours go on; chunks that are not full.
+"""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+import adaptcomp as ac
+from adaptcomp.errors import NotApplicable, SetupError
+from adaptcomp.kernel import cbackend, clanes, engine
+from adaptcomp.kernel import lanes as lanes_mod
+from adaptcomp.kernel.batch import run_batch
+from adaptcomp.kernel.loop import assemble_with_values
+from adaptcomp.laws import REGISTRY
+from adaptcomp.parts.realism import Realism
+from adaptcomp.simulate import settings_for
+
+pytestmark = pytest.mark.skipif(cbackend.compiler() is None, reason="no C compiler: batches run on numba, not lanes")
+
+CASE = ac.Plant(2, ["sign(x2)", "x1", "x2"], [0.3, 0.1, 0.3])
+COULOMB = ac.Plant(2, ["sign(x2)"], [0.3])
+GAINS = ac.LinearizingControl(gains=[10.0, 5.0])
+COS = ac.Reference("cos(t)")
+
+
+def _both(monkeypatch, loop, X0, params, sim, lanes=(8,), **kw):
+    """The scalar batch and the lane batches of the same rows."""
+    monkeypatch.setenv("ADAPTCOMP_BACKEND", "c")
+    monkeypatch.setenv("ADAPTCOMP_LANES", "off")
+    ref = run_batch(loop, X0, params, sim=sim, **kw)
+    outs = []
+    for n in lanes:
+        monkeypatch.setenv("ADAPTCOMP_LANES", str(n))
+        assert engine.lanes_for(loop, sim.method) is not None, "the lane library was not built"
+        outs.append(run_batch(loop, X0, params, sim=sim, **kw))
+    return ref, outs
+
+
+def _same(ref, out):
+    assert np.array_equal(ref.status, out.status)
+    assert sorted(ref.metrics) == sorted(out.metrics)
+    for name in ref.metrics:
+        a, b = ref.metrics[name], out.metrics[name]
+        assert np.array_equal(a, b, equal_nan=True), (name, a[a != b][:3], b[a != b][:3])
+    if ref.trace is not None:
+        assert np.array_equal(ref.trace, out.trace)
+
+
+def _applies(cls, plant):
+    try:
+        cls().check_plant(plant)
+    except NotApplicable:
+        return False
+    return True
+
+
+def _rows(loop, values, n, seed=3, scale=1.0):
+    rng = np.random.default_rng(seed)
+    params = np.tile(loop.pack(values), (n, 1))
+    params[:, : loop.r] *= rng.uniform(0.5, 1.5, (n, loop.r))
+    return rng.uniform(-scale, scale, (n, loop.n)), params
+
+
+@pytest.mark.parametrize("name", list(REGISTRY))
+def test_every_law_in_lanes_gives_the_scalar_batchs_every_metric_bit_for_bit(monkeypatch, name):
+    cls = REGISTRY[name]
+    plant = CASE if _applies(cls, CASE) else COULOMB
+    loop, values = assemble_with_values(plant, GAINS, cls(), COS)
+    X0, params = _rows(loop, values, 21)  # 21: the last chunk of 8 is not full
+    X0[4] = [np.inf, 0.0]  # refused at t0, in a lane of its own
+    sim = ac.SimulationSettings(t_end=2.0, dt=1e-3)
+    ref, (out,) = _both(monkeypatch, loop, X0, params, sim, options={"after": 1.0})
+    assert ref.status[4, 0] != 0 and (np.delete(ref.status[:, 0], 4) == 0).all()
+    _same(ref, out)
+
+
+def test_runs_that_diverge_at_different_steps_stop_there_and_their_lanes_neighbours_go_on(monkeypatch):
+    loop, values = assemble_with_values(ac.Plant(2, ["x1**2"], [5.0]), GAINS, ac.laws.NoCompensation(), COS)
+    sim = ac.SimulationSettings(t_end=3.0, dt=1e-3, bound=1e3)
+    X0 = np.array([[x, 0.0] for x in (0.1, 20.0, 0.2, 3.0, 0.3, 8.0, 0.4, 50.0, 0.5, 2.5, 0.6)])
+    params = np.tile(loop.pack(values), (len(X0), 1))
+    ref, outs = _both(monkeypatch, loop, X0, params, sim, lanes=(4, 8, 16))
+    stops = ref.status[ref.status[:, 0] != 0, 1]
+    assert len(set(stops.tolist())) >= 3, stops  # at different steps
+    assert (ref.status[::2, 0] == 0).all()  # the small ones run to the end beside them
+    for out in outs:
+        _same(ref, out)
+
+
+def test_a_lane_s_trace_is_simulate_s_run_bit_for_bit(monkeypatch):
+    law = ac.laws.SpeedGradient(gamma=120)
+    loop, values = assemble_with_values(CASE, GAINS, law, COS)
+    X0 = np.random.default_rng(5).uniform(-1, 1, (10, 2))
+    params = np.tile(loop.pack(values), (10, 1))
+    sim = ac.SimulationSettings(t_end=1.0, dt=1e-3)
+    ref, (out,) = _both(monkeypatch, loop, X0, params, sim, trace_every=1)
+    _same(ref, out)
+    monkeypatch.setenv("ADAPTCOMP_BACKEND", "c")
+    for j in (0, 7, 9):
+        res = ac.simulate(CASE, GAINS, law, COS, x0=X0[j].tolist(), t_end=1.0, dt=1e-3)
+        assert np.array_equal(out.trace[j, :, :2], res.x)
+        assert np.array_equal(out.trace[j, :, loop.n_y + loop.output_names.index("u")], res.u)
+
+
+def _sampled(velocity, **sensors):
+    plant = ac.Plant(2, friction=ac.friction.LuGre(sigma0=1e3, sigma1=30.0, sigma2=0.3, Fc=0.3, Fs=0.45, vs=0.1),
+                     forces=["0.1*x1"])  # fmt: skip
+    law = ac.laws.SpeedGradient(gamma=120, sigma=0.01, projection=([-1, -1, -1], [1, 1, 1]))
+    realism = Realism(model=ac.Model(["sign(x2)", "x1", "x2"], [0.3, 0.1, 0.3]),
+                      controller=ac.Sampled(ts=1e-3, substeps=4, delay=velocity == "difference"),
+                      sensors=ac.Sensors(velocity=velocity, seed=1, **sensors),
+                      actuator=ac.Actuator(u_max=3.0, rate_max=400.0))  # fmt: skip
+    return plant, law, realism
+
+
+@pytest.mark.parametrize(("velocity", "sensors"), [
+    ("measured", {"noise": [1e-3, 1e-2], "quantize": {"x1": 1e-4}}),
+    ("difference", {"noise": [1e-3, 0.0], "quantize": {"x1": 1e-4}}),
+    ("filtered", {"noise": [1e-4, 0.0], "tau": 5e-3}),
+    ("alpha-beta", {"quantize": {"x1": 2e-4}, "alpha": 0.5, "beta": 0.1}),
+])  # fmt: skip
+def test_a_sampled_batch_in_lanes_is_the_scalar_one_with_noise_per_run_and_two_sample_periods(monkeypatch, velocity,
+                                                                                             sensors):  # fmt: skip
+    plant, law, realism = _sampled(velocity, **sensors)
+    loop, values = assemble_with_values(plant, GAINS, law, COS, realism)
+    X0, params = _rows(loop, values, 19)
+    ts, seed = loop.offsets()["ctl_ts"][0], loop.offsets()["sens_seed"][0]
+    params[:, seed + 1] = np.arange(19)  # the noise of each run its own
+    params[1::3, ts] = 2e-3  # a third of the runs at another sample period,
+    params[2::3, ts + 1] = 8  # a third with other substeps: each chunk is of one kind
+    sim = settings_for(realism, t_end=1.0, dt=1e-3)
+    ref, (out,) = _both(monkeypatch, loop, X0, params, sim, options={"after": 0.5}, trace_every=50)
+    assert (ref.status[:, 0] == 0).all()
+    assert len(set(ref.metrics["iae_e1"].tolist())) == 19
+    _same(ref, out)
+
+
+def test_the_chunks_hold_one_sample_period_each_and_cover_every_row_once():
+    lk = lanes_mod.LaneKernel.__new__(lanes_mod.LaneKernel)
+    lk.lanes = 4
+    groups = np.array([[1e-3, 4], [2e-3, 4], [1e-3, 4], [1e-3, 8], [1e-3, 4], [2e-3, 4], [1e-3, 4], [1e-3, 4]])
+    order, chunks = lk.chunks(len(groups), groups)
+    assert sorted(order.tolist()) == list(range(8))
+    for start, count in chunks:
+        rows = order[start : start + count]
+        assert 1 <= count <= 4 and len({tuple(groups[r]) for r in rows}) == 1
+    assert chunks[:, 1].sum() == 8
+    order, chunks = lk.chunks(10, None)
+    assert order.tolist() == list(range(10)) and chunks.tolist() == [[0, 4], [4, 4], [8, 2]]
+
+
+def test_the_lanes_choice_is_checked(monkeypatch):
+    monkeypatch.setenv("ADAPTCOMP_LANES", "off")
+    assert lanes_mod.lanes() == 0
+    monkeypatch.setenv("ADAPTCOMP_LANES", "auto")
+    assert lanes_mod.lanes() == lanes_mod.DEFAULT_LANES
+    monkeypatch.setenv("ADAPTCOMP_LANES", "7")
+    with pytest.raises(SetupError, match=r"ADAPTCOMP_LANES = '7' is not a lane count; allowed: auto, off, 1, 2, 4"):
+        lanes_mod.lanes()
+
+
+def test_time_only_terms_are_computed_once_for_all_lanes_and_branches_are_selects():
+    plant = ac.Plant(2, ["sign(x2)", "x1"], [0.3, 0.1], forces=["0.2*sin(3*t)"])
+    loop, _ = assemble_with_values(plant, GAINS, ac.laws.SpeedGradient(gamma=120), COS)
+    from dataclasses import replace
+
+    blocks = engine.blocks_of(loop, "rk4", replace(engine.default_options(), metrics=("max_abs_e1_after",)))
+    src = clanes.lane_source(blocks, 8)
+
+    def body(name):
+        text = src[re.search(rf"static void {name}\(.*\{{$", src, re.M).start() :]
+        return text[: text.index("\n}\n")]
+
+    head, lanes_part = body("lane_rhs").split("for (int l = 0; l < L; l++)", 1)
+    assert "const double tu1 = (0.2 * sin((3 * t)));" in head  # before the lanes: once per stage for all
+    assert "sin(" not in lanes_part
+    assert clanes.refs_shared(blocks) and "rb[(0) * L + l]" not in src and "rb[0] = " in src  # one for all lanes
+    metrics = body("lane_metrics_step")
+    assert " ? " in metrics and "if (" not in metrics  # the running maximum is a select
