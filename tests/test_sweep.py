@@ -153,6 +153,46 @@ def test_the_same_sweep_through_a_dask_cluster(tmp_path):
     assert (tmp_path / "dask" / "results.parquet").exists()
 
 
+def test_the_sweep_command_starts_a_local_dask_cluster_of_its_workers_in_chunks_of_its_size(tmp_path):
+    pytest.importorskip("distributed", reason="the optional extra adaptcomp[dask] is not installed")
+    from adaptcomp.cli import main
+
+    f = tmp_path / "s.toml"
+    f.write_text(f'base = "{packaged("coulomb-servo")}"\nlaws = ["Huang"]\nruns = 20\nchunk_size = 1024\n'
+                 'metrics = ["iae_e1"]\nfigures = false\n[axes]\n'
+                 '"plant.x0[0]" = {distribution = "uniform", low = 0, high = 1}\n')  # fmt: skip
+    out = tmp_path / "o"
+    assert main(["sweep", str(f), "--out", str(out), "--workers", "2", "--chunk-size", "8"]) == 0
+    assert len(list((out / "chunks").glob("*.parquet"))) == 3  # 20 runs in chunks of 8, not one of 1024
+    local = sweep("coulomb-servo", {"plant.x0[0]": {"distribution": "uniform", "low": 0, "high": 1}},
+                  laws=["Huang"], runs=20, metrics=["iae_e1"])  # fmt: skip
+    pd.testing.assert_frame_equal(pd.read_parquet(out / "results.parquet"), local)
+
+
+@pytest.mark.parametrize(("argv", "says"), [
+    (["--workers", "0"], "--workers must be an integer from 1 to 1024, got 0"),
+    (["--chunk-size", "0"], "--chunk-size must be an integer from 1 to 1000000000, got 0"),
+    (["--workers", "2", "--scheduler", "tcp://127.0.0.1:9"], "--workers starts a local Dask cluster and --scheduler"),
+])  # fmt: skip
+def test_the_sweep_command_refuses_bad_workers_and_chunk_sizes(tmp_path, capsys, argv, says):
+    from adaptcomp.cli import main
+
+    f = tmp_path / "s.toml"
+    f.write_text(f'base = "{packaged("coulomb-servo")}"\nlaws = ["Huang"]\n[axes]\n"plant.x0[0]" = [0.5]\n')
+    assert main(["sweep", str(f), "--out", str(tmp_path / "o"), *argv]) == 2
+    assert says in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize(("workers", "scheduler", "says"), [
+    (True, None, "workers must be an integer from 1 to 1024"), (0, None, "workers must be an integer"),
+    (2, "tcp://127.0.0.1:9", "workers starts a local Dask cluster and scheduler names a running one")])  # fmt: skip
+def test_sweep_refuses_bad_workers_by_name(workers, scheduler, says):
+    with pytest.raises(InputError, match=says) as info:
+        sweep("coulomb-servo", {"plant.theta[0]": [0.3]}, laws=["Huang"], workers=workers, scheduler=scheduler)
+    assert info.value.field == "workers"
+
+
 def test_a_worker_lost_mid_chunk_has_its_chunk_redone(tmp_path, monkeypatch):
     distributed = pytest.importorskip("distributed", reason="the optional extra adaptcomp[dask] is not installed")
     marker = tmp_path / "worker-died"

@@ -125,6 +125,19 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("spec", metavar="SPEC", help="a sweep TOML file (base = scenario, [axes], runs, metrics, ...)")
     w.add_argument("--out", metavar="DIR", required=True, help="the output folder (and resumable store)")
     w.add_argument("--scheduler", metavar="ADDRESS", help="a Dask distributed scheduler, e.g. tcp://host:8786")
+    w.add_argument(
+        "--workers",
+        metavar="N",
+        type=int,
+        help="start a local Dask cluster of N worker processes for this sweep (not with --scheduler)",
+    )
+    w.add_argument(
+        "--chunk-size",
+        metavar="N",
+        type=int,
+        help="runs per chunk: per Dask task and per file of the store (default: the sweep file's "
+        "chunk_size, else 1024)",
+    )
     w.add_argument("--jobs", metavar="N", type=int, help="threads of the local pool (default: all cores)")
     w.set_defaults(func=cmd_sweep)
     q = sub.add_parser(

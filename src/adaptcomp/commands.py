@@ -385,7 +385,13 @@ def cmd_sweep(args) -> int:
     from .studies import plots
     from .sweep import load_spec, sweep
 
-    spec = load_spec(args.spec)  # validated before anything is written
+    for flag, value, most in (("--chunk-size", args.chunk_size, 10**9), ("--workers", args.workers, 1024)):
+        if value is not None and not 1 <= value <= most:
+            raise InputError(f"{flag} must be an integer from 1 to {most}, got {value}", field=flag)
+    if args.workers is not None and args.scheduler:
+        raise InputError("--workers starts a local Dask cluster and --scheduler names a running one: give one of them",
+                         field="--workers")  # fmt: skip
+    spec = load_spec(args.spec, chunk_size=args.chunk_size)  # validated before anything is written
     require("pyarrow.parquet", "arrow", "--out")  # the resumable store holds Parquet chunks
     plan, data = spec["plan"], spec["data"]
     out = _output(args.out)
@@ -406,6 +412,7 @@ def cmd_sweep(args) -> int:
         chunk_size=data.get("chunk_size"),
         out=out,
         scheduler=args.scheduler,
+        workers=args.workers,
         n_jobs=n_jobs,
         progress=None,  # a bar on a terminal, log lines into a log file
         trace_every=data.get("trace_every", 0),

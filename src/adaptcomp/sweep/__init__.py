@@ -46,7 +46,8 @@ __all__ = ["sweep", "load_spec", "Progress", "SweepError", "Plan", "make_plan"]
 def sweep(base: Scenario | str | Path, axes: Mapping[str, Any], *, laws: Sequence[str] | None = None,
           runs: int | None = None, seed: int = 0, metrics: Sequence[str] | None = None, n_jobs: int | None = None,
           chunk_size: int | None = None, out: str | Path | None = None, scheduler: str | None = None,
-          progress: bool | None = None, trace_every: int = 0, sampling: str = "random"):  # fmt: skip
+          progress: bool | None = None, trace_every: int = 0, sampling: str = "random",
+          workers: int | None = None):  # fmt: skip
     """Run a sweep and return its table (a pandas DataFrame, one row per run).
 
     Parameters
@@ -73,6 +74,9 @@ def sweep(base: Scenario | str | Path, axes: Mapping[str, Any], *, laws: Sequenc
         A folder for a resumable store (sweep.json, chunks/, results.parquet and .csv).
     scheduler : str, optional
         The address of a Dask distributed scheduler; the chunks go there.
+    workers : int, optional
+        Start a Dask ``LocalCluster`` of this many worker processes (one thread each) for this sweep and send
+        the chunks there; not with ``scheduler``.
     progress : bool, optional
         True: a tqdm bar (``tqdm.auto``) wherever the sweep runs: a widget in a notebook (with ipywidgets),
         a text bar on stderr in a script, piped or not. False: nothing. None (the default): progress when
@@ -93,6 +97,13 @@ def sweep(base: Scenario | str | Path, axes: Mapping[str, Any], *, laws: Sequenc
         Columns: run, point, law (label), law_name, one column per axis, status
         ("ok", "diverged at t = ... (signal)", "rejected: reason") and the metrics.
     """
+    if workers is not None:
+        if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= 1024:
+            raise InputError(f"workers must be an integer from 1 to 1024 (the processes of a local Dask cluster), "
+                             f"got {str(workers)[:40]}", field="workers")  # fmt: skip
+        if scheduler:
+            raise InputError("workers starts a local Dask cluster and scheduler names a running one: give one of "
+                             "them", field="workers")  # fmt: skip
     sc, text = _base(base)
     from ..parts.stiffness import check_before
 
@@ -134,7 +145,12 @@ def sweep(base: Scenario | str | Path, axes: Mapping[str, Any], *, laws: Sequenc
             time.sleep(throttle)
 
     try:
-        if scheduler:
+        if workers and todo:
+            from .runners import local_cluster
+
+            with local_cluster(workers) as cluster:
+                run_dask(cluster, payload, todo, keep)
+        elif scheduler:
             run_dask(scheduler, payload, todo, keep)
         else:
             run_local(plan, todo, keep)

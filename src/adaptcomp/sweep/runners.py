@@ -9,7 +9,7 @@ from ..errors import InputError
 from .fill import Template, chunk_frame
 from .plan import Plan, plan_from_payload
 
-__all__ = ["run_local", "run_dask", "remote_chunk"]
+__all__ = ["run_local", "run_dask", "remote_chunk", "local_cluster"]
 
 
 def run_local(plan: Plan, todo, keep) -> None:
@@ -41,8 +41,23 @@ def remote_chunk(payload: dict, law_pos: int, chunk: int):
     return chunk_frame(plan, law_pos, chunk, templates[law_pos])
 
 
-def run_dask(address: str, payload: dict, todo, keep) -> None:
-    """Send the chunks to a Dask scheduler (3 retries each), keeping each as it completes."""
+def local_cluster(workers: int):
+    """A Dask ``LocalCluster`` of ``workers`` processes, one thread each (its batches on one core: the cluster's
+    processes are the parallelism), no dashboard; the caller closes it."""
+    try:
+        from distributed import LocalCluster
+    except ImportError:
+        raise InputError("--workers needs Dask: pip install 'adaptcomp[dask]'", field="workers") from None
+    import logging
+
+    return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                        silence_logs=logging.ERROR,
+                        env={"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"})  # fmt: skip
+
+
+def run_dask(address, payload: dict, todo, keep) -> None:
+    """Send the chunks to a Dask scheduler (its address, or a LocalCluster) with 3 retries each, keeping each
+    as it completes."""
     try:
         from distributed import Client, as_completed
     except ImportError:
@@ -58,6 +73,7 @@ def run_dask(address: str, payload: dict, todo, keep) -> None:
     try:
         client = Client(address, timeout=f"{wait}s")
     except (OSError, TimeoutError) as exc:
+        address = getattr(address, "scheduler_address", address)
         raise InputError(f"cannot reach the Dask scheduler at {address!r}: {exc}", field="scheduler") from None
     try:
         futures = {client.submit(remote_chunk, payload, li, c, key=f"adaptcomp-{payload['digest']}-{li}-{c}",

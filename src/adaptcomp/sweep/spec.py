@@ -14,13 +14,15 @@ __all__ = ["SPEC_KEYS", "load_spec"]
 SPEC_KEYS = {"base", "laws", "runs", "seed", "metrics", "chunk_size", "trace_every", "axes", "figures", "sampling"}
 
 
-def load_spec(path: str | Path) -> dict:
+def load_spec(path: str | Path, chunk_size: int | None = None) -> dict:
     """Read and check a sweep specification file; the base path is relative to it.
 
     Parameters
     ----------
     path : str or Path
         The TOML file.
+    chunk_size : int, optional
+        Runs per chunk, instead of the file's ``chunk_size``.
 
     Returns
     -------
@@ -51,6 +53,8 @@ def load_spec(path: str | Path) -> dict:
         sc = load(base)
     except ScenarioError as exc:
         raise SweepError(file, "base", str(exc)) from None
+    if chunk_size is not None:  # the command's --chunk-size, over the file's
+        data["chunk_size"] = chunk_size
     plan = make_plan(sc, base.read_text(), data["axes"], laws=data.get("laws"), runs=data.get("runs"),
                      seed=data.get("seed", 0), metrics=data.get("metrics"), chunk_size=data.get("chunk_size"),
                      trace_every=data.get("trace_every", 0), sampling=data.get("sampling", "random"),
