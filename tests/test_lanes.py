@@ -163,7 +163,7 @@ def test_the_lanes_choice_is_checked(monkeypatch):
     monkeypatch.setenv("ADAPTCOMP_LANES", "off")
     assert lanes_mod.lanes() == 0
     monkeypatch.setenv("ADAPTCOMP_LANES", "auto")
-    assert lanes_mod.lanes() == lanes_mod.DEFAULT_LANES
+    assert lanes_mod.lanes() == lanes_mod.default_lanes() in (8, 16)
     monkeypatch.setenv("ADAPTCOMP_LANES", "7")
     with pytest.raises(SetupError, match=r"ADAPTCOMP_LANES = '7' is not a lane count; allowed: auto, off, 1, 2, 4"):
         lanes_mod.lanes()

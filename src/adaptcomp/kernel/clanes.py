@@ -37,6 +37,11 @@ _SHARED = {"opts"}  # arrays that every lane reads alike
 _VARYING_SCALARS = {"u"}  # scalar arguments that differ per lane (plant_rhs's held u): passed as lane arrays
 _HELPERS = {"ipow", "pymin", "pymax", "pymod", "normal"}  # pure helpers of scalars: called per lane
 _LANE_HELPERS = {"sampled"}  # helpers that read a lane array: their lane version takes the lane
+# calls the compiler cannot vectorize without changing their numbers (libm's, the noise, the table look-up): a
+# lane's call is made in a loop of its own over the lanes that hold a run, the rest of its statement vectorized
+_SCALAR_ONLY = {f"math.{f}" for f in ("exp", "log", "sin", "cos", "tan", "tanh", "sinh", "cosh", "atan", "asin",
+                                     "acos", "atan2", "pow", "hypot", "log10", "log2", "log1p", "expm1", "erf",
+                                     "erfc", "asinh", "acosh", "atanh", "gamma", "lgamma")} | {"normal", "sampled"}  # fmt: skip
 
 
 def _calls_in(node: ast.AST) -> set[str]:
@@ -71,8 +76,11 @@ class _LaneFunction(_Function):
         self.lane = False  # translating inside a loop over the lanes
         self.lane_arrays: set[str] = set()  # varying locals kept as arrays over the lanes
         self.uniform = self._uniform_locals()
+        self.aliases = self._parameter_aliases()  # p_k = p[j]: read as p[j] itself (never an array of its own)
         self.masks = 0
         self.hoisted: list[tuple[str, str]] = []  # the time-only terms of the current run of lane statements
+        self.temps: list[str] = []  # arrays over the lanes of the calls made apart (_SCALAR_ONLY)
+        self.replaced: dict[int, str] = {}  # id of a call node -> its temporary's element
         self.n_uniform = 0
         self.powers: set[int] = set()  # the integer powers used, each printed as a function of its own
 
@@ -130,6 +138,20 @@ class _LaneFunction(_Function):
     def is_uniform(self, e: ast.expr) -> bool:
         return self._uniform_expr(e, self.uniform)
 
+    def _parameter_aliases(self) -> dict[str, ast.expr]:
+        """The locals assigned once, from an element of the parameters (which no function writes)."""
+        counts: dict[str, int] = {}
+        for n in ast.walk(self.fn):
+            if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Store):
+                counts[n.id] = counts.get(n.id, 0) + 1
+        out = {}
+        for st in self.fn.body:
+            if (isinstance(st, ast.Assign) and isinstance(st.targets[0], ast.Name) and isinstance(st.value, ast.Subscript)
+                    and getattr(st.value.value, "id", None) == "p" and "p" not in self.shared
+                    and counts.get(st.targets[0].id) == 1 and st.targets[0].id not in self.uniform):  # fmt: skip
+                out[st.targets[0].id] = st.value
+        return out
+
     # -- the signature and the body
 
     def signature(self) -> str:
@@ -143,12 +165,14 @@ class _LaneFunction(_Function):
         return f"static void lane_{self.fn.name}({', '.join(args)})"
 
     def source(self) -> str:
-        varying = sorted(n for n in self._locals_all if n not in self.uniform and n not in self.params)
-        split = any(_kernel_calls(st, self.kernel) or self._is_array_loop(st) for st in self.fn.body)
-        if split:  # more than one run of lane statements: a varying local lives in an array over the lanes
+        varying = sorted(n for n in self._locals_all if n not in self.uniform and n not in self.params
+                         and n not in self.aliases)  # fmt: skip
+        split = any(_kernel_calls(st, self.kernel) or self._is_array_loop(st) or self.scalar_calls(st)
+                    for st in self.fn.body)  # fmt: skip
+        if split:  # more than one loop over the lanes: a varying local lives in an array over the lanes
             self.lane_arrays = set(varying)
         body = self.block(self.fn.body, 1)
-        decl = [f"    double {_name(n)}[L];" for n in sorted(self.lane_arrays)]
+        decl = [f"    double {_name(n)}[L];" for n in sorted(self.lane_arrays) + self.temps]
         ints = sorted(_name(n) for n, t in self.locals.items() if t == "i64" and n in self.uniform)
         dbls = sorted(_name(n) for n, t in self.locals.items() if t == "double" and n in self.uniform)
         decl += [f"    i64 {', '.join(ints)};"] if ints else []
@@ -162,6 +186,8 @@ class _LaneFunction(_Function):
         for st in body:
             if isinstance(st, ast.Expr) and isinstance(st.value, ast.Constant):
                 continue  # a docstring
+            if isinstance(st, ast.Assign) and getattr(st.targets[0], "id", None) in self.aliases:
+                continue  # read where it is used
             if isinstance(st, ast.Pass):
                 continue
             if self._is_uniform_stmt(st):
@@ -202,16 +228,47 @@ class _LaneFunction(_Function):
                     return False
         return True
 
+    def scalar_calls(self, st: ast.stmt) -> list[ast.expr]:
+        """The outermost calls of a statement (not of a branch) that differ per lane and cannot be vectorized."""
+        if isinstance(st, ast.If | ast.For) or self._is_uniform_stmt(st):
+            return []
+        out = []
+
+        def visit(n):
+            scalar = isinstance(n, ast.Call) and ast.unparse(n.func) in _SCALAR_ONLY
+            scalar |= isinstance(n, ast.BinOp) and isinstance(n.op, ast.Pow) and _literal_int(n.right) is None
+            if scalar and not self.is_uniform(n):
+                out.append(n)
+                return
+            for child in ast.iter_child_nodes(n):
+                visit(child)
+
+        visit(st)
+        return out
+
     def region(self, stmts: list[ast.stmt], depth: int) -> list[str]:
+        """A run of lane statements: one vectorized loop over the lanes; where a statement calls a function that
+        cannot be vectorized (split functions only), that call first, in a loop of its own."""
         if not stmts:
             return []
         pad = "    " * depth
         self.lane = True
         self.hoisted = []
         before = dict(self.locals)
-        lines = []
+        loops, lines = [], []
         for st in stmts:
+            for call in self.scalar_calls(st) if self.lane_arrays or self.temps else []:
+                if lines:
+                    loops.append(("lanes", lines))
+                    lines = []
+                name = f"tv{len(self.temps) + 1}"
+                self.temps.append(name)
+                value = self.expr(call)
+                self.replaced[id(call)] = f"{name}[l]"
+                loops.append(("calls", [f"{pad}    {name}[l] = {value};"]))
             lines += self.lane_stmt(st, depth + 1, None)
+        if lines:
+            loops.append(("lanes", lines))
         hoisted = [f"{pad}const double {name} = {value};" for name, value in self.hoisted]
         new = {n: t for n, t in self.locals.items() if n not in before and n not in self.lane_arrays
                and n not in self.uniform}  # fmt: skip
@@ -224,7 +281,15 @@ class _LaneFunction(_Function):
             if names:
                 zero = "0" if ctype == "i64" else "0.0"
                 decl.append(f"{pad}    {ctype} {', '.join(f'{n} = {zero}' for n in names)};")
-        return [*hoisted, f"{pad}for (int l = 0; l < L; l++) {{", *decl, *lines, f"{pad}}}"]
+        out = list(hoisted)
+        for kind, body in loops:
+            if kind == "calls":  # the lanes that hold a run; a chunk's spare lanes copy its last run's value
+                name = body[0].split("[", 1)[0].strip()
+                out += [f"{pad}for (int l = 0; l < ACTIVE; l++) {{", *body, f"{pad}}}",
+                        f"{pad}for (int l = ACTIVE; l < L; l++) {name}[l] = {name}[ACTIVE - 1];"]  # fmt: skip
+            else:
+                out += [f"{pad}for (int l = 0; l < L; l++) {{", *decl, *body, f"{pad}}}"]
+        return out
 
     def array_loop(self, st: ast.For, depth: int) -> list[str]:
         """``for j: a[j] = ...`` as ``for j: for l: a[j][l] = ...``: the lanes innermost, contiguous."""
@@ -312,6 +377,10 @@ class _LaneFunction(_Function):
     # -- expressions: the lane's element of every lane array
 
     def expr(self, e: ast.expr) -> str:
+        if self.lane and id(e) in self.replaced:
+            return self.replaced[id(e)]
+        if self.lane and isinstance(e, ast.Name) and e.id in self.aliases:
+            return self.expr(self.aliases[e.id])
         if (self.lane and isinstance(e, ast.Call | ast.BinOp | ast.UnaryOp) and self.is_uniform(e)
                 and any(isinstance(n, ast.Call) for n in ast.walk(e))):  # fmt: skip
             # a time-only term (0.2 sin(3 t) of a disturbance): computed once, before the lanes
@@ -430,16 +499,28 @@ def written_outputs(blocks: dict[str, str]) -> list[int]:
     return sorted(out)
 
 
-def signals_check(written: list[int]) -> str:
-    """``lane_bad_signals``: each lane's flag raised where a written signal (but ``skip``) is not finite, all in one
-    loop over the lanes."""
-    terms = [f"((i64){k} != skip & !(fabs(o[{k} * L + l]) <= DBL_MAX))" for k in written] or ["0"]
-    return "\n".join(["static void lane_bad_signals(const double *restrict o, i64 skip, int *restrict bad) {",
-                      "    for (int l = 0; l < L; l++)", f"        bad[l] |= {' | '.join(terms)};", "}"])  # fmt: skip
+def checks_source(written: list[int], skip: int, ny: int) -> str:
+    """``lane_bad_states`` and ``lane_bad_signals``: each lane's flag raised where a state is beyond the bound, or
+    a written signal (but ``skip``, the V of a law without one) is not finite; each one loop over the lanes."""
+    states = [f"!(fabs(y[{j} * L + l]) <= bound)" for j in range(ny)] or ["0"]
+    signals = [f"!(fabs(o[{k} * L + l]) <= DBL_MAX)" for k in written if k != skip] or ["0"]
+    return "\n".join([
+        "static void lane_bad_states(const double *restrict y, double bound, int *restrict bad) {",
+        "    for (int l = 0; l < L; l++)", f"        bad[l] |= {' | '.join(states)};", "}", "",
+        "static void lane_bad_signals(const double *restrict o, int *restrict bad) {",
+        "    for (int l = 0; l < L; l++)", f"        bad[l] |= {' | '.join(signals)};", "}"])  # fmt: skip
 
 
-def lane_source(blocks: dict[str, str], lanes: int, header: str = "") -> str:
-    """The complete C source of a loop's lane library for ``lanes`` lanes."""
+def _ny(blocks: dict[str, str]) -> int:
+    for st in ast.parse(blocks["constants"]).body:
+        if isinstance(st, ast.Assign) and getattr(st.targets[0], "id", None) == "NY":
+            return int(ast.literal_eval(st.value))
+    raise Untranslatable("the constants name no NY")
+
+
+def lane_source(blocks: dict[str, str], lanes: int, header: str = "", skip: int = -1) -> str:
+    """The complete C source of a loop's lane library for ``lanes`` lanes; ``skip``: the signal a step does not
+    check (the batch's: V where the law has none)."""
     if lanes not in (1, 2, 4, 8, 16, 32):
         raise ValueError(f"lanes must be 1, 2, 4, 8, 16 or 32, got {lanes!r}")
     scalar = _scalar_translate(blocks, names=())  # the enum of the constants and the helpers, no functions
@@ -448,7 +529,8 @@ def lane_source(blocks: dict[str, str], lanes: int, header: str = "") -> str:
     written = written_outputs(blocks)
     generated = "\n".join([scalar, f"#define L {lanes}", f"#define RB_SHARED {shared}",
                            "#define LR (RB_SHARED ? 1 : L)",
-                           "", *protos, "", signals_check(written), "", "\n\n".join(bodies)])  # fmt: skip
+                           "static __thread int ACTIVE = L; /* the lanes of the chunk that hold a run */",
+                           "", *protos, "", checks_source(written, skip, _ny(blocks)), "", "\n\n".join(bodies)])  # fmt: skip
     text = template()
     marker = "/* GENERATED */\n"
     if marker not in text:

@@ -403,7 +403,9 @@ def lanes_for(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | N
         if lk is None:
             from .clanes import lane_source
 
-            src = lane_source(blocks_of(loop, method, options), n_lanes, _header(loop, method, options, "C", "//"))
+            skip = -1 if loop.has_V else loop.output_names.index("V")  # run_batch's
+            src = lane_source(blocks_of(loop, method, options), n_lanes, _header(loop, method, options, "C", "//"),
+                              skip=skip)  # fmt: skip
             lk = _lanes.load(src, folder, n_lanes)
             with contextlib.suppress(OSError, OutputError):
                 write_text(index, lk.digest)

@@ -20,7 +20,8 @@ typedef int64_t i64;
 static double lane_sampled(double t, const double *p, i64 off, i64 m, i64 hold, int l);
 static double normal(i64 seed, i64 run, i64 k, i64 ch);
 static double ipow(double a, i64 b);
-static void lane_bad_signals(const double *restrict o, i64 skip, int *restrict bad);
+static void lane_bad_states(const double *restrict y, double bound, int *restrict bad);
+static void lane_bad_signals(const double *restrict o, int *restrict bad);
 
 /* GENERATED */
 
@@ -85,14 +86,12 @@ static i64 lane_check_outputs(const double *o, i64 skip, int l) {
 /* the checks of a step: STATES (the bound), SIGNALS (finite outputs) or both, in the scalar run's order */
 enum { STATES = 1, SIGNALS = 2 };
 
-/* a lane still running fails a check (no early exit: vectorized) */
-static int lane_any_bad(const double *y, const double *o, double bound, i64 skip, const int *live, int what) {
+/* a lane still running fails a check (no early exit: vectorized; skip is the generated checks' own) */
+static int lane_any_bad(const double *y, const double *o, double bound, const int *live, int what) {
     int bad[L], any = 0;
     for (int l = 0; l < L; l++) bad[l] = 0;
-    if (what & STATES)
-        for (i64 j = 0; j < NY; j++)
-            for (int l = 0; l < L; l++) bad[l] |= !(fabs(AT(y, j, l)) <= bound);
-    if (what & SIGNALS) lane_bad_signals(o, skip, bad); /* the signals written: the others stay 0 */
+    if (what & STATES) lane_bad_states(y, bound, bad);
+    if (what & SIGNALS) lane_bad_signals(o, bad); /* the signals written: the others stay 0 */
     for (int l = 0; l < L; l++) any |= bad[l] & live[l];
     return any;
 }
@@ -158,7 +157,7 @@ static void lanes_run(double t0, double dt, i64 nsteps, double bound, i64 skip, 
     }
     if (stopped) lane_freeze(y, frozen, live);
     lane_rhs_out(t0, y, p, RB, K, o);
-    if (lane_any_bad(y, o, bound, skip, live, SIGNALS))
+    if (lane_any_bad(y, o, bound, live, SIGNALS))
         stopped += lane_retire(y, o, bound, skip, live, frozen, st, 0, SIGNALS);
     if (stopped == L) return;
     lane_metrics_start(t0, o, p, opts, raw);
@@ -171,7 +170,7 @@ static void lanes_run(double t0, double dt, i64 nsteps, double bound, i64 skip, 
         double t = t0 + i * dt, tn = t0 + (i + 1) * dt;
         lane_step(t, tn, dt, y, p, RB, K, yt, o);
         if (stopped) lane_freeze(y, frozen, live);
-        if (lane_any_bad(y, o, bound, skip, live, STATES | SIGNALS)) {
+        if (lane_any_bad(y, o, bound, live, STATES | SIGNALS)) {
             stopped += lane_retire(y, o, bound, skip, live, frozen, st, i + 1, STATES | SIGNALS);
             if (stopped == L) return;
         }
@@ -239,7 +238,7 @@ static void lanes_run_sampled(double t0, double dt, i64 nsteps, double bound, i6
     }
     if (stopped) lane_freeze(y, frozen, live);
     lane_sample(t0, 0, ts, y, p, rb, ym, o, dz, mn);
-    if (lane_any_bad(y, o, bound, skip, live, SIGNALS))
+    if (lane_any_bad(y, o, bound, live, SIGNALS))
         stopped += lane_retire(y, o, bound, skip, live, frozen, st, 0, SIGNALS);
     if (stopped == L) return;
     lane_metrics_start(t0, o, p, opts, raw);
@@ -252,13 +251,13 @@ static void lanes_run_sampled(double t0, double dt, i64 nsteps, double bound, i6
         double t = t0 + i * ts, tn = t0 + (i + 1) * ts;
         lane_advance(t, ts, h, nsub, y, p, rb, o, dz, mn, K, yt);
         if (stopped) lane_freeze(y, frozen, live);
-        if (lane_any_bad(y, o, bound, skip, live, STATES)) { /* the state before the sample, the signals after */
+        if (lane_any_bad(y, o, bound, live, STATES)) { /* the state before the sample, the signals after */
             stopped += lane_retire(y, o, bound, skip, live, frozen, st, i + 1, STATES);
             if (stopped == L) return;
         }
         lane_sample(tn, i + 1, ts, y, p, rb, ym, o, dz, mn);
         if (stopped) lane_freeze(y, frozen, live);
-        if (lane_any_bad(y, o, bound, skip, live, SIGNALS)) {
+        if (lane_any_bad(y, o, bound, live, SIGNALS)) {
             stopped += lane_retire(y, o, bound, skip, live, frozen, st, i + 1, SIGNALS);
             if (stopped == L) return;
         }
@@ -288,6 +287,7 @@ void ac_lanes_batch(double t0, double dt, i64 nsteps, double bound, i64 skip, co
         if (c >= nchunks) return;
         const i64 *rows = order + chunks[2 * c];
         i64 cnt = chunks[2 * c + 1];
+        ACTIVE = (int)cnt;
         for (int l = 0; l < L; l++) {
             i64 r = rows[l < cnt ? l : cnt - 1];
             for (i64 j = 0; j < nx; j++) AT(x0, j, l) = X0[r * nx + j];

@@ -6,7 +6,7 @@ chunks from one counter until none is left.  The numbers are the scalar kernel's
 (``tests/test_lanes.py``); the library is compiled with :data:`FLAGS`, the machine's own vector units
 (``-march=native``) without contraction or fast-math.
 
-``ADAPTCOMP_LANES`` chooses L: ``auto`` (the default, :data:`DEFAULT_LANES`), 1, 2, 4, 8, 16 or 32, or ``off``
+``ADAPTCOMP_LANES`` chooses L: ``auto`` (the default: :func:`default_lanes`), 1, 2, 4, 8, 16 or 32, or ``off``
 (the scalar batch).  ``benchmarks/bench_lanes.py`` measures L and the flags on a machine.
 """
 
@@ -28,10 +28,9 @@ from ..errors import SetupError
 from . import cbackend
 from .cbackend import CompileError, _addr, _compile, _compiler_id, _intact, compiler, threads
 
-__all__ = ["DEFAULT_LANES", "FLAGS", "LaneKernel", "lanes", "load"]
+__all__ = ["DEFAULT_LANES", "FLAGS", "LaneKernel", "default_lanes", "lanes", "load"]
 
-# measured with benchmarks/bench_lanes.py on the 2-core Xeon (AVX-512): L = 8 is fastest, as for batch_lanes.c
-DEFAULT_LANES = 8
+DEFAULT_LANES = 8  # two vectors of AVX2's four doubles; with AVX-512, default_lanes() gives 16
 # -fno-trapping-math: GCC keeps a branch for a comparison that may raise an exception (the settling time's
 # select), which stops the vectorizer; no result changes (the tests compare with ==)
 FLAGS = ("-O3", "-march=native", "-ffp-contract=off", "-fno-math-errno", "-fno-trapping-math", "-fPIC", "-shared",
@@ -45,13 +44,19 @@ def lanes() -> int:
     """``ADAPTCOMP_LANES`` checked: the lanes of a batch, 0 for the scalar batch."""
     value = os.environ.get("ADAPTCOMP_LANES", "auto").strip().lower() or "auto"
     if value == "auto":
-        return DEFAULT_LANES
+        return default_lanes()
     if value in ("off", "0", "no", "false"):
         return 0
     if value.isdigit() and int(value) in ALLOWED:
         return int(value)
     raise SetupError(f"ADAPTCOMP_LANES = {value!r} is not a lane count; allowed: auto, off, "
                      f"{', '.join(map(str, ALLOWED))}", field="ADAPTCOMP_LANES")  # fmt: skip
+
+
+def default_lanes() -> int:
+    """L for this machine: 16 with AVX-512 (two vectors of eight doubles: benchmarks/bench_lanes.py measured 16
+    the fastest on the 2-core Xeon, the sine and cosine of the reference shared by more runs), else 8."""
+    return 16 if avx512() else DEFAULT_LANES
 
 
 @functools.cache
