@@ -89,7 +89,7 @@ def test_runs_that_diverge_at_different_steps_stop_there_and_their_lanes_neighbo
     sim = ac.SimulationSettings(t_end=3.0, dt=1e-3, bound=1e3)
     X0 = np.array([[x, 0.0] for x in (0.1, 20.0, 0.2, 3.0, 0.3, 8.0, 0.4, 50.0, 0.5, 2.5, 0.6)])
     params = np.tile(loop.pack(values), (len(X0), 1))
-    ref, outs = _both(monkeypatch, loop, X0, params, sim, lanes=(4, 8, 16))
+    ref, outs = _both(monkeypatch, loop, X0, params, sim, lanes=(4, 8, 16, 32))
     stops = ref.status[ref.status[:, 0] != 0, 1]
     assert len(set(stops.tolist())) >= 3, stops  # at different steps
     assert (ref.status[::2, 0] == 0).all()  # the small ones run to the end beside them
@@ -163,7 +163,7 @@ def test_the_lanes_choice_is_checked(monkeypatch):
     monkeypatch.setenv("ADAPTCOMP_LANES", "off")
     assert lanes_mod.lanes() == 0
     monkeypatch.setenv("ADAPTCOMP_LANES", "auto")
-    assert lanes_mod.lanes() == lanes_mod.default_lanes() in (8, 16)
+    assert lanes_mod.lanes() == lanes_mod.default_lanes() in (16, 32)
     monkeypatch.setenv("ADAPTCOMP_LANES", "7")
     with pytest.raises(SetupError, match=r"ADAPTCOMP_LANES = '7' is not a lane count; allowed: auto, off, 1, 2, 4"):
         lanes_mod.lanes()

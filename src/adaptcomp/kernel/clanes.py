@@ -41,7 +41,8 @@ _LANE_HELPERS = {"sampled"}  # helpers that read a lane array: their lane versio
 # lane's call is made in a loop of its own over the lanes that hold a run, the rest of its statement vectorized
 _SCALAR_ONLY = {f"math.{f}" for f in ("exp", "log", "sin", "cos", "tan", "tanh", "sinh", "cosh", "atan", "asin",
                                      "acos", "atan2", "pow", "hypot", "log10", "log2", "log1p", "expm1", "erf",
-                                     "erfc", "asinh", "acosh", "atanh", "gamma", "lgamma")} | {"normal", "sampled"}  # fmt: skip
+                                     "erfc", "asinh", "acosh", "atanh", "gamma", "lgamma")}  # fmt: skip
+_SCALAR_ONLY |= {"normal", "sampled"}
 
 
 def _calls_in(node: ast.AST) -> set[str]:
@@ -146,7 +147,8 @@ class _LaneFunction(_Function):
                 counts[n.id] = counts.get(n.id, 0) + 1
         out = {}
         for st in self.fn.body:
-            if (isinstance(st, ast.Assign) and isinstance(st.targets[0], ast.Name) and isinstance(st.value, ast.Subscript)
+            if (isinstance(st, ast.Assign) and isinstance(st.targets[0], ast.Name)
+                    and isinstance(st.value, ast.Subscript)
                     and getattr(st.value.value, "id", None) == "p" and "p" not in self.shared
                     and counts.get(st.targets[0].id) == 1 and st.targets[0].id not in self.uniform):  # fmt: skip
                 out[st.targets[0].id] = st.value
@@ -530,7 +532,8 @@ def lane_source(blocks: dict[str, str], lanes: int, header: str = "", skip: int 
     generated = "\n".join([scalar, f"#define L {lanes}", f"#define RB_SHARED {shared}",
                            "#define LR (RB_SHARED ? 1 : L)",
                            "static __thread int ACTIVE = L; /* the lanes of the chunk that hold a run */",
-                           "", *protos, "", checks_source(written, skip, _ny(blocks)), "", "\n\n".join(bodies)])  # fmt: skip
+                           "", *protos, "", checks_source(written, skip, _ny(blocks)), "",
+                           "\n\n".join(bodies)])  # fmt: skip
     text = template()
     marker = "/* GENERATED */\n"
     if marker not in text:

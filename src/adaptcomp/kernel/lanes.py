@@ -30,13 +30,12 @@ from .cbackend import CompileError, _addr, _compile, _compiler_id, _intact, comp
 
 __all__ = ["DEFAULT_LANES", "FLAGS", "LaneKernel", "default_lanes", "lanes", "load"]
 
-DEFAULT_LANES = 8  # two vectors of AVX2's four doubles; with AVX-512, default_lanes() gives 16
+DEFAULT_LANES = 16  # where the processor is not measured (default_lanes)
 # -fno-trapping-math: GCC keeps a branch for a comparison that may raise an exception (the settling time's
 # select), which stops the vectorizer; no result changes (the tests compare with ==)
 FLAGS = ("-O3", "-march=native", "-ffp-contract=off", "-fno-math-errno", "-fno-trapping-math", "-fPIC", "-shared",
          "-std=c99")  # fmt: skip
 PORTABLE = tuple(f for f in FLAGS if f != "-march=native")  # a compiler that does not know -march=native
-WIDE = "-mprefer-vector-width=512"  # where the processor has AVX-512: 8 doubles a vector (measured 20 % faster)
 ALLOWED = (1, 2, 4, 8, 16, 32)
 
 
@@ -54,9 +53,13 @@ def lanes() -> int:
 
 
 def default_lanes() -> int:
-    """L for this machine: 16 with AVX-512 (two vectors of eight doubles: benchmarks/bench_lanes.py measured 16
-    the fastest on the 2-core Xeon, the sine and cosine of the reference shared by more runs), else 8."""
-    return 16 if avx512() else DEFAULT_LANES
+    """L for this machine: 32 on an x86-64 processor with AVX2 (eight vectors of four doubles), else 16.
+
+    Measured on the 2-core Xeon (AVX-512) with ``benchmarks/bench_lanes.py`` and a 50,000-run sweep on both
+    cores: L = 8, 16, 32 took 0.110, 0.094, 0.085 ms a run with the compiler's 256-bit vectors, and 0.104 ms at
+    L = 32 with 512-bit ones (-mprefer-vector-width=512: two busy cores run AVX-512 at a lower clock).  More lanes
+    share more of what depends on t alone (the reference's sine and cosine, once per stage)."""
+    return 32 if avx2() else DEFAULT_LANES
 
 
 @functools.cache
@@ -134,17 +137,18 @@ class LaneKernel:
 
 
 def flags() -> tuple[str, ...]:
-    """:data:`FLAGS`, with :data:`WIDE` on a processor with AVX-512."""
-    return (*FLAGS, WIDE) if avx512() else FLAGS
+    """The flags of a lane library on this machine (:data:`FLAGS`)."""
+    return FLAGS
 
 
 @functools.cache
-def avx512() -> bool:
+def avx2() -> bool:
+    """An x86-64 processor with AVX2 (``/proc/cpuinfo``)."""
     try:
         text = Path("/proc/cpuinfo").read_text()
     except OSError:
         return False
-    return platform.machine() in ("x86_64", "AMD64") and re.search(r"^flags\s*:.*\bavx512f\b", text, re.M) is not None
+    return platform.machine() in ("x86_64", "AMD64") and re.search(r"^flags\s*:.*\bavx2\b", text, re.M) is not None
 
 
 def load(source: str, folder: Path, n_lanes: int) -> LaneKernel:

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from .._io import replacing
 
-__all__ = ["fmt", "print_table", "markdown", "write_csv", "metric_rows", "text_cell", "csv_frame"]
+__all__ = ["fmt", "print_table", "markdown", "write_csv", "metric_rows", "text_cell", "csv_frame", "csv_bytes"]
 
 
 def fmt(v, *, nan: str = "-", inf: str = "inf") -> str:
@@ -66,6 +66,27 @@ def csv_frame(table):
             out[col] = out[col].map(text_cell)
     out.columns = [text_cell(str(c)) for c in out.columns]
     return out
+
+
+def csv_bytes(table) -> bytes:
+    """A pandas table as CSV bytes, its text cells safe for spreadsheets (:func:`text_cell`, mapped once per
+    distinct text) and its floats in the shortest form that reads back to the same double: pyarrow's writer, ten
+    times pandas' ``to_csv`` (a million-run sweep's table: seconds, not a minute)."""
+    import io
+
+    import pyarrow as pa
+    import pyarrow.csv as pcsv
+
+    out = table.copy()
+    for col in out.columns:
+        if out[col].dtype == object or str(out[col].dtype) in ("string", "str"):
+            values = out[col].astype(object)
+            safe = {v: text_cell(v) for v in values.unique()}
+            out[col] = values.map(safe)
+    out.columns = [text_cell(str(c)) for c in out.columns]
+    buf = io.BytesIO()
+    pcsv.write_csv(pa.Table.from_pandas(out, preserve_index=False), buf)
+    return buf.getvalue()
 
 
 def write_csv(path: Path, rows: list[dict], keys: list[str] | None = None) -> Path:

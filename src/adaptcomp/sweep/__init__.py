@@ -31,7 +31,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..files.scenario import Scenario, load, packaged
-from ..studies.tables import csv_frame
+from ..studies.tables import csv_bytes
 from .axes import SweepError
 from .fill import Template
 from .plan import Plan, make_plan, payload_of
@@ -74,9 +74,6 @@ def sweep(base: Scenario | str | Path, axes: Mapping[str, Any], *, laws: Sequenc
         A folder for a resumable store (sweep.json, chunks/, results.parquet and .csv).
     scheduler : str, optional
         The address of a Dask distributed scheduler; the chunks go there.
-    workers : int, optional
-        Start a Dask ``LocalCluster`` of this many worker processes (one thread each) for this sweep and send
-        the chunks there; not with ``scheduler``.
     progress : bool, optional
         True: a tqdm bar (``tqdm.auto``) wherever the sweep runs: a widget in a notebook (with ipywidgets),
         a text bar on stderr in a script, piped or not. False: nothing. None (the default): progress when
@@ -90,6 +87,9 @@ def sweep(base: Scenario | str | Path, axes: Mapping[str, Any], *, laws: Sequenc
         How the distribution axes are sampled: independent random draws (each axis from its own
         stream), or together from a Latin hypercube or a scrambled Sobol sequence (``scipy.stats.qmc``),
         which fill the space more evenly for the same number of runs.
+    workers : int, optional
+        Start a Dask ``LocalCluster`` of this many worker processes (one thread each) for this sweep and send
+        the chunks there; not with ``scheduler``.
 
     Returns
     -------
@@ -161,7 +161,7 @@ def sweep(base: Scenario | str | Path, axes: Mapping[str, Any], *, laws: Sequenc
     if store:
         table = store.read_all()
         atomic_write(store.out / "results.parquet", parquet_bytes(table))
-        atomic_write(store.out / "results.csv", csv_frame(table).to_csv(index=False).encode())
+        atomic_write(store.out / "results.csv", csv_bytes(table))
         if trace_every:
             table.attrs["trace_files"] = sorted(str(p) for p in store.chunks_dir.glob("*.trace.npz"))
     else:

@@ -20,6 +20,7 @@ from .plan import Plan
 __all__ = ["Chunk", "Template", "chunk_frame"]
 
 KERNEL_LOCK = threading.Lock()  # numba's default threading layer runs one parallel kernel at a time
+FILL_LOCK = threading.Lock()  # a law's derived settings (a law built per value) are filled one chunk at a time
 
 
 class Template:
@@ -131,7 +132,8 @@ def chunk_frame(plan: Plan, law_pos: int, chunk: int, template: Template | None 
     sc = plan.scenario
     tpl = template or Template(plan, law_pos)
     rows = plan.chunk_rows(chunk, law_pos)
-    X0, params, rejected = tpl.fill(rows)
+    with FILL_LOCK:
+        X0, params, rejected = tpl.fill(rows)
     todo = np.flatnonzero(rejected == None)  # noqa: E711  (object array)
     sim = sc.simulation
     N = len(rows)

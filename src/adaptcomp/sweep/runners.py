@@ -13,13 +13,37 @@ __all__ = ["run_local", "run_dask", "remote_chunk", "local_cluster"]
 
 
 def run_local(plan: Plan, todo, keep) -> None:
-    """Compute the chunks one after the other; the batched kernel itself runs on every core."""
+    """Compute the chunks in order, the batched kernel of each on every core, two chunks in flight: while one
+    chunk's kernel runs (its C releases the GIL), the other fills its parameters or builds its rows, and this
+    thread keeps (writes) the chunk before; the kernels themselves take turns (``fill.KERNEL_LOCK``)."""
+    from collections import deque
+    from concurrent.futures import ThreadPoolExecutor
+
     templates: dict[int, Template] = {}
     for c in todo:
         if c[0] not in templates:
             templates[c[0]] = Template(plan, c[0])
-        df, tr = chunk_frame(plan, c[0], c[1], templates[c[0]])
-        keep(c, df, tr)
+    if len(todo) < 2:
+        for c in todo:
+            keep(c, *chunk_frame(plan, c[0], c[1], templates[c[0]]))
+        return
+    pool = ThreadPoolExecutor(max_workers=2, thread_name_prefix="adaptcomp-chunk")
+    try:
+        chunks = iter(todo)
+        pending = deque()
+        for c in chunks:
+            pending.append((c, pool.submit(chunk_frame, plan, c[0], c[1], templates[c[0]])))
+            if len(pending) == 2:
+                break
+        while pending:
+            c, fut = pending.popleft()
+            df, tr = fut.result()
+            nxt = next(chunks, None)
+            if nxt is not None:
+                pending.append((nxt, pool.submit(chunk_frame, plan, nxt[0], nxt[1], templates[nxt[0]])))
+            keep(c, df, tr)
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 # remote side: rebuild the plan once per process, keyed by its digest
