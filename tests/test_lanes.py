@@ -138,6 +138,7 @@ def test_a_sampled_batch_in_lanes_is_the_scalar_one_with_noise_per_run_and_two_s
     params[:, seed + 1] = np.arange(19)  # the noise of each run its own
     params[1::3, ts] = 2e-3  # a third of the runs at another sample period,
     params[2::3, ts + 1] = 8  # a third with other substeps: each chunk is of one kind
+    params[0, ts] = 5e-3  # and one of its own: it runs alone, on the scalar kernel
     sim = settings_for(realism, t_end=1.0, dt=1e-3)
     ref, (out,) = _both(monkeypatch, loop, X0, params, sim, options={"after": 0.5}, trace_every=50)
     assert (ref.status[:, 0] == 0).all()
@@ -146,17 +147,39 @@ def test_a_sampled_batch_in_lanes_is_the_scalar_one_with_noise_per_run_and_two_s
 
 
 def test_the_chunks_hold_one_sample_period_each_and_cover_every_row_once():
-    lk = lanes_mod.LaneKernel.__new__(lanes_mod.LaneKernel)
-    lk.lanes = 4
-    groups = np.array([[1e-3, 4], [2e-3, 4], [1e-3, 4], [1e-3, 8], [1e-3, 4], [2e-3, 4], [1e-3, 4], [1e-3, 4]])
-    order, chunks = lk.chunks(len(groups), groups)
-    assert sorted(order.tolist()) == list(range(8))
-    for start, count in chunks:
-        rows = order[start : start + count]
-        assert 1 <= count <= 4 and len({tuple(groups[r]) for r in rows}) == 1
-    assert chunks[:, 1].sum() == 8
-    order, chunks = lk.chunks(10, None)
-    assert order.tolist() == list(range(10)) and chunks.tolist() == [[0, 4], [4, 4], [8, 2]]
+    rng = np.random.default_rng(0)
+    groups = np.array([[1e-3, 4], [2e-3, 4], [1e-3, 8]])[rng.integers(0, 3, 300)]
+    groups[:7] = [5e-3, 4]  # a group of 7 (and one more below): narrow chunks only
+    for wide in (8, 16, 32):
+        order, big, small, alone = lanes_mod.split(len(groups), groups, wide)
+        assert len(alone) == 0
+        assert sorted(order.tolist()) == list(range(300))
+        covered = []
+        for chunks, most in ((big, wide), (small, lanes_mod.NARROW)):
+            for start, count in chunks:
+                rows = order[start : start + count]
+                assert 1 <= count <= most and len({tuple(groups[r]) for r in rows}) == 1
+                covered += rows.tolist()
+        assert sorted(covered) == list(range(300))
+        assert big[:, 1].sum() >= 300 - 4 * len(small) and (small[:, 1] <= 4).all()
+    order, big, small, _ = lanes_mod.split(70, None, 32)
+    assert order.tolist() == list(range(70)) and big.tolist() == [[0, 32], [32, 32]]
+    assert small.tolist() == [[64, 3], [67, 3]]  # the 6 left in near-equal narrow chunks
+    order, big, small, _ = lanes_mod.split(90, None, 32)  # 26 left: one more wide chunk, not 7 narrow ones
+    assert big.tolist() == [[0, 32], [32, 32], [64, 26]] and len(small) == 0
+    order, big, small, alone = lanes_mod.split(3, None, 32, alone=2)  # a small batch: narrow chunks
+    assert len(big) == 0 and small.tolist() == [[0, 2], [2, 1]] and len(alone) == 0
+    order, big, small, alone = lanes_mod.split(5, groups[:5], 32, alone=2)
+    assert alone.tolist() == [] and small.tolist() == [[0, 3], [3, 2]]  # as many runs for each thread as can be
+    order, big, small, alone = lanes_mod.split(20, None, 32, alone=2)
+    assert small[:, 1].tolist() == [4, 3, 3, 4, 3, 3] and len(big) == 0
+    order, big, small, alone = lanes_mod.split(40, None, 16, alone=2)  # 8 left: half a wide chunk, one more
+    assert big[:, 1].tolist() == [16, 16, 8] and len(small) == 0
+    order, big, small, alone = lanes_mod.split(36, None, 16, alone=2)
+    assert big[:, 1].tolist() == [16, 16] and small[:, 1].tolist() == [2, 2]
+    order, big, small, alone = lanes_mod.split(9, groups[5:14], 32, alone=2)
+    kinds = {tuple(g): int((groups[5:14] == g).all(axis=1).sum()) for g in groups[5:14]}
+    assert len(alone) == sum(n for n in kinds.values() if n <= 2)
 
 
 def test_the_lanes_choice_is_checked(monkeypatch):

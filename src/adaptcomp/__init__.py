@@ -25,6 +25,7 @@ from .errors import DerivationError, DesignError, DivergenceError, FormulaError,
 # controller outside the simulation, and what is read and written; the laws and the sweeps have their own.
 LAYOUT = {
     "kernel": ("loop", "program", "codegen", "printing", "sampled_code", "kernel_template", "ctranslate", "cbackend",
+               "clanes", "lanes",
                "engine", "_memo", "_numba_cache", "integrators", "metrics", "accumulators", "batch", "gate"),
     "parts": ("part", "plant", "friction", "sensors", "actuator", "sampled", "model", "reference", "reference_model",
               "realism", "control", "stiffness", "noise_gain", "adaptation"),

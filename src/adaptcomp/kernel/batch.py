@@ -17,6 +17,8 @@ import numpy as np
 
 from ..settings import SimulationSettings
 from ..status import Status
+from . import lanes
+from .cbackend import threads
 from .engine import default_options, guarded, kernel_for, lanes_for, seal
 from .loop import ClosedLoop
 from .metrics import check_keep, finish, layout, resolve_options
@@ -35,6 +37,18 @@ class BatchOutput:
     metrics: dict[str, np.ndarray]
     status: np.ndarray
     trace: np.ndarray | None
+
+
+def _scalar(k, loop: ClosedLoop, name: str, args: tuple):
+    """The scalar kernel's batch on these arrays (the first call loads or compiles its machine code: guarded,
+    then sealed); the kernel, healed if it had to be."""
+    if not k.batch_loaded:
+        k = guarded(k, loop, lambda m: getattr(m, name)(*args))
+        k.batch_loaded = True
+        seal(k)
+    else:
+        getattr(k.module, name)(*args)
+    return k
 
 
 def run_batch(loop: ClosedLoop, X0: np.ndarray, params: np.ndarray, *, sim: SimulationSettings,
@@ -66,16 +80,27 @@ def run_batch(loop: ClosedLoop, X0: np.ndarray, params: np.ndarray, *, sim: Simu
     args = (float(sim.t0), float(sim.dt), int(nsteps), float(sim.bound), skip,
             np.array(list(opts.values()), dtype=float), X0, params, raw, status, trace, int(trace_every))  # fmt: skip
     name = "run_batch_sampled" if loop.sampled is not None else "run_batch"
-    lk = lanes_for(loop, sim.method, codegen) if k.backend == "c" else None
+    lk = lanes_for(loop, sim.method, codegen) if k.backend == "c" and N else None
+    alone = np.arange(N)
     if lk is not None:  # L runs in lockstep: the same numbers
-        ts_col = loop.offsets()["ctl_ts"][0] if loop.sampled is not None else None
-        lk.run_batch(*args, sampled=loop.sampled is not None, ts_col=ts_col)
-    elif not k.batch_loaded:  # the first call loads (or compiles) the machine code: guarded, then sealed
-        k = guarded(k, loop, lambda m: getattr(m, name)(*args))
-        k.batch_loaded = True
-        seal(k)
-    else:
-        getattr(k.module, name)(*args)
+        sampled = loop.sampled is not None
+        ts_col = loop.offsets()["ctl_ts"][0] if sampled else 0
+        groups = params[:, ts_col : ts_col + 2] if sampled else None
+        order, wide, narrow, alone = lanes.split(N, groups, lk.lanes, alone=threads())
+        lk.run_chunks(order, wide, *args, sampled=sampled)
+        if len(narrow):
+            few = lanes_for(loop, sim.method, codegen, lanes.NARROW) if lk.lanes > lanes.NARROW else lk
+            (few or lk).run_chunks(order, narrow, *args, sampled=sampled)
+    if len(alone) == N:
+        k = _scalar(k, loop, name, args)
+    elif len(alone):  # the groups of a row per thread or fewer: one run per thread, one at a time
+        part = list(args)
+        for i in (6, 7, 8, 9, 10):  # X0, params, raw, status, trace: the rows alone
+            part[i] = np.ascontiguousarray(args[i][alone]) if args[i].shape[0] else args[i]
+        k = _scalar(k, loop, name, tuple(part))
+        for i in (8, 9, 10):
+            if args[i].shape[0]:
+                args[i][alone] = part[i]
     values = finish(lay, raw, opts)
     ok = status[:, 0] == Status.OK
     values = {key: np.where(ok, v, math.nan) for key, v in values.items() if keep is None or key in keep}

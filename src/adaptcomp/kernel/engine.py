@@ -378,13 +378,15 @@ def kernel_for(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | 
     return k
 
 
-def lanes_for(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | None = None):
-    """The lane library of a loop (:mod:`adaptcomp.kernel.lanes`) for its batches, or None: on the numba backend,
-    with ``ADAPTCOMP_LANES = off``, or where the lanes cannot be built (one warning line; the batch then runs on the
-    scalar kernel, with the same numbers)."""
+def lanes_for(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | None = None,
+              n_lanes: int | None = None):  # fmt: skip
+    """The lane library of a loop (:mod:`adaptcomp.kernel.lanes`) for its batches, of ``n_lanes`` lanes (by default
+    ``ADAPTCOMP_LANES``'s), or None: on the numba backend, with ``ADAPTCOMP_LANES = off``, or where the lanes
+    cannot be built (one warning line; the batch then runs on the scalar kernel, with the same numbers)."""
     from . import lanes as _lanes
 
-    n_lanes = _lanes.lanes()
+    chosen = _lanes.lanes()
+    n_lanes = chosen and (n_lanes or chosen)
     choice = cbackend.backend()
     if not n_lanes or choice == "numba" or cbackend.compiler() is None:
         return None

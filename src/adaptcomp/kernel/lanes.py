@@ -28,7 +28,7 @@ from ..errors import SetupError
 from . import cbackend
 from .cbackend import CompileError, _addr, _compile, _compiler_id, _intact, compiler, threads
 
-__all__ = ["DEFAULT_LANES", "FLAGS", "LaneKernel", "default_lanes", "lanes", "load"]
+__all__ = ["DEFAULT_LANES", "FLAGS", "LaneKernel", "default_lanes", "lanes", "load", "split"]
 
 DEFAULT_LANES = 16  # where the processor is not measured (default_lanes)
 # -fno-trapping-math: GCC keeps a branch for a comparison that may raise an exception (the settling time's
@@ -37,6 +37,7 @@ FLAGS = ("-O3", "-march=native", "-ffp-contract=off", "-fno-math-errno", "-fno-t
          "-std=c99")  # fmt: skip
 PORTABLE = tuple(f for f in FLAGS if f != "-march=native")  # a compiler that does not know -march=native
 ALLOWED = (1, 2, 4, 8, 16, 32)
+NARROW = 4  # the lanes of a batch's small chunks (one AVX2 vector): see split
 
 
 def lanes() -> int:
@@ -94,32 +95,17 @@ class LaneKernel:
         f.argtypes = [_d, _d, _i, _d, _i, _V, _V, _V, _V, _V, _V, _i, _V, _V, _i, _V, _i, _i, _i, _i, _i]
         f.restype = None
 
-    def chunks(self, N: int, groups: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
-        """The rows in chunk order and the chunks (start, count): L rows each, of one group each."""
-        L = self.lanes
-        if groups is None:
-            order = np.arange(N, dtype=np.int64)
-            bounds = [(0, N)]
-        else:
-            _, inverse = np.unique(groups, axis=0, return_inverse=True)
-            order = np.argsort(inverse.ravel(), kind="stable").astype(np.int64)
-            counts = np.bincount(inverse.ravel())
-            ends = np.cumsum(counts)
-            bounds = list(zip(ends - counts, ends))
-        out = [(s, min(L, e - s)) for a, e in bounds for s in range(int(a), int(e), L)]
-        return order, np.array(out, dtype=np.int64).reshape(-1, 2)
-
-    def run_batch(self, t0, dt, nsteps, bound, skip, opts, X0, params, RAW, STATUS, TRACE, trace_every,
-                  sampled=False, ts_col=None):  # fmt: skip
-        """The scalar kernel's run_batch (run_batch_sampled if ``sampled``, its runs grouped by the sample period
-        and substep count at ``params[:, ts_col:ts_col + 2]``), in chunks of L over :func:`threads` threads."""
-        N = X0.shape[0]
-        if N == 0:
+    def run_chunks(self, order: np.ndarray, chunks: np.ndarray, t0, dt, nsteps, bound, skip, opts, X0, params, RAW,
+                   STATUS, TRACE, trace_every, sampled=False):  # fmt: skip
+        """The scalar kernel's run_batch (run_batch_sampled if ``sampled``) of the rows ``order`` cut into
+        ``chunks`` (start, count; at most L rows each, of one sample period each), over :func:`threads` threads."""
+        if not len(chunks):
             return
         if STATUS.dtype != np.int64 or not STATUS.flags.c_contiguous:
             raise TypeError("STATUS must be C-contiguous int64")
-        groups = params[:, ts_col : ts_col + 2] if sampled else None
-        order, chunks = self.chunks(N, groups)
+        if int(chunks[:, 1].max()) > self.lanes:
+            raise ValueError(f"a chunk of {int(chunks[:, 1].max())} rows for {self.lanes} lanes")
+        order, chunks = np.ascontiguousarray(order, dtype=np.int64), np.ascontiguousarray(chunks, dtype=np.int64)
         counter = np.zeros(1, dtype=np.int64)
         ntrace = TRACE.shape[1] if TRACE.ndim == 3 else 0
         args = (t0, dt, nsteps, bound, skip, _addr(opts), _addr(X0), _addr(params), _addr(RAW), STATUS.ctypes.data,
@@ -134,6 +120,54 @@ class LaneKernel:
             th.start()
         for th in pool:
             th.join()
+
+
+def _balanced(start: int, n: int, threads: int, narrow: int) -> list[tuple[int, int]]:
+    """n rows from ``start`` in chunks of at most ``narrow``, as many rows for each thread as can be (a thread's
+    share cut into near-equal chunks): a batch of 20 runs on 2 threads is 4, 3, 3 and 4, 3, 3, not 4 x 5."""
+    out, pos = [], start
+    for t in range(threads):
+        share = n // threads + (1 if t < n % threads else 0)
+        pieces = -(-share // narrow)
+        for q in range(pieces):
+            size = share // pieces + (1 if q < share % pieces else 0)
+            out.append((pos, size))
+            pos += size
+    return out
+
+
+def split(N: int, groups: np.ndarray | None, wide: int, narrow: int = NARROW, alone: int = 0):
+    """The rows of a batch in chunk order, its chunks (start, count) for the wide library and for the narrow, and
+    the rows that run alone, on the scalar kernel.
+
+    Rows of one group (one sample period and substep count) only share a chunk.  A group of ``alone`` rows or
+    fewer (the threads) runs on the scalar kernel, a run per thread: lanes would put them on one thread.  A
+    group of ``alone`` wide chunks or more fills wide chunks; what is left (fewer than ``wide / 2``), or a
+    smaller group, fills chunks of ``narrow``, the same number of rows for each thread: a lane costs its vector
+    work whether it holds a run or not, and a small batch spread in narrow chunks runs on every thread.
+    """
+    if groups is None:
+        order = np.arange(N, dtype=np.int64)
+        bounds = [(0, N)]
+    else:
+        _, inverse = np.unique(groups, axis=0, return_inverse=True)
+        order = np.argsort(inverse.ravel(), kind="stable").astype(np.int64)
+        counts = np.bincount(inverse.ravel())
+        ends = np.cumsum(counts)
+        bounds = list(zip((ends - counts).tolist(), ends.tolist()))
+    big, small, single = [], [], []
+    for a, e in bounds:
+        n = e - a
+        if n <= alone:
+            single += order[a:e].tolist()
+            continue
+        full, rest = divmod(n, wide) if n >= max(1, alone) * wide else (0, n)
+        if full and 2 * rest >= wide:
+            full, rest = full + 1, 0
+        big += [(a + k * wide, min(wide, n - k * wide)) for k in range(full)]
+        small += _balanced(a + full * wide, rest, max(1, alone), narrow)
+    as_array = lambda c: np.array(c, dtype=np.int64).reshape(-1, 2)  # noqa: E731
+    return order, as_array(big), as_array(small), np.array(sorted(single), dtype=np.int64)
 
 
 def flags() -> tuple[str, ...]:
