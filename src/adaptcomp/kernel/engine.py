@@ -30,6 +30,7 @@ import re
 import stat
 import sys
 import tempfile
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -285,9 +286,8 @@ def _numba_version() -> str:
     return importlib.metadata.version("numba")
 
 
-def kernel(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | None = None) -> Kernel:
-    """The compiled numba kernel of a closed loop and a method: this process's (its structure's entry), else
-    loaded from the kernel cache on disk, else generated and compiled there."""
+def _kernel_unlocked(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | None = None) -> Kernel:
+    """kernel, under BUILD_LOCK."""
     options = options or default_options()
     kernels = entry(loop).kernels
     key = (method, options, "numba")
@@ -330,16 +330,8 @@ def kernel(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | None
 _FELL_BACK: set[str] = set()
 
 
-def kernel_for(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | None = None) -> Kernel:
-    """The kernel of a loop on the backend of this process: C where a compiler is, else numba.
-
-    :func:`adaptcomp.simulate`, :func:`adaptcomp.batch.run_batch` and :class:`adaptcomp.Controller`
-    run on it; :func:`kernel` is always numba's.
-
-    ``ADAPTCOMP_BACKEND`` (:func:`adaptcomp.cbackend.backend`) chooses.  With ``auto``, a C
-    kernel that cannot be built (which would be a bug of the translator) falls back to numba with one
-    warning line; with ``c`` it raises :class:`~adaptcomp.cbackend.CompileError`.
-    """
+def _kernel_for_unlocked(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | None = None) -> Kernel:
+    """kernel_for, under BUILD_LOCK."""
 
     choice = cbackend.backend()
     if choice == "numba" or (choice == "auto" and cbackend.compiler() is None):
@@ -378,11 +370,9 @@ def kernel_for(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | 
     return k
 
 
-def lanes_for(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | None = None,
+def _lanes_for_unlocked(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | None = None,
               n_lanes: int | None = None):  # fmt: skip
-    """The lane library of a loop (:mod:`adaptcomp.kernel.lanes`) for its batches, of ``n_lanes`` lanes (by default
-    ``ADAPTCOMP_LANES``'s), or None: on the numba backend, with ``ADAPTCOMP_LANES = off``, or where the lanes
-    cannot be built (one warning line; the batch then runs on the scalar kernel, with the same numbers)."""
+    """lanes_for, under BUILD_LOCK."""
     from . import lanes as _lanes
 
     chosen = _lanes.lanes()
@@ -418,6 +408,42 @@ def lanes_for(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | N
         lk = None
     kernels[key] = lk
     return lk
+
+
+# Building a kernel (sympy, the generator's ast.parse, numba, the compiler, the caches' files) is one thread at a
+# time: CPython 3.11's ast.parse is not safe in two threads at once, nor is sympy's cache.  Running a loaded
+# kernel is not under it (C releases the GIL; two chunks of a sweep run side by side).
+BUILD_LOCK = threading.RLock()
+
+
+def kernel(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | None = None) -> Kernel:
+    """The compiled numba kernel of a closed loop and a method: this process's (its structure's entry), else
+    loaded from the kernel cache on disk, else generated and compiled there."""
+    with BUILD_LOCK:
+        return _kernel_unlocked(loop, method, options)
+
+
+def kernel_for(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | None = None) -> Kernel:
+    """The kernel of a loop on the backend of this process: C where a compiler is, else numba.
+
+    :func:`adaptcomp.simulate`, :func:`adaptcomp.batch.run_batch` and :class:`adaptcomp.Controller`
+    run on it; :func:`kernel` is always numba's.
+
+    ``ADAPTCOMP_BACKEND`` (:func:`adaptcomp.cbackend.backend`) chooses.  With ``auto``, a C
+    kernel that cannot be built (which would be a bug of the translator) falls back to numba with one
+    warning line; with ``c`` it raises :class:`~adaptcomp.cbackend.CompileError`.
+    """
+    with BUILD_LOCK:
+        return _kernel_for_unlocked(loop, method, options)
+
+
+def lanes_for(loop: ClosedLoop, method: str = "rk4", options: CodegenOptions | None = None,
+              n_lanes: int | None = None):  # fmt: skip
+    """The lane library of a loop (:mod:`adaptcomp.kernel.lanes`) for its batches, of ``n_lanes`` lanes (by default
+    ``ADAPTCOMP_LANES``'s), or None: on the numba backend, with ``ADAPTCOMP_LANES = off``, or where the lanes
+    cannot be built (one warning line; the batch then runs on the scalar kernel, with the same numbers)."""
+    with BUILD_LOCK:
+        return _lanes_for_unlocked(loop, method, options, n_lanes)
 
 
 @dataclass

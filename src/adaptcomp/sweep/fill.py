@@ -23,6 +23,18 @@ KERNEL_LOCK = threading.Lock()  # numba's default threading layer runs one paral
 FILL_LOCK = threading.Lock()  # a law's derived settings (a law built per value) are filled one chunk at a time
 
 
+def _kernel_lock():
+    """KERNEL_LOCK on the numba backend; nothing on the C backend, whose batches (scalar and in lanes) may run side
+    by side: two chunks in flight then keep both cores busy where each is one run (a law's run of a condition)."""
+    import contextlib
+
+    from ..kernel import cbackend
+
+    if cbackend.backend() != "numba" and cbackend.compiler() is not None:
+        return contextlib.nullcontext()
+    return KERNEL_LOCK
+
+
 class Template:
     """Fills the parameter vectors and initial states of one law for many points, fast."""
 
@@ -141,7 +153,7 @@ def chunk_frame(plan: Plan, law_pos: int, chunk: int, template: Template | None 
     status = np.array(rejected, dtype=object)
     trace = None
     if todo.size:
-        with KERNEL_LOCK:
+        with _kernel_lock():
             out = run_batch(tpl.loop, X0[todo], params[todo], sim=sim, options=sc.metrics,
                             trace_every=plan.trace_every, metrics=plan.metrics)  # fmt: skip
         for name in plan.metrics:

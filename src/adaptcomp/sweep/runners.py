@@ -14,8 +14,8 @@ __all__ = ["run_local", "run_dask", "remote_chunk", "local_cluster"]
 
 def run_local(plan: Plan, todo, keep) -> None:
     """Compute the chunks in order, the batched kernel of each on every core, two chunks in flight: while one
-    chunk's kernel runs (its C releases the GIL), the other fills its parameters or builds its rows, and this
-    thread keeps (writes) the chunk before; the kernels themselves take turns (``fill.KERNEL_LOCK``)."""
+    chunk's kernel runs (its C releases the GIL), the other fills its parameters, builds its rows or runs its own
+    kernel, and this thread keeps (writes) the chunk before; numba's kernels take turns (``fill.KERNEL_LOCK``)."""
     from collections import deque
     from concurrent.futures import ThreadPoolExecutor
 
