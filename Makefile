@@ -42,6 +42,7 @@ bench: install
 	$(BIN)/python benchmarks/bench_cse.py
 	$(BIN)/python benchmarks/bench_controller.py
 	$(BIN)/python benchmarks/bench_vs_c.py
+	$(BIN)/python benchmarks/bench_lanes.py --million --studies
 	$(BIN)/python benchmarks/bench_speed.py --suite
 
 # Processor in the loop: the exported controller on QEMU's Cortex-M3 and M4F (needs the Debian packages

@@ -8,13 +8,14 @@ same run):
 
 * batch: 2,000 metrics-only runs of the case study on one core (the eleven metrics ``batch_metrics.c`` computes)
   against ``batch_metrics.c`` (scalar, -O2) and ``batch_lanes.c`` (-O3 -march=native -ffp-contract=off, L = 8),
-  both from ``--shared``; adaptcomp at L = 8, 16 and the machine's default;
+  both from ``--shared`` (``benchmarks/c`` holds copies); adaptcomp at L = 8, 16 and the machine's default (32
+  on x86-64 with AVX2);
 * sweep: ``ac.sweep`` end to end, 10,000 runs into a Parquet store on 2 cores, against the scalar C loop's best
   per run times the cores, and the same sweep through a 2-worker Dask ``LocalCluster`` (``workers=2``): its
   efficiency is the in-process time over its time;
 * million (``--million``): a 1,000,000-run Monte Carlo of the case study, 2 cores, into a Parquet store: seconds
   and the process's peak memory;
-* LuGre: 16 sampled-data runs (Ts = 1 ms, 1 us substeps, ``--lugre-seconds`` each) on one core, against
+* LuGre: 32 sampled-data runs (Ts = 1 ms, 1 us substeps, ``--lugre-seconds`` each) on one core, against
   ``benchmarks/c/lugre_batch.c`` (scalar, -O2) and ``benchmarks/c/lugre_lanes.c`` (L = 8 and 16);
 * studies (``--studies``): ``adaptcomp realism`` and ``adaptcomp robust`` with their kernels cached, in lanes and
   today.
@@ -143,9 +144,13 @@ def main() -> None:
     ap.add_argument("--lugre-seconds", type=float, default=30.0)
     ap.add_argument("--million", action="store_true", help="also the 1,000,000-run Monte Carlo")
     ap.add_argument("--studies", action="store_true", help="also adaptcomp realism and adaptcomp robust")
-    ap.add_argument("--shared", default=str(ROOT.parent / "shared" / "bench"), help="the shared C baselines")
+    ap.add_argument(
+        "--shared",
+        default=str(ROOT.parent / "shared" / "bench"),
+        help="the shared C baselines (default ../shared/bench; benchmarks/c's copies where it is not)",
+    )
     args = ap.parse_args()
-    shared = Path(args.shared)
+    shared = Path(args.shared) if (Path(args.shared) / "batch_lanes.c").exists() else HERE / "c"
     if shutil.which(os.environ.get("CC", "cc")) is None:
         raise SystemExit("no C compiler: the baselines cannot be built")
     lanes_flags = ["-O3", "-march=native", "-ffp-contract=off"]
@@ -186,7 +191,12 @@ def main() -> None:
                   f"{sw['off'][-1]:.4f}, Dask 2 workers {sw['dask'][-1]:.4f}", flush=True)  # fmt: skip
         print("  " + summary("sweep, 10,000 runs, 2 cores / C best x cores, lanes", sw["lanes"], sw["c"]) + " (x)")
         print("  " + summary("the same, today", sw["off"], sw["c"]) + " (x)")
-        print("  " + summary("Dask LocalCluster (2 workers) efficiency against in-process", sw["dask"], sw["lanes"]))
+        print("  " + summary("Dask LocalCluster (2 workers) efficiency against in-process, its start included",
+                             sw["dask"], sw["lanes"]))  # fmt: skip
+        big = {"in": child(SWEEP, 100000, 0, 4096, met, threads=2)["seconds"],
+               "dask": child(SWEEP, 100000, 2, 4096, met, threads=2)["seconds"]}  # fmt: skip
+        print(f"  100,000 runs in chunks of 4,096: in-process {big['in']:.1f} s, Dask 2 workers {big['dask']:.1f} s "
+              f"(efficiency {big['in'] / big['dask']:.2f})", flush=True)  # fmt: skip
 
         if args.million:
             m = child(SWEEP, 1_000_000, 0, 16384, met, threads=2, timeout=7200)
@@ -199,12 +209,12 @@ def main() -> None:
         child(LUGRE, 2, 0.01)
         child(LUGRE, 2, 0.01, lanes="off")
         for r in range(max(1, args.rounds - 2)):
-            lu["c"].append(number([lb, 16, T], r"([0-9.]+) s per run-second"))
-            lu["c8"].append(number([ll[8], 16, T], r"([0-9.]+) s per run-second"))
-            lu["c16"].append(number([ll[16], 16, T], r"([0-9.]+) s per run-second"))
-            lu["lanes"].append(child(LUGRE, 16, T)["s_per_run_second"])
-            lu["off"].append(child(LUGRE, 16, T, lanes="off")["s_per_run_second"])
-            print(f"LuGre round {r + 1} (16 runs of {T:g} s): C scalar {lu['c'][-1]:.4f} s per run-second, C lanes "
+            lu["c"].append(number([lb, 32, T], r"([0-9.]+) s per run-second"))
+            lu["c8"].append(number([ll[8], 32, T], r"([0-9.]+) s per run-second"))
+            lu["c16"].append(number([ll[16], 32, T], r"([0-9.]+) s per run-second"))
+            lu["lanes"].append(child(LUGRE, 32, T)["s_per_run_second"])
+            lu["off"].append(child(LUGRE, 32, T, lanes="off")["s_per_run_second"])
+            print(f"LuGre round {r + 1} (32 runs of {T:g} s): C scalar {lu['c'][-1]:.4f} s per run-second, C lanes "
                   f"L=8 {lu['c8'][-1]:.4f}, L=16 {lu['c16'][-1]:.4f}, adaptcomp lanes {lu['lanes'][-1]:.4f}, today "
                   f"{lu['off'][-1]:.4f}", flush=True)  # fmt: skip
         print("  " + summary("LuGre batch / lugre_batch.c (scalar), lanes", lu["lanes"], lu["c"]) + " (x)")

@@ -189,11 +189,12 @@ def test_cache_info_and_clear(tmp_path, capsys, monkeypatch):
     (cache / "__pycache__" / "kernel_abc.run-1.py311.nbi").write_bytes(b"1234")
     (cache / "kernel_def.so").write_bytes(b"\x7fELF")
     (cache / "kernel_def.so.sha256").write_text("0" * 64)
+    (cache / "lanes_0123.so").write_bytes(b"\x7fELF")  # a batch's lane library
     assert main(["cache", "info"]) == 0
     out = capsys.readouterr().out
-    assert str(cache) in out and "2 kernels (1 numba, 1 C), 4 files" in out
+    assert str(cache) in out and "2 kernels (1 numba, 1 C), 1 lane libraries for batches, 5 files" in out
     assert main(["cache", "clear"]) == 0
-    assert "removed 2 kernels (4 files" in capsys.readouterr().out
+    assert "removed 2 kernels and 1 lane libraries (5 files" in capsys.readouterr().out
     assert not [p for p in cache.rglob("*") if p.is_file()]
 
 

@@ -161,22 +161,22 @@ def test_the_chunks_hold_one_sample_period_each_and_cover_every_row_once():
                 assert 1 <= count <= most and len({tuple(groups[r]) for r in rows}) == 1
                 covered += rows.tolist()
         assert sorted(covered) == list(range(300))
-        assert big[:, 1].sum() >= 300 - 4 * len(small) and (small[:, 1] <= 4).all()
+        assert (small[:, 1] <= lanes_mod.NARROW).all()
     order, big, small, _ = lanes_mod.split(70, None, 32)
     assert order.tolist() == list(range(70)) and big.tolist() == [[0, 32], [32, 32]]
-    assert small.tolist() == [[64, 3], [67, 3]]  # the 6 left in near-equal narrow chunks
-    order, big, small, _ = lanes_mod.split(90, None, 32)  # 26 left: one more wide chunk, not 7 narrow ones
+    assert small.tolist() == [[64, 6]]  # the 6 left in a narrow chunk
+    order, big, small, _ = lanes_mod.split(90, None, 32)  # 26 left: one more wide chunk, not 4 narrow ones
     assert big.tolist() == [[0, 32], [32, 32], [64, 26]] and len(small) == 0
+    order, big, small, _ = lanes_mod.split(84, None, 32)  # 20 left: narrow chunks, 7 and 7 and 6
+    assert big[:, 1].tolist() == [32, 32] and small[:, 1].tolist() == [7, 7, 6]
     order, big, small, alone = lanes_mod.split(3, None, 32, alone=2)  # a small batch: narrow chunks
     assert len(big) == 0 and small.tolist() == [[0, 2], [2, 1]] and len(alone) == 0
     order, big, small, alone = lanes_mod.split(5, groups[:5], 32, alone=2)
     assert alone.tolist() == [] and small.tolist() == [[0, 3], [3, 2]]  # as many runs for each thread as can be
     order, big, small, alone = lanes_mod.split(20, None, 32, alone=2)
-    assert small[:, 1].tolist() == [4, 3, 3, 4, 3, 3] and len(big) == 0
-    order, big, small, alone = lanes_mod.split(40, None, 16, alone=2)  # 8 left: half a wide chunk, one more
-    assert big[:, 1].tolist() == [16, 16, 8] and len(small) == 0
-    order, big, small, alone = lanes_mod.split(36, None, 16, alone=2)
-    assert big[:, 1].tolist() == [16, 16] and small[:, 1].tolist() == [2, 2]
+    assert small[:, 1].tolist() == [5, 5, 5, 5] and len(big) == 0
+    order, big, small, alone = lanes_mod.split(44, None, 16, alone=2)  # 12 left: three quarters, one more
+    assert big[:, 1].tolist() == [16, 16, 12] and len(small) == 0
     order, big, small, alone = lanes_mod.split(9, groups[5:14], 32, alone=2)
     kinds = {tuple(g): int((groups[5:14] == g).all(axis=1).sum()) for g in groups[5:14]}
     assert len(alone) == sum(n for n in kinds.values() if n <= 2)

@@ -597,14 +597,17 @@ def cmd_cache(args) -> int:
     folder = cache_dir()
     files = [p for p in folder.rglob("*") if p.is_file()]
     kernels = sorted(folder.glob("kernel_*.py")) + sorted(folder.glob("kernel_*.so"))
+    lanes = sorted(folder.glob("lanes_*.so"))  # the lane libraries of batches (adaptcomp.kernel.lanes)
     size = sum(p.stat().st_size for p in files)
     if args.action == "clear":
         for p in files:
             p.unlink(missing_ok=True)
-        print(f"removed {len(kernels)} kernels ({len(files)} files, {human_bytes(size)}) from {folder}")
+        print(f"removed {len(kernels)} kernels and {len(lanes)} lane libraries ({len(files)} files, "
+              f"{human_bytes(size)}) from {folder}")  # fmt: skip
     else:
         mode = oct(folder.stat().st_mode & 0o777)[2:]
         n_c = sum(p.suffix == ".so" for p in kernels)
         print(f"kernel cache: {folder} (mode {mode}; set ADAPTCOMP_CACHE_DIR to move it)")
-        print(f"{len(kernels)} kernels ({len(kernels) - n_c} numba, {n_c} C), {len(files)} files, {human_bytes(size)}")
+        print(f"{len(kernels)} kernels ({len(kernels) - n_c} numba, {n_c} C), {len(lanes)} lane libraries for "
+              f"batches, {len(files)} files, {human_bytes(size)}")  # fmt: skip
     return EXIT_OK

@@ -85,7 +85,7 @@ def cache_dir() -> Path:
     return path
 
 
-_CACHE_FILE = re.compile(r"(kernel|index)_[0-9a-f]+[.\w-]*|__pycache__|\.tmp_(kernel|c)_.*|\..*\.tmp-.*")
+_CACHE_FILE = re.compile(r"(kernel|index|lanes|lindex)_[0-9a-f]+[.\w-]*|__pycache__|\.tmp_(kernel|c)_.*|\..*\.tmp-.*")
 
 
 def _only_cache_files(folder: Path) -> bool:

@@ -37,7 +37,7 @@ FLAGS = ("-O3", "-march=native", "-ffp-contract=off", "-fno-math-errno", "-fno-t
          "-std=c99")  # fmt: skip
 PORTABLE = tuple(f for f in FLAGS if f != "-march=native")  # a compiler that does not know -march=native
 ALLOWED = (1, 2, 4, 8, 16, 32)
-NARROW = 4  # the lanes of a batch's small chunks (one AVX2 vector): see split
+NARROW = 8  # the lanes of a batch's small chunks (two AVX2 vectors): see split
 
 
 def lanes() -> int:
@@ -142,9 +142,11 @@ def split(N: int, groups: np.ndarray | None, wide: int, narrow: int = NARROW, al
 
     Rows of one group (one sample period and substep count) only share a chunk.  A group of ``alone`` rows or
     fewer (the threads) runs on the scalar kernel, a run per thread: lanes would put them on one thread.  A
-    group of ``alone`` wide chunks or more fills wide chunks; what is left (fewer than ``wide / 2``), or a
-    smaller group, fills chunks of ``narrow``, the same number of rows for each thread: a lane costs its vector
-    work whether it holds a run or not, and a small batch spread in narrow chunks runs on every thread.
+    group of ``alone`` wide chunks or more fills wide chunks; what is left (fewer than three quarters of one),
+    or a smaller group, fills chunks of ``narrow``, the same number of rows for each thread: a lane costs its
+    vector work whether it holds a run or not, and a small batch spread in narrow chunks runs on every thread.
+    Measured on 16 sampled LuGre runs on one thread: 0.058, 0.037, 0.037 s a run-second in chunks of 4, 8 and
+    16 (a narrow chunk has the uniform work of a wide one, over fewer runs).
     """
     if groups is None:
         order = np.arange(N, dtype=np.int64)
@@ -162,7 +164,7 @@ def split(N: int, groups: np.ndarray | None, wide: int, narrow: int = NARROW, al
             single += order[a:e].tolist()
             continue
         full, rest = divmod(n, wide) if n >= max(1, alone) * wide else (0, n)
-        if full and 2 * rest >= wide:
+        if full and 4 * rest >= 3 * wide:  # three quarters of a wide chunk: one more
             full, rest = full + 1, 0
         big += [(a + k * wide, min(wide, n - k * wide)) for k in range(full)]
         small += _balanced(a + full * wide, rest, max(1, alone), narrow)
