@@ -210,3 +210,10 @@ def test_time_only_terms_are_computed_once_for_all_lanes_and_branches_are_select
     assert clanes.refs_shared(blocks) and "rb[(0) * L + l]" not in src and "rb[0] = " in src  # one for all lanes
     metrics = body("lane_metrics_step")
     assert " ? " in metrics and "if (" not in metrics  # the running maximum is a select
+
+
+def test_a_bad_lanes_choice_stops_a_sweep_before_its_store_is_made(tmp_path, monkeypatch):
+    monkeypatch.setenv("ADAPTCOMP_LANES", "sixteen")
+    with pytest.raises(SetupError, match="ADAPTCOMP_LANES = 'sixteen' is not a lane count") as info:
+        ac.sweep("coulomb-servo", {"plant.theta[0]": [0.3]}, laws=["Huang"], out=tmp_path / "o")
+    assert info.value.field == "ADAPTCOMP_LANES" and not (tmp_path / "o").exists()

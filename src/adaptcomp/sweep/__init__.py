@@ -104,6 +104,9 @@ def sweep(base: Scenario | str | Path, axes: Mapping[str, Any], *, laws: Sequenc
         if scheduler:
             raise InputError("workers starts a local Dask cluster and scheduler names a running one: give one of "
                              "them", field="workers")  # fmt: skip
+    from ..kernel import cbackend, lanes
+
+    cbackend.backend(), lanes.lanes()  # the environment's choices, checked before a store is made
     sc, text = _base(base)
     from ..parts.stiffness import check_before
 
