@@ -6,7 +6,8 @@
 Rows (best and median over the rounds; "today" is the scalar batch, ``ADAPTCOMP_LANES=off``, measured in the
 same run):
 
-* batch: 2,000 metrics-only runs of the case study on one core (the eleven metrics ``batch_metrics.c`` computes)
+* batch: 2,000 metrics-only runs of the case study on one core (the eleven metrics ``batch_metrics.c`` computes:
+  ``bench_vs_c.py``'s child)
   against ``batch_metrics.c`` (scalar, -O2) and ``batch_lanes.c`` (-O3 -march=native -ffp-contract=off, L = 8),
   both from ``--shared`` (``benchmarks/c`` holds copies); adaptcomp at L = 8, 16 and the machine's default (32
   on x86-64 with AVX2);
@@ -39,33 +40,12 @@ import textwrap
 import time
 from pathlib import Path
 
+from bench_vs_c import BATCH  # noqa: E402 - the metrics-only batch of the case study, in a child process
+
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 METRICS = ["iae_e1", "iae_e2", "ise_e1", "ise_e2", "max_abs_e1_after", "max_abs_e2_after", "settling_time_e1",
            "theta_tilde_final_norm", "theta_conv_time", "control_effort", "V_max_increase"]  # fmt: skip
-
-BATCH = textwrap.dedent("""
-    import json, sys, time
-    import numpy as np
-    from adaptcomp.kernel.batch import run_batch
-    from adaptcomp.kernel.loop import assemble_with_values
-    from adaptcomp.files.scenario import load, packaged
-    from adaptcomp.settings import SimulationSettings
-    sc = load(packaged("yoo-yang-2005"))
-    spec = next(s for s in sc.laws if s.label == "proposed")
-    loop, values = assemble_with_values(sc.plant, sc.control, spec.law, sc.reference)
-    N = int(sys.argv[1])
-    rng = np.random.default_rng(1)
-    params = np.tile(loop.pack(values), (N, 1))
-    params[:, :3] = np.array([0.3, 0.1, 0.3]) * rng.uniform(0.5, 1.5, (N, 3))
-    X0 = rng.uniform(-1, 1, (N, 2))
-    sim = SimulationSettings(t_end=10.0, dt=1e-3)
-    metrics = json.loads(sys.argv[2])
-    run_batch(loop, X0[:64], params[:64], sim=sim, options={"after": 5.0}, metrics=metrics)
-    t = time.perf_counter()
-    run_batch(loop, X0, params, sim=sim, options={"after": 5.0}, metrics=metrics)
-    print(json.dumps({"ms_per_run": (time.perf_counter() - t) / N * 1e3}))
-""")
 
 SWEEP = textwrap.dedent("""
     import json, resource, sys, tempfile, time
@@ -162,7 +142,7 @@ def main() -> None:
         ll = {L: build(HERE / "c" / "lugre_lanes.c", f"ll{L}", d, [*lanes_flags, f"-DL={L}"]) for L in (8, 16)}
         met = json.dumps(METRICS)
         for lanes in ("off", "8", "16", "auto"):
-            child(BATCH, 64, met, lanes=lanes)  # every kernel and lane library built before any timing
+            child(BATCH, 64, "same", lanes=lanes)  # every kernel and lane library built before any timing
 
         # -- the metrics-only batch on one core
         rows = {k: [] for k in ("bm", "bl", "off", "8", "16", "auto")}
@@ -170,7 +150,7 @@ def main() -> None:
             rows["bm"].append(number([bm, 2000], r"([0-9.]+) ms per run"))
             rows["bl"].append(number([bl, 2000], r"([0-9.]+) ms per run"))
             for lanes in ("off", "8", "16", "auto"):
-                rows[lanes].append(child(BATCH, 2000, met, lanes=lanes)["ms_per_run"])
+                rows[lanes].append(child(BATCH, 2000, "same", lanes=lanes)["ms_per_run"])
             print(f"batch round {r + 1}: C scalar {rows['bm'][-1]:.3f} ms/run, C lanes {rows['bl'][-1]:.3f}, adaptcomp"
                   f" today {rows['off'][-1]:.3f}, L=8 {rows['8'][-1]:.3f}, L=16 {rows['16'][-1]:.3f}, default "
                   f"{rows['auto'][-1]:.3f}", flush=True)  # fmt: skip

@@ -49,7 +49,7 @@ BATCH = textwrap.dedent("""
     metrics = None if sys.argv[2] == "all" else ["iae_e1", "iae_e2", "ise_e1", "ise_e2", "max_abs_e1_after",
         "max_abs_e2_after", "settling_time_e1", "theta_tilde_final_norm", "theta_conv_time", "control_effort",
         "V_max_increase"]
-    run_batch(loop, X0[:4], params[:4], sim=sim, options={"after": 5.0}, metrics=metrics)
+    run_batch(loop, X0[:64], params[:64], sim=sim, options={"after": 5.0}, metrics=metrics)  # the lane libraries too
     t = time.perf_counter()
     run_batch(loop, X0, params, sim=sim, options={"after": 5.0}, metrics=metrics)
     print(json.dumps({"ms_per_run": (time.perf_counter() - t) / N * 1e3}))

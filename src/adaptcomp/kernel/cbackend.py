@@ -282,16 +282,22 @@ def load(source: str, folder: Path) -> CKernel:
 def loaded(digest: str, folder: Path) -> CKernel | None:
     """The kernel of a digest (:func:`load`'s) if ``folder`` holds it intact, else None: no source, no compiler
     run (a kernel found through :func:`index`)."""
+    found = open_cached(digest, folder, "kernel")
+    return None if found is None else CKernel(lib=found[0], path=found[1], digest=digest)
+
+
+def open_cached(digest: str, folder: Path, prefix: str) -> tuple[ctypes.CDLL, Path] | None:
+    """The library ``<prefix>_<digest>.so`` of ``folder``, loaded, if its checksum holds; else None (the caller
+    builds it from its source, which heals it)."""
     if not re.fullmatch(r"[0-9a-f]{20}", digest):
         return None
-    so, sums = folder / f"kernel_{digest}.so", folder / f"kernel_{digest}.so.sha256"
+    so, sums = folder / f"{prefix}_{digest}.so", folder / f"{prefix}_{digest}.so.sha256"
     if not _intact(so, sums):
         return None
     try:
-        lib = ctypes.CDLL(str(so))
+        return ctypes.CDLL(str(so)), so
     except OSError:
-        return None  # the caller builds it from its source, which heals it
-    return CKernel(lib=lib, path=so, digest=digest)
+        return None
 
 
 @functools.cache

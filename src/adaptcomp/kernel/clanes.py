@@ -535,7 +535,21 @@ def lane_source(blocks: dict[str, str], lanes: int, header: str = "", skip: int 
                            "", *protos, "", checks_source(written, skip, _ny(blocks)), "",
                            "\n\n".join(bodies)])  # fmt: skip
     text = template()
-    marker = "/* GENERATED */\n"
-    if marker not in text:
-        raise Untranslatable("kernel_lanes.c has no /* GENERATED */ marker")
-    return header + text.replace(marker, generated + "\n", 1)
+    for marker in ("/* GENERATED */\n", "/* SCALAR HELPERS */\n"):
+        if marker not in text:
+            raise Untranslatable(f"kernel_lanes.c has no {marker.strip()} marker")
+    text = text.replace("/* SCALAR HELPERS */\n", scalar_helpers(), 1)
+    return header + text.replace("/* GENERATED */\n", generated + "\n", 1)
+
+
+def scalar_helpers() -> str:
+    """``ipow``, ``mix`` and ``normal`` as ``kernel_template.c`` defines them, its text itself: a lane draws the
+    noise and raises to a power with the scalar kernel's very operations."""
+    from .cbackend import template as scalar_template
+
+    text, out = scalar_template(), []
+    for head in ("static double ipow(double a, i64 b) {", "static uint64_t mix(uint64_t x) {",
+                 "static double normal(i64 seed, i64 run, i64 k, i64 ch) {"):  # fmt: skip
+        start = text.index(head)
+        out.append(text[start : text.index("\n}\n", start) + 3])
+    return "\n".join(out)

@@ -27,19 +27,10 @@ static void lane_bad_signals(const double *restrict o, int *restrict bad);
 
 #define AT(a, j, l) ((a)[(j) * L + (l)])
 
-/* kernel_template.c's ipow, sampled (of lane l's parameters), mix and normal, the same operations */
-static double ipow(double a, i64 b) {
-    int invert = b < 0;
-    i64 e = invert ? -b : b;
-    double r = 1.0;
-    while (e != 0) {
-        if (e & 1) r *= a;
-        e >>= 1;
-        a *= a;
-    }
-    return invert ? 1.0 / r : r;
-}
+/* kernel_template.c's ipow, mix and normal, their text (adaptcomp.kernel.clanes puts it here) */
+/* SCALAR HELPERS */
 
+/* kernel_template.c's sampled, of lane l's parameters */
 static double lane_sampled(double t, const double *p, i64 off, i64 m, i64 hold, int l) {
     if (t <= AT(p, off, l)) return AT(p, off + m, l);
     if (t >= AT(p, off + m - 1, l)) return AT(p, off + 2 * m - 1, l);
@@ -52,22 +43,6 @@ static double lane_sampled(double t, const double *p, i64 off, i64 m, i64 hold, 
     if (hold) return AT(p, off + m + lo, l);
     double t0 = AT(p, off + lo, l), t1 = AT(p, off + hi, l);
     return AT(p, off + m + lo, l) + (AT(p, off + m + hi, l) - AT(p, off + m + lo, l)) * (t - t0) / (t1 - t0);
-}
-
-static uint64_t mix(uint64_t x) {
-    x = x + UINT64_C(0x9E3779B97F4A7C15);
-    x = (x ^ (x >> 30)) * UINT64_C(0xBF58476D1CE4E5B9);
-    x = (x ^ (x >> 27)) * UINT64_C(0x94D049BB133111EB);
-    return x ^ (x >> 31);
-}
-
-static double normal(i64 seed, i64 run, i64 k, i64 ch) {
-    uint64_t h = mix((uint64_t)seed);
-    h = mix(h ^ (uint64_t)run);
-    uint64_t c = h ^ (((uint64_t)k << 8) | (uint64_t)(2 * ch));
-    double u1 = ((double)(mix(c) >> 11) + 1.0) * 1.1102230246251565e-16;
-    double u2 = (double)(mix(c ^ UINT64_C(1)) >> 11) * 1.1102230246251565e-16;
-    return sqrt(-2.0 * log(u1)) * cos(2.0 * 3.141592653589793 * u2);
 }
 
 /* kernel_template.c's check_state and check_outputs, of lane l */
@@ -137,15 +112,10 @@ static void lane_trace(double *const *tr, i64 rec, const double *y, const double
     }
 }
 
-/* -- the continuous run of L lanes (kernel_template.c's one_run) ------------------------------------------ */
-
-static void lanes_run(double t0, double dt, i64 nsteps, double bound, i64 skip, const double *opts, const double *x0,
-                      const double *p, double *raw, i64 *st, double *const *tr, i64 ntrace, i64 trace_every) {
-    double y[NY * L], RB[(NRB * NR + 1) * LR], K[NS * NY * L], yt[NY * L], o[NO * L], frozen[NY * L];
-    int live[L], stopped = 0;
-    for (i64 j = 0; j < NO * L; j++) o[j] = 0.0; /* 0: an output a specialised kernel does not compute */
-    lane_refs(t0, p, RB);
-    lane_init(t0, x0, p, RB, y);
+/* the initial states checked (kernel_template.c's INITIAL_NONFINITE): a lane out of the bound stops at 0 and is
+ * frozen at zeros; the lanes stopped */
+static int lane_initial(double *y, double bound, int *live, double *frozen, i64 *st) {
+    int stopped = 0;
     for (int l = 0; l < L; l++) {
         live[l] = 1;
         i64 bad = lane_check_state(y, bound, l);
@@ -156,24 +126,37 @@ static void lanes_run(double t0, double dt, i64 nsteps, double bound, i64 skip, 
         }
     }
     if (stopped) lane_freeze(y, frozen, live);
+    return stopped;
+}
+
+/* a step's checks (what: STATES, SIGNALS or both) on the lanes still running: those that fail stop at step `done`;
+ * whether every lane has stopped */
+static int lane_checked(const double *y, const double *o, double bound, i64 skip, int *live, double *frozen,
+                        i64 *st, int *stopped, i64 done, int what) {
+    if (lane_any_bad(y, o, bound, live, what)) *stopped += lane_retire(y, o, bound, skip, live, frozen, st, done, what);
+    return *stopped == L;
+}
+
+/* -- the continuous run of L lanes (kernel_template.c's one_run) ------------------------------------------ */
+
+static void lanes_run(double t0, double dt, i64 nsteps, double bound, i64 skip, const double *opts, const double *x0,
+                      const double *p, double *raw, i64 *st, double *const *tr, i64 ntrace, i64 trace_every) {
+    double y[NY * L], RB[(NRB * NR + 1) * LR], K[NS * NY * L], yt[NY * L], o[NO * L], frozen[NY * L];
+    int live[L];
+    for (i64 j = 0; j < NO * L; j++) o[j] = 0.0; /* 0: an output a specialised kernel does not compute */
+    lane_refs(t0, p, RB);
+    lane_init(t0, x0, p, RB, y);
+    int stopped = lane_initial(y, bound, live, frozen, st);
     lane_rhs_out(t0, y, p, RB, K, o);
-    if (lane_any_bad(y, o, bound, live, SIGNALS))
-        stopped += lane_retire(y, o, bound, skip, live, frozen, st, 0, SIGNALS);
-    if (stopped == L) return;
+    if (lane_checked(y, o, bound, skip, live, frozen, st, &stopped, 0, SIGNALS)) return;
     lane_metrics_start(t0, o, p, opts, raw);
-    i64 rec = 0;
-    if (trace_every > 0) {
-        lane_trace(tr, 0, y, o, live);
-        rec = 1;
-    }
+    if (trace_every > 0) lane_trace(tr, 0, y, o, live);
+    i64 rec = trace_every > 0;
     for (i64 i = 0; i < nsteps; i++) {
         double t = t0 + i * dt, tn = t0 + (i + 1) * dt;
         lane_step(t, tn, dt, y, p, RB, K, yt, o);
         if (stopped) lane_freeze(y, frozen, live);
-        if (lane_any_bad(y, o, bound, live, STATES | SIGNALS)) {
-            stopped += lane_retire(y, o, bound, skip, live, frozen, st, i + 1, STATES | SIGNALS);
-            if (stopped == L) return;
-        }
+        if (lane_checked(y, o, bound, skip, live, frozen, st, &stopped, i + 1, STATES | SIGNALS)) return;
         lane_metrics_step(tn, tn - t, o, p, opts, raw);
         if (trace_every > 0 && ((i + 1) % trace_every == 0 || i + 1 == nsteps) && rec < ntrace) {
             lane_trace(tr, rec, y, o, live);
@@ -224,43 +207,24 @@ static void lanes_run_sampled(double t0, double dt, i64 nsteps, double bound, i6
     i64 ns = (i64)rint(dt * nsteps / ts);
     double y[NY * L], rb[(NR + 1) * LR], ym[N * L], K[4 * NY * L], yt[NY * L], dz[(NZ + 1) * L], mn[(NM + 1) * L];
     double o[NO * L], frozen[NY * L];
-    int live[L], stopped = 0;
+    int live[L];
     for (i64 j = 0; j < NO * L; j++) o[j] = 0.0;
     lane_init_sampled(t0, ts, x0, p, rb, ym, y);
-    for (int l = 0; l < L; l++) {
-        live[l] = 1;
-        i64 bad = lane_check_state(y, bound, l);
-        if (bad >= 0) {
-            lane_stop(st, l, INITIAL_NONFINITE, 0, bad);
-            live[l] = 0, stopped++;
-            for (i64 j = 0; j < NY; j++) AT(frozen, j, l) = 0.0;
-        }
-    }
-    if (stopped) lane_freeze(y, frozen, live);
+    int stopped = lane_initial(y, bound, live, frozen, st);
     lane_sample(t0, 0, ts, y, p, rb, ym, o, dz, mn);
-    if (lane_any_bad(y, o, bound, live, SIGNALS))
-        stopped += lane_retire(y, o, bound, skip, live, frozen, st, 0, SIGNALS);
-    if (stopped == L) return;
+    if (lane_checked(y, o, bound, skip, live, frozen, st, &stopped, 0, SIGNALS)) return;
     lane_metrics_start(t0, o, p, opts, raw);
-    i64 rec = 0;
-    if (trace_every > 0) {
-        lane_trace(tr, 0, y, o, live);
-        rec = 1;
-    }
+    if (trace_every > 0) lane_trace(tr, 0, y, o, live);
+    i64 rec = trace_every > 0;
     for (i64 i = 0; i < ns; i++) {
         double t = t0 + i * ts, tn = t0 + (i + 1) * ts;
         lane_advance(t, ts, h, nsub, y, p, rb, o, dz, mn, K, yt);
         if (stopped) lane_freeze(y, frozen, live);
-        if (lane_any_bad(y, o, bound, live, STATES)) { /* the state before the sample, the signals after */
-            stopped += lane_retire(y, o, bound, skip, live, frozen, st, i + 1, STATES);
-            if (stopped == L) return;
-        }
+        /* the state before the sample, the signals after */
+        if (lane_checked(y, o, bound, skip, live, frozen, st, &stopped, i + 1, STATES)) return;
         lane_sample(tn, i + 1, ts, y, p, rb, ym, o, dz, mn);
         if (stopped) lane_freeze(y, frozen, live);
-        if (lane_any_bad(y, o, bound, live, SIGNALS)) {
-            stopped += lane_retire(y, o, bound, skip, live, frozen, st, i + 1, SIGNALS);
-            if (stopped == L) return;
-        }
+        if (lane_checked(y, o, bound, skip, live, frozen, st, &stopped, i + 1, SIGNALS)) return;
         lane_metrics_step(tn, tn - t, o, p, opts, raw);
         if (trace_every > 0 && ((i + 1) % trace_every == 0 || i + 1 == ns) && rec < ntrace) {
             lane_trace(tr, rec, y, o, live);

@@ -26,7 +26,7 @@ import numpy as np
 
 from ..errors import SetupError
 from . import cbackend
-from .cbackend import CompileError, _addr, _compile, _compiler_id, _intact, compiler, threads
+from .cbackend import CompileError, _addr, _compile, _compiler_id, compiler, open_cached, threads
 
 __all__ = ["DEFAULT_LANES", "FLAGS", "LaneKernel", "default_lanes", "lanes", "load", "split"]
 
@@ -207,15 +207,8 @@ def load(source: str, folder: Path, n_lanes: int) -> LaneKernel:
 
 def loaded(digest: str, folder: Path, n_lanes: int) -> LaneKernel | None:
     """The lane library of a digest if ``folder`` holds it intact, else None."""
-    if not re.fullmatch(r"[0-9a-f]{20}", digest):
-        return None
-    so, sums = folder / f"lanes_{digest}.so", folder / f"lanes_{digest}.so.sha256"
-    if not _intact(so, sums):
-        return None
-    try:
-        return LaneKernel(lib=ctypes.CDLL(str(so)), path=so, digest=digest, lanes=n_lanes)
-    except OSError:
-        return None
+    found = open_cached(digest, folder, "lanes")
+    return None if found is None else LaneKernel(lib=found[0], path=found[1], digest=digest, lanes=n_lanes)
 
 
 def index(structure: tuple, method: str, options, folder: Path, n_lanes: int) -> Path:
