@@ -17,6 +17,7 @@ import pytest
 
 import adaptcomp as ac
 from adaptcomp.errors import NotApplicable, SetupError
+from adaptcomp.kernel import batch as batch_mod
 from adaptcomp.kernel import cbackend, clanes, engine
 from adaptcomp.kernel import lanes as lanes_mod
 from adaptcomp.kernel.batch import run_batch
@@ -82,6 +83,22 @@ def test_every_law_in_lanes_gives_the_scalar_batchs_every_metric_bit_for_bit(mon
     ref, (out,) = _both(monkeypatch, loop, X0, params, sim, options={"after": 1.0})
     assert ref.status[4, 0] != 0 and (np.delete(ref.status[:, 0], 4) == 0).all()
     _same(ref, out)
+
+
+@pytest.mark.parametrize("name", list(REGISTRY))
+def test_every_law_in_lanes_records_simulate_s_states_bit_for_bit(monkeypatch, name):
+    cls = REGISTRY[name]
+    plant = CASE if _applies(cls, CASE) else COULOMB
+    loop, values = assemble_with_values(plant, GAINS, cls(), COS)
+    X0 = np.random.default_rng(11).uniform(-1, 1, (40, 2))
+    params = np.tile(loop.pack(values), (40, 1))
+    monkeypatch.setenv("ADAPTCOMP_BACKEND", "c")
+    monkeypatch.setenv("ADAPTCOMP_LANES", "16")
+    monkeypatch.setattr(batch_mod, "threads", lambda: 2)  # the split of 2 threads: 16 + 16 wide, 4 + 4 narrow
+    out = run_batch(loop, X0, params, sim=ac.SimulationSettings(t_end=1.0, dt=1e-3), trace_every=25)
+    for j in (0, 39):  # a lane of a wide chunk (16 lanes) and one of a narrow one (8 lanes)
+        res = ac.simulate(plant, GAINS, cls(), COS, x0=X0[j].tolist(), t_end=1.0, dt=1e-3, record_every=25)
+        assert np.array_equal(out.trace[j, :, : loop.n], res.x), name
 
 
 def test_runs_that_diverge_at_different_steps_stop_there_and_their_lanes_neighbours_go_on(monkeypatch):
