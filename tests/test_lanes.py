@@ -234,3 +234,22 @@ def test_a_bad_lanes_choice_stops_a_sweep_before_its_store_is_made(tmp_path, mon
     with pytest.raises(SetupError, match="ADAPTCOMP_LANES = 'sixteen' is not a lane count") as info:
         ac.sweep("coulomb-servo", {"plant.theta[0]": [0.3]}, laws=["Huang"], out=tmp_path / "o")
     assert info.value.field == "ADAPTCOMP_LANES" and not (tmp_path / "o").exists()
+
+
+def test_a_sliding_lugre_batch_skips_only_exponentials_that_are_zero_and_keeps_every_bit(monkeypatch):
+    """Below -1024 libm's exp is +0 (its underflow branch): the lanes skip the call there, nothing else."""
+    import math
+
+    assert math.exp(-1024.0) == 0.0 and math.copysign(1.0, math.exp(-1024.0)) == 1.0
+    assert math.exp(-1023.9) == 0.0  # and just above it too: the guard is on the safe side
+    plant = ac.Plant(2, friction=ac.friction.LuGre(sigma0=1e4, sigma1=100.0, sigma2=0.3, Fc=0.3, Fs=0.45, vs=0.01))
+    realism = Realism(model=ac.Model(["sign(x2)", "x1", "x2"], [0.3, 0.1, 0.3]),
+                      controller=ac.Sampled(ts=1e-3, substeps=20))  # fmt: skip
+    loop, values = assemble_with_values(plant, GAINS, ac.laws.SpeedGradient(gamma=120), COS, realism)
+    src = clanes.lane_source(engine.blocks_of(loop, "rk4"), 8)
+    assert "arg <= -1024.0 ? 0.0 : exp(arg)" in src
+    X0, params = _rows(loop, values, 20, scale=1.5)  # sliding at 0.3 and more: -(v / vs)^2 far below -1024
+    sim = settings_for(realism, t_end=2.0, dt=1e-3)
+    ref, (out,) = _both(monkeypatch, loop, X0, params, sim, trace_every=100)
+    assert (ref.status[:, 0] == 0).all() and np.abs(ref.trace[:, :, 1]).max() > 0.5
+    _same(ref, out)

@@ -265,9 +265,16 @@ class _LaneFunction(_Function):
                     lines = []
                 name = f"tv{len(self.temps) + 1}"
                 self.temps.append(name)
-                value = self.expr(call)
+                if isinstance(call, ast.Call) and ast.unparse(call.func) == "math.exp" and len(call.args) == 1:
+                    # at or below -1024, libm's exp returns +0 by its underflow branch (glibc's and musl's
+                    # __math_uflow(0); e^-1024 is far under the least subnormal): the call is skipped there,
+                    # as a LuGre or Stribeck curve's exponential is once the body slides
+                    body = [f"{pad}    const double arg = {self.expr(call.args[0])};",
+                            f"{pad}    {name}[l] = arg <= -1024.0 ? 0.0 : exp(arg);"]  # fmt: skip
+                else:
+                    body = [f"{pad}    {name}[l] = {self.expr(call)};"]
                 self.replaced[id(call)] = f"{name}[l]"
-                loops.append(("calls", [f"{pad}    {name}[l] = {value};"]))
+                loops.append(("calls", body))
             lines += self.lane_stmt(st, depth + 1, None)
         if lines:
             loops.append(("lanes", lines))
@@ -286,7 +293,7 @@ class _LaneFunction(_Function):
         out = list(hoisted)
         for kind, body in loops:
             if kind == "calls":  # the lanes that hold a run; a chunk's spare lanes copy its last run's value
-                name = body[0].split("[", 1)[0].strip()
+                name = body[-1].split("[", 1)[0].strip()
                 out += [f"{pad}for (int l = 0; l < ACTIVE; l++) {{", *body, f"{pad}}}",
                         f"{pad}for (int l = ACTIVE; l < L; l++) {name}[l] = {name}[ACTIVE - 1];"]  # fmt: skip
             else:
