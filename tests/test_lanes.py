@@ -253,3 +253,93 @@ def test_a_sliding_lugre_batch_skips_only_exponentials_that_are_zero_and_keeps_e
     ref, (out,) = _both(monkeypatch, loop, X0, params, sim, trace_every=100)
     assert (ref.status[:, 0] == 0).all() and np.abs(ref.trace[:, :, 1]).max() > 0.5
     _same(ref, out)
+
+
+def _contiguous(order, chunks, n):
+    """The chunks tile their rows: each starts where the one before ended, integers, every row once."""
+    pos = 0
+    for start, count in chunks:
+        assert isinstance(int(start), int) and start == pos and count >= 1
+        pos += count
+    assert pos == n and sorted(order.tolist()) == list(range(len(order)))
+
+
+@pytest.mark.parametrize(("N", "wide", "alone"), [(84, 32, 0), (20, 32, 2), (64, 32, 2), (63, 32, 2), (40, 32, 0),
+                                                  (33, 32, 0), (47, 16, 3), (5, 8, 2)])  # fmt: skip
+def test_the_chunks_of_a_split_tile_the_rows_at_integer_starts(N, wide, alone):
+    order, big, small, single = lanes_mod.split(N, None, wide, alone=alone)
+    chunks = np.concatenate([big, small]) if len(big) and len(small) else (big if len(big) else small)
+    _contiguous(order, chunks, N - len(single))
+    assert big.dtype == small.dtype == np.int64
+    if N >= max(1, alone) * wide:  # a group of the threads' wide chunks fills wide chunks
+        assert len(big) >= N // wide - 0 and (big[:, 1] <= wide).all()
+    else:
+        assert len(big) == 0
+    assert (small[:, 1] <= lanes_mod.NARROW).all()
+
+
+def test_the_machine_s_lanes_by_default_and_unset(monkeypatch):
+    monkeypatch.delenv("ADAPTCOMP_LANES", raising=False)
+    assert lanes_mod.lanes() == lanes_mod.default_lanes()
+    monkeypatch.setattr(lanes_mod, "avx2", lambda: False)
+    assert lanes_mod.default_lanes() == 16 == lanes_mod.DEFAULT_LANES
+    monkeypatch.setattr(lanes_mod, "avx2", lambda: True)
+    assert lanes_mod.default_lanes() == 32
+
+
+def test_a_lane_library_is_reused_from_disk_refused_when_damaged_and_built_portable_where_native_fails(
+        tmp_path, monkeypatch):  # fmt: skip
+    loop, _ = assemble_with_values(CASE, GAINS, ac.laws.SpeedGradient(gamma=120), COS)
+    src = clanes.lane_source(engine.blocks_of(loop, "rk4"), 8)
+    first = lanes_mod.load(src, tmp_path, 8)
+    assert first.compiled and first.lanes == 8 and first.path.parent == tmp_path
+    again = lanes_mod.load(src, tmp_path, 8)  # found intact: no compiler run
+    assert not again.compiled and again.lanes == 8 and again.digest == first.digest
+    assert lanes_mod.loaded(first.digest, tmp_path, 4).lanes == 4
+    assert lanes_mod.loaded("not-a-digest", tmp_path, 8) is None
+    bad = tmp_path / "bad.so"  # a new file in its place (the loaded one is mapped: not written in place)
+    bad.write_bytes(first.path.read_bytes()[:-8] + b"damaged!")
+    bad.replace(first.path)  # its checksum no longer holds
+    assert lanes_mod.loaded(first.digest, tmp_path, 8) is None
+    healed = lanes_mod.load(src, tmp_path, 8)
+    assert healed.compiled
+    seen = []
+
+    def refuse_native(cc, source, folder, so, sums, flags):
+        seen.append(flags)
+        if "-march=native" in flags:
+            raise cbackend.CompileError("cc: unknown -march=native")
+        return real(cc, source, folder, so, sums, flags)
+
+    real = lanes_mod._compile
+    monkeypatch.setattr(lanes_mod, "_compile", refuse_native)
+    other = tmp_path / "other"
+    other.mkdir()
+    k = lanes_mod.load(src, other, 8)
+    assert seen == [lanes_mod.FLAGS, lanes_mod.PORTABLE] and k.compiled and k.path.parent == other
+    assert "-march=native" not in lanes_mod.PORTABLE and "-ffp-contract=off" in lanes_mod.PORTABLE
+
+
+def test_chunks_run_on_every_thread_and_refuse_what_they_cannot_hold(monkeypatch):
+    import threading
+
+    loop, values = assemble_with_values(CASE, GAINS, ac.laws.SpeedGradient(gamma=120), COS)
+    monkeypatch.setenv("ADAPTCOMP_BACKEND", "c")
+    lk = engine.lanes_for(loop, "rk4", None, 8)
+    started = []
+    real = threading.Thread.start
+    monkeypatch.setattr(threading.Thread, "start", lambda self: (started.append(self), real(self))[1])
+    monkeypatch.setattr(lanes_mod, "threads", lambda: 2)
+    X0, params = _rows(loop, values, 32)
+    sim = ac.SimulationSettings(t_end=0.1, dt=1e-3)
+    monkeypatch.setattr(batch_mod, "threads", lambda: 2)
+    monkeypatch.setenv("ADAPTCOMP_LANES", "8")
+    out = run_batch(loop, X0, params, sim=sim)
+    assert len(started) == 2 and (out.status[:, 0] == 0).all()  # four chunks of 8 over two threads
+    raw = np.zeros((32, 40))
+    status = np.zeros((32, 3), dtype=np.int64)
+    args = (0.0, 1e-3, 10, 1e6, -1, np.zeros(8), X0, params, raw, status, np.zeros((32, 0, 0)), 0)
+    with pytest.raises(ValueError, match="a chunk of 9 rows for 8 lanes"):
+        lk.run_chunks(np.arange(32), np.array([[0, 9]]), *args)
+    with pytest.raises(TypeError, match="STATUS must be C-contiguous int64"):
+        lk.run_chunks(np.arange(32), np.array([[0, 8]]), *args[:9], status.astype(float), *args[10:])
