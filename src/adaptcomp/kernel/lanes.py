@@ -64,13 +64,18 @@ def default_lanes() -> int:
 
 
 @functools.cache
+def _cpuinfo() -> str:
+    try:
+        return Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return ""
+
+
+@functools.cache
 def machine() -> str:
     """What ``-march=native`` compiles for: the processor's model and its instruction-set flags (a cache shared
     by two machines keeps a library of each)."""
-    try:
-        text = Path("/proc/cpuinfo").read_text()
-    except OSError:
-        text = ""
+    text = _cpuinfo()
     model = re.search(r"^model name\s*:\s*(.*)$", text, re.M)
     flags = re.search(r"^(?:flags|Features)\s*:\s*(.*)$", text, re.M)
     parts = [model.group(1) if model else platform.processor(), flags.group(1) if flags else "", platform.machine()]
@@ -180,10 +185,7 @@ def flags() -> tuple[str, ...]:
 @functools.cache
 def avx2() -> bool:
     """An x86-64 processor with AVX2 (``/proc/cpuinfo``)."""
-    try:
-        text = Path("/proc/cpuinfo").read_text()
-    except OSError:
-        return False
+    text = _cpuinfo()
     return platform.machine() in ("x86_64", "AMD64") and re.search(r"^flags\s*:.*\bavx2\b", text, re.M) is not None
 
 
